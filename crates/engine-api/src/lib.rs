@@ -1,0 +1,394 @@
+//! The boundary between demflow's pipeline and its DEM backends.
+//!
+//! A backend (the embedded Rust engine, LIGGGHTS, or the `import` engine that
+//! answers from a CSV of results computed elsewhere) implements [`Engine`]:
+//! given a rig, its settings, a full parameter set and a seed, it returns the
+//! rig's responses plus any time series and files.
+//!
+//! **Architecture invariant:** this crate knows nothing about YAML, graphs or
+//! caches, and nothing about how a backend simulates. It only fixes the
+//! vocabulary (canonical parameter, rig and response names) and the shapes of
+//! a request and a result, so that campaigns, imported results and reports
+//! agree.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+/// Canonical DEM parameter names (SI units; energy densities in J/m³).
+///
+/// Order follows the framework's parameter table
+/// (`shared/spec/framework.md`).
+pub const PARAMETERS: [&str; 13] = [
+    "E_particle",
+    "E_wall",
+    "nu_particle",
+    "nu_wall",
+    "e_pp",
+    "e_pw",
+    "mu_pw_s",
+    "mu_pw_r",
+    "mu_pp_s",
+    "mu_pp_r",
+    "rho_p",
+    "ed_a",
+    "ed_c",
+];
+
+/// The unit of a canonical parameter, for tables and messages.
+pub fn parameter_unit(name: &str) -> Option<&'static str> {
+    Some(match name {
+        "E_particle" | "E_wall" => "Pa",
+        "nu_particle" | "nu_wall" | "e_pp" | "e_pw" | "mu_pw_s" | "mu_pw_r" | "mu_pp_s"
+        | "mu_pp_r" => "-",
+        "rho_p" => "kg/m³",
+        "ed_a" | "ed_c" => "J/m³",
+        _ => return None,
+    })
+}
+
+/// Canonical rig names.
+pub const RIGS: [&str; 8] = [
+    "bulk_density",
+    "wall_shear",
+    "full_pipe",
+    "split_pipe",
+    "double_cell",
+    "inclined_plane",
+    "silo",
+    "chute",
+];
+
+/// Canonical response names with their units.
+pub const RESPONSES: [(&str, &str); 8] = [
+    ("bulk_density", "kg/m³"),
+    ("wall_friction_angle", "deg"),
+    ("repose_angle", "deg"),
+    ("drained_angle", "deg"),
+    ("poured_angle", "deg"),
+    ("sliding_angle", "deg"),
+    ("mass_flow_rate", "kg/s"),
+    ("remaining_mass", "kg"),
+];
+
+/// The unit of a canonical response.
+pub fn response_unit(name: &str) -> Option<&'static str> {
+    RESPONSES.iter().find(|(n, _)| *n == name).map(|(_, u)| *u)
+}
+
+/// A full DEM parameter set by canonical name.
+pub type ParamSet = BTreeMap<String, f64>;
+
+/// Whether the material is dry or moist. Dry runs ignore `ed_a` and `ed_c`
+/// (the framework keeps them at 0 while the material is dry), so a dry
+/// simulation's result cannot depend on them.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MaterialState {
+    /// No cohesion or adhesion.
+    Dry,
+    /// SJKR cohesion (`ed_c`) between particles and adhesion (`ed_a`) to walls.
+    Moist,
+}
+
+/// One sphere of a clump in the particle template (box 4 of the framework).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TemplateSphere {
+    /// Sphere centre in the template frame, metres.
+    pub center: [f64; 3],
+    /// Sphere radius, metres.
+    pub radius: f64,
+}
+
+/// The DEM particle model: one rigid clump of spheres. Calibrated values hold
+/// only for this model, so it is part of every simulation's cache key.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ParticleModel {
+    /// The spheres of the clump.
+    pub spheres: Vec<TemplateSphere>,
+}
+
+impl ParticleModel {
+    /// The campaign's clump: radius 1.5 mm at the origin and 0.5 mm at
+    /// (2 mm, 0, 0), touching (framework.md, box 4).
+    pub fn iron_ore_clump() -> Self {
+        ParticleModel {
+            spheres: vec![
+                TemplateSphere { center: [0.0, 0.0, 0.0], radius: 1.5e-3 },
+                TemplateSphere { center: [2.0e-3, 0.0, 0.0], radius: 0.5e-3 },
+            ],
+        }
+    }
+}
+
+/// Everything that determines one simulation's result.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SimRequest {
+    /// Canonical rig name, e.g. `split_pipe`.
+    pub rig: String,
+    /// Rig settings from the campaign (scale factors, speeds, stop criteria,
+    /// preset name). Opaque to the pipeline; validated by the engine.
+    pub settings: serde_json::Value,
+    /// The full parameter set the run uses.
+    pub params: ParamSet,
+    /// Dry or moist.
+    pub material_state: MaterialState,
+    /// The DEM particle model.
+    pub particle: ParticleModel,
+    /// Random seed (insertion positions and orientations).
+    pub seed: u64,
+    /// The values of the enclosing stage's design variables at this point
+    /// (empty outside a design). The `import` engine matches on these.
+    pub design_point: BTreeMap<String, f64>,
+}
+
+/// A cacheable intermediate state that several simulations share (the pipe
+/// fill that nine CCD runs start from). Its identity is everything that
+/// produced it: the fill name, its settings and the parameters it used.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FillSpec {
+    /// Name of the fill, e.g. `pipe_fill`; rigs that share a fill give the
+    /// same name and settings.
+    pub name: String,
+    /// Settings that determine the fill (a subset of the rig settings).
+    pub settings: serde_json::Value,
+    /// Parameters the fill's result depends on. A fill node is keyed by
+    /// exactly these values, so a change to another parameter reuses the fill.
+    pub parameters_used: Vec<String>,
+}
+
+/// A request to compute a fill state.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FillRequest {
+    /// Which fill.
+    pub fill: FillSpec,
+    /// Values of `fill.parameters_used` (other parameters may be present but
+    /// must not influence the result).
+    pub params: ParamSet,
+    /// Dry or moist.
+    pub material_state: MaterialState,
+    /// The DEM particle model.
+    pub particle: ParticleModel,
+    /// Random seed.
+    pub seed: u64,
+}
+
+/// What a simulation returns. Files are written by the engine into the
+/// output directory it was given and listed here by file name.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct SimOutput {
+    /// Responses by canonical name (e.g. `repose_angle`), in the units of
+    /// [`RESPONSES`].
+    pub responses: BTreeMap<String, f64>,
+    /// Time series written as CSV, by series name → file name.
+    pub series: BTreeMap<String, String>,
+    /// Other files (VTK particle snapshots, STL meshes, logs), by file name.
+    pub files: Vec<String>,
+    /// Measurement details worth keeping (per-sector angles, fit quality,
+    /// particle counts, simulated time, step counters): free-form JSON.
+    pub details: serde_json::Value,
+}
+
+/// Progress of a running simulation, reported to the caller.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Progress {
+    /// Simulated time so far, seconds.
+    pub simulated: f64,
+    /// Simulated time the run aims for (its maximum), seconds.
+    pub target: f64,
+    /// A short label for the current procedure phase (`fill`, `settle`, `lift`...).
+    pub phase: &'static str,
+}
+
+/// Receives progress reports; the CLI turns them into progress bars.
+pub trait ProgressSink: Sync {
+    /// Called now and then while a simulation runs.
+    fn report(&self, progress: Progress);
+}
+
+/// A sink that drops every report.
+pub struct NoProgress;
+
+impl ProgressSink for NoProgress {
+    fn report(&self, _progress: Progress) {}
+}
+
+/// Why an engine could not produce a result.
+#[derive(Debug, thiserror::Error)]
+pub enum EngineError {
+    /// The engine cannot be used on this machine (e.g. LIGGGHTS not installed).
+    #[error("engine `{engine}` is not available: {reason}")]
+    Unavailable {
+        /// Engine name.
+        engine: String,
+        /// What is missing and how to install it.
+        reason: String,
+    },
+    /// The rig is unknown to this engine.
+    #[error("engine `{engine}` has no rig `{rig}` (known: {known})")]
+    UnknownRig {
+        /// Engine name.
+        engine: String,
+        /// The requested rig.
+        rig: String,
+        /// Comma-separated known rigs.
+        known: String,
+    },
+    /// A rig setting is unknown, missing or out of range.
+    #[error("rig `{rig}` setting `{field}`: {message}")]
+    InvalidSetting {
+        /// Rig name.
+        rig: String,
+        /// The setting's name (dotted path).
+        field: String,
+        /// What is wrong and what is expected.
+        message: String,
+    },
+    /// A parameter value is unphysical for this engine.
+    #[error("parameter `{name}` = {value}: {message}")]
+    InvalidParameter {
+        /// Canonical parameter name.
+        name: String,
+        /// The offending value.
+        value: f64,
+        /// What is expected.
+        message: String,
+    },
+    /// No result available for this request (the `import` engine without a
+    /// matching row).
+    #[error("no result for rig `{rig}` at {point}: {message}")]
+    NoResult {
+        /// Rig name.
+        rig: String,
+        /// The design point, formatted.
+        point: String,
+        /// Details.
+        message: String,
+    },
+    /// The simulation ran and failed.
+    #[error("rig `{rig}` failed: {message}")]
+    Failed {
+        /// Rig name.
+        rig: String,
+        /// What went wrong (for an external code, the tail of its log).
+        message: String,
+    },
+    /// Reading or writing a file failed.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: String,
+        /// The underlying error.
+        #[source]
+        source: std::io::Error,
+    },
+}
+
+/// A DEM backend.
+///
+/// Implementations must be deterministic: the same request gives the same
+/// responses (the cache relies on "same inputs, same result").
+pub trait Engine: Send + Sync {
+    /// Engine name as used in `--engine NAME[:ARG]`: `embedded`, `import`, `liggghts`.
+    fn name(&self) -> &str;
+
+    /// Engine version; part of every simulation's cache key, so bump it when
+    /// a change alters results.
+    fn version(&self) -> String;
+
+    /// Plan-time check that the engine can run here (e.g. the LIGGGHTS binary
+    /// exists). The error names the install command.
+    fn check_available(&self) -> Result<(), EngineError> {
+        Ok(())
+    }
+
+    /// Check a rig's settings (unknown keys, ranges) before anything runs.
+    fn validate_settings(&self, rig: &str, settings: &serde_json::Value) -> Result<(), EngineError>;
+
+    /// The parameters this rig's result can depend on. A simulation node is
+    /// keyed by exactly these values. Default: every parameter.
+    fn parameters_used(&self, rig: &str, state: MaterialState) -> Vec<String> {
+        let _ = rig;
+        PARAMETERS
+            .iter()
+            .filter(|p| state == MaterialState::Moist || !matches!(**p, "ed_a" | "ed_c"))
+            .map(|p| p.to_string())
+            .collect()
+    }
+
+    /// If this rig starts from a shared, cacheable fill state, describe it.
+    fn fill_for(&self, rig: &str, settings: &serde_json::Value, state: MaterialState) -> Option<FillSpec> {
+        let _ = (rig, settings, state);
+        None
+    }
+
+    /// Compute a fill state into `out_dir` (which the caller caches whole).
+    fn run_fill(
+        &self,
+        request: &FillRequest,
+        out_dir: &Path,
+        progress: &dyn ProgressSink,
+    ) -> Result<(), EngineError> {
+        let _ = (out_dir, progress);
+        Err(EngineError::Failed {
+            rig: request.fill.name.clone(),
+            message: format!("engine `{}` does not compute fill states", self.name()),
+        })
+    }
+
+    /// Run one simulation. `fill_dir` holds the fill state when
+    /// [`Engine::fill_for`] returned one; files go into `out_dir`.
+    fn run(
+        &self,
+        request: &SimRequest,
+        fill_dir: Option<&Path>,
+        out_dir: &Path,
+        progress: &dyn ProgressSink,
+    ) -> Result<SimOutput, EngineError>;
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_parameter_and_response_has_a_unit() {
+        for p in PARAMETERS {
+            assert!(parameter_unit(p).is_some(), "{p}");
+        }
+        assert_eq!(response_unit("mass_flow_rate"), Some("kg/s"));
+        assert_eq!(response_unit("nope"), None);
+    }
+
+    #[test]
+    fn dry_runs_do_not_depend_on_cohesion() {
+        struct Dummy;
+        impl Engine for Dummy {
+            fn name(&self) -> &str {
+                "dummy"
+            }
+            fn version(&self) -> String {
+                "0".into()
+            }
+            fn validate_settings(&self, _: &str, _: &serde_json::Value) -> Result<(), EngineError> {
+                Ok(())
+            }
+            fn run(
+                &self,
+                _: &SimRequest,
+                _: Option<&Path>,
+                _: &Path,
+                _: &dyn ProgressSink,
+            ) -> Result<SimOutput, EngineError> {
+                Ok(SimOutput::default())
+            }
+        }
+        let dry = Dummy.parameters_used("split_pipe", MaterialState::Dry);
+        assert!(!dry.iter().any(|p| p == "ed_c"));
+        let moist = Dummy.parameters_used("split_pipe", MaterialState::Moist);
+        assert!(moist.iter().any(|p| p == "ed_c"));
+    }
+}
