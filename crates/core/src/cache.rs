@@ -1,0 +1,726 @@
+//! The on-disk, content-addressed cache: entries, manifests, lock and gc.
+//!
+//! See the crate docs for the directory layout and the atomicity argument.
+
+use std::collections::{BTreeMap, BTreeSet, HashSet};
+use std::fs::{self, File, OpenOptions};
+use std::io::{self, Write};
+use std::path::{Component, Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::{SystemTime, UNIX_EPOCH};
+
+use serde::{Deserialize, Serialize};
+use serde_json::Value;
+
+use crate::eval::Output;
+use crate::graph::NodeId;
+use crate::key::{self, Key, KeyError};
+
+/// Version of the entry format written into `meta.json`.
+pub const ENTRY_FORMAT: u32 = 1;
+
+const OUTPUT_JSON: &str = "output.json";
+const META_JSON: &str = "meta.json";
+
+/// Errors from cache I/O and locking.
+#[derive(Debug, thiserror::Error)]
+pub enum CacheError {
+    /// A filesystem operation failed.
+    #[error("cache I/O error at {}: {source}", path.display())]
+    Io {
+        /// The file or directory involved.
+        path: PathBuf,
+        /// The OS error.
+        #[source]
+        source: io::Error,
+    },
+    /// A cache file exists but cannot be parsed.
+    #[error("corrupt cache file {}: {message}", path.display())]
+    Corrupt {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong with it.
+        message: String,
+    },
+    /// Another process holds the cache lock and we were asked not to wait.
+    #[error("another demflow run holds the cache lock {} (wait for it to finish, or use another cache directory)", path.display())]
+    Locked {
+        /// The lock file.
+        path: PathBuf,
+    },
+    /// An evaluator listed an output file that is unusable.
+    #[error("output file `{name}`: {message}")]
+    BadOutputFile {
+        /// The name as listed in [`Output::files`].
+        name: String,
+        /// Why it was rejected.
+        message: String,
+    },
+    /// A namespace with characters that are not safe in a directory name.
+    #[error(
+        "invalid cache namespace `{namespace}`: use letters, digits, `.`, `_`, `-`, not starting with `.`"
+    )]
+    InvalidNamespace {
+        /// The rejected namespace.
+        namespace: String,
+    },
+    /// An output value could not be hashed.
+    #[error(transparent)]
+    Key(#[from] KeyError),
+}
+
+fn io_err(path: &Path) -> impl FnOnce(io::Error) -> CacheError + '_ {
+    move |source| CacheError::Io {
+        path: path.to_path_buf(),
+        source,
+    }
+}
+
+/// `meta.json` of an entry: provenance, not used for lookups.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EntryMeta {
+    /// Entry format version ([`ENTRY_FORMAT`]).
+    pub format: u32,
+    /// The entry's key.
+    pub key: Key,
+    /// Id of the node that produced it (informational: equal keys from
+    /// different ids share one entry).
+    pub node_id: NodeId,
+    /// Node kind.
+    pub kind: String,
+    /// Static inputs.
+    pub inputs: BTreeMap<String, Value>,
+    /// Resolved inputs.
+    pub resolved: BTreeMap<String, Value>,
+    /// Creation time, seconds since the Unix epoch.
+    pub created_unix: u64,
+    /// Wall-clock seconds the evaluation took.
+    pub wall_seconds: f64,
+    /// The output hash (also in `output.json`).
+    pub output_hash: String,
+}
+
+/// `output.json` of an entry.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+struct OutputRecord {
+    value: Value,
+    files: Vec<String>,
+    output_hash: String,
+}
+
+/// A complete cache entry (or, during `plan`, an uncommitted evaluation of
+/// a cheap node whose `dir` is a scratch directory).
+#[derive(Clone, Debug, PartialEq)]
+pub struct CachedOutput {
+    /// The entry's key.
+    pub key: Key,
+    /// The node's JSON result.
+    pub value: Value,
+    /// Files in `dir`, relative names.
+    pub files: Vec<String>,
+    /// The entry directory.
+    pub dir: PathBuf,
+    /// Hash of `value` plus file names and contents.
+    pub output_hash: String,
+    /// Provenance.
+    pub meta: EntryMeta,
+}
+
+impl CachedOutput {
+    /// Absolute path of one of the entry's files.
+    pub fn file(&self, name: &str) -> PathBuf {
+        self.dir.join(name)
+    }
+}
+
+/// What `put` records about the producing node.
+#[derive(Clone, Copy, Debug)]
+pub struct NewEntry<'a> {
+    /// Node id.
+    pub node_id: &'a str,
+    /// Node kind.
+    pub kind: &'a str,
+    /// Static inputs.
+    pub inputs: &'a BTreeMap<String, Value>,
+    /// Resolved inputs.
+    pub resolved: &'a BTreeMap<String, Value>,
+    /// Evaluation wall time.
+    pub wall_seconds: f64,
+}
+
+/// A fresh directory under the cache's `tmp/` in which an entry is built.
+/// Deleted on drop unless committed by [`Cache::put`].
+#[derive(Debug)]
+pub struct WorkDir {
+    path: PathBuf,
+}
+
+impl WorkDir {
+    /// The directory.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+}
+
+impl Drop for WorkDir {
+    fn drop(&mut self) {
+        if self.path.as_os_str().is_empty() {
+            return;
+        }
+        let _ = fs::remove_dir_all(&self.path);
+    }
+}
+
+/// The last key and inputs recorded for a node id in one namespace; `plan`
+/// diffs against it to explain why a node will run.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Manifest {
+    /// Node id.
+    pub node_id: NodeId,
+    /// Key of the last committed or reused result.
+    pub key: Key,
+    /// Node kind.
+    pub kind: String,
+    /// Static inputs.
+    pub inputs: BTreeMap<String, Value>,
+    /// Resolved inputs.
+    pub resolved: BTreeMap<String, Value>,
+    /// Output hash of each dependency at that time.
+    pub upstream: BTreeMap<NodeId, String>,
+    /// The node's own output hash.
+    pub output_hash: String,
+    /// When this manifest was written, seconds since the Unix epoch.
+    pub updated_unix: u64,
+}
+
+/// An exclusive hold on a cache (released on drop).
+#[derive(Debug)]
+pub struct CacheLock {
+    file: File,
+    path: PathBuf,
+}
+
+impl CacheLock {
+    /// The lock file.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+}
+
+impl Drop for CacheLock {
+    fn drop(&mut self) {
+        let _ = self.file.unlock();
+    }
+}
+
+/// One entry gc removed (or would remove, in a dry run).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct GcEntry {
+    /// The entry's key.
+    pub key: Key,
+    /// Node id from `meta.json`, if readable.
+    pub node_id: Option<NodeId>,
+    /// Node kind from `meta.json`, if readable.
+    pub kind: Option<String>,
+    /// Total size of the entry's files in bytes.
+    pub bytes: u64,
+}
+
+/// Result of [`Cache::gc`].
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct GcReport {
+    /// Whether this was a dry run (nothing removed).
+    pub dry_run: bool,
+    /// Entries not in the live set, sorted by key.
+    pub removed: Vec<GcEntry>,
+    /// Number of live entries kept.
+    pub kept: usize,
+    /// Sum of `removed[].bytes`.
+    pub bytes: u64,
+}
+
+/// A cache directory. Cheap to clone; holds no open files.
+#[derive(Clone, Debug)]
+pub struct Cache {
+    root: PathBuf,
+}
+
+static UNIQUE: AtomicU64 = AtomicU64::new(0);
+
+fn unique_name() -> String {
+    let nanos = SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map(|d| d.as_nanos())
+        .unwrap_or(0);
+    format!(
+        "{}-{}-{}",
+        std::process::id(),
+        nanos,
+        UNIQUE.fetch_add(1, Ordering::Relaxed)
+    )
+}
+
+pub(crate) fn now_unix() -> u64 {
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map(|d| d.as_secs())
+        .unwrap_or(0)
+}
+
+fn fsync_dir(path: &Path) -> Result<(), CacheError> {
+    // Directory fsync makes the rename durable; on platforms where a
+    // directory cannot be opened as a file this is best effort.
+    match File::open(path) {
+        Ok(f) => {
+            let _ = f.sync_all();
+            Ok(())
+        }
+        Err(e) if e.kind() == io::ErrorKind::NotFound => Err(io_err(path)(e)),
+        Err(_) => Ok(()),
+    }
+}
+
+fn write_synced(path: &Path, bytes: &[u8]) -> Result<(), CacheError> {
+    let mut f = File::create(path).map_err(io_err(path))?;
+    f.write_all(bytes).map_err(io_err(path))?;
+    f.sync_all().map_err(io_err(path))
+}
+
+fn read_json<T: for<'de> Deserialize<'de>>(path: &Path) -> Result<Option<T>, CacheError> {
+    let bytes = match fs::read(path) {
+        Ok(b) => b,
+        Err(e) if e.kind() == io::ErrorKind::NotFound => return Ok(None),
+        Err(e) => return Err(io_err(path)(e)),
+    };
+    serde_json::from_slice(&bytes)
+        .map(Some)
+        .map_err(|e| CacheError::Corrupt {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        })
+}
+
+/// Checks an output file name: relative, `/`-separated normal components,
+/// not one of the entry's own files.
+fn check_file_name(name: &str) -> Result<(), CacheError> {
+    let bad = |message: &str| CacheError::BadOutputFile {
+        name: name.to_owned(),
+        message: message.to_owned(),
+    };
+    if name.is_empty() {
+        return Err(bad("empty name"));
+    }
+    if name == OUTPUT_JSON || name == META_JSON {
+        return Err(bad("reserved name (the cache writes this file itself)"));
+    }
+    if name.contains('\\') || name.contains('\0') {
+        return Err(bad("use `/` as separator, no backslashes or NUL"));
+    }
+    for c in Path::new(name).components() {
+        if !matches!(c, Component::Normal(_)) {
+            return Err(bad("must be a relative path without `.`, `..` or a root"));
+        }
+    }
+    Ok(())
+}
+
+fn dir_size(path: &Path) -> u64 {
+    let mut total = 0;
+    let mut stack = vec![path.to_path_buf()];
+    while let Some(p) = stack.pop() {
+        let Ok(rd) = fs::read_dir(&p) else { continue };
+        for e in rd.flatten() {
+            match e.file_type() {
+                Ok(t) if t.is_dir() => stack.push(e.path()),
+                Ok(_) => total += e.metadata().map(|m| m.len()).unwrap_or(0),
+                Err(_) => {}
+            }
+        }
+    }
+    total
+}
+
+/// Removes everything under `dir` that is not in `keep` (relative names)
+/// and returns nothing; empty directories left behind are removed too.
+fn prune_unlisted(dir: &Path, rel: &str, keep: &BTreeSet<String>) -> Result<bool, CacheError> {
+    // Returns whether `dir` still holds something worth keeping.
+    let mut kept_any = false;
+    for e in fs::read_dir(dir).map_err(io_err(dir))? {
+        let e = e.map_err(io_err(dir))?;
+        let name = e.file_name().to_string_lossy().into_owned();
+        let relname = if rel.is_empty() {
+            name
+        } else {
+            format!("{rel}/{name}")
+        };
+        let path = e.path();
+        let ty = e.file_type().map_err(io_err(&path))?;
+        if ty.is_dir() {
+            if prune_unlisted(&path, &relname, keep)? {
+                kept_any = true;
+            } else {
+                fs::remove_dir(&path).map_err(io_err(&path))?;
+            }
+        } else if keep.contains(&relname) {
+            kept_any = true;
+        } else {
+            fs::remove_file(&path).map_err(io_err(&path))?;
+        }
+    }
+    Ok(kept_any)
+}
+
+impl Cache {
+    /// Opens (creating if needed) a cache rooted at `root`.
+    pub fn open(root: impl AsRef<Path>) -> Result<Cache, CacheError> {
+        let root = root.as_ref().to_path_buf();
+        for sub in ["objects", "tmp", "manifests", "jobs"] {
+            let p = root.join(sub);
+            fs::create_dir_all(&p).map_err(io_err(&p))?;
+        }
+        Ok(Cache { root })
+    }
+
+    /// The cache root.
+    pub fn root(&self) -> &Path {
+        &self.root
+    }
+
+    /// Directory reserved for executors (e.g. batch-job bookkeeping).
+    pub fn jobs_dir(&self) -> PathBuf {
+        self.root.join("jobs")
+    }
+
+    /// The entry directory a key maps to (whether or not it exists).
+    pub fn entry_dir(&self, key: &Key) -> PathBuf {
+        self.root
+            .join("objects")
+            .join(&key.as_str()[..2])
+            .join(key.as_str())
+    }
+
+    /// Whether a complete entry exists for `key`.
+    pub fn contains(&self, key: &Key) -> bool {
+        self.entry_dir(key).join(OUTPUT_JSON).is_file()
+    }
+
+    /// Loads the entry for `key`, `None` if there is none. Only complete
+    /// entries are ever visible (see the crate docs).
+    pub fn get(&self, key: &Key) -> Result<Option<CachedOutput>, CacheError> {
+        let dir = self.entry_dir(key);
+        let Some(out): Option<OutputRecord> = read_json(&dir.join(OUTPUT_JSON))? else {
+            return Ok(None);
+        };
+        let meta_path = dir.join(META_JSON);
+        let Some(meta): Option<EntryMeta> = read_json(&meta_path)? else {
+            return Err(CacheError::Corrupt {
+                path: meta_path,
+                message: "missing next to output.json".into(),
+            });
+        };
+        Ok(Some(CachedOutput {
+            key: key.clone(),
+            value: out.value,
+            files: out.files,
+            dir,
+            output_hash: out.output_hash,
+            meta,
+        }))
+    }
+
+    /// A fresh, empty directory under `tmp/` to evaluate a node into.
+    pub fn new_work_dir(&self) -> Result<WorkDir, CacheError> {
+        let path = self.root.join("tmp").join(unique_name());
+        fs::create_dir_all(&path).map_err(io_err(&path))?;
+        Ok(WorkDir { path })
+    }
+
+    /// Commits `output` (whose files lie in `work`) as the entry for `key`.
+    ///
+    /// Atomic: the entry is completed and fsynced in `tmp/`, then the
+    /// directory is renamed into `objects/`. If another writer committed the
+    /// same key first, its entry is kept, ours deleted, and theirs returned.
+    pub fn put(
+        &self,
+        key: &Key,
+        work: WorkDir,
+        output: &Output,
+        entry: NewEntry<'_>,
+    ) -> Result<CachedOutput, CacheError> {
+        let (files, output_hash) = seal_dir(work.path(), output)?;
+        let meta = EntryMeta {
+            format: ENTRY_FORMAT,
+            key: key.clone(),
+            node_id: entry.node_id.to_owned(),
+            kind: entry.kind.to_owned(),
+            inputs: entry.inputs.clone(),
+            resolved: entry.resolved.clone(),
+            created_unix: now_unix(),
+            wall_seconds: entry.wall_seconds,
+            output_hash: output_hash.clone(),
+        };
+        let record = OutputRecord {
+            value: output.value.clone(),
+            files: files.clone(),
+            output_hash: output_hash.clone(),
+        };
+        let wp = work.path().to_path_buf();
+        write_synced(
+            &wp.join(META_JSON),
+            &serde_json::to_vec_pretty(&meta).expect("meta serialises"),
+        )?;
+        // output.json is written last: its presence marks a complete entry
+        // even on filesystems where the directory rename were not atomic.
+        write_synced(
+            &wp.join(OUTPUT_JSON),
+            &serde_json::to_vec_pretty(&record).expect("output serialises"),
+        )?;
+        fsync_dir(&wp)?;
+
+        let target = self.entry_dir(key);
+        let shard = target.parent().expect("entry dir has a shard parent");
+        fs::create_dir_all(shard).map_err(io_err(shard))?;
+        match fs::rename(&wp, &target) {
+            Ok(()) => {
+                // Disarm the drop guard: the directory now is the entry.
+                let mut work = work;
+                work.path = PathBuf::new();
+                fsync_dir(shard)?;
+                Ok(CachedOutput {
+                    key: key.clone(),
+                    value: output.value.clone(),
+                    files,
+                    dir: target,
+                    output_hash,
+                    meta,
+                })
+            }
+            Err(e) => {
+                // Renaming a directory onto a non-empty one fails (ENOTEMPTY /
+                // EEXIST): someone else committed this key first. Keep theirs.
+                drop(work);
+                match self.get(key)? {
+                    Some(theirs) => Ok(theirs),
+                    None => Err(io_err(&target)(e)),
+                }
+            }
+        }
+    }
+
+    /// Takes the cache's exclusive lock (`<root>/lock`). If another process
+    /// holds it: with `wait`, calls `on_wait` with a message saying so and
+    /// blocks until it is free; without, fails with [`CacheError::Locked`].
+    /// Once held, stale `tmp/` directories from killed runs are removed.
+    pub fn lock_exclusive(
+        &self,
+        wait: bool,
+        on_wait: impl Fn(&str),
+    ) -> Result<CacheLock, CacheError> {
+        let path = self.root.join("lock");
+        let file = OpenOptions::new()
+            .create(true)
+            .truncate(false)
+            .read(true)
+            .write(true)
+            .open(&path)
+            .map_err(io_err(&path))?;
+        match file.try_lock() {
+            Ok(()) => {}
+            Err(fs::TryLockError::WouldBlock) => {
+                if !wait {
+                    return Err(CacheError::Locked { path });
+                }
+                on_wait(&format!(
+                    "another demflow run holds the cache {} (lock file {}); waiting for it to finish",
+                    self.root.display(),
+                    path.display()
+                ));
+                file.lock().map_err(io_err(&path))?;
+            }
+            Err(fs::TryLockError::Error(e)) => return Err(io_err(&path)(e)),
+        }
+        let lock = CacheLock { file, path };
+        self.clean_tmp(&lock)?;
+        Ok(lock)
+    }
+
+    /// Removes everything in `tmp/` (left by killed runs). Requires the
+    /// exclusive lock, since a live writer builds its entries there.
+    pub fn clean_tmp(&self, _lock: &CacheLock) -> Result<usize, CacheError> {
+        let tmp = self.root.join("tmp");
+        let mut n = 0;
+        for e in fs::read_dir(&tmp).map_err(io_err(&tmp))? {
+            let e = e.map_err(io_err(&tmp))?;
+            let p = e.path();
+            let r = if e.file_type().map(|t| t.is_dir()).unwrap_or(false) {
+                fs::remove_dir_all(&p)
+            } else {
+                fs::remove_file(&p)
+            };
+            r.map_err(io_err(&p))?;
+            n += 1;
+        }
+        Ok(n)
+    }
+
+    fn manifest_path(&self, namespace: &str, id: &str) -> Result<PathBuf, CacheError> {
+        check_namespace(namespace)?;
+        Ok(self
+            .root
+            .join("manifests")
+            .join(namespace)
+            .join(format!("{}.json", blake3::hash(id.as_bytes()).to_hex())))
+    }
+
+    /// The manifest recorded for node `id` in `namespace`, if any.
+    pub fn read_manifest(&self, namespace: &str, id: &str) -> Result<Option<Manifest>, CacheError> {
+        let path = self.manifest_path(namespace, id)?;
+        let m: Option<Manifest> = read_json(&path)?;
+        // A blake3 collision of two ids is not a practical concern, but a
+        // mismatching id would make reasons nonsense, so ignore it.
+        Ok(m.filter(|m| m.node_id == id))
+    }
+
+    /// Atomically replaces the manifest of `m.node_id` in `namespace`.
+    pub fn write_manifest(&self, namespace: &str, m: &Manifest) -> Result<(), CacheError> {
+        let path = self.manifest_path(namespace, &m.node_id)?;
+        let dir = path.parent().expect("manifest has a parent");
+        fs::create_dir_all(dir).map_err(io_err(dir))?;
+        let tmp = self
+            .root
+            .join("tmp")
+            .join(format!("manifest-{}", unique_name()));
+        write_synced(
+            &tmp,
+            &serde_json::to_vec_pretty(m).expect("manifest serialises"),
+        )?;
+        fs::rename(&tmp, &path).map_err(io_err(&path))?;
+        fsync_dir(dir)
+    }
+
+    /// Keys of every complete entry, sorted.
+    pub fn keys(&self) -> Result<Vec<Key>, CacheError> {
+        let objects = self.root.join("objects");
+        let mut keys = Vec::new();
+        for shard in fs::read_dir(&objects).map_err(io_err(&objects))? {
+            let shard = shard.map_err(io_err(&objects))?;
+            if !shard.file_type().map(|t| t.is_dir()).unwrap_or(false) {
+                continue;
+            }
+            let sp = shard.path();
+            for e in fs::read_dir(&sp).map_err(io_err(&sp))? {
+                let e = e.map_err(io_err(&sp))?;
+                if let Ok(k) = Key::parse(&e.file_name().to_string_lossy()) {
+                    keys.push(k);
+                }
+            }
+        }
+        keys.sort();
+        Ok(keys)
+    }
+
+    /// Removes entries whose keys are not in `live`, taking the exclusive
+    /// lock without waiting (fails with [`CacheError::Locked`] while a run
+    /// holds it). A dry run only lists and needs no lock.
+    pub fn gc(&self, live: &HashSet<Key>, dry_run: bool) -> Result<GcReport, CacheError> {
+        if dry_run {
+            return self.gc_inner(live, None);
+        }
+        let lock = self.lock_exclusive(false, |_| {})?;
+        self.gc_inner(live, Some(&lock))
+    }
+
+    /// [`Cache::gc`] for a caller that already holds the lock.
+    pub fn gc_locked(
+        &self,
+        lock: &CacheLock,
+        live: &HashSet<Key>,
+        dry_run: bool,
+    ) -> Result<GcReport, CacheError> {
+        self.gc_inner(live, if dry_run { None } else { Some(lock) })
+    }
+
+    fn gc_inner(
+        &self,
+        live: &HashSet<Key>,
+        lock: Option<&CacheLock>,
+    ) -> Result<GcReport, CacheError> {
+        let mut report = GcReport {
+            dry_run: lock.is_none(),
+            removed: Vec::new(),
+            kept: 0,
+            bytes: 0,
+        };
+        for key in self.keys()? {
+            if live.contains(&key) {
+                report.kept += 1;
+                continue;
+            }
+            let dir = self.entry_dir(&key);
+            let meta: Option<EntryMeta> = read_json(&dir.join(META_JSON)).ok().flatten();
+            let bytes = dir_size(&dir);
+            if lock.is_some() {
+                // Rename out of objects/ first so the entry disappears
+                // atomically; a gc killed mid-delete leaves only tmp debris.
+                let grave = self.root.join("tmp").join(format!("gc-{}", unique_name()));
+                fs::rename(&dir, &grave).map_err(io_err(&dir))?;
+                fs::remove_dir_all(&grave).map_err(io_err(&grave))?;
+            }
+            report.bytes += bytes;
+            report.removed.push(GcEntry {
+                key,
+                node_id: meta.as_ref().map(|m| m.node_id.clone()),
+                kind: meta.map(|m| m.kind),
+                bytes,
+            });
+        }
+        Ok(report)
+    }
+}
+
+/// Validates a manifest namespace (used as a directory name).
+pub fn check_namespace(namespace: &str) -> Result<(), CacheError> {
+    let ok = !namespace.is_empty()
+        && !namespace.starts_with('.')
+        && namespace
+            .bytes()
+            .all(|b| b.is_ascii_alphanumeric() || b == b'.' || b == b'_' || b == b'-');
+    if ok {
+        Ok(())
+    } else {
+        Err(CacheError::InvalidNamespace {
+            namespace: namespace.to_owned(),
+        })
+    }
+}
+
+/// Validates and fsyncs the listed files in `dir`, removes everything else,
+/// and returns the sorted file list and the output hash.
+pub(crate) fn seal_dir(dir: &Path, output: &Output) -> Result<(Vec<String>, String), CacheError> {
+    let mut names = BTreeSet::new();
+    for name in &output.files {
+        check_file_name(name)?;
+        names.insert(name.clone());
+    }
+    let mut hashed = Vec::with_capacity(names.len());
+    for name in &names {
+        let p = dir.join(name);
+        let md = fs::symlink_metadata(&p).map_err(|e| CacheError::BadOutputFile {
+            name: name.clone(),
+            message: format!("not found in the work directory {} ({e})", dir.display()),
+        })?;
+        if !md.is_file() {
+            return Err(CacheError::BadOutputFile {
+                name: name.clone(),
+                message: "not a regular file".into(),
+            });
+        }
+        File::open(&p)
+            .and_then(|f| f.sync_all())
+            .map_err(io_err(&p))?;
+        hashed.push((name.clone(), key::file_hash(&p).map_err(io_err(&p))?));
+    }
+    prune_unlisted(dir, "", &names)?;
+    let h = key::output_hash(&output.value, &hashed)?;
+    Ok((names.into_iter().collect(), h))
+}

@@ -1,0 +1,162 @@
+//! The interface between the generic executor and whatever computes nodes.
+
+use std::collections::BTreeMap;
+use std::fmt;
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+use serde_json::Value;
+
+use crate::cache::CachedOutput;
+use crate::graph::{NodeId, NodeSpec};
+
+/// What an evaluator computed for one node.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Output {
+    /// The node's JSON result (what downstream nodes read).
+    pub value: Value,
+    /// Files the evaluator wrote into [`EvalContext::work_dir`], as paths
+    /// relative to it (`/`-separated, no `..`, not `output.json` or
+    /// `meta.json`). Anything else left in the work dir is discarded.
+    pub files: Vec<String>,
+}
+
+impl Output {
+    /// An output with a value and no files.
+    pub fn value(value: Value) -> Output {
+        Output {
+            value,
+            files: Vec::new(),
+        }
+    }
+}
+
+/// A progress report from a running evaluation.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ProgressEvent {
+    /// Fraction done in `[0, 1]`, if known.
+    pub fraction: Option<f64>,
+    /// Short free text ("step 1200/5000", "settling").
+    pub message: String,
+}
+
+/// Everything an evaluation may use besides its inputs.
+pub struct EvalContext<'a> {
+    /// Id of the node being evaluated.
+    pub node_id: &'a str,
+    /// A fresh, empty directory for the node's files. During `run` it lies
+    /// inside the cache's `tmp/` and becomes the entry directory on commit;
+    /// during `plan` it is a scratch directory that is deleted afterwards.
+    pub work_dir: &'a Path,
+    /// Progress sink (forwarded to the run's observer).
+    pub progress: &'a (dyn Fn(ProgressEvent) + Sync),
+    /// True when called from `plan` (the result is not committed).
+    pub planning: bool,
+}
+
+impl EvalContext<'_> {
+    /// Reports progress.
+    pub fn report(&self, fraction: Option<f64>, message: impl Into<String>) {
+        (self.progress)(ProgressEvent {
+            fraction,
+            message: message.into(),
+        });
+    }
+}
+
+/// An evaluator's error. The executor adds the node id and a summary of its
+/// resolved inputs, so the message only needs to say what went wrong.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct NodeError {
+    /// What went wrong, e.g. "no row in results.csv for rig split_pipe at ed_c=75000".
+    pub message: String,
+    /// Optional further lines (causes, hints).
+    pub details: Vec<String>,
+}
+
+impl NodeError {
+    /// An error with a message and no details.
+    pub fn new(message: impl Into<String>) -> NodeError {
+        NodeError {
+            message: message.into(),
+            details: Vec::new(),
+        }
+    }
+
+    /// Adds a detail line.
+    pub fn with_detail(mut self, detail: impl Into<String>) -> NodeError {
+        self.details.push(detail.into());
+        self
+    }
+}
+
+impl fmt::Display for NodeError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(&self.message)?;
+        for d in &self.details {
+            write!(f, "\n  {d}")?;
+        }
+        Ok(())
+    }
+}
+
+impl std::error::Error for NodeError {}
+
+impl From<String> for NodeError {
+    fn from(message: String) -> NodeError {
+        NodeError::new(message)
+    }
+}
+
+impl From<&str> for NodeError {
+    fn from(message: &str) -> NodeError {
+        NodeError::new(message)
+    }
+}
+
+/// Computes nodes. Implemented by the application (the CLI crate); the core
+/// only calls it.
+pub trait Evaluator: Sync {
+    /// Derives the node's key-determining inputs from its upstream outputs
+    /// (e.g. the parameter values a simulation uses, picked out of fit
+    /// outputs). The key is `hash(kind, inputs, resolved)`, so a refit that
+    /// produces the same value does not invalidate anything downstream.
+    ///
+    /// Default: one component per dependency, `upstream:<id>` = the output
+    /// hash of that dependency.
+    fn resolve(
+        &self,
+        node: &NodeSpec,
+        upstream: &BTreeMap<NodeId, &CachedOutput>,
+    ) -> Result<BTreeMap<String, Value>, NodeError> {
+        Ok(default_resolve(node, upstream))
+    }
+
+    /// Computes the node. Files go into `ctx.work_dir`; return their names.
+    fn evaluate(
+        &self,
+        node: &NodeSpec,
+        resolved: &BTreeMap<String, Value>,
+        upstream: &BTreeMap<NodeId, &CachedOutput>,
+        ctx: &EvalContext,
+    ) -> Result<Output, NodeError>;
+}
+
+/// The default [`Evaluator::resolve`]: `upstream:<id>` = output hash of
+/// each dependency.
+pub fn default_resolve(
+    node: &NodeSpec,
+    upstream: &BTreeMap<NodeId, &CachedOutput>,
+) -> BTreeMap<String, Value> {
+    node.deps
+        .iter()
+        .filter_map(|d| {
+            upstream.get(d).map(|o| {
+                (
+                    format!("upstream:{d}"),
+                    Value::String(o.output_hash.clone()),
+                )
+            })
+        })
+        .collect()
+}
