@@ -64,6 +64,22 @@ pub enum FitError {
         /// Upper end.
         hi: f64,
     },
+    /// The solve range reaches beyond the fitted design range.
+    #[error(
+        "solve range [{lo}, {hi}] reaches beyond the design range [{x_min}, {x_max}] that the fit \
+         was made on; a fit is valid only between its design points: solve inside the design \
+         range or add design points that cover the range"
+    )]
+    RangeBeyondDesign {
+        /// Lower end of the requested range.
+        lo: f64,
+        /// Upper end of the requested range.
+        hi: f64,
+        /// Smallest design value.
+        x_min: f64,
+        /// Largest design value.
+        x_max: f64,
+    },
     /// The target response is not produced by any x in the design range.
     #[error(
         "target {target} lies outside the response range [{response_min}, {response_max}] \
