@@ -1,0 +1,246 @@
+//! Executor: parallelism, failures, keep-going, resume, observer events.
+
+mod common;
+
+use std::sync::Mutex;
+
+use common::*;
+use demflow_core::*;
+use serde_json::json;
+
+fn diamond() -> Graph {
+    Graph::new(vec![
+        node("a", "cat", Cost::Cheap, &[], json!("a")),
+        node("b", "cat", Cost::Expensive, &["a"], json!("b")),
+        node("c", "cat", Cost::Expensive, &["a"], json!("c")),
+        node("d", "cat", Cost::Cheap, &["b", "c"], json!("d")),
+    ])
+    .unwrap()
+}
+
+#[test]
+fn diamond_runs_in_parallel_once() {
+    let dir = tempfile::tempdir().unwrap();
+    let cache = Cache::open(dir.path()).unwrap();
+    let toy = Toy::new();
+    // b and c become ready together; with 2 jobs they must overlap while
+    // each sleeps 300 ms (the other is started as soon as a finishes).
+    toy.set_delay("b", 300);
+    toy.set_delay("c", 300);
+    let events = Mutex::new(Vec::new());
+    let obs = |e: RunEvent| events.lock().unwrap().push(e);
+    let opts = RunOptions {
+        jobs: 2,
+        keep_going: false,
+        namespace: "t".into(),
+        wait_for_lock: false,
+    };
+    let r = run(&diamond(), &toy, &cache, &[], &opts, &obs).unwrap();
+    assert!(r.success(), "{r:?}");
+    assert_eq!(ids(&r.ran), ["a", "b", "c", "d"]);
+    assert_eq!(
+        toy.peak.load(std::sync::atomic::Ordering::SeqCst),
+        2,
+        "b and c overlapped"
+    );
+    assert_eq!(r.outputs["d"].value, json!({"out": "|a|b,|a|c|d"}));
+    let events = events.into_inner().unwrap();
+    let started = events
+        .iter()
+        .filter(|e| matches!(e, RunEvent::NodeStarted { .. }))
+        .count();
+    let finished = events
+        .iter()
+        .filter(|e| matches!(e, RunEvent::NodeFinished { .. }))
+        .count();
+    assert_eq!((started, finished), (4, 4));
+    assert!(
+        events
+            .iter()
+            .any(|e| matches!(e, RunEvent::Progress { id, .. } if id == "b"))
+    );
+    // d finished last and only after both b and c.
+    let pos = |want: &str| {
+        events
+            .iter()
+            .position(|e| matches!(e, RunEvent::NodeFinished { id, .. } if id == want))
+            .unwrap()
+    };
+    let start_d = events
+        .iter()
+        .position(|e| matches!(e, RunEvent::NodeStarted { id, .. } if id == "d"))
+        .unwrap();
+    assert!(pos("b") < start_d && pos("c") < start_d);
+
+    // Second run: all cached, nothing evaluated again.
+    let r = run(&diamond(), &toy, &cache, &[], &opts, &NoopObserver).unwrap();
+    assert!(r.ran.is_empty());
+    assert_eq!(ids(&r.cached), ["a", "b", "c", "d"]);
+    for id in ["a", "b", "c", "d"] {
+        assert_eq!(toy.runs(id), 1, "{id}");
+    }
+    // Committed entries hold their files and provenance.
+    let d = &r.outputs["d"];
+    assert_eq!(d.meta.node_id, "d");
+    assert!(d.dir.starts_with(dir.path().join("objects")));
+}
+
+/// a → fail → after; a → x → y (independent branch declared after the failure).
+fn with_failure() -> Graph {
+    Graph::new(vec![
+        node("a", "cat", Cost::Cheap, &[], json!("a")),
+        node("fail", "cat", Cost::Expensive, &["a"], json!(7)),
+        node("after", "cat", Cost::Cheap, &["fail"], json!("z")),
+        node("after2", "cat", Cost::Cheap, &["after"], json!("z")),
+        node("x", "cat", Cost::Expensive, &["a"], json!("x")),
+        node("y", "cat", Cost::Cheap, &["x"], json!("y")),
+    ])
+    .unwrap()
+}
+
+#[test]
+fn failure_stops_without_keep_going_and_resumes() {
+    let dir = tempfile::tempdir().unwrap();
+    let cache = Cache::open(dir.path()).unwrap();
+    let toy = Toy::new();
+    toy.set_fail("fail", true);
+    let r = run_all(&with_failure(), &toy, &cache, 1, false);
+    assert!(!r.success());
+    assert_eq!(ids(&r.ran), ["a"]);
+    assert_eq!(r.failed.len(), 1);
+    let (id, msg) = &r.failed[0];
+    assert_eq!(id, "fail");
+    // Which node, with what inputs, and why.
+    assert!(
+        msg.contains("node `fail` (cat) failed: toy failure in fail"),
+        "{msg}"
+    );
+    assert!(msg.contains("because the test said so"), "{msg}");
+    assert!(
+        msg.contains("inputs: v=7") && msg.contains("resolved: upstream:a="),
+        "{msg}"
+    );
+    assert_eq!(ids(&r.skipped), ["after", "after2"]);
+    assert_eq!(ids(&r.not_started), ["x", "y"]);
+
+    // Resume: the finished node is reused, the rest runs once.
+    toy.set_fail("fail", false);
+    let r = run_all(&with_failure(), &toy, &cache, 1, false);
+    assert!(r.success(), "{r:?}");
+    assert_eq!(ids(&r.cached), ["a"]);
+    assert_eq!(ids(&r.ran), ["fail", "after", "after2", "x", "y"]);
+    assert_eq!(toy.runs("a"), 1);
+    assert_eq!(toy.runs("fail"), 2, "one failed attempt, one success");
+}
+
+#[test]
+fn keep_going_runs_everything_independent() {
+    let dir = tempfile::tempdir().unwrap();
+    let cache = Cache::open(dir.path()).unwrap();
+    let toy = Toy::new();
+    toy.set_fail("fail", true);
+    let r = run_all(&with_failure(), &toy, &cache, 2, true);
+    assert_eq!(ids(&r.ran), ["a", "x", "y"]);
+    assert_eq!(
+        r.failed.iter().map(|f| f.0.as_str()).collect::<Vec<_>>(),
+        ["fail"]
+    );
+    assert_eq!(ids(&r.skipped), ["after", "after2"]);
+    assert!(r.not_started.is_empty());
+    // The independent branch is committed: a plan now only wants the failed part.
+    toy.set_fail("fail", false);
+    let p = plan(&with_failure(), &toy, &cache, &[], "t").unwrap();
+    let want: Vec<&str> = p.will_run().map(|n| n.id.as_str()).collect();
+    assert_eq!(want, ["fail", "after", "after2"]);
+}
+
+#[test]
+fn panicking_evaluator_is_a_node_failure() {
+    let dir = tempfile::tempdir().unwrap();
+    let cache = Cache::open(dir.path()).unwrap();
+    let toy = Toy::new();
+    toy.panic_on.lock().unwrap().insert("b".into());
+    let r = run_all(&diamond(), &toy, &cache, 2, true);
+    assert_eq!(r.failed.len(), 1);
+    assert!(
+        r.failed[0].1.contains("evaluator panicked: toy panic in b"),
+        "{}",
+        r.failed[0].1
+    );
+    assert_eq!(ids(&r.skipped), ["d"]);
+    assert_eq!(ids(&r.ran), ["a", "c"]);
+}
+
+#[test]
+fn targets_select_upstream_closure() {
+    let dir = tempfile::tempdir().unwrap();
+    let cache = Cache::open(dir.path()).unwrap();
+    let toy = Toy::new();
+    let opts = RunOptions {
+        namespace: "t".into(),
+        ..RunOptions::default()
+    };
+    let r = run(
+        &diamond(),
+        &toy,
+        &cache,
+        &["b".into()],
+        &opts,
+        &NoopObserver,
+    )
+    .unwrap();
+    assert_eq!(ids(&r.ran), ["a", "b"]);
+    let err = run(
+        &diamond(),
+        &toy,
+        &cache,
+        &["zz".into()],
+        &opts,
+        &NoopObserver,
+    )
+    .unwrap_err();
+    assert_eq!(err.to_string(), "unknown target `zz`");
+}
+
+#[test]
+fn bad_output_file_fails_the_node() {
+    struct Liar;
+    impl Evaluator for Liar {
+        fn evaluate(
+            &self,
+            _node: &NodeSpec,
+            _resolved: &std::collections::BTreeMap<String, serde_json::Value>,
+            _upstream: &std::collections::BTreeMap<NodeId, &CachedOutput>,
+            _ctx: &EvalContext,
+        ) -> Result<Output, NodeError> {
+            Ok(Output {
+                value: json!(1),
+                files: vec!["missing.csv".into()],
+            })
+        }
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let cache = Cache::open(dir.path()).unwrap();
+    let g = Graph::new(vec![node("a", "cat", Cost::Expensive, &[], json!(1))]).unwrap();
+    let r = run(
+        &g,
+        &Liar,
+        &cache,
+        &[],
+        &RunOptions::default(),
+        &NoopObserver,
+    )
+    .unwrap();
+    assert_eq!(r.failed.len(), 1);
+    assert!(
+        r.failed[0].1.contains("missing.csv") && r.failed[0].1.contains("not found"),
+        "{}",
+        r.failed[0].1
+    );
+    assert!(cache.keys().unwrap().is_empty());
+    assert_eq!(
+        std::fs::read_dir(dir.path().join("tmp")).unwrap().count(),
+        0,
+        "work dir removed"
+    );
+}
