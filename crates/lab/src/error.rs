@@ -31,16 +31,6 @@ pub enum LabError {
         source: std::io::Error,
     },
 
-    /// The CSV reader itself failed (e.g. an unterminated quote).
-    #[error("{path}: not a readable CSV file: {source}")]
-    Csv {
-        /// The resolved path.
-        path: PathBuf,
-        /// The CSV parser's error, which carries the byte/line position.
-        #[source]
-        source: csv::Error,
-    },
-
     /// A required column is absent from the header row.
     #[error("{path}: missing column `{column}` (columns present: {})", present.join(", "))]
     MissingColumn {

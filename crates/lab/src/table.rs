@@ -31,6 +31,19 @@ pub(crate) fn resolve(base_dir: &Path, rel: &Path) -> PathBuf {
     base_dir.join(rel)
 }
 
+/// The csv reader only fails on input that is not UTF-8 (already excluded
+/// by reading the file as a string) or on I/O; report whatever remains as a
+/// malformed row at the position the reader gives.
+fn csv_error(path: &Path, e: csv::Error) -> LabError {
+    LabError::MalformedRow {
+        path: path.to_path_buf(),
+        line: e.position().map_or(0, |p| p.line()),
+        column: "(row)".into(),
+        text: String::new(),
+        expected: format!("a well-formed CSV record ({e})"),
+    }
+}
+
 impl Table {
     /// Read `rel` (relative to `base_dir`). A file with a header and no rows
     /// is an error: every test needs at least one measurement.
@@ -55,20 +68,24 @@ impl Table {
             .from_reader(text.as_bytes());
         let headers: Vec<String> = reader
             .headers()
-            .map_err(|source| LabError::Csv {
-                path: path.clone(),
-                source,
-            })?
+            .map_err(|e| csv_error(&path, e))?
             .iter()
             .map(str::to_owned)
             .collect();
         let mut rows = Vec::new();
         for rec in reader.records() {
-            let rec = rec.map_err(|source| LabError::Csv {
-                path: path.clone(),
-                source,
-            })?;
-            let line = rec.position().map_or(0, |p| p.line());
+            let rec = rec.map_err(|e| csv_error(&path, e))?;
+            // The csv reader's position of a record that follows blank lines
+            // points at the first blank line, so skip line breaks from there
+            // and count newlines up to the record's first byte.
+            let line = rec.position().map_or(0, |p| {
+                let bytes = text.as_bytes();
+                let mut start = (p.byte() as usize).min(bytes.len());
+                while start < bytes.len() && (bytes[start] == b'\n' || bytes[start] == b'\r') {
+                    start += 1;
+                }
+                1 + bytes[..start].iter().filter(|&&b| b == b'\n').count() as u64
+            });
             if rec.len() != headers.len() {
                 return Err(LabError::MalformedRow {
                     path,
