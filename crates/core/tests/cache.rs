@@ -1,0 +1,458 @@
+//! Cache atomicity, concurrent writers, the lock (threads and processes),
+//! SIGKILL in the middle of a run, and gc.
+
+mod common;
+
+use std::collections::{BTreeMap, HashSet};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::{Arc, Barrier, Mutex};
+use std::time::{Duration, Instant};
+
+use common::*;
+use demflow_core::*;
+use serde_json::json;
+
+const CHILD_ENV: &str = "DEMFLOW_CORE_TEST_CHILD";
+
+fn key_of(s: &str) -> Key {
+    let mut m = BTreeMap::new();
+    m.insert("s".to_string(), json!(s));
+    node_key("k", &m, &BTreeMap::new()).unwrap()
+}
+
+fn put_text(cache: &Cache, key: &Key, text: &str) -> CachedOutput {
+    let work = cache.new_work_dir().unwrap();
+    std::fs::write(work.path().join("f.txt"), text).unwrap();
+    let inputs = BTreeMap::new();
+    let entry = NewEntry {
+        node_id: "n",
+        kind: "k",
+        inputs: &inputs,
+        resolved: &inputs,
+        wall_seconds: 0.0,
+    };
+    cache
+        .put(
+            key,
+            work,
+            &Output {
+                value: json!({"text": text}),
+                files: vec!["f.txt".into()],
+            },
+            entry,
+        )
+        .unwrap()
+}
+
+fn tmp_count(root: &Path) -> usize {
+    std::fs::read_dir(root.join("tmp")).unwrap().count()
+}
+
+#[test]
+fn put_get_and_crash_leftovers() {
+    let dir = tempfile::tempdir().unwrap();
+    let cache = Cache::open(dir.path()).unwrap();
+    let k = key_of("a");
+    assert!(cache.get(&k).unwrap().is_none());
+    let put = put_text(&cache, &k, "hello");
+    let got = cache.get(&k).unwrap().unwrap();
+    assert_eq!(got, put);
+    assert_eq!(std::fs::read_to_string(got.file("f.txt")).unwrap(), "hello");
+    assert_eq!(
+        got.dir,
+        dir.path()
+            .join("objects")
+            .join(&k.as_str()[..2])
+            .join(k.as_str())
+    );
+    assert_eq!(tmp_count(dir.path()), 0);
+
+    // Simulate a run killed while building an entry: a half-written work
+    // dir (files, meta.json, no output.json) and a finished-but-not-renamed one.
+    let k2 = key_of("b");
+    let half = dir.path().join("tmp").join("12345-1-0");
+    std::fs::create_dir_all(&half).unwrap();
+    std::fs::write(half.join("f.txt"), "partial").unwrap();
+    std::fs::write(half.join("meta.json"), "{\"trunc").unwrap();
+    let whole = cache.new_work_dir().unwrap();
+    std::fs::write(whole.path().join("f.txt"), "x").unwrap();
+    std::fs::write(whole.path().join("output.json"), "{}").unwrap();
+    std::mem::forget(whole); // as if the process died: no drop guard ran
+
+    let reopened = Cache::open(dir.path()).unwrap();
+    assert!(
+        reopened.get(&k2).unwrap().is_none(),
+        "no partial entry is visible"
+    );
+    assert_eq!(reopened.keys().unwrap(), vec![k.clone()]);
+    assert_eq!(tmp_count(dir.path()), 2);
+    let lock = reopened.lock_exclusive(false, |_| {}).unwrap();
+    assert_eq!(
+        tmp_count(dir.path()),
+        0,
+        "stale tmp dirs cleaned at the exclusive lock"
+    );
+    drop(lock);
+    assert!(
+        reopened.get(&k).unwrap().is_some(),
+        "complete entries survive the cleaning"
+    );
+}
+
+#[test]
+fn reserved_and_escaping_file_names_are_rejected() {
+    let dir = tempfile::tempdir().unwrap();
+    let cache = Cache::open(dir.path()).unwrap();
+    let inputs = BTreeMap::new();
+    for bad in [
+        "output.json",
+        "meta.json",
+        "../x",
+        "/etc/passwd",
+        "a/../b",
+        "",
+    ] {
+        let work = cache.new_work_dir().unwrap();
+        let entry = NewEntry {
+            node_id: "n",
+            kind: "k",
+            inputs: &inputs,
+            resolved: &inputs,
+            wall_seconds: 0.0,
+        };
+        let err = cache
+            .put(
+                &key_of(bad),
+                work,
+                &Output {
+                    value: json!(1),
+                    files: vec![bad.into()],
+                },
+                entry,
+            )
+            .unwrap_err();
+        assert!(
+            matches!(err, CacheError::BadOutputFile { .. }),
+            "{bad}: {err}"
+        );
+    }
+    assert!(cache.keys().unwrap().is_empty());
+    assert_eq!(tmp_count(dir.path()), 0, "rejected work dirs are removed");
+    // Nested names are fine.
+    let work = cache.new_work_dir().unwrap();
+    std::fs::create_dir_all(work.path().join("frames")).unwrap();
+    std::fs::write(work.path().join("frames/0001.csv"), "1").unwrap();
+    let entry = NewEntry {
+        node_id: "n",
+        kind: "k",
+        inputs: &inputs,
+        resolved: &inputs,
+        wall_seconds: 0.0,
+    };
+    let o = cache
+        .put(
+            &key_of("nested"),
+            work,
+            &Output {
+                value: json!(1),
+                files: vec!["frames/0001.csv".into()],
+            },
+            entry,
+        )
+        .unwrap();
+    assert_eq!(
+        std::fs::read_to_string(o.file("frames/0001.csv")).unwrap(),
+        "1"
+    );
+}
+
+#[test]
+fn two_threads_putting_the_same_key() {
+    let dir = tempfile::tempdir().unwrap();
+    let cache = Cache::open(dir.path()).unwrap();
+    for round in 0..20 {
+        let k = key_of(&format!("race{round}"));
+        let barrier = Arc::new(Barrier::new(2));
+        let results: Vec<CachedOutput> = std::thread::scope(|s| {
+            let hs: Vec<_> = ["one", "two"]
+                .into_iter()
+                .map(|text| {
+                    let (cache, k, barrier) = (&cache, &k, barrier.clone());
+                    s.spawn(move || {
+                        barrier.wait();
+                        put_text(cache, k, text)
+                    })
+                })
+                .collect();
+            hs.into_iter().map(|h| h.join().unwrap()).collect()
+        });
+        // Whoever renamed first wins; the other gets the winner's entry back.
+        let on_disk = cache.get(&k).unwrap().unwrap();
+        assert_eq!(results[0], on_disk, "round {round}");
+        assert_eq!(results[1], on_disk, "round {round}");
+        let text = std::fs::read_to_string(on_disk.file("f.txt")).unwrap();
+        assert_eq!(
+            on_disk.value,
+            json!({ "text": text }),
+            "value and files come from the same writer"
+        );
+    }
+    assert_eq!(cache.keys().unwrap().len(), 20);
+    assert_eq!(tmp_count(dir.path()), 0, "losers' work dirs are deleted");
+}
+
+#[test]
+fn lock_contention_between_threads() {
+    let dir = tempfile::tempdir().unwrap();
+    let cache = Cache::open(dir.path()).unwrap();
+    let held = cache.lock_exclusive(false, |_| {}).unwrap();
+    let err = cache.lock_exclusive(false, |_| {}).unwrap_err();
+    assert!(matches!(err, CacheError::Locked { .. }));
+    assert!(
+        err.to_string()
+            .contains("another demflow run holds the cache"),
+        "{err}"
+    );
+
+    // run refuses clearly without waiting ...
+    let toy = Toy::new();
+    let g = Graph::new(vec![node("a", "cat", Cost::Cheap, &[], json!(1))]).unwrap();
+    let opts = RunOptions {
+        namespace: "t".into(),
+        wait_for_lock: false,
+        ..RunOptions::default()
+    };
+    let err = run(&g, &toy, &cache, &[], &opts, &NoopObserver).unwrap_err();
+    assert!(
+        err.to_string()
+            .contains("another demflow run holds the cache"),
+        "{err}"
+    );
+    assert_eq!(toy.total_runs(), 0);
+
+    // ... or waits, saying why, and proceeds once the holder lets go.
+    let waited = Mutex::new(Vec::new());
+    let opts = RunOptions {
+        wait_for_lock: true,
+        ..opts
+    };
+    std::thread::scope(|s| {
+        let h = s.spawn(|| {
+            run(&g, &toy, &cache, &[], &opts, &|e: RunEvent| {
+                if let RunEvent::WaitingForLock { message } = e {
+                    waited.lock().unwrap().push(message);
+                }
+            })
+        });
+        let t0 = Instant::now();
+        while waited.lock().unwrap().is_empty() {
+            assert!(
+                t0.elapsed() < Duration::from_secs(10),
+                "waiter never reported waiting"
+            );
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        assert_eq!(toy.total_runs(), 0, "nothing runs while the lock is held");
+        drop(held);
+        let r = h.join().unwrap().unwrap();
+        assert_eq!(ids(&r.ran), ["a"]);
+    });
+    assert!(waited.lock().unwrap()[0].contains("another demflow run holds the cache"));
+}
+
+/// Entry point for child processes spawned by the tests below; a no-op when
+/// run as a normal test.
+#[test]
+fn child_process_entry() {
+    let Ok(mode) = std::env::var(CHILD_ENV) else {
+        return;
+    };
+    let (what, root) = mode.split_once(':').unwrap();
+    let root = PathBuf::from(root);
+    let cache = Cache::open(&root).unwrap();
+    match what {
+        "hold_lock" => {
+            let _lock = cache.lock_exclusive(false, |_| {}).unwrap();
+            std::fs::write(root.join("holding"), "").unwrap();
+            let t0 = Instant::now();
+            while !root.join("release").exists() && t0.elapsed() < Duration::from_secs(30) {
+                std::thread::sleep(Duration::from_millis(10));
+            }
+        }
+        "slow_run" => {
+            let toy = Toy::new();
+            for i in 0..CHAIN {
+                toy.set_delay(&format!("n{i}"), 150);
+            }
+            run_all(&chain(), &toy, &cache, 1, false);
+        }
+        other => panic!("unknown child mode {other}"),
+    }
+}
+
+const CHAIN: usize = 8;
+
+fn chain() -> Graph {
+    let nodes = (0..CHAIN)
+        .map(|i| {
+            let prev = format!("n{}", i.wrapping_sub(1));
+            let deps: Vec<&str> = if i == 0 { vec![] } else { vec![prev.as_str()] };
+            node(&format!("n{i}"), "file", Cost::Expensive, &deps, json!(i))
+        })
+        .collect();
+    Graph::new(nodes).unwrap()
+}
+
+fn spawn_child(mode: &str, root: &Path) -> Child {
+    Command::new(std::env::current_exe().unwrap())
+        .args([
+            "--exact",
+            "child_process_entry",
+            "--nocapture",
+            "--test-threads=1",
+        ])
+        .env(CHILD_ENV, format!("{mode}:{}", root.display()))
+        .stdout(Stdio::null())
+        .spawn()
+        .unwrap()
+}
+
+fn wait_for(what: &str, mut cond: impl FnMut() -> bool) {
+    let t0 = Instant::now();
+    while !cond() {
+        assert!(
+            t0.elapsed() < Duration::from_secs(30),
+            "timed out waiting for {what}"
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+#[test]
+fn lock_contention_between_processes() {
+    let dir = tempfile::tempdir().unwrap();
+    let root = dir.path().join("cache");
+    let cache = Cache::open(&root).unwrap();
+    let mut child = spawn_child("hold_lock", &root);
+    wait_for("the child to take the lock", || {
+        root.join("holding").exists()
+    });
+    assert!(matches!(
+        cache.lock_exclusive(false, |_| {}),
+        Err(CacheError::Locked { .. })
+    ));
+    let told = Mutex::new(String::new());
+    std::thread::scope(|s| {
+        let h = s.spawn(|| cache.lock_exclusive(true, |m| *told.lock().unwrap() = m.to_owned()));
+        wait_for("the waiter to report", || !told.lock().unwrap().is_empty());
+        std::fs::write(root.join("release"), "").unwrap();
+        h.join().unwrap().unwrap();
+    });
+    assert!(
+        told.into_inner()
+            .unwrap()
+            .contains("another demflow run holds the cache")
+    );
+    assert!(child.wait().unwrap().success());
+}
+
+#[test]
+fn sigkill_mid_run_leaves_only_complete_entries_and_resumes() {
+    let dir = tempfile::tempdir().unwrap();
+    let root = dir.path().join("cache");
+    let cache = Cache::open(&root).unwrap();
+    let mut child = spawn_child("slow_run", &root);
+    wait_for("three committed nodes", || {
+        cache.keys().map(|k| k.len() >= 3).unwrap_or(false)
+    });
+    child.kill().unwrap(); // SIGKILL on Unix
+    child.wait().unwrap();
+
+    let keys = cache.keys().unwrap();
+    let done = keys.len();
+    assert!(
+        (3..CHAIN).contains(&done),
+        "killed midway: {done} of {CHAIN} committed"
+    );
+    for k in &keys {
+        let e = cache
+            .get(k)
+            .unwrap()
+            .expect("every visible entry is complete");
+        let text = std::fs::read_to_string(e.file("data.txt")).unwrap();
+        assert_eq!(e.value, json!({ "out": text }));
+        assert!(!e.dir.join("scratch.tmp").exists());
+    }
+
+    // The rerun reuses exactly the committed prefix of the chain.
+    let toy = Toy::new();
+    let r = run_all(&chain(), &toy, &cache, 2, false);
+    assert!(r.success(), "{r:?}");
+    assert_eq!(r.cached.len(), done);
+    assert_eq!(r.ran.len(), CHAIN - done);
+    for i in 0..CHAIN {
+        assert_eq!(toy.runs(&format!("n{i}")), usize::from(i >= done), "n{i}");
+    }
+    assert_eq!(tmp_count(&root), 0);
+    assert_eq!(cache.keys().unwrap().len(), CHAIN);
+}
+
+#[test]
+fn gc_removes_unreferenced_entries() {
+    let dir = tempfile::tempdir().unwrap();
+    let cache = Cache::open(dir.path()).unwrap();
+    let toy = Toy::new();
+    let g1 = Graph::new(vec![
+        node("a", "file", Cost::Cheap, &[], json!(1)),
+        node("b", "cat", Cost::Expensive, &["a"], json!(2)),
+        node("c", "cat", Cost::Expensive, &[], json!(3)),
+    ])
+    .unwrap();
+    let r1 = run_all(&g1, &toy, &cache, 1, false);
+    let mut nodes = g1.nodes().to_vec();
+    nodes[0].inputs.insert("v".into(), json!(10));
+    let g2 = Graph::new(nodes).unwrap();
+    run_all(&g2, &toy, &cache, 1, false);
+    assert_eq!(cache.keys().unwrap().len(), 5);
+
+    let live: HashSet<Key> = plan(&g2, &toy, &cache, &[], "t").unwrap().live_keys();
+    assert_eq!(live.len(), 3);
+    let dry = cache.gc(&live, true).unwrap();
+    assert!(dry.dry_run);
+    assert_eq!(dry.kept, 3);
+    let mut gone: Vec<(&str, &Key)> = dry
+        .removed
+        .iter()
+        .map(|e| (e.node_id.as_deref().unwrap(), &e.key))
+        .collect();
+    gone.sort();
+    assert_eq!(
+        gone,
+        [("a", &r1.outputs["a"].key), ("b", &r1.outputs["b"].key)]
+    );
+    assert!(
+        dry.removed.iter().all(|e| e.bytes > 0)
+            && dry.bytes == dry.removed.iter().map(|e| e.bytes).sum::<u64>()
+    );
+    assert_eq!(cache.keys().unwrap().len(), 5, "dry run removes nothing");
+
+    // Not while a run holds the lock.
+    let held = cache.lock_exclusive(false, |_| {}).unwrap();
+    assert!(matches!(
+        cache.gc(&live, false),
+        Err(CacheError::Locked { .. })
+    ));
+    drop(held);
+
+    let real = cache.gc(&live, false).unwrap();
+    assert!(!real.dry_run);
+    assert_eq!(real.removed, dry.removed);
+    let mut left = cache.keys().unwrap();
+    left.sort();
+    let mut want: Vec<Key> = live.into_iter().collect();
+    want.sort();
+    assert_eq!(left, want);
+    assert!(plan(&g2, &toy, &cache, &[], "t").unwrap().is_up_to_date());
+    assert_eq!(tmp_count(dir.path()), 0);
+}
