@@ -147,7 +147,7 @@ pub fn chi2_2_quantile(p: f64) -> f64 {
 }
 
 /// Standard normal quantile (Acklam's rational approximation refined by
-/// one Halley step with erfc; absolute error < 1e-13).
+/// one Halley step with [`erfc`]; absolute error ~1e-12).
 pub fn normal_quantile(p: f64) -> f64 {
     const A: [f64; 6] = [
         -3.969_683_028_665_376e1,
@@ -199,31 +199,40 @@ pub fn normal_quantile(p: f64) -> f64 {
         -(((((C[0] * q + C[1]) * q + C[2]) * q + C[3]) * q + C[4]) * q + C[5])
             / ((((D[0] * q + D[1]) * q + D[2]) * q + D[3]) * q + 1.0)
     };
-    // Halley refinement with the normal CDF from the t CDF at huge ν would be
-    // circular; use erfc via the incomplete gamma-free identity
-    // Φ(x) = 0.5 erfc(−x/√2) computed by a continued fraction.
+    // One Halley step on Φ(x) − p removes the ~1e-9 error of the rational fit.
     let e = 0.5 * erfc(-x / std::f64::consts::SQRT_2) - p;
     let u = e * (2.0 * std::f64::consts::PI).sqrt() * (0.5 * x * x).exp();
     x - u / (1.0 + 0.5 * x * u)
 }
 
-/// Complementary error function (W. J. Cody's rational approximations via
-/// the Numerical Recipes `erfcc` Chebyshev fit; relative error < 1.2e-7,
-/// enough for one Halley step to reach ~1e-13 in the quantile).
+/// Complementary error function: Taylor series of erf below 3 (terms
+/// peak near 1e3, so ~13 significant digits survive the cancellation), and
+/// the Laplace continued fraction above (which converges fast there).
 pub fn erfc(x: f64) -> f64 {
-    let z = x.abs();
-    let t = 1.0 / (1.0 + 0.5 * z);
-    let ans = t
-        * (-z * z - 1.265_512_23
-            + t * (1.000_023_68
-                + t * (0.374_091_96
-                    + t * (0.096_784_18
-                        + t * (-0.186_288_06
-                            + t * (0.278_868_07
-                                + t * (-1.135_203_98
-                                    + t * (1.488_515_87 + t * (-0.822_152_23 + t * 0.170_872_77)))))))))
-            .exp();
-    if x >= 0.0 { ans } else { 2.0 - ans }
+    if x < 0.0 {
+        return 2.0 - erfc(-x);
+    }
+    if x < 3.0 {
+        // erf(x) = 2/√π Σ (−1)ⁿ x^(2n+1) / (n! (2n+1))
+        let x2 = x * x;
+        let mut term = x;
+        let mut sum = x;
+        for n in 1..200 {
+            term *= -x2 / n as f64;
+            let t = term / (2 * n + 1) as f64;
+            sum += t;
+            if t.abs() < 1e-17 * sum.abs() {
+                break;
+            }
+        }
+        return 1.0 - sum * 2.0 / std::f64::consts::PI.sqrt();
+    }
+    // erfc(x) = e^(−x²)/√π · 1/(x + (1/2)/(x + 1/(x + (3/2)/(x + …)))), evaluated bottom-up.
+    let mut f = x;
+    for k in (1..=60).rev() {
+        f = x + (k as f64 * 0.5) / f;
+    }
+    (-x * x).exp() / (std::f64::consts::PI.sqrt() * f)
 }
 
 /// Standard normal CDF.

@@ -1,0 +1,127 @@
+//! Inverse solves of 1-D fits and the two-surface pair solve.
+
+use demflow_fit::{FitError, central_composite, fit_polynomial, fit_surface2, solve_inverse, solve_pair};
+
+fn line() -> demflow_fit::PolyFit {
+    let x = [0.0, 1.0, 2.0, 3.0, 4.0];
+    let y: Vec<f64> = x.iter().map(|x| 1.0 + 2.0 * x).collect();
+    fit_polynomial(&x, &y, 1).unwrap()
+}
+
+fn parabola() -> demflow_fit::PolyFit {
+    // y = (x − 2)² sampled on 0..5.
+    let x = [0.0, 1.0, 2.0, 3.0, 4.0, 5.0];
+    let y: Vec<f64> = x.iter().map(|x| (x - 2.0) * (x - 2.0)).collect();
+    fit_polynomial(&x, &y, 2).unwrap()
+}
+
+#[test]
+fn linear_inverse_inside_range() {
+    let s = solve_inverse(&line(), 5.0, 0.0, 4.0).unwrap();
+    assert!((s.x - 2.0).abs() < 1e-12, "{}", s.x);
+    assert!((s.slope - 2.0).abs() < 1e-12);
+    assert!(s.monotone && !s.near_edge);
+    assert!((s.response_min - 1.0).abs() < 1e-12 && (s.response_max - 9.0).abs() < 1e-12);
+    // 0.2 from the end of a width-4 range is within 10 % of it.
+    assert!(solve_inverse(&line(), 8.6, 0.0, 4.0).unwrap().near_edge);
+}
+
+#[test]
+fn target_outside_range_is_an_error_that_says_widen() {
+    let e = solve_inverse(&line(), 10.0, 0.0, 4.0).unwrap_err();
+    match &e {
+        FitError::TargetOutsideRange { target, response_min, response_max, lo, hi } => {
+            assert_eq!((*target, *lo, *hi), (10.0, 0.0, 4.0));
+            assert!((response_min - 1.0).abs() < 1e-12 && (response_max - 9.0).abs() < 1e-12);
+        }
+        other => panic!("expected TargetOutsideRange, got {other:?}"),
+    }
+    assert!(e.to_string().contains("widen the design"), "{e}");
+    // A sub-range narrows the reachable responses: 8 is beyond f(3) = 7.
+    assert!(matches!(solve_inverse(&line(), 8.0, 0.0, 3.0), Err(FitError::TargetOutsideRange { .. })));
+}
+
+#[test]
+fn never_solves_beyond_the_design() {
+    assert!(matches!(solve_inverse(&line(), 5.0, -1.0, 4.0), Err(FitError::RangeBeyondDesign { .. })));
+    assert!(matches!(solve_inverse(&line(), 5.0, 3.0, 1.0), Err(FitError::InvalidRange { .. })));
+}
+
+#[test]
+fn quadratic_root_choice() {
+    let p = parabola();
+    // Target 6: roots 2 ± √6 = −0.449 (outside) and 4.449 (inside) → the inside one.
+    let s = solve_inverse(&p, 6.0, 0.0, 5.0).unwrap();
+    assert!((s.x - (2.0 + 6f64.sqrt())).abs() < 1e-9, "{}", s.x);
+    assert!(!s.monotone);
+    // Target 1: roots 1 and 3, both inside → refuse, naming both and the turning point.
+    match solve_inverse(&p, 1.0, 0.0, 5.0) {
+        Err(FitError::TwoRoots { x1, x2, turning_point, .. }) => {
+            assert!((x1 - 1.0).abs() < 1e-9 && (x2 - 3.0).abs() < 1e-9);
+            assert!((turning_point - 2.0).abs() < 1e-9);
+        }
+        other => panic!("expected TwoRoots, got {other:?}"),
+    }
+    // On one side of the turning point the same target has one root.
+    let s = solve_inverse(&p, 1.0, 2.5, 5.0).unwrap();
+    assert!((s.x - 3.0).abs() < 1e-9 && s.monotone);
+    // Below the minimum of the parabola: unreachable.
+    assert!(matches!(solve_inverse(&p, -0.5, 0.0, 5.0), Err(FitError::TargetOutsideRange { .. })));
+}
+
+#[test]
+fn monotone_quadratic_inverse() {
+    let x = [0.0, 1.0, 2.0, 3.0, 4.0];
+    let f = |x: f64| 1.0 + x + 0.1 * x * x;
+    let y: Vec<f64> = x.iter().map(|&x| f(x)).collect();
+    let fit = fit_polynomial(&x, &y, 2).unwrap();
+    let s = solve_inverse(&fit, f(2.5), 0.0, 4.0).unwrap();
+    assert!((s.x - 2.5).abs() < 1e-9 && s.monotone);
+}
+
+fn surface(b: [f64; 6]) -> demflow_fit::Surface2 {
+    let pts = central_composite([0.3, 0.3], [0.9, 0.9], None);
+    let y: Vec<f64> =
+        pts.iter().map(|x| b[0] + b[1] * x[0] + b[2] * x[1] + b[3] * x[0] * x[0] + b[4] * x[1] * x[1] + b[5] * x[0] * x[1]).collect();
+    fit_surface2(&pts, &y).unwrap()
+}
+
+const LO: [f64; 2] = [0.18, 0.18];
+const HI: [f64; 2] = [1.02, 1.02];
+
+#[test]
+fn pair_of_planes_meets_at_known_point() {
+    // x1 + x2 = 1.2 and x1 − x2 = −0.2 → (0.5, 0.7).
+    let s1 = surface([0.0, 1.0, 1.0, 0.0, 0.0, 0.0]);
+    let s2 = surface([0.0, 1.0, -1.0, 0.0, 0.0, 0.0]);
+    let p = solve_pair(&s1, 1.2, &s2, -0.2, LO, HI).unwrap();
+    assert!(p.converged && !p.on_boundary);
+    assert!((p.x[0] - 0.5).abs() < 1e-9 && (p.x[1] - 0.7).abs() < 1e-9, "{:?}", p.x);
+    // J = [[1, 1], [1, −1]]: orthogonal rows of equal length → condition 1.
+    assert!((p.jacobian_condition - 1.0).abs() < 1e-9, "{}", p.jacobian_condition);
+    assert!(p.residual < 1e-9);
+}
+
+#[test]
+fn pair_of_curved_surfaces_meets_at_known_point() {
+    // s1 = x1² + x2, s2 = x1 − x2², targets taken at (0.4, 0.8). The
+    // Jacobian determinant −4 x1 x2 − 1 never vanishes for x > 0, so the
+    // intersection in the box is unique.
+    let s1 = surface([0.0, 0.0, 1.0, 1.0, 0.0, 0.0]);
+    let s2 = surface([0.0, 1.0, 0.0, 0.0, -1.0, 0.0]);
+    let x = [0.4, 0.8];
+    let (t1, t2) = (x[0] * x[0] + x[1], x[0] - x[1] * x[1]);
+    let p = solve_pair(&s1, t1, &s2, t2, LO, HI).unwrap();
+    assert!((p.x[0] - 0.4).abs() < 1e-8 && (p.x[1] - 0.8).abs() < 1e-8, "{:?}", p.x);
+    assert!(p.iterations < 50);
+}
+
+#[test]
+fn pair_outside_the_box_is_an_error() {
+    // x1 + x2 = 2.5 needs x1 + x2 > 2.04, the most the box offers.
+    let s1 = surface([0.0, 1.0, 1.0, 0.0, 0.0, 0.0]);
+    let s2 = surface([0.0, 1.0, -1.0, 0.0, 0.0, 0.0]);
+    let e = solve_pair(&s1, 2.5, &s2, 0.0, LO, HI).unwrap_err();
+    assert!(matches!(e, FitError::PairNotReachable { .. }), "{e:?}");
+    assert!(e.to_string().contains("widen the design"), "{e}");
+}
