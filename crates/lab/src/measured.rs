@@ -64,12 +64,12 @@ impl Overrides {
 /// Combined standard uncertainty of a lab mean from its standard error and
 /// an optional reading error.
 ///
-/// TEMPORARY local rule until demflow-fit's `uncertainty` module lands:
-/// root-sum-square with the reading error taken as a uniform half-width
-/// (u = a/√3).
+/// Delegates to [`demflow_fit::uncertainty::combine_lab_uncertainty`], which
+/// owns the convention (root-sum-square, the reading error taken as the
+/// half-width a of a uniform distribution, u = a/√3, not divided by √n), so
+/// that lab targets and the fit propagation agree.
 pub fn combined_uncertainty(sem: f64, reading_error: Option<f64>) -> f64 {
-    let u_read = reading_error.unwrap_or(0.0) / 3f64.sqrt();
-    (sem * sem + u_read * u_read).sqrt()
+    demflow_fit::uncertainty::combine_lab_uncertainty(sem, reading_error.unwrap_or(0.0))
 }
 
 /// Sample mean and sample standard deviation (n − 1; 0 for one value).
@@ -217,6 +217,15 @@ mod tests {
         assert_eq!(r.notes.len(), 2);
         // More reading error can only increase the combined uncertainty.
         assert!(r.uncertainty > 0.3);
+    }
+
+    #[test]
+    fn reading_error_is_a_uniform_half_width() {
+        // The fit crate's convention: u_read = a/√3, then root-sum-square
+        // with the SEM: a = 0.4·√3 gives u_read = 0.4, and 0.3–0.4–0.5.
+        let u = combined_uncertainty(0.3, Some(0.4 * 3f64.sqrt()));
+        assert!((u - 0.5).abs() < 1e-12, "{u}");
+        assert_eq!(combined_uncertainty(0.3, None), 0.3);
     }
 
     #[test]

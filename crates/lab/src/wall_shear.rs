@@ -92,7 +92,7 @@ fn summarise(
 }
 
 /// Group rows by the `experiment` column in first-seen order.
-fn group<'a, T>(items: impl Iterator<Item = (String, T)>) -> Vec<(String, Vec<T>)> {
+fn group<T>(items: impl Iterator<Item = (String, T)>) -> Vec<(String, Vec<T>)> {
     let mut out: Vec<(String, Vec<T>)> = Vec::new();
     for (k, v) in items {
         match out.iter_mut().find(|(id, _)| *id == k) {
@@ -214,8 +214,17 @@ pub(crate) fn from_series(
                 "step {i} selects no rows: give `start_s` and `end_s` (the steady window) and/or `step`"
             )));
         }
+        for (name, v) in [("start_s", s.start_s), ("end_s", s.end_s)] {
+            if let Some(v) = v
+                && !v.is_finite()
+            {
+                return Err(invalid(format!(
+                    "step {i}: {name} = {v} must be a finite time"
+                )));
+            }
+        }
         if let (Some(a), Some(b)) = (s.start_s, s.end_s)
-            && !(a < b)
+            && a >= b
         {
             return Err(invalid(format!(
                 "step {i}: start_s = {a} must be < end_s = {b}"

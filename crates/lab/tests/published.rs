@@ -255,3 +255,38 @@ fn every_copied_file_is_used() {
         }
     }
 }
+
+#[test]
+fn campaign_overrides_of_the_uncertainty() {
+    let base = run(r#"{"kind":"inclined_plane","file":"inclined_plane_dry.csv"}"#);
+    let r = run(
+        r#"{"kind":"inclined_plane","file":"inclined_plane_dry.csv","reading_error":1.0,"sem":0.5}"#,
+    );
+    let angle = q(&r, "sliding_angle");
+    assert_eq!((angle.reading_error, angle.sem), (Some(1.0), 0.5));
+    assert_eq!(angle.uncertainty, combined_uncertainty(0.5, Some(1.0)));
+    // Values are untouched by overrides.
+    assert_eq!(angle.value, q(&base, "sliding_angle").value);
+    assert_eq!(q(&r, "mu_s").value, q(&base, "mu_s").value);
+    // Degrees propagate to μ with dμ/dθ = sec²θ̄ (per degree: × π/180).
+    let theta = angle.value.to_radians();
+    let k = std::f64::consts::PI / 180.0 / theta.cos().powi(2);
+    let mu = q(&r, "mu_s");
+    assert!((mu.reading_error.unwrap() - k).abs() < 1e-15);
+    assert!((mu.sem - 0.5 * k).abs() < 1e-15);
+    // The rolling μ at ~6° has a smaller slope than the sliding μ at ~25°.
+    assert!(q(&r, "mu_r").reading_error.unwrap() < mu.reading_error.unwrap());
+    assert!(!base.quantities.values().any(|m| m.reading_error.is_some()));
+
+    // A repose override replaces the published ±1°.
+    let r = run(
+        r#"{"kind":"repose_angle","file":"angles_of_repose.csv","test":"full_pipe","condition":"pipe_diameter_94mm","reading_error":2.0}"#,
+    );
+    let m = q(&r, "repose_angle");
+    assert_eq!(m.reading_error, Some(2.0));
+    assert!(
+        m.notes.iter().any(|n| n.contains("data said 1")),
+        "{:?}",
+        m.notes
+    );
+}
