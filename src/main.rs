@@ -1,1 +1,183 @@
-fn main() {}
+//! The `demflow` command line. The only code in the workspace that prints.
+
+mod commands;
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand, ValueEnum};
+
+/// Declarative, reproducible DEM calibration campaigns: a build tool that
+/// turns a campaign file into a content-hashed graph of lab-processing,
+/// simulation and fitting nodes and runs only what changed.
+#[derive(Parser, Debug)]
+#[command(name = "demflow", version, about)]
+pub struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+/// Options shared by the commands that open a cache.
+#[derive(clap::Args, Debug, Clone)]
+pub struct CacheArgs {
+    /// Cache directory.
+    #[arg(long, env = "DEMFLOW_CACHE", default_value = "cache")]
+    pub cache: PathBuf,
+}
+
+/// `--engine NAME[:ARG]`.
+#[derive(clap::Args, Debug, Clone)]
+pub struct EngineArgs {
+    /// Override the campaign's engine: `embedded`, `import:FILE.csv`.
+    #[arg(long, value_name = "NAME[:ARG]")]
+    pub engine: Option<String>,
+}
+
+/// Graph export formats.
+#[derive(ValueEnum, Clone, Copy, Debug)]
+pub enum GraphFormat {
+    /// Graphviz DOT.
+    Dot,
+    /// Mermaid flowchart.
+    Mermaid,
+}
+
+/// Rig presets of `demflow rig`.
+#[derive(ValueEnum, Clone, Copy, Debug)]
+pub enum Preset {
+    /// Scaled-down settings that run in seconds to minutes.
+    Quick,
+    /// The dissertation's full-fidelity settings.
+    Full,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Dry run: which nodes would run and why, with simulation counts per stage.
+    Plan {
+        /// Campaign file.
+        campaign: PathBuf,
+        /// Stage names or node ids (default: everything).
+        targets: Vec<String>,
+        /// Machine-readable output.
+        #[arg(long)]
+        json: bool,
+        #[command(flatten)]
+        engine: EngineArgs,
+        #[command(flatten)]
+        cache: CacheArgs,
+    },
+    /// Compute the targets and everything upstream of them.
+    Run {
+        /// Campaign file.
+        campaign: PathBuf,
+        /// Stage names or node ids (default: everything).
+        targets: Vec<String>,
+        /// Parallel worker threads.
+        #[arg(long, short = 'j', default_value_t = 1)]
+        jobs: usize,
+        /// After a failure, keep running everything that does not depend on it.
+        #[arg(long)]
+        keep_going: bool,
+        /// Fail at once instead of waiting when another run holds the cache.
+        #[arg(long)]
+        no_wait: bool,
+        /// Print the run report as JSON on stdout.
+        #[arg(long)]
+        json: bool,
+        #[command(flatten)]
+        engine: EngineArgs,
+        #[command(flatten)]
+        cache: CacheArgs,
+    },
+    /// The calibrated parameter set: value ± uncertainty, unit, source, R².
+    Params {
+        /// Campaign file.
+        campaign: PathBuf,
+        /// Machine-readable output.
+        #[arg(long)]
+        json: bool,
+        #[command(flatten)]
+        engine: EngineArgs,
+        #[command(flatten)]
+        cache: CacheArgs,
+    },
+    /// Export the build graph.
+    Graph {
+        /// Campaign file.
+        campaign: PathBuf,
+        /// Output format.
+        #[arg(long, value_enum, default_value = "dot")]
+        format: GraphFormat,
+        #[command(flatten)]
+        engine: EngineArgs,
+    },
+    /// Remove cache entries that none of the given campaigns reference.
+    Gc {
+        /// Campaign files whose entries to keep.
+        #[arg(required = true)]
+        campaigns: Vec<PathBuf>,
+        /// Only list what would be removed.
+        #[arg(long)]
+        dry_run: bool,
+        #[command(flatten)]
+        engine: EngineArgs,
+        #[command(flatten)]
+        cache: CacheArgs,
+    },
+    /// Run one rig ad hoc with default parameters and print its responses.
+    Rig {
+        /// Canonical rig name.
+        name: String,
+        /// Parameter overrides, `name=value`.
+        #[arg(long = "set", value_name = "PARAM=VALUE")]
+        set: Vec<String>,
+        /// Settings preset.
+        #[arg(long, value_enum, default_value = "quick")]
+        preset: Preset,
+        /// Moist material (cohesion and adhesion active).
+        #[arg(long)]
+        moist: bool,
+        /// Random seed.
+        #[arg(long, default_value_t = 10007)]
+        seed: u64,
+        /// Machine-readable output.
+        #[arg(long)]
+        json: bool,
+        #[command(flatten)]
+        engine: EngineArgs,
+    },
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Plan { campaign, targets, json, engine, cache } => {
+            commands::plan(&campaign, &targets, json, engine.engine.as_deref(), &cache.cache)
+        }
+        Command::Run { campaign, targets, jobs, keep_going, no_wait, json, engine, cache } => commands::run(
+            &campaign,
+            &targets,
+            commands::RunArgs { jobs, keep_going, wait: !no_wait, json },
+            engine.engine.as_deref(),
+            &cache.cache,
+        ),
+        Command::Params { campaign, json, engine, cache } => {
+            commands::params(&campaign, json, engine.engine.as_deref(), &cache.cache)
+        }
+        Command::Graph { campaign, format, engine } => commands::graph(&campaign, format, engine.engine.as_deref()),
+        Command::Gc { campaigns, dry_run, engine, cache } => {
+            commands::gc(&campaigns, dry_run, engine.engine.as_deref(), &cache.cache)
+        }
+        Command::Rig { name, set, preset, moist, seed, json, engine } => {
+            commands::rig(&name, &set, preset, moist, seed, json, engine.engine.as_deref())
+        }
+    };
+    match result {
+        Ok(code) => code,
+        Err(report) => {
+            eprintln!("{report:?}");
+            ExitCode::from(2)
+        }
+    }
+}

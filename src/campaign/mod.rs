@@ -1,0 +1,276 @@
+//! Campaign files: parsing (YAML → [`schema`]) and validation (→ [`Campaign`]).
+//!
+//! **Invariant:** only this module knows YAML. Everything downstream works on
+//! the validated [`Campaign`], whose values are checked against physical
+//! ranges and whose names are canonical.
+
+pub mod schema;
+mod validate;
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use demflow_engine_api::{MaterialState, ParticleModel};
+
+pub use validate::{check_parameter_value, load, parse_str};
+
+/// A validated campaign.
+#[derive(Debug, Clone)]
+pub struct Campaign {
+    /// Campaign name (cache manifest namespace).
+    pub name: String,
+    /// The campaign file as given.
+    pub path: PathBuf,
+    /// Directory all relative paths are resolved against.
+    pub dir: PathBuf,
+    /// Engine spec `NAME[:ARG]` from the file (the CLI may override it).
+    pub engine: String,
+    /// Base seed.
+    pub seed: u64,
+    /// DEM particle model.
+    pub particle: ParticleModel,
+    /// Lab tests by name.
+    pub lab: BTreeMap<String, LabEntry>,
+    /// Parameters by canonical name.
+    pub parameters: BTreeMap<String, Parameter>,
+    /// Base rig settings by rig name.
+    pub rigs: BTreeMap<String, serde_json::Value>,
+    /// Stages in order.
+    pub stages: Vec<Stage>,
+    /// Verification runs.
+    pub verification: Vec<Check>,
+    /// Sensitivity sweeps.
+    pub sensitivity: Vec<Sensitivity>,
+    /// Validation runs.
+    pub validation: Vec<Check>,
+}
+
+/// A lab test entry.
+#[derive(Debug, Clone)]
+pub struct LabEntry {
+    /// Entry name (`lab/<name>` node).
+    pub name: String,
+    /// The test as `demflow-lab` understands it (paths relative to the campaign).
+    pub test: demflow_lab::LabTest,
+}
+
+/// Where a parameter's value comes from.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Source {
+    /// A literal value from the literature.
+    Literature(f64),
+    /// A processed lab quantity.
+    Lab {
+        /// Lab entry name.
+        test: String,
+        /// Quantity name in its result.
+        quantity: String,
+    },
+    /// Calibrated by a stage; `provisional` is used by nodes that run before it.
+    Stage {
+        /// Stage name.
+        stage: String,
+        /// Value used until the stage has run.
+        provisional: Option<f64>,
+    },
+    /// A fixed provisional value with no stage (never calibrated).
+    Provisional(f64),
+}
+
+/// A declared parameter.
+#[derive(Debug, Clone)]
+pub struct Parameter {
+    /// Canonical name.
+    pub name: String,
+    /// Value source.
+    pub source: Source,
+    /// Free-text note.
+    pub note: Option<String>,
+}
+
+/// The fit model of a stage.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum FitModel {
+    /// Polynomial in one variable; `order` is the one solved (1 and 2 are both reported).
+    Poly {
+        /// 1 or 2.
+        order: usize,
+    },
+    /// Second-order response surface in two variables.
+    Surface,
+}
+
+/// A reference to a target value.
+#[derive(Debug, Clone, PartialEq)]
+pub enum TargetSource {
+    /// A lab quantity.
+    Lab {
+        /// Lab entry name.
+        test: String,
+        /// Quantity name.
+        quantity: String,
+    },
+    /// A literal.
+    Value(f64),
+}
+
+/// A target with an optional uncertainty override.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Target {
+    /// Where the value comes from.
+    pub source: TargetSource,
+    /// Standard uncertainty override.
+    pub uncertainty: Option<f64>,
+}
+
+/// One response of a stage.
+#[derive(Debug, Clone)]
+pub struct Response {
+    /// Rig name.
+    pub rig: String,
+    /// Response name.
+    pub response: String,
+    /// Effective rig settings (campaign `rigs.<rig>` merged with the stage's overrides).
+    pub settings: serde_json::Value,
+    /// Lab target.
+    pub target: Target,
+}
+
+/// A validated calibration stage.
+#[derive(Debug, Clone)]
+pub struct Stage {
+    /// Name.
+    pub name: String,
+    /// Position in the campaign (0-based).
+    pub index: usize,
+    /// Design variables (the calibrated parameters).
+    pub calibrates: Vec<String>,
+    /// Material state.
+    pub material: MaterialState,
+    /// Design points, one value per design variable.
+    pub points: Vec<Vec<f64>>,
+    /// Simulations per point.
+    pub replicates: u32,
+    /// Responses.
+    pub responses: Vec<Response>,
+    /// Fit model.
+    pub fit: FitModel,
+}
+
+impl Stage {
+    /// The distinct rigs of this stage with their settings, in first-use order.
+    pub fn rigs(&self) -> Vec<(&str, &serde_json::Value)> {
+        let mut out: Vec<(&str, &serde_json::Value)> = Vec::new();
+        for r in &self.responses {
+            if !out.iter().any(|(n, s)| *n == r.rig && **s == r.settings) {
+                out.push((&r.rig, &r.settings));
+            }
+        }
+        out
+    }
+
+    /// Framework Table 5.1 minimum number of simulations for this stage.
+    pub fn minimum_simulations(&self) -> usize {
+        match self.fit {
+            // A first-order fit needs 2 points, one more detects a bad point.
+            FitModel::Poly { order } => order + 2,
+            // A 2-variable second-order CCD needs 9 points per response.
+            FitModel::Surface => 9 * self.responses.len(),
+        }
+    }
+
+    /// Declared simulations: points × distinct rigs × replicates.
+    pub fn declared_simulations(&self) -> usize {
+        self.points.len() * self.rigs().len() * self.replicates as usize
+    }
+}
+
+/// A verification or validation run.
+#[derive(Debug, Clone)]
+pub struct Check {
+    /// Name.
+    pub name: String,
+    /// Rig.
+    pub rig: String,
+    /// Response.
+    pub response: String,
+    /// Material state.
+    pub material: MaterialState,
+    /// Effective rig settings.
+    pub settings: serde_json::Value,
+    /// Lab value to compare with.
+    pub target: Option<Target>,
+    /// Parameter overrides.
+    pub set: BTreeMap<String, f64>,
+}
+
+/// A one-at-a-time sensitivity sweep.
+#[derive(Debug, Clone)]
+pub struct Sensitivity {
+    /// Name.
+    pub name: String,
+    /// Rig.
+    pub rig: String,
+    /// Response.
+    pub response: String,
+    /// Material state.
+    pub material: MaterialState,
+    /// Effective rig settings.
+    pub settings: serde_json::Value,
+    /// Parameter → values.
+    pub vary: BTreeMap<String, Vec<f64>>,
+}
+
+/// Why a campaign file was rejected.
+#[derive(Debug, thiserror::Error)]
+pub enum CampaignError {
+    /// The file could not be read.
+    #[error("cannot read campaign file {path}: {source}")]
+    Io {
+        /// The file.
+        path: String,
+        /// Cause.
+        #[source]
+        source: std::io::Error,
+    },
+    /// The YAML is malformed or does not match the schema.
+    #[error("{file}:{line}:{column}: {message}")]
+    Yaml {
+        /// The file.
+        file: String,
+        /// 1-based line (0 when unknown).
+        line: u64,
+        /// 1-based column (0 when unknown).
+        column: u64,
+        /// The parser's message.
+        message: String,
+        /// Pretty report (source snippet), rendered by the CLI.
+        report: String,
+    },
+    /// A value or reference is invalid.
+    #[error("{file}:{line}:{column}: {field}: {message}")]
+    Invalid {
+        /// The file.
+        file: String,
+        /// 1-based line of the enclosing entry (0 when unknown).
+        line: u64,
+        /// 1-based column.
+        column: u64,
+        /// Dotted path of the offending field.
+        field: String,
+        /// What is wrong and what is expected.
+        message: String,
+    },
+}
+
+impl Campaign {
+    /// Absolute (or cwd-relative) path of a campaign-relative path.
+    pub fn resolve_path(&self, rel: &Path) -> PathBuf {
+        self.dir.join(rel)
+    }
+
+    /// The stage with this name.
+    pub fn stage(&self, name: &str) -> Option<&Stage> {
+        self.stages.iter().find(|s| s.name == name)
+    }
+}

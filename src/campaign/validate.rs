@@ -1,0 +1,465 @@
+//! Raw YAML → validated [`Campaign`].
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::Path;
+
+use demflow_engine_api::{MaterialState, PARAMETERS, ParticleModel, RIGS, TemplateSphere, response_unit};
+use serde_saphyr::{Location, Spanned};
+
+use super::schema::*;
+use super::*;
+
+/// Read and validate a campaign file.
+pub fn load(path: &Path) -> Result<Campaign, CampaignError> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|source| CampaignError::Io { path: path.display().to_string(), source })?;
+    parse_str(&text, path)
+}
+
+/// Parse and validate campaign text; `path` names the file in messages and
+/// anchors relative paths.
+pub fn parse_str(text: &str, path: &Path) -> Result<Campaign, CampaignError> {
+    let file = path.display().to_string();
+    let raw: RawCampaign = serde_saphyr::from_str(text).map_err(|err| {
+        let (line, column) =
+            err.location().map(|l| (l.line(), l.column())).unwrap_or((0, 0));
+        let report = serde_saphyr::miette::to_miette_report(&err, text, &file);
+        CampaignError::Yaml {
+            file: file.clone(),
+            line,
+            column,
+            message: err.to_string(),
+            report: format!("{report:?}"),
+        }
+    })?;
+    let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
+    let dir = if dir.as_os_str().is_empty() { std::path::PathBuf::from(".") } else { dir };
+    Validator { file }.campaign(raw, path, dir)
+}
+
+/// Check a parameter value against its physical range. The message says
+/// what is expected.
+pub fn check_parameter_value(name: &str, value: f64) -> Result<(), String> {
+    if !value.is_finite() {
+        return Err(format!("{value} is not a finite number"));
+    }
+    let ok = match name {
+        "E_particle" | "E_wall" => value > 0.0,
+        "nu_particle" | "nu_wall" => (0.0..0.5).contains(&value),
+        "e_pp" | "e_pw" => value > 0.0 && value <= 1.0,
+        // A friction coefficient of 10 already means a 84° slope: larger
+        // values are typos, not materials.
+        "mu_pw_s" | "mu_pw_r" | "mu_pp_s" | "mu_pp_r" => (0.0..=10.0).contains(&value),
+        "rho_p" => value > 0.0 && value < 30_000.0,
+        "ed_a" | "ed_c" => value >= 0.0,
+        _ => return Err(format!("unknown parameter (known: {})", PARAMETERS.join(", "))),
+    };
+    if ok {
+        Ok(())
+    } else {
+        Err(format!("{value} is outside the physical range: expected {}", expected_range(name)))
+    }
+}
+
+fn expected_range(name: &str) -> &'static str {
+    match name {
+        "E_particle" | "E_wall" => "a Young's modulus > 0 Pa",
+        "nu_particle" | "nu_wall" => "a Poisson's ratio in [0, 0.5)",
+        "e_pp" | "e_pw" => "a coefficient of restitution in (0, 1]",
+        "mu_pw_s" | "mu_pw_r" | "mu_pp_s" | "mu_pp_r" => "a friction coefficient in [0, 10]",
+        "rho_p" => "a particle density in (0, 30000) kg/m³",
+        "ed_a" | "ed_c" => "an energy density >= 0 J/m³",
+        _ => "a canonical parameter",
+    }
+}
+
+/// Deep-merge `over` into `base` (objects merge key by key; anything else replaces).
+pub(crate) fn merge_settings(base: &serde_json::Value, over: Option<&serde_json::Value>) -> serde_json::Value {
+    match (base, over) {
+        (_, None) => base.clone(),
+        (serde_json::Value::Object(b), Some(serde_json::Value::Object(o))) => {
+            let mut out = b.clone();
+            for (k, v) in o {
+                let merged = match out.get(k) {
+                    Some(existing) => merge_settings(existing, Some(v)),
+                    None => v.clone(),
+                };
+                out.insert(k.clone(), merged);
+            }
+            serde_json::Value::Object(out)
+        }
+        (_, Some(o)) => o.clone(),
+    }
+}
+
+struct Validator {
+    file: String,
+}
+
+impl Validator {
+    fn err(&self, loc: Option<&Location>, field: impl Into<String>, message: impl Into<String>) -> CampaignError {
+        let (line, column) = loc.map(|l| (l.line(), l.column())).unwrap_or((0, 0));
+        CampaignError::Invalid { file: self.file.clone(), line, column, field: field.into(), message: message.into() }
+    }
+
+    fn campaign(&self, raw: RawCampaign, path: &Path, dir: std::path::PathBuf) -> Result<Campaign, CampaignError> {
+        if raw.campaign.trim().is_empty() || raw.campaign.contains(['/', '\\']) {
+            return Err(self.err(None, "campaign", "expected a non-empty name without slashes"));
+        }
+        let particle = self.particle(&raw.particle)?;
+
+        // Lab tests.
+        let mut lab = BTreeMap::new();
+        for (name, spanned) in &raw.lab {
+            check_name(name).map_err(|m| self.err(Some(&spanned.referenced), format!("lab.{name}"), m))?;
+            let test: demflow_lab::LabTest = serde_json::from_value(spanned.value.clone()).map_err(|e| {
+                self.err(Some(&spanned.referenced), format!("lab.{name}"), format!("{e}"))
+            })?;
+            lab.insert(name.clone(), LabEntry { name: name.clone(), test });
+        }
+
+        // Stage names first: parameters refer to them.
+        let mut stage_names = Vec::new();
+        for s in &raw.stages {
+            if stage_names.contains(&s.value.name) {
+                return Err(self.err(Some(&s.referenced), format!("stages.{}", s.value.name), "duplicate stage name"));
+            }
+            check_name(&s.value.name)
+                .map_err(|m| self.err(Some(&s.referenced), format!("stages.{}.name", s.value.name), m))?;
+            stage_names.push(s.value.name.clone());
+        }
+
+        let mut parameters = BTreeMap::new();
+        for (name, spanned) in &raw.parameters {
+            let loc = Some(&spanned.referenced);
+            let field = format!("parameters.{name}");
+            if !PARAMETERS.contains(&name.as_str()) {
+                return Err(self.err(loc, field, format!("unknown parameter; canonical names: {}", PARAMETERS.join(", "))));
+            }
+            let p = &spanned.value;
+            let source = match (&p.literature, &p.lab, &p.stage, &p.provisional) {
+                (Some(v), None, None, None) => Source::Literature(*v),
+                (None, Some(r), None, None) => {
+                    let (test, quantity) = self.lab_ref(r, &lab, loc, &format!("{field}.lab"))?;
+                    Source::Lab { test, quantity }
+                }
+                (None, None, Some(stage), prov) => {
+                    if !stage_names.contains(stage) {
+                        return Err(self.err(loc, format!("{field}.stage"), format!("unknown stage `{stage}` (stages: {})", stage_names.join(", "))));
+                    }
+                    Source::Stage { stage: stage.clone(), provisional: *prov }
+                }
+                (None, None, None, Some(v)) => Source::Provisional(*v),
+                _ => {
+                    return Err(self.err(loc, field, "give exactly one of `literature: VALUE`, `lab: TEST.QUANTITY`, `stage: NAME` (optionally with `provisional: VALUE`), or `provisional: VALUE`"));
+                }
+            };
+            for v in [p.literature, p.provisional].into_iter().flatten() {
+                check_parameter_value(name, v).map_err(|m| self.err(loc, field.clone(), m))?;
+            }
+            parameters.insert(name.clone(), Parameter { name: name.clone(), source, note: p.note.clone() });
+        }
+
+        for rig in raw.rigs.keys() {
+            if !RIGS.contains(&rig.as_str()) {
+                return Err(self.err(None, format!("rigs.{rig}"), format!("unknown rig; canonical names: {}", RIGS.join(", "))));
+            }
+        }
+
+        let mut stages = Vec::new();
+        for (index, s) in raw.stages.iter().enumerate() {
+            stages.push(self.stage(index, s, &raw.rigs, &lab, &parameters)?);
+        }
+        // Every stage-sourced parameter must be calibrated by that stage.
+        for p in parameters.values() {
+            if let Source::Stage { stage, .. } = &p.source {
+                let s = stages.iter().find(|s| &s.name == stage).expect("checked above");
+                if !s.calibrates.contains(&p.name) {
+                    let loc = raw.parameters.get(&p.name).map(|s| &s.referenced);
+                    return Err(self.err(loc, format!("parameters.{}.stage", p.name), format!("stage `{stage}` does not calibrate `{}` (it calibrates {})", p.name, s.calibrates.join(", "))));
+                }
+            }
+        }
+
+        let mut names = BTreeSet::new();
+        let mut verification = Vec::new();
+        for c in &raw.verification {
+            verification.push(self.check(c, "verification", &raw.rigs, &lab, &mut names)?);
+        }
+        let mut validation = Vec::new();
+        let mut vnames = BTreeSet::new();
+        for c in &raw.validation {
+            validation.push(self.check(c, "validation", &raw.rigs, &lab, &mut vnames)?);
+        }
+        let mut sensitivity = Vec::new();
+        let mut snames = BTreeSet::new();
+        for c in &raw.sensitivity {
+            let loc = Some(&c.referenced);
+            let c = &c.value;
+            let field = format!("sensitivity.{}", c.name);
+            check_name(&c.name).map_err(|m| self.err(loc, format!("{field}.name"), m))?;
+            if !snames.insert(c.name.clone()) {
+                return Err(self.err(loc, field, "duplicate sensitivity name"));
+            }
+            self.rig_response(&c.rig, &c.response, loc, &field)?;
+            if c.vary.is_empty() {
+                return Err(self.err(loc, format!("{field}.vary"), "list at least one parameter with its values"));
+            }
+            for (p, values) in &c.vary {
+                for v in values {
+                    check_parameter_value(p, *v).map_err(|m| self.err(loc, format!("{field}.vary.{p}"), m))?;
+                }
+                if values.is_empty() {
+                    return Err(self.err(loc, format!("{field}.vary.{p}"), "give at least one value"));
+                }
+            }
+            sensitivity.push(Sensitivity {
+                name: c.name.clone(),
+                rig: c.rig.clone(),
+                response: c.response.clone(),
+                material: c.material.unwrap_or(MaterialState::Dry),
+                settings: merge_settings(raw.rigs.get(&c.rig).unwrap_or(&serde_json::Value::Null), c.settings.as_ref()),
+                vary: c.vary.clone(),
+            });
+        }
+
+        Ok(Campaign {
+            name: raw.campaign,
+            path: path.to_path_buf(),
+            dir,
+            engine: raw.engine.unwrap_or_else(|| "embedded".into()),
+            seed: raw.seed.unwrap_or(10007),
+            particle,
+            lab,
+            parameters,
+            rigs: raw.rigs,
+            stages,
+            verification,
+            sensitivity,
+            validation,
+        })
+    }
+
+    fn particle(&self, raw: &RawParticle) -> Result<ParticleModel, CampaignError> {
+        if raw.spheres.is_empty() {
+            return Err(self.err(None, "particle.spheres", "a clump needs at least one sphere"));
+        }
+        let mut spheres = Vec::new();
+        for (i, s) in raw.spheres.iter().enumerate() {
+            if !(s.radius.is_finite() && s.radius > 0.0 && s.radius < 1.0) {
+                return Err(self.err(None, format!("particle.spheres[{i}].radius"), format!("{} m: expected a radius in (0, 1) m", s.radius)));
+            }
+            if s.center.iter().any(|c| !c.is_finite()) {
+                return Err(self.err(None, format!("particle.spheres[{i}].center"), "expected finite coordinates in metres"));
+            }
+            spheres.push(TemplateSphere { center: s.center, radius: s.radius });
+        }
+        Ok(ParticleModel { spheres })
+    }
+
+    fn lab_ref(
+        &self,
+        r: &str,
+        lab: &BTreeMap<String, LabEntry>,
+        loc: Option<&Location>,
+        field: &str,
+    ) -> Result<(String, String), CampaignError> {
+        let Some((test, quantity)) = r.split_once('.') else {
+            return Err(self.err(loc, field, format!("`{r}`: expected TEST.QUANTITY, e.g. drop_pp.e")));
+        };
+        if !lab.contains_key(test) {
+            let known: Vec<_> = lab.keys().cloned().collect();
+            return Err(self.err(loc, field, format!("unknown lab test `{test}` (lab tests: {})", known.join(", "))));
+        }
+        Ok((test.to_string(), quantity.to_string()))
+    }
+
+    fn target(
+        &self,
+        t: &RawTarget,
+        lab: &BTreeMap<String, LabEntry>,
+        loc: Option<&Location>,
+        field: &str,
+    ) -> Result<Target, CampaignError> {
+        let source = match (&t.lab, t.value) {
+            (Some(r), None) => {
+                let (test, quantity) = self.lab_ref(r, lab, loc, &format!("{field}.lab"))?;
+                TargetSource::Lab { test, quantity }
+            }
+            (None, Some(v)) if v.is_finite() => TargetSource::Value(v),
+            _ => return Err(self.err(loc, field, "give exactly one of `lab: TEST.QUANTITY` or `value: NUMBER`")),
+        };
+        if let Some(u) = t.uncertainty
+            && !(u.is_finite() && u >= 0.0)
+        {
+            return Err(self.err(loc, format!("{field}.uncertainty"), format!("{u}: expected a standard uncertainty >= 0")));
+        }
+        Ok(Target { source, uncertainty: t.uncertainty })
+    }
+
+    fn rig_response(&self, rig: &str, response: &str, loc: Option<&Location>, field: &str) -> Result<(), CampaignError> {
+        if !RIGS.contains(&rig) {
+            return Err(self.err(loc, format!("{field}.rig"), format!("unknown rig `{rig}`; canonical names: {}", RIGS.join(", "))));
+        }
+        if response_unit(response).is_none() {
+            let known: Vec<_> = demflow_engine_api::RESPONSES.iter().map(|(n, _)| *n).collect();
+            return Err(self.err(loc, format!("{field}.response"), format!("unknown response `{response}`; canonical names: {}", known.join(", "))));
+        }
+        Ok(())
+    }
+
+    fn stage(
+        &self,
+        index: usize,
+        spanned: &Spanned<RawStage>,
+        rigs: &BTreeMap<String, serde_json::Value>,
+        lab: &BTreeMap<String, LabEntry>,
+        parameters: &BTreeMap<String, Parameter>,
+    ) -> Result<Stage, CampaignError> {
+        let loc = Some(&spanned.referenced);
+        let s = &spanned.value;
+        let field = format!("stages.{}", s.name);
+        if s.calibrates.is_empty() || s.calibrates.len() > 2 {
+            return Err(self.err(loc, format!("{field}.calibrates"), "a stage calibrates one parameter (polynomial fit) or two (response surface)"));
+        }
+        for p in &s.calibrates {
+            if !PARAMETERS.contains(&p.as_str()) {
+                return Err(self.err(loc, format!("{field}.calibrates"), format!("unknown parameter `{p}`; canonical names: {}", PARAMETERS.join(", "))));
+            }
+            match parameters.get(p).map(|p| &p.source) {
+                Some(Source::Stage { stage, .. }) if *stage == s.name => {}
+                Some(other) => {
+                    return Err(self.err(loc, format!("{field}.calibrates"), format!("`{p}` is declared with source {other:?}; declare it as `{p}: {{stage: {}}}`", s.name)));
+                }
+                None => {
+                    return Err(self.err(loc, format!("{field}.calibrates"), format!("`{p}` is not declared under `parameters`; add `{p}: {{stage: {}}}`", s.name)));
+                }
+            }
+        }
+        let dims = s.calibrates.len();
+        let fit = match (s.fit.order, s.fit.surface, dims) {
+            (Some(o @ (1 | 2)), None, 1) => FitModel::Poly { order: o },
+            (None, Some(2), 2) => FitModel::Surface,
+            (Some(_), None, 2) | (None, Some(_), 1) => {
+                return Err(self.err(loc, format!("{field}.fit"), "one design variable takes `order: 1|2`, two take `surface: 2`"));
+            }
+            _ => return Err(self.err(loc, format!("{field}.fit"), "expected `order: 1` or `order: 2` (one variable) or `surface: 2` (two variables)")),
+        };
+        let d = &s.design;
+        let points: Vec<Vec<f64>> = match (&d.levels, &d.points, &d.ccd) {
+            (Some(levels), None, None) => {
+                if dims != 1 {
+                    return Err(self.err(loc, format!("{field}.design.levels"), "levels need exactly one design variable; use `points` or `ccd` for two"));
+                }
+                levels.iter().map(|v| vec![*v]).collect()
+            }
+            (None, Some(points), None) => points.clone(),
+            (None, None, Some(ccd)) => {
+                if dims != 2 {
+                    return Err(self.err(loc, format!("{field}.design.ccd"), "a central composite design needs two design variables"));
+                }
+                if (0..2).any(|i| !(ccd.lower[i] < ccd.upper[i])) {
+                    return Err(self.err(loc, format!("{field}.design.ccd"), "expected lower < upper for both variables"));
+                }
+                demflow_fit::central_composite(ccd.lower, ccd.upper, ccd.round).into_iter().map(|p| p.to_vec()).collect()
+            }
+            _ => return Err(self.err(loc, format!("{field}.design"), "give exactly one of `levels`, `points`, `ccd`")),
+        };
+        for (i, p) in points.iter().enumerate() {
+            if p.len() != dims {
+                return Err(self.err(loc, format!("{field}.design.points[{i}]"), format!("has {} values; expected one per design variable ({})", p.len(), s.calibrates.join(", "))));
+            }
+            for (name, v) in s.calibrates.iter().zip(p) {
+                check_parameter_value(name, *v).map_err(|m| self.err(loc, format!("{field}.design.points[{i}].{name}"), m))?;
+            }
+        }
+        let mut seen: Vec<&Vec<f64>> = Vec::new();
+        for p in &points {
+            if seen.contains(&p) {
+                return Err(self.err(loc, format!("{field}.design"), format!("point {p:?} is listed twice; use `replicates: k` to repeat points")));
+            }
+            seen.push(p);
+        }
+        let needed = match fit {
+            FitModel::Poly { order } => order + 1,
+            FitModel::Surface => 6,
+        };
+        if points.len() < needed {
+            return Err(self.err(loc, format!("{field}.design"), format!("{} design points cannot determine the fit ({} coefficients); add points", points.len(), needed)));
+        }
+        let replicates = s.replicates.unwrap_or(1);
+        if replicates == 0 {
+            return Err(self.err(loc, format!("{field}.replicates"), "expected at least 1"));
+        }
+        if s.responses.is_empty() {
+            return Err(self.err(loc, format!("{field}.responses"), "a stage needs at least one response with a target"));
+        }
+        if fit == FitModel::Surface && s.responses.len() != 2 {
+            return Err(self.err(loc, format!("{field}.responses"), "a two-variable stage needs exactly two responses (two equations for two unknowns)"));
+        }
+        if matches!(fit, FitModel::Poly { .. }) && s.responses.len() != 1 {
+            return Err(self.err(loc, format!("{field}.responses"), "a one-variable stage is solved from exactly one response"));
+        }
+        let mut responses = Vec::new();
+        for (i, r) in s.responses.iter().enumerate() {
+            let rf = format!("{field}.responses[{i}]");
+            self.rig_response(&r.rig, &r.response, loc, &rf)?;
+            let target = self.target(&r.target, lab, loc, &format!("{rf}.target"))?;
+            let settings = merge_settings(rigs.get(&r.rig).unwrap_or(&serde_json::Value::Null), r.settings.as_ref());
+            responses.push(Response { rig: r.rig.clone(), response: r.response.clone(), settings, target });
+        }
+        Ok(Stage {
+            name: s.name.clone(),
+            index,
+            calibrates: s.calibrates.clone(),
+            material: s.material.unwrap_or(MaterialState::Dry),
+            points,
+            replicates,
+            responses,
+            fit,
+        })
+    }
+
+    fn check(
+        &self,
+        spanned: &Spanned<RawCheck>,
+        section: &str,
+        rigs: &BTreeMap<String, serde_json::Value>,
+        lab: &BTreeMap<String, LabEntry>,
+        names: &mut BTreeSet<String>,
+    ) -> Result<Check, CampaignError> {
+        let loc = Some(&spanned.referenced);
+        let c = &spanned.value;
+        let field = format!("{section}.{}", c.name);
+        check_name(&c.name).map_err(|m| self.err(loc, format!("{field}.name"), m))?;
+        if !names.insert(c.name.clone()) {
+            return Err(self.err(loc, field, format!("duplicate {section} name")));
+        }
+        self.rig_response(&c.rig, &c.response, loc, &field)?;
+        let target = match &c.target {
+            Some(t) => Some(self.target(t, lab, loc, &format!("{field}.target"))?),
+            None => None,
+        };
+        for (p, v) in &c.set {
+            check_parameter_value(p, *v).map_err(|m| self.err(loc, format!("{field}.set.{p}"), m))?;
+        }
+        Ok(Check {
+            name: c.name.clone(),
+            rig: c.rig.clone(),
+            response: c.response.clone(),
+            material: c.material.unwrap_or(MaterialState::Dry),
+            settings: merge_settings(rigs.get(&c.rig).unwrap_or(&serde_json::Value::Null), c.settings.as_ref()),
+            target,
+            set: c.set.clone(),
+        })
+    }
+}
+
+/// Names become node-id segments: keep them to a safe alphabet.
+fn check_name(name: &str) -> Result<(), String> {
+    if !name.is_empty() && name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-') {
+        Ok(())
+    } else {
+        Err(format!("`{name}`: names may use only letters, digits, `_` and `-`"))
+    }
+}

@@ -1,0 +1,561 @@
+//! The subcommands: load, expand, plan/run through demflow-core, print.
+
+use std::collections::{BTreeMap, HashSet};
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::sync::Mutex;
+use std::time::Instant;
+
+use demflow::campaign::{self, Campaign, CampaignError, Source};
+use demflow::engines::make_engine;
+use demflow::eval::{DemflowEvaluator, describe_source};
+use demflow::expand::{Expanded, expand, select_targets};
+use demflow_core::{Cache, Graph, Plan, PlannedNode, Reason, RunEvent, RunOptions};
+use demflow_engine_api::{Engine, MaterialState, NoProgress, SimRequest};
+use indicatif::{ProgressBar, ProgressStyle};
+use miette::{IntoDiagnostic, Result, miette};
+use serde_json::{Value, json};
+
+use crate::{GraphFormat, Preset};
+
+struct Loaded {
+    campaign: Campaign,
+    engine: Box<dyn Engine>,
+    expanded: Expanded,
+    graph: Graph,
+}
+
+fn campaign_error(e: CampaignError) -> miette::Report {
+    match e {
+        CampaignError::Yaml { file, line, column, message, report } => {
+            miette!("{file}:{line}:{column}: invalid campaign file: {message}\n{report}")
+        }
+        other => miette!("{other}"),
+    }
+}
+
+fn load(path: &Path, engine_override: Option<&str>) -> Result<Loaded> {
+    let campaign = campaign::load(path).map_err(campaign_error)?;
+    // A campaign's own engine spec is relative to the campaign file, a
+    // command-line one to the current directory.
+    let engine = match engine_override {
+        Some(spec) => make_engine(spec, Path::new(".")),
+        None => make_engine(&campaign.engine, &campaign.dir),
+    }
+    .map_err(|e| miette!("{e}"))?;
+    engine.check_available().map_err(|e| miette!("{e}"))?;
+    let expanded = expand(&campaign, engine.as_ref()).map_err(campaign_error)?;
+    let graph = Graph::new(expanded.nodes.clone()).map_err(|e| miette!("{}: {e}", path.display()))?;
+    Ok(Loaded { campaign, engine, expanded, graph })
+}
+
+fn open_cache(dir: &Path) -> Result<Cache> {
+    Cache::open(dir).map_err(|e| miette!("cache {}: {e}", dir.display()))
+}
+
+fn targets_of(l: &Loaded, targets: &[String]) -> Result<Vec<String>> {
+    select_targets(&l.campaign, &l.expanded.nodes, targets).map_err(|e| miette!("{e}"))
+}
+
+fn do_plan(l: &Loaded, cache: &Cache, targets: &[String]) -> Result<Plan> {
+    let ev = DemflowEvaluator::new(&l.campaign, l.engine.as_ref(), &l.expanded);
+    demflow_core::plan(&l.graph, &ev, cache, targets, &l.campaign.name).map_err(|e| miette!("{e}"))
+}
+
+/// Root causes in words: `file:x` → "lab file x changed", `param:p` → "p changed".
+fn cause_text(cause: &str) -> String {
+    if let Some(f) = cause.strip_prefix("file:") {
+        format!("lab file {f} changed")
+    } else if let Some(id) = cause.strip_prefix("new:") {
+        format!("{id} never ran")
+    } else if let Some(id) = cause.strip_prefix("missing:") {
+        format!("{id} missing from cache")
+    } else if let Some(p) = cause.strip_prefix("param:") {
+        format!("parameter {p} changed")
+    } else {
+        format!("{cause} changed")
+    }
+}
+
+fn reason_text(n: &PlannedNode) -> String {
+    let mut s = n.reason.describe();
+    if let Reason::InputsChanged { changed, .. } = &n.reason {
+        // Name the parameter in words for simulations: "parameter ed_c changed 150000 → 162000".
+        let parts: Vec<String> = changed
+            .iter()
+            .map(|c| {
+                let d = c.describe();
+                if let Some(rest) = d.strip_prefix("param:") { format!("parameter {rest}") } else if let Some(rest) = d.strip_prefix("file ") { format!("lab file {rest}") } else { d }
+            })
+            .collect();
+        if !parts.is_empty() {
+            s = parts.join("; ");
+            if let Reason::InputsChanged { upstream_changed, .. } = &n.reason
+                && !upstream_changed.is_empty()
+            {
+                s.push_str(&format!("; upstream output changed: {}", upstream_changed.join(", ")));
+            }
+        }
+    }
+    let direct = matches!(&n.reason, Reason::InputsChanged { changed, .. } if changed.iter().any(|c| c.name.starts_with("file:")));
+    let new = matches!(n.reason, Reason::New);
+    if n.will_run && !direct && !new && !n.root_causes.is_empty() {
+        let causes: Vec<String> = n.root_causes.iter().filter(|c| !c.starts_with("new:")).map(|c| cause_text(c)).collect();
+        if !causes.is_empty() {
+            let shown: Vec<String> = causes.iter().take(3).cloned().collect();
+            let more = if causes.len() > 3 { format!(" (+{} more)", causes.len() - 3) } else { String::new() };
+            s.push_str(&format!(" ← {}{more}", shown.join(", ")));
+        }
+    }
+    if n.output_unchanged {
+        s.push_str(" (output unchanged: downstream stays cached)");
+    }
+    s
+}
+
+pub fn plan(path: &Path, targets: &[String], as_json: bool, engine: Option<&str>, cache_dir: &Path) -> Result<ExitCode> {
+    let l = load(path, engine)?;
+    let cache = open_cache(cache_dir)?;
+    let t = targets_of(&l, targets)?;
+    let plan = do_plan(&l, &cache, &t)?;
+
+    let sims = |pred: &dyn Fn(&PlannedNode) -> bool| plan.nodes.iter().filter(|n| n.kind == "sim" && pred(n)).count();
+    let stages: Vec<Value> = l
+        .expanded
+        .stages
+        .iter()
+        .map(|s| {
+            let in_stage = |n: &PlannedNode| n.stage.as_deref() == Some(s.name.as_str());
+            json!({
+                "name": s.name,
+                "simulations": s.simulations,
+                "minimum": s.minimum,
+                "to_run": sims(&|n| in_stage(n) && n.will_run),
+                "in_plan": sims(&in_stage),
+            })
+        })
+        .collect();
+    let sections: Vec<Value> = ["verification", "sensitivity", "validation"]
+        .iter()
+        .filter(|sec| l.expanded.nodes.iter().any(|n| n.stage.as_deref() == Some(**sec)))
+        .map(|sec| {
+            let total = l.expanded.nodes.iter().filter(|n| n.kind == "sim" && n.stage.as_deref() == Some(*sec)).count();
+            json!({ "name": sec, "simulations": total, "to_run": sims(&|n| n.stage.as_deref() == Some(*sec) && n.will_run) })
+        })
+        .collect();
+    let minimum_total: usize = l.expanded.stages.iter().map(|s| s.minimum).sum();
+    let calibration_total: usize = l.expanded.stages.iter().map(|s| s.simulations).sum();
+    let simulations_total = l.expanded.nodes.iter().filter(|n| n.kind == "sim").count();
+    let simulations_to_run = sims(&|n| n.will_run);
+
+    if as_json {
+        let nodes: Vec<Value> = plan
+            .nodes
+            .iter()
+            .map(|n| {
+                json!({
+                    "id": n.id,
+                    "kind": n.kind,
+                    "stage": n.stage,
+                    "will_run": n.will_run,
+                    "reason": reason_text(n),
+                    "reason_detail": n.reason,
+                    "root_causes": n.root_causes,
+                    "key": n.key.as_ref().map(|k| k.as_str().to_string()),
+                    "label": n.label,
+                })
+            })
+            .collect();
+        let out = json!({
+            "campaign": l.campaign.name,
+            "engine": format!("{} {}", l.engine.name(), l.engine.version()),
+            "nodes": nodes,
+            "stages": stages,
+            "sections": sections,
+            "calibration_total": calibration_total,
+            "simulations_total": simulations_total,
+            "simulations_to_run": simulations_to_run,
+            "minimum_total": minimum_total,
+            "warnings": l.expanded.warnings,
+        });
+        println!("{}", serde_json::to_string_pretty(&out).into_diagnostic()?);
+        return Ok(ExitCode::SUCCESS);
+    }
+
+    for w in &l.expanded.warnings {
+        eprintln!("warning: {w}");
+    }
+    let idw = plan.nodes.iter().map(|n| n.id.len()).max().unwrap_or(4).max(4);
+    let stw = plan.nodes.iter().map(|n| n.stage.as_deref().unwrap_or("-").len()).max().unwrap_or(5).max(5);
+    println!("{:<idw$}  {:<8}  {:<stw$}  {:<9}  reason", "node", "kind", "stage", "status");
+    for n in &plan.nodes {
+        println!(
+            "{:<idw$}  {:<8}  {:<stw$}  {:<9}  {}",
+            n.id,
+            n.kind,
+            n.stage.as_deref().unwrap_or("-"),
+            if n.will_run { "will run" } else { "cached" },
+            reason_text(n)
+        );
+    }
+    println!();
+    println!("{:<16} {:>11} {:>8} {:>7}", "stage", "simulations", "minimum", "to run");
+    for s in &stages {
+        let warn = if s["simulations"].as_u64() < s["minimum"].as_u64() { "  (below minimum)" } else { "" };
+        let n = |k: &str| s[k].as_u64().unwrap_or(0);
+        println!("{:<16} {:>11} {:>8} {:>7}{warn}", s["name"].as_str().unwrap_or(""), n("simulations"), n("minimum"), n("to_run"));
+    }
+    println!("{:<16} {:>11} {:>8}", "calibration", calibration_total, minimum_total);
+    for s in &sections {
+        let n = |k: &str| s[k].as_u64().unwrap_or(0);
+        println!("{:<16} {:>11} {:>8} {:>7}", s["name"].as_str().unwrap_or(""), n("simulations"), "-", n("to_run"));
+    }
+    let will = plan.nodes.iter().filter(|n| n.will_run).count();
+    println!(
+        "total: {} nodes, {will} will run ({simulations_to_run} of {simulations_total} simulations); engine {} {}",
+        plan.nodes.len(),
+        l.engine.name(),
+        l.engine.version()
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `run` flags.
+pub struct RunArgs {
+    pub jobs: usize,
+    pub keep_going: bool,
+    pub wait: bool,
+    pub json: bool,
+}
+
+pub fn run(path: &Path, targets: &[String], args: RunArgs, engine: Option<&str>, cache_dir: &Path) -> Result<ExitCode> {
+    let l = load(path, engine)?;
+    let cache = open_cache(cache_dir)?;
+    let t = targets_of(&l, targets)?;
+    for w in &l.expanded.warnings {
+        eprintln!("warning: {w}");
+    }
+    let closure = l.graph.upstream_closure(&t).map_err(|e| miette!("{e}"))?.len();
+    let bar = ProgressBar::new(closure as u64);
+    bar.set_style(
+        ProgressStyle::with_template("{spinner} [{elapsed_precise}] {bar:30} {pos}/{len} {wide_msg}")
+            .expect("valid template"),
+    );
+    let running: Mutex<BTreeMap<String, String>> = Mutex::new(BTreeMap::new());
+    let show = |bar: &ProgressBar, running: &BTreeMap<String, String>| {
+        let msg: Vec<String> = running.iter().map(|(id, m)| if m.is_empty() { id.clone() } else { format!("{id} ({m})") }).collect();
+        bar.set_message(msg.join(", "));
+    };
+    let observer = |e: RunEvent| match e {
+        RunEvent::WaitingForLock { message } => bar.println(format!("waiting: {message}")),
+        RunEvent::NodeStarted { id, .. } => {
+            let mut r = running.lock().expect("not poisoned");
+            r.insert(id, String::new());
+            show(&bar, &r);
+        }
+        RunEvent::Progress { id, progress } => {
+            let mut r = running.lock().expect("not poisoned");
+            r.insert(id, progress.message);
+            show(&bar, &r);
+        }
+        RunEvent::NodeCached { .. } => bar.inc(1),
+        RunEvent::NodeFinished { id, wall_seconds } => {
+            let mut r = running.lock().expect("not poisoned");
+            r.remove(&id);
+            show(&bar, &r);
+            bar.inc(1);
+            if wall_seconds > 1.0 {
+                bar.println(format!("done {id} in {wall_seconds:.1} s"));
+            }
+        }
+        RunEvent::NodeFailed { id, error } => {
+            let mut r = running.lock().expect("not poisoned");
+            r.remove(&id);
+            show(&bar, &r);
+            bar.inc(1);
+            bar.println(format!("FAILED {id}: {error}"));
+        }
+        RunEvent::NodeSkipped { .. } => bar.inc(1),
+    };
+    let ev = DemflowEvaluator::new(&l.campaign, l.engine.as_ref(), &l.expanded);
+    let opts = RunOptions { jobs: args.jobs.max(1), keep_going: args.keep_going, namespace: l.campaign.name.clone(), wait_for_lock: args.wait };
+    let started = Instant::now();
+    let report = demflow_core::run(&l.graph, &ev, &cache, &t, &opts, &observer).map_err(|e| miette!("{e}"))?;
+    bar.finish_and_clear();
+
+    let sims_ran = report.ran.iter().filter(|id| l.graph.node(id).is_some_and(|n| n.kind == "sim")).count();
+    if args.json {
+        let out = json!({
+            "ran": report.ran,
+            "cached": report.cached,
+            "failed": report.failed.iter().map(|(id, e)| json!({ "id": id, "error": e })).collect::<Vec<_>>(),
+            "skipped": report.skipped,
+            "not_started": report.not_started,
+            "simulations_ran": sims_ran,
+            "wall_seconds": report.wall_seconds,
+            "success": report.success(),
+        });
+        println!("{}", serde_json::to_string_pretty(&out).into_diagnostic()?);
+    }
+    for (id, e) in &report.failed {
+        eprintln!("error: node {id} failed: {e}");
+    }
+    eprintln!(
+        "{}: {} ran ({sims_ran} simulations), {} cached, {} failed, {} skipped, {} not started, {:.1} s",
+        if report.success() { "done" } else { "FAILED" },
+        report.ran.len(),
+        report.cached.len(),
+        report.failed.len(),
+        report.skipped.len(),
+        report.not_started.len(),
+        started.elapsed().as_secs_f64()
+    );
+    if report.success() {
+        // Print the fits' answers for the selected stages.
+        if !args.json {
+            for s in &l.campaign.stages {
+                if let Some(out) = report.outputs.get(&format!("fit/{}", s.name))
+                    && let Some(ps) = out.value.get("parameters").and_then(Value::as_object)
+                {
+                    for (p, v) in ps {
+                        eprintln!("  {:<14} {p} = {}", s.name, fmt_param(v));
+                    }
+                }
+            }
+        }
+        Ok(ExitCode::SUCCESS)
+    } else {
+        Ok(ExitCode::from(1))
+    }
+}
+
+fn fmt_num(v: f64) -> String {
+    if v == 0.0 {
+        "0".into()
+    } else if v.abs() >= 1e5 || v.abs() < 1e-3 {
+        format!("{v:.4e}")
+    } else {
+        format!("{}", (v * 1e4).round() / 1e4)
+    }
+}
+
+fn fmt_param(v: &Value) -> String {
+    let mut s = v.get("value").and_then(Value::as_f64).map(fmt_num).unwrap_or_else(|| "?".into());
+    if let Some(u) = v.get("uncertainty").and_then(Value::as_f64) {
+        s.push_str(&format!(" ± {}", fmt_num(u)));
+    }
+    if let Some(r2) = v.get("r2_first_order").and_then(Value::as_f64) {
+        s.push_str(&format!("  R² 1st {r2:.4}"));
+    }
+    if let Some(r2) = v.get("r2_second_order").and_then(Value::as_f64) {
+        s.push_str(&format!(" 2nd {r2:.4}"));
+    }
+    s
+}
+
+pub fn params(path: &Path, as_json: bool, engine: Option<&str>, cache_dir: &Path) -> Result<ExitCode> {
+    let l = load(path, engine)?;
+    let cache = open_cache(cache_dir)?;
+    // Plan the params node: lab nodes are cheap and evaluated even on an
+    // empty cache, fits are available once their simulations are cached.
+    let plan = do_plan(&l, &cache, &["params".to_string()])?;
+    let output_of = |id: &str| plan.get(id).and_then(|n| n.output.as_ref()).map(|o| &o.value);
+
+    let mut lab = serde_json::Map::new();
+    for name in l.campaign.lab.keys() {
+        if let Some(v) = output_of(&format!("lab/{name}")) {
+            lab.insert(name.clone(), v.clone());
+        }
+    }
+    let final_params = output_of("params").and_then(|v| v.get("parameters")).cloned();
+    let mut params = serde_json::Map::new();
+    for (name, p) in &l.campaign.parameters {
+        let mut entry = match final_params.as_ref().and_then(|f| f.get(name)) {
+            Some(e) => e.clone(),
+            None => {
+                let unit = demflow_engine_api::parameter_unit(name).unwrap_or("");
+                let value = match &p.source {
+                    Source::Literature(v) | Source::Provisional(v) => Some(*v),
+                    Source::Lab { test, quantity } => {
+                        output_of(&format!("lab/{test}")).and_then(|o| o.pointer(&format!("/quantities/{quantity}/value"))).and_then(Value::as_f64)
+                    }
+                    Source::Stage { stage, .. } => output_of(&format!("fit/{stage}"))
+                        .and_then(|o| o.pointer(&format!("/parameters/{name}/value")))
+                        .and_then(Value::as_f64),
+                };
+                let mut e = json!({ "value": value, "unit": unit, "source": describe_source(&p.source) });
+                if let Source::Lab { test, quantity } = &p.source
+                    && let Some(u) = output_of(&format!("lab/{test}")).and_then(|o| o.pointer(&format!("/quantities/{quantity}/uncertainty")))
+                {
+                    e["uncertainty"] = u.clone();
+                }
+                if let Source::Stage { stage, provisional } = &p.source {
+                    if let Some(fp) = output_of(&format!("fit/{stage}")).and_then(|o| o.pointer(&format!("/parameters/{name}"))) {
+                        for k in ["uncertainty", "lo95", "hi95", "r2", "r2_first_order", "r2_second_order", "order_used"] {
+                            if let Some(v) = fp.get(k) {
+                                e[k] = v.clone();
+                            }
+                        }
+                    } else {
+                        e["calibrated"] = json!(false);
+                        e["provisional"] = json!(provisional);
+                    }
+                }
+                e
+            }
+        };
+        if entry.get("calibrated").is_none() {
+            let calibrated = matches!(p.source, Source::Stage { .. }) && entry.get("value").is_some_and(|v| !v.is_null());
+            entry["calibrated"] = json!(calibrated);
+        }
+        params.insert(name.clone(), entry);
+    }
+    if as_json {
+        let out = json!({ "campaign": l.campaign.name, "parameters": params, "lab": lab });
+        println!("{}", serde_json::to_string_pretty(&out).into_diagnostic()?);
+        return Ok(ExitCode::SUCCESS);
+    }
+    println!("{:<12} {:>26} {:<6} {:<36} R² (1st / 2nd order)", "parameter", "value", "unit", "source");
+    for (name, e) in &params {
+        let value = match e.get("value").and_then(Value::as_f64) {
+            Some(v) => {
+                let mut s = fmt_num(v);
+                if let Some(u) = e.get("uncertainty").and_then(Value::as_f64) {
+                    s.push_str(&format!(" ± {}", fmt_num(u)));
+                }
+                s
+            }
+            None => match e.get("provisional").and_then(Value::as_f64) {
+                Some(p) => format!("(provisional {})", fmt_num(p)),
+                None => "(not calibrated yet)".into(),
+            },
+        };
+        let r2 = match (e.get("r2_first_order").and_then(Value::as_f64), e.get("r2_second_order").and_then(Value::as_f64)) {
+            (Some(a), Some(b)) => format!("{a:.4} / {b:.4}"),
+            (Some(a), None) => format!("{a:.4} / -"),
+            (None, Some(b)) => format!("- / {b:.4}"),
+            _ => String::new(),
+        };
+        println!(
+            "{:<12} {:>26} {:<6} {:<36} {r2}",
+            name,
+            value,
+            e.get("unit").and_then(Value::as_str).unwrap_or(""),
+            e.get("source").and_then(Value::as_str).unwrap_or("")
+        );
+    }
+    let warnings: Vec<String> = l
+        .campaign
+        .stages
+        .iter()
+        .filter_map(|s| output_of(&format!("fit/{}", s.name)).map(|o| (s, o)))
+        .flat_map(|(s, o)| {
+            o.get("warnings")
+                .and_then(Value::as_array)
+                .map(|w| w.iter().filter_map(Value::as_str).map(|w| format!("{}: {w}", s.name)).collect::<Vec<_>>())
+                .unwrap_or_default()
+        })
+        .collect();
+    for w in warnings {
+        println!("warning: {w}");
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+pub fn graph(path: &Path, format: GraphFormat, engine: Option<&str>) -> Result<ExitCode> {
+    let l = load(path, engine)?;
+    let text = match format {
+        GraphFormat::Dot => l.graph.to_dot(),
+        GraphFormat::Mermaid => l.graph.to_mermaid(),
+    };
+    print!("{text}");
+    Ok(ExitCode::SUCCESS)
+}
+
+pub fn gc(paths: &[PathBuf], dry_run: bool, engine: Option<&str>, cache_dir: &Path) -> Result<ExitCode> {
+    let cache = open_cache(cache_dir)?;
+    let mut live = HashSet::new();
+    for p in paths {
+        let l = load(p, engine)?;
+        let plan = do_plan(&l, &cache, &[])?;
+        live.extend(plan.live_keys());
+    }
+    let report = cache.gc(&live, dry_run).map_err(|e| miette!("{e}"))?;
+    for e in &report.removed {
+        println!(
+            "{} {} {:<40} {:>10} bytes",
+            if dry_run { "would remove" } else { "removed" },
+            e.key.short(),
+            e.node_id.as_deref().unwrap_or("?"),
+            e.bytes
+        );
+    }
+    println!(
+        "{} {} entries ({} bytes); kept {}",
+        if dry_run { "would remove" } else { "removed" },
+        report.removed.len(),
+        report.bytes,
+        report.kept
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
+pub fn rig(name: &str, set: &[String], preset: Preset, moist: bool, seed: u64, as_json: bool, engine: Option<&str>) -> Result<ExitCode> {
+    if !demflow_engine_api::RIGS.contains(&name) {
+        return Err(miette!("unknown rig `{name}`; canonical names: {}", demflow_engine_api::RIGS.join(", ")));
+    }
+    let engine = make_engine(engine.unwrap_or("embedded"), Path::new(".")).map_err(|e| miette!("{e}"))?;
+    engine.check_available().map_err(|e| miette!("{e}"))?;
+    let mut params = demflow::default_parameters();
+    let mut design_point = BTreeMap::new();
+    for s in set {
+        let (k, v) = s.split_once('=').ok_or_else(|| miette!("--set {s}: expected PARAM=VALUE"))?;
+        let v: f64 = v.parse().map_err(|_| miette!("--set {s}: `{v}` is not a number"))?;
+        campaign::check_parameter_value(k, v).map_err(|m| miette!("--set {k}: {m}"))?;
+        params.insert(k.to_string(), v);
+        design_point.insert(k.to_string(), v);
+    }
+    let settings = json!({ "preset": match preset { Preset::Quick => "quick", Preset::Full => "full" } });
+    engine.validate_settings(name, &settings).map_err(|e| miette!("{e}"))?;
+    let state = if moist { MaterialState::Moist } else { MaterialState::Dry };
+    let request = SimRequest {
+        rig: name.into(),
+        settings: settings.clone(),
+        params,
+        material_state: state,
+        particle: demflow_engine_api::ParticleModel::iron_ore_clump(),
+        seed,
+        design_point,
+    };
+    let dir = tempfile::tempdir().into_diagnostic()?;
+    let fill_dir = match engine.fill_for(name, &settings, state) {
+        Some(fill) => {
+            let req = demflow_engine_api::FillRequest {
+                fill,
+                params: request.params.clone(),
+                material_state: state,
+                particle: request.particle.clone(),
+                seed,
+            };
+            let fd = dir.path().join("fill");
+            std::fs::create_dir_all(&fd).into_diagnostic()?;
+            engine.run_fill(&req, &fd, &NoProgress).map_err(|e| miette!("{e}"))?;
+            Some(fd)
+        }
+        None => None,
+    };
+    let out_dir = dir.path().join("out");
+    std::fs::create_dir_all(&out_dir).into_diagnostic()?;
+    let started = Instant::now();
+    let out = engine.run(&request, fill_dir.as_deref(), &out_dir, &NoProgress).map_err(|e| miette!("{e}"))?;
+    if as_json {
+        let v = json!({ "rig": name, "engine": engine.name(), "params": request.params, "responses": out.responses, "details": out.details, "wall_seconds": started.elapsed().as_secs_f64() });
+        println!("{}", serde_json::to_string_pretty(&v).into_diagnostic()?);
+    } else {
+        println!("rig {name} on engine {} ({:.1} s)", engine.name(), started.elapsed().as_secs_f64());
+        for (k, v) in &out.responses {
+            println!("  {k:<22} {v:>12.4} {}", demflow_engine_api::response_unit(k).unwrap_or(""));
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}

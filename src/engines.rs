@@ -1,0 +1,329 @@
+//! Engine selection (`--engine NAME[:ARG]`) and the `import` engine.
+//!
+//! The `import` engine answers simulation requests from a CSV of results
+//! computed elsewhere (LIGGGHTS, EDEM, a colleague):
+//!
+//! - column `rig` (required): canonical rig name;
+//! - design-variable columns named by canonical parameter (`mu_pp_s`, `ed_c`, ...);
+//! - response columns named by canonical response (`repose_angle`, ...);
+//! - optional column `material` (`dry` / `moist`): when a row gives it, it
+//!   must equal the request's material state;
+//! - optional columns `settings.<path>` (dotted path into the rig settings,
+//!   e.g. `settings.container`): the row's text must equal the request's
+//!   setting (strings as they are, numbers and booleans in JSON form); an
+//!   empty cell matches a request *without* that setting. This tells apart
+//!   runs of one rig that differ only in settings (small and large bulk
+//!   density containers);
+//! - `#` at the start of a line makes it a comment.
+//!
+//! A row matches a request when the rig is equal, the row's non-empty
+//! parameter columns are exactly the request's design variables, and each
+//! value agrees within a relative tolerance of 1e-9 (|a−b| ≤ 1e-9·max(|a|,|b|,1e-12)):
+//! tight enough that no two distinct design levels of a campaign collide,
+//! loose enough to survive a decimal round trip through another tool.
+//! Verification and validation runs have no design variables, so they match
+//! rows whose parameter columns are all empty; a sensitivity run matches on
+//! its varied parameter. No match, or more than one, is an error naming the
+//! rig and the point.
+//!
+//! Test hook: `DEMFLOW_IMPORT_DELAY_MS` makes every `run` sleep that many
+//! milliseconds, so tests can kill a run midway.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use demflow_engine_api::{
+    Engine, EngineError, MaterialState, PARAMETERS, ProgressSink, RESPONSES, SimOutput, SimRequest,
+};
+
+/// Relative tolerance of design-value matching (see module docs).
+pub const MATCH_RTOL: f64 = 1e-9;
+
+/// Build the engine named by `spec` (`embedded`, `import:FILE`). Relative
+/// import paths are resolved against `base`.
+pub fn make_engine(spec: &str, base: &Path) -> Result<Box<dyn Engine>, EngineError> {
+    let (name, arg) = match spec.split_once(':') {
+        Some((n, a)) => (n, Some(a)),
+        None => (spec, None),
+    };
+    match (name, arg) {
+        ("embedded", None) => Ok(Box::new(demflow_rigs::EmbeddedEngine::new())),
+        ("import", Some(file)) if !file.is_empty() => {
+            let path = base.join(file);
+            Ok(Box::new(ImportEngine::from_file(&path)?))
+        }
+        ("import", _) => Err(EngineError::Unavailable {
+            engine: "import".into(),
+            reason: "give the results file: --engine import:FILE.csv".into(),
+        }),
+        _ => Err(EngineError::Unavailable {
+            engine: spec.into(),
+            reason: "unknown engine; known: embedded, import:FILE".into(),
+        }),
+    }
+}
+
+/// One parsed row of an import file.
+#[derive(Debug, Clone)]
+struct Row {
+    line: usize,
+    rig: String,
+    material: Option<MaterialState>,
+    design: BTreeMap<String, f64>,
+    responses: BTreeMap<String, f64>,
+    settings: BTreeMap<String, String>,
+}
+
+/// A setting as text for matching: strings as they are, other values in
+/// JSON form, absent or null as "".
+fn setting_text(settings: &serde_json::Value, dotted: &str) -> String {
+    let pointer = format!("/{}", dotted.replace('.', "/"));
+    match settings.pointer(&pointer) {
+        None | Some(serde_json::Value::Null) => String::new(),
+        Some(serde_json::Value::String(s)) => s.clone(),
+        Some(other) => other.to_string(),
+    }
+}
+
+/// Answers simulations from a results CSV (see module docs).
+#[derive(Debug, Clone)]
+pub struct ImportEngine {
+    path: PathBuf,
+    rows: Vec<Row>,
+    version: String,
+    delay: Option<std::time::Duration>,
+}
+
+impl ImportEngine {
+    /// Read and check a results file.
+    pub fn from_file(path: &Path) -> Result<Self, EngineError> {
+        let bytes = std::fs::read(path).map_err(|source| EngineError::Io { path: path.display().to_string(), source })?;
+        let mut engine = Self::from_bytes(&bytes, path)?;
+        engine.delay = std::env::var("DEMFLOW_IMPORT_DELAY_MS")
+            .ok()
+            .and_then(|v| v.parse::<u64>().ok())
+            .map(std::time::Duration::from_millis);
+        Ok(engine)
+    }
+
+    fn from_bytes(bytes: &[u8], path: &Path) -> Result<Self, EngineError> {
+        let bad = |line: usize, message: String| EngineError::Failed {
+            rig: "import".into(),
+            message: format!("{}:{line}: {message}", path.display()),
+        };
+        let mut reader = csv::ReaderBuilder::new().comment(Some(b'#')).trim(csv::Trim::All).from_reader(bytes);
+        let headers = reader.headers().map_err(|e| bad(1, format!("cannot read the header: {e}")))?.clone();
+        let mut rig_col = None;
+        let mut material_col = None;
+        let mut columns = Vec::new();
+        let mut settings_cols = Vec::new();
+        for (i, h) in headers.iter().enumerate() {
+            if h == "rig" {
+                rig_col = Some(i);
+            } else if h == "material" {
+                material_col = Some(i);
+            } else if let Some(path) = h.strip_prefix("settings.") {
+                settings_cols.push((i, path.to_string()));
+            } else if PARAMETERS.contains(&h) {
+                columns.push((i, h.to_string(), true));
+            } else if RESPONSES.iter().any(|(r, _)| *r == h) {
+                columns.push((i, h.to_string(), false));
+            } else {
+                return Err(bad(1, format!("unknown column `{h}`: expected `rig`, `material`, `settings.<path>`, canonical parameters or canonical responses")));
+            }
+        }
+        let rig_col = rig_col.ok_or_else(|| bad(1, "no `rig` column".into()))?;
+        let mut rows = Vec::new();
+        for record in reader.records() {
+            let record = record.map_err(|e| {
+                let line = e.position().map(|p| p.line() as usize).unwrap_or(0);
+                bad(line, format!("malformed row: {e}"))
+            })?;
+            let line = record.position().map(|p| p.line() as usize).unwrap_or(0);
+            let rig = record.get(rig_col).unwrap_or("").to_string();
+            if !demflow_engine_api::RIGS.contains(&rig.as_str()) {
+                return Err(bad(line, format!("unknown rig `{rig}`")));
+            }
+            let material = match material_col.and_then(|c| record.get(c)).unwrap_or("") {
+                "" => None,
+                "dry" => Some(MaterialState::Dry),
+                "moist" => Some(MaterialState::Moist),
+                other => return Err(bad(line, format!("material `{other}`: expected dry or moist"))),
+            };
+            let mut design = BTreeMap::new();
+            let mut responses = BTreeMap::new();
+            for (i, name, is_param) in &columns {
+                let text = record.get(*i).unwrap_or("");
+                if text.is_empty() {
+                    continue;
+                }
+                let v: f64 = text
+                    .parse()
+                    .ok()
+                    .filter(|v: &f64| v.is_finite())
+                    .ok_or_else(|| bad(line, format!("column `{name}`: `{text}` is not a number")))?;
+                if *is_param {
+                    design.insert(name.clone(), v);
+                } else {
+                    responses.insert(name.clone(), v);
+                }
+            }
+            let settings = settings_cols
+                .iter()
+                .map(|(i, path)| (path.clone(), record.get(*i).unwrap_or("").to_string()))
+                .collect();
+            rows.push(Row { line, rig, material, design, responses, settings });
+        }
+        let version = format!("1+{}", &blake3::hash(bytes).to_hex()[..16]);
+        Ok(ImportEngine { path: path.to_path_buf(), rows, version, delay: None })
+    }
+
+    fn find(&self, request: &SimRequest) -> Result<&Row, EngineError> {
+        let close = |a: f64, b: f64| (a - b).abs() <= MATCH_RTOL * a.abs().max(b.abs()).max(1e-12);
+        let matches: Vec<&Row> = self
+            .rows
+            .iter()
+            .filter(|r| r.rig == request.rig)
+            .filter(|r| r.material.is_none_or(|m| m == request.material_state))
+            .filter(|r| r.settings.iter().all(|(path, text)| setting_text(&request.settings, path) == *text))
+            .filter(|r| {
+                r.design.len() == request.design_point.len()
+                    && request.design_point.iter().all(|(k, v)| r.design.get(k).is_some_and(|x| close(*x, *v)))
+            })
+            .collect();
+        let point = format_point(&request.design_point, request.material_state);
+        match matches.as_slice() {
+            [one] => Ok(one),
+            [] => Err(EngineError::NoResult {
+                rig: request.rig.clone(),
+                point,
+                message: format!(
+                    "{} has no row for it (a row matches on `rig`, exactly these design columns filled in, and `material` if given)",
+                    self.path.display()
+                ),
+            }),
+            many => Err(EngineError::NoResult {
+                rig: request.rig.clone(),
+                point,
+                message: format!(
+                    "{} has {} matching rows (lines {}); add a `material` column or remove duplicates",
+                    self.path.display(),
+                    many.len(),
+                    many.iter().map(|r| r.line.to_string()).collect::<Vec<_>>().join(", ")
+                ),
+            }),
+        }
+    }
+}
+
+/// `mu_pp_s=0.3, mu_pp_r=0.9 (dry)`; `(no design variables, dry)`.
+pub fn format_point(point: &BTreeMap<String, f64>, state: MaterialState) -> String {
+    let state = match state {
+        MaterialState::Dry => "dry",
+        MaterialState::Moist => "moist",
+    };
+    if point.is_empty() {
+        format!("(no design variables, {state})")
+    } else {
+        let parts: Vec<String> = point.iter().map(|(k, v)| format!("{k}={v}")).collect();
+        format!("{} ({state})", parts.join(", "))
+    }
+}
+
+impl Engine for ImportEngine {
+    fn name(&self) -> &str {
+        "import"
+    }
+
+    /// The file's content hash is part of the version: a changed results
+    /// file must not be answered from results cached from the old one.
+    fn version(&self) -> String {
+        self.version.clone()
+    }
+
+    fn validate_settings(&self, _rig: &str, _settings: &serde_json::Value) -> Result<(), EngineError> {
+        // Settings describe how the results were computed elsewhere; the
+        // import engine cannot check them, but they stay part of every key.
+        Ok(())
+    }
+
+    fn run(
+        &self,
+        request: &SimRequest,
+        _fill_dir: Option<&Path>,
+        _out_dir: &Path,
+        _progress: &dyn ProgressSink,
+    ) -> Result<SimOutput, EngineError> {
+        if let Some(d) = self.delay {
+            std::thread::sleep(d);
+        }
+        let row = self.find(request)?;
+        Ok(SimOutput {
+            responses: row.responses.clone(),
+            details: serde_json::json!({ "import_file_line": row.line }),
+            ..Default::default()
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use demflow_engine_api::{NoProgress, ParticleModel};
+
+    fn request(rig: &str, point: &[(&str, f64)], state: MaterialState) -> SimRequest {
+        SimRequest {
+            rig: rig.into(),
+            settings: serde_json::Value::Null,
+            params: Default::default(),
+            material_state: state,
+            particle: ParticleModel::iron_ore_clump(),
+            seed: 1,
+            design_point: point.iter().map(|(k, v)| (k.to_string(), *v)).collect(),
+        }
+    }
+
+    const CSV: &str = "# synthetic\nrig,material,mu_pp_s,mu_pp_r,ed_c,repose_angle\n\
+        split_pipe,,0.3,0.9,,20.5\n\
+        split_pipe,moist,,,100000,24\n\
+        split_pipe,dry,,,,21\n\
+        split_pipe,moist,,,,25\n";
+
+    #[test]
+    fn matches_on_rig_design_and_material() {
+        let e = ImportEngine::from_bytes(CSV.as_bytes(), Path::new("r.csv")).unwrap();
+        let run = |r: &SimRequest| e.run(r, None, Path::new("."), &NoProgress).map(|o| o.responses["repose_angle"]);
+        assert_eq!(run(&request("split_pipe", &[("mu_pp_s", 0.3), ("mu_pp_r", 0.9)], MaterialState::Dry)).unwrap(), 20.5);
+        // 1e-12 relative off still matches; 1e-6 does not.
+        assert_eq!(run(&request("split_pipe", &[("mu_pp_s", 0.3 * (1.0 + 1e-12)), ("mu_pp_r", 0.9)], MaterialState::Dry)).unwrap(), 20.5);
+        assert!(run(&request("split_pipe", &[("mu_pp_s", 0.3 * (1.0 + 1e-6)), ("mu_pp_r", 0.9)], MaterialState::Dry)).is_err());
+        assert_eq!(run(&request("split_pipe", &[("ed_c", 1e5)], MaterialState::Moist)).unwrap(), 24.0);
+        assert_eq!(run(&request("split_pipe", &[], MaterialState::Moist)).unwrap(), 25.0);
+        assert_eq!(run(&request("split_pipe", &[], MaterialState::Dry)).unwrap(), 21.0);
+        let err = run(&request("full_pipe", &[("mu_pp_s", 0.3)], MaterialState::Dry)).unwrap_err().to_string();
+        assert!(err.contains("full_pipe") && err.contains("mu_pp_s=0.3"), "{err}");
+    }
+
+    #[test]
+    fn settings_columns_tell_runs_apart() {
+        let csv = "rig,settings.container,bulk_density\nbulk_density,,1800\nbulk_density,large,1900\n";
+        let e = ImportEngine::from_bytes(csv.as_bytes(), Path::new("r.csv")).unwrap();
+        let mut req = request("bulk_density", &[], MaterialState::Dry);
+        req.settings = serde_json::json!({"preset": "full"});
+        assert_eq!(e.run(&req, None, Path::new("."), &NoProgress).unwrap().responses["bulk_density"], 1800.0);
+        req.settings = serde_json::json!({"preset": "full", "container": "large"});
+        assert_eq!(e.run(&req, None, Path::new("."), &NoProgress).unwrap().responses["bulk_density"], 1900.0);
+    }
+
+    #[test]
+    fn ambiguous_and_malformed_rows_are_errors() {
+        let csv = "rig,ed_c,repose_angle\nsplit_pipe,1,2\nsplit_pipe,1,3\n";
+        let e = ImportEngine::from_bytes(csv.as_bytes(), Path::new("r.csv")).unwrap();
+        let err = e.run(&request("split_pipe", &[("ed_c", 1.0)], MaterialState::Moist), None, Path::new("."), &NoProgress).unwrap_err().to_string();
+        assert!(err.contains("2 matching rows") && err.contains("lines 2, 3"), "{err}");
+        let err = ImportEngine::from_bytes(b"rig,ed_c\nsplit_pipe,abc\n", Path::new("r.csv")).unwrap_err().to_string();
+        assert!(err.contains("r.csv:2") && err.contains("`abc`"), "{err}");
+        let err = ImportEngine::from_bytes(b"rig,bogus\n", Path::new("r.csv")).unwrap_err().to_string();
+        assert!(err.contains("unknown column `bogus`"), "{err}");
+    }
+}

@@ -1,0 +1,322 @@
+//! The evaluator: computes demflow's nodes for demflow-core.
+//!
+//! `resolve` turns a node's upstream outputs into the exact numbers it uses
+//! (so keys depend on values, not on how they were produced); `evaluate`
+//! runs lab processing, engines and fits.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use demflow_core::{CachedOutput, EvalContext, Evaluator, NodeError, NodeId, NodeSpec, Output};
+use demflow_engine_api::{Engine, FillRequest, Progress, ProgressSink, SimOutput, SimRequest};
+use serde_json::{Value, json};
+
+use crate::campaign::{Campaign, FitModel, Source};
+use crate::expand::{Expanded, FitRun, NodeInfo, ParamRef, TargetRef};
+
+/// Bump when fit-node computations change their results.
+pub const FIT_NODE_VERSION: u32 = 1;
+
+/// Monte Carlo draws for the pair uncertainty.
+pub const PAIR_MC_DRAWS: usize = 2000;
+
+/// demflow's [`Evaluator`].
+pub struct DemflowEvaluator<'a> {
+    /// The campaign.
+    pub campaign: &'a Campaign,
+    /// The engine.
+    pub engine: &'a dyn Engine,
+    /// Node side table.
+    pub info: &'a BTreeMap<NodeId, NodeInfo>,
+}
+
+impl<'a> DemflowEvaluator<'a> {
+    /// An evaluator over an expanded campaign.
+    pub fn new(campaign: &'a Campaign, engine: &'a dyn Engine, expanded: &'a Expanded) -> Self {
+        DemflowEvaluator { campaign, engine, info: &expanded.info }
+    }
+}
+
+fn upstream_value<'u>(upstream: &'u BTreeMap<NodeId, &CachedOutput>, node: &str) -> Result<&'u Value, NodeError> {
+    upstream
+        .get(node)
+        .map(|o| &o.value)
+        .ok_or_else(|| NodeError::new(format!("internal: output of `{node}` not available")))
+}
+
+/// The value a [`ParamRef`] points to.
+pub fn param_value(r: &ParamRef, name: &str, upstream: &BTreeMap<NodeId, &CachedOutput>) -> Result<f64, NodeError> {
+    match r {
+        ParamRef::Literal(v) => Ok(*v),
+        ParamRef::Lab { node, quantity } => lab_quantity(upstream_value(upstream, node)?, node, quantity).map(|(v, _)| v),
+        ParamRef::Fit { node, name: p } => upstream_value(upstream, node)?
+            .pointer(&format!("/parameters/{p}/value"))
+            .and_then(Value::as_f64)
+            .ok_or_else(|| NodeError::new(format!("`{node}` did not produce a value for `{name}`"))),
+    }
+}
+
+/// `(value, combined uncertainty)` of a lab quantity.
+fn lab_quantity(out: &Value, node: &str, quantity: &str) -> Result<(f64, f64), NodeError> {
+    let q = out.pointer(&format!("/quantities/{quantity}")).ok_or_else(|| {
+        let known: Vec<String> = out
+            .get("quantities")
+            .and_then(Value::as_object)
+            .map(|m| m.keys().cloned().collect())
+            .unwrap_or_default();
+        NodeError::new(format!("lab test `{node}` has no quantity `{quantity}` (it has: {})", known.join(", ")))
+    })?;
+    let value = q.get("value").and_then(Value::as_f64).ok_or_else(|| NodeError::new(format!("`{node}`.{quantity} has no numeric value")))?;
+    let u = q.get("uncertainty").and_then(Value::as_f64).unwrap_or(0.0);
+    Ok((value, u))
+}
+
+fn target_value(t: &TargetRef, upstream: &BTreeMap<NodeId, &CachedOutput>) -> Result<(f64, f64), NodeError> {
+    match t {
+        TargetRef::Literal { value, uncertainty } => Ok((*value, *uncertainty)),
+        TargetRef::Lab { node, quantity, uncertainty } => {
+            let (v, u) = lab_quantity(upstream_value(upstream, node)?, node, quantity)?;
+            Ok((v, uncertainty.unwrap_or(u)))
+        }
+    }
+}
+
+fn response_of(upstream: &BTreeMap<NodeId, &CachedOutput>, node: &str, response: &str) -> Result<f64, NodeError> {
+    let out = upstream_value(upstream, node)?;
+    out.pointer(&format!("/responses/{response}")).and_then(Value::as_f64).ok_or_else(|| {
+        let got: Vec<String> =
+            out.get("responses").and_then(Value::as_object).map(|m| m.keys().cloned().collect()).unwrap_or_default();
+        NodeError::new(format!("`{node}` did not report response `{response}` (it reported: {})", got.join(", ")))
+    })
+}
+
+struct Sink<'c, 'd>(&'c EvalContext<'d>);
+
+impl ProgressSink for Sink<'_, '_> {
+    fn report(&self, p: Progress) {
+        let fraction = if p.target > 0.0 { Some((p.simulated / p.target).clamp(0.0, 1.0)) } else { None };
+        self.0.report(fraction, format!("{} t={:.3}s", p.phase, p.simulated));
+    }
+}
+
+fn params_of(resolved: &BTreeMap<String, Value>) -> BTreeMap<String, f64> {
+    resolved
+        .iter()
+        .filter_map(|(k, v)| k.strip_prefix("param:").and_then(|p| v.as_f64().map(|v| (p.to_string(), v))))
+        .collect()
+}
+
+impl Evaluator for DemflowEvaluator<'_> {
+    fn resolve(&self, node: &NodeSpec, upstream: &BTreeMap<NodeId, &CachedOutput>) -> Result<BTreeMap<String, Value>, NodeError> {
+        let info = self.info.get(&node.id).ok_or_else(|| NodeError::new(format!("internal: unknown node `{}`", node.id)))?;
+        let mut out = BTreeMap::new();
+        match info {
+            NodeInfo::Lab { .. } => {}
+            NodeInfo::Fill { params, .. } => {
+                for (p, r) in params {
+                    out.insert(format!("param:{p}"), json!(param_value(r, p, upstream)?));
+                }
+            }
+            NodeInfo::Sim { params, fill, .. } => {
+                for (p, r) in params {
+                    out.insert(format!("param:{p}"), json!(param_value(r, p, upstream)?));
+                }
+                if let Some(f) = fill {
+                    let o = upstream.get(f).ok_or_else(|| NodeError::new(format!("internal: fill `{f}` missing")))?;
+                    out.insert(format!("upstream:{f}"), json!(o.output_hash));
+                }
+            }
+            NodeInfo::Fit { runs, targets, stage } => {
+                let s = &self.campaign.stages[*stage];
+                for (i, (rs, t)) in runs.iter().zip(targets).enumerate() {
+                    let resp = &s.responses[i];
+                    let mut data = Vec::new();
+                    for FitRun { node, x } in rs {
+                        data.push(json!({ "x": x, "y": response_of(upstream, node, &resp.response)? }));
+                    }
+                    let (tv, tu) = target_value(t, upstream)?;
+                    out.insert(format!("data:{}/{}", resp.rig, resp.response), Value::Array(data));
+                    out.insert(format!("target:{}/{}", resp.rig, resp.response), json!({ "value": tv, "uncertainty": tu }));
+                }
+            }
+            NodeInfo::Summary { entries, .. } => {
+                for e in entries {
+                    let key = format!("row:{}/{}", e.group, e.name);
+                    let y = response_of(upstream, &e.node, &e.response)?;
+                    let mut row = json!({ "value": y });
+                    if let Some(b) = &e.baseline {
+                        row["baseline"] = json!(response_of(upstream, b, &e.response)?);
+                    }
+                    if let Some(t) = &e.target {
+                        let (tv, tu) = target_value(t, upstream)?;
+                        row["target"] = json!(tv);
+                        row["target_uncertainty"] = json!(tu);
+                    }
+                    out.insert(key, row);
+                }
+            }
+            NodeInfo::Params { .. } => {
+                for d in &node.deps {
+                    let o = upstream.get(d).ok_or_else(|| NodeError::new(format!("internal: `{d}` missing")))?;
+                    out.insert(format!("upstream:{d}"), json!(o.output_hash));
+                }
+            }
+        }
+        Ok(out)
+    }
+
+    fn evaluate(
+        &self,
+        node: &NodeSpec,
+        resolved: &BTreeMap<String, Value>,
+        upstream: &BTreeMap<NodeId, &CachedOutput>,
+        ctx: &EvalContext,
+    ) -> Result<Output, NodeError> {
+        let info = self.info.get(&node.id).ok_or_else(|| NodeError::new(format!("internal: unknown node `{}`", node.id)))?;
+        match info {
+            NodeInfo::Lab { test } => {
+                let entry = &self.campaign.lab[test];
+                let result = demflow_lab::process(&entry.test, &self.campaign.dir).map_err(|e| NodeError::new(e.to_string()))?;
+                Ok(Output::value(serde_json::to_value(result).map_err(|e| NodeError::new(e.to_string()))?))
+            }
+            NodeInfo::Fill { fill, material, seed, .. } => {
+                let request = FillRequest {
+                    fill: fill.clone(),
+                    params: params_of(resolved),
+                    material_state: *material,
+                    particle: self.campaign.particle.clone(),
+                    seed: *seed,
+                };
+                self.engine.run_fill(&request, ctx.work_dir, &Sink(ctx)).map_err(|e| NodeError::new(e.to_string()))?;
+                let files = list_files(ctx.work_dir).map_err(|e| NodeError::new(format!("listing fill files: {e}")))?;
+                Ok(Output { value: json!({ "fill": fill.name }), files })
+            }
+            NodeInfo::Sim { rig, settings, material, seed, design_point, fill, .. } => {
+                let mut params = params_of(resolved);
+                // Dry runs keep the framework's cohesion-free values (0) so
+                // an engine can read them; they are not part of the key
+                // because a dry result cannot depend on them.
+                if *material == demflow_engine_api::MaterialState::Dry {
+                    params.entry("ed_a".into()).or_insert(0.0);
+                    params.entry("ed_c".into()).or_insert(0.0);
+                }
+                let request = SimRequest {
+                    rig: rig.clone(),
+                    settings: settings.clone(),
+                    params,
+                    material_state: *material,
+                    particle: self.campaign.particle.clone(),
+                    seed: *seed,
+                    design_point: design_point.clone(),
+                };
+                let fill_dir = fill.as_ref().and_then(|f| upstream.get(f)).map(|o| o.dir.as_path());
+                let out: SimOutput =
+                    self.engine.run(&request, fill_dir, ctx.work_dir, &Sink(ctx)).map_err(|e| NodeError::new(e.to_string()))?;
+                let mut files: Vec<String> = out.files.clone();
+                files.extend(out.series.values().cloned());
+                files.sort();
+                files.dedup();
+                let value = serde_json::to_value(&out).map_err(|e| NodeError::new(e.to_string()))?;
+                Ok(Output { value, files })
+            }
+            NodeInfo::Fit { stage, .. } => {
+                let s = &self.campaign.stages[*stage];
+                crate::fitnode::evaluate(s, resolved, self.campaign.seed).map(Output::value)
+            }
+            NodeInfo::Summary { section, entries } => {
+                let mut rows = Vec::new();
+                for e in entries {
+                    let row = &resolved[&format!("row:{}/{}", e.group, e.name)];
+                    let y = row["value"].as_f64().unwrap_or(f64::NAN);
+                    let mut r = json!({ "group": e.group, "name": e.name, "node": e.node, "response": e.response, "value": y });
+                    if let Some(b) = row.get("baseline").and_then(Value::as_f64) {
+                        r["baseline"] = json!(b);
+                        if b != 0.0 {
+                            r["deviation_percent"] = json!(100.0 * (y - b) / b);
+                        }
+                    }
+                    if let Some(t) = row.get("target").and_then(Value::as_f64) {
+                        r["target"] = json!(t);
+                        r["target_uncertainty"] = row["target_uncertainty"].clone();
+                        if t != 0.0 {
+                            r["deviation_percent"] = json!(100.0 * (y - t) / t);
+                        }
+                    }
+                    rows.push(r);
+                }
+                Ok(Output::value(json!({ "section": section, "rows": rows })))
+            }
+            NodeInfo::Params { params } => {
+                let mut out = serde_json::Map::new();
+                for (name, r) in params {
+                    let value = param_value(r, name, upstream)?;
+                    let mut entry = json!({
+                        "value": value,
+                        "unit": demflow_engine_api::parameter_unit(name).unwrap_or(""),
+                    });
+                    match (&self.campaign.parameters[name].source, r) {
+                        (Source::Literature(_), _) => entry["source"] = json!("literature"),
+                        (Source::Provisional(_), _) => entry["source"] = json!("provisional"),
+                        (Source::Lab { test, quantity }, ParamRef::Lab { node, .. }) => {
+                            entry["source"] = json!(format!("lab test {test} ({quantity})"));
+                            if let Ok((_, u)) = lab_quantity(upstream_value(upstream, node)?, node, quantity) {
+                                entry["uncertainty"] = json!(u);
+                            }
+                        }
+                        (Source::Stage { stage, .. }, ParamRef::Fit { node, .. }) => {
+                            entry["source"] = json!(format!("stage {stage}"));
+                            let fit = upstream_value(upstream, node)?;
+                            if let Some(p) = fit.pointer(&format!("/parameters/{name}")) {
+                                for k in ["uncertainty", "lo95", "hi95", "r2", "r2_first_order", "r2_second_order", "order_used"] {
+                                    if let Some(v) = p.get(k) {
+                                        entry[k] = v.clone();
+                                    }
+                                }
+                            }
+                            if let Some(w) = fit.get("warnings") {
+                                entry["warnings"] = w.clone();
+                            }
+                        }
+                        _ => {}
+                    }
+                    out.insert(name.clone(), entry);
+                }
+                Ok(Output::value(json!({ "campaign": self.campaign.name, "parameters": out })))
+            }
+        }
+    }
+}
+
+fn list_files(dir: &Path) -> std::io::Result<Vec<String>> {
+    let mut out = Vec::new();
+    fn walk(base: &Path, dir: &Path, out: &mut Vec<String>) -> std::io::Result<()> {
+        for e in std::fs::read_dir(dir)? {
+            let e = e?;
+            let p = e.path();
+            if e.file_type()?.is_dir() {
+                walk(base, &p, out)?;
+            } else {
+                out.push(p.strip_prefix(base).expect("inside").to_string_lossy().replace('\\', "/"));
+            }
+        }
+        Ok(())
+    }
+    walk(dir, dir, &mut out)?;
+    out.sort();
+    Ok(out)
+}
+
+/// Used by `params` when a campaign stage's fit is not computed yet.
+pub fn describe_source(s: &Source) -> String {
+    match s {
+        Source::Literature(_) => "literature".into(),
+        Source::Provisional(_) => "provisional".into(),
+        Source::Lab { test, quantity } => format!("lab test {test} ({quantity})"),
+        Source::Stage { stage, .. } => format!("stage {stage}"),
+    }
+}
+
+#[allow(dead_code)]
+fn _fit_model_is_used(f: FitModel) -> FitModel {
+    f
+}
