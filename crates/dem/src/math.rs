@@ -1,0 +1,208 @@
+//! Small vector and quaternion helpers used by the integrator.
+//!
+//! Quaternions are stored as `[w, x, y, z]` and rotate body-frame vectors into
+//! the world frame. The update follows LAMMPS/LIGGGHTS `MathExtra` (used by
+//! `fix multisphere`) so that the embedded engine integrates rotation the same
+//! way LIGGGHTS does (contact-model.md, "Clumps": Richardson scheme).
+
+use nalgebra::{Matrix3, Vector3};
+
+/// The vector type used throughout the engine (SI units).
+pub type Vec3 = Vector3<f64>;
+/// A 3×3 matrix (inertia tensors, rotation matrices).
+pub type Mat3 = Matrix3<f64>;
+/// A unit quaternion `[w, x, y, z]` rotating body-frame vectors into the world frame.
+pub type Quat = [f64; 4];
+
+/// The identity rotation.
+pub const QUAT_IDENTITY: Quat = [1.0, 0.0, 0.0, 0.0];
+
+/// Normalises a quaternion (LAMMPS `qnormalize`).
+#[inline]
+pub fn qnormalize(q: &mut Quat) {
+    let norm = 1.0 / (q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]).sqrt();
+    q[0] *= norm;
+    q[1] *= norm;
+    q[2] *= norm;
+    q[3] *= norm;
+}
+
+/// Hamilton product `a * b`.
+#[inline]
+pub fn qmul(a: &Quat, b: &Quat) -> Quat {
+    [
+        a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3],
+        a[0] * b[1] + a[1] * b[0] + a[2] * b[3] - a[3] * b[2],
+        a[0] * b[2] - a[1] * b[3] + a[2] * b[0] + a[3] * b[1],
+        a[0] * b[3] + a[1] * b[2] - a[2] * b[1] + a[3] * b[0],
+    ]
+}
+
+/// The quaternion of a rotation by `angle` (radians) about unit `axis`.
+pub fn quat_from_axis_angle(axis: &Vec3, angle: f64) -> Quat {
+    let a = axis.normalize();
+    let (s, c) = (0.5 * angle).sin_cos();
+    [c, a.x * s, a.y * s, a.z * s]
+}
+
+/// Rotation matrix of a unit quaternion (LAMMPS `quat_to_mat`).
+#[inline]
+pub fn quat_to_mat(q: &Quat) -> Mat3 {
+    let w2 = q[0] * q[0];
+    let i2 = q[1] * q[1];
+    let j2 = q[2] * q[2];
+    let k2 = q[3] * q[3];
+    let twoij = 2.0 * q[1] * q[2];
+    let twoik = 2.0 * q[1] * q[3];
+    let twojk = 2.0 * q[2] * q[3];
+    let twoiw = 2.0 * q[1] * q[0];
+    let twojw = 2.0 * q[2] * q[0];
+    let twokw = 2.0 * q[3] * q[0];
+    Mat3::new(
+        w2 + i2 - j2 - k2,
+        twoij - twokw,
+        twojw + twoik,
+        twoij + twokw,
+        w2 - i2 + j2 - k2,
+        twojk - twoiw,
+        twoik - twojw,
+        twojk + twoiw,
+        w2 - i2 - j2 + k2,
+    )
+}
+
+/// Quaternion of a proper rotation matrix (Shepperd's method).
+pub fn mat_to_quat(m: &Mat3) -> Quat {
+    let tr = m[(0, 0)] + m[(1, 1)] + m[(2, 2)];
+    let mut q = if tr > 0.0 {
+        let s = (tr + 1.0).sqrt() * 2.0;
+        [
+            0.25 * s,
+            (m[(2, 1)] - m[(1, 2)]) / s,
+            (m[(0, 2)] - m[(2, 0)]) / s,
+            (m[(1, 0)] - m[(0, 1)]) / s,
+        ]
+    } else if m[(0, 0)] > m[(1, 1)] && m[(0, 0)] > m[(2, 2)] {
+        let s = (1.0 + m[(0, 0)] - m[(1, 1)] - m[(2, 2)]).sqrt() * 2.0;
+        [
+            (m[(2, 1)] - m[(1, 2)]) / s,
+            0.25 * s,
+            (m[(0, 1)] + m[(1, 0)]) / s,
+            (m[(0, 2)] + m[(2, 0)]) / s,
+        ]
+    } else if m[(1, 1)] > m[(2, 2)] {
+        let s = (1.0 + m[(1, 1)] - m[(0, 0)] - m[(2, 2)]).sqrt() * 2.0;
+        [
+            (m[(0, 2)] - m[(2, 0)]) / s,
+            (m[(0, 1)] + m[(1, 0)]) / s,
+            0.25 * s,
+            (m[(1, 2)] + m[(2, 1)]) / s,
+        ]
+    } else {
+        let s = (1.0 + m[(2, 2)] - m[(0, 0)] - m[(1, 1)]).sqrt() * 2.0;
+        [
+            (m[(1, 0)] - m[(0, 1)]) / s,
+            (m[(0, 2)] + m[(2, 0)]) / s,
+            (m[(1, 2)] + m[(2, 1)]) / s,
+            0.25 * s,
+        ]
+    };
+    qnormalize(&mut q);
+    q
+}
+
+/// `(0, w) * q` (LAMMPS `vecquat`).
+#[inline]
+fn vecquat(a: &Vec3, b: &Quat) -> Quat {
+    [
+        -a[0] * b[1] - a[1] * b[2] - a[2] * b[3],
+        b[0] * a[0] + a[1] * b[3] - a[2] * b[2],
+        b[0] * a[1] + a[2] * b[1] - a[0] * b[3],
+        b[0] * a[2] + a[0] * b[2] - a[1] * b[1],
+    ]
+}
+
+/// Angular velocity (world frame) from angular momentum `m` (world frame),
+/// orientation `q` and principal moments `moments` (LAMMPS `mq_to_omega`).
+/// A zero moment gives zero angular velocity about that axis.
+#[inline]
+pub fn mq_to_omega(m: &Vec3, q: &Quat, moments: &Vec3) -> Vec3 {
+    let rot = quat_to_mat(q);
+    let mut wbody = rot.transpose() * m;
+    for k in 0..3 {
+        wbody[k] = if moments[k] == 0.0 {
+            0.0
+        } else {
+            wbody[k] / moments[k]
+        };
+    }
+    rot * wbody
+}
+
+/// Richardson quaternion update over `dtq = dt/2` (LAMMPS `MathExtra::richardson`,
+/// used by `fix multisphere`): a full Euler step and two half steps, then the
+/// extrapolation `2 q_half − q_full`. Returns the updated angular velocity at the
+/// half step as LAMMPS does.
+pub fn richardson(q: &mut Quat, m: &Vec3, w: &Vec3, moments: &Vec3, dtq: f64) -> Vec3 {
+    let wq = vecquat(w, q);
+    let mut qfull = [
+        q[0] + dtq * wq[0],
+        q[1] + dtq * wq[1],
+        q[2] + dtq * wq[2],
+        q[3] + dtq * wq[3],
+    ];
+    qnormalize(&mut qfull);
+    let mut qhalf = [
+        q[0] + 0.5 * dtq * wq[0],
+        q[1] + 0.5 * dtq * wq[1],
+        q[2] + 0.5 * dtq * wq[2],
+        q[3] + 0.5 * dtq * wq[3],
+    ];
+    qnormalize(&mut qhalf);
+    let w_half = mq_to_omega(m, &qhalf, moments);
+    let wq = vecquat(&w_half, &qhalf);
+    qhalf[0] += 0.5 * dtq * wq[0];
+    qhalf[1] += 0.5 * dtq * wq[1];
+    qhalf[2] += 0.5 * dtq * wq[2];
+    qhalf[3] += 0.5 * dtq * wq[3];
+    qnormalize(&mut qhalf);
+    q[0] = 2.0 * qhalf[0] - qfull[0];
+    q[1] = 2.0 * qhalf[1] - qfull[1];
+    q[2] = 2.0 * qhalf[2] - qfull[2];
+    q[3] = 2.0 * qhalf[3] - qfull[3];
+    qnormalize(q);
+    w_half
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn quat_matrix_round_trip() {
+        let q = quat_from_axis_angle(&Vec3::new(1.0, 2.0, -0.5), 1.234);
+        let m = quat_to_mat(&q);
+        let q2 = mat_to_quat(&m);
+        let m2 = quat_to_mat(&q2);
+        assert!((m - m2).norm() < 1e-12);
+        assert!((m * m.transpose() - Mat3::identity()).norm() < 1e-12);
+    }
+
+    #[test]
+    fn free_rotation_about_principal_axis_keeps_rate() {
+        // A body spinning about a principal axis keeps its angular velocity: the
+        // Richardson update must reproduce angle = ω t to high accuracy.
+        let moments = Vec3::new(1.0, 2.0, 3.0);
+        let mut q = QUAT_IDENTITY;
+        let m = Vec3::new(0.0, 0.0, 3.0 * 10.0);
+        let dt = 1e-4;
+        for _ in 0..1000 {
+            let w = mq_to_omega(&m, &q, &moments);
+            richardson(&mut q, &m, &w, &moments, 0.5 * dt);
+        }
+        let angle = 2.0 * q[3].atan2(q[0]);
+        // Richardson extrapolation is second order: the phase error after ω t = 1 rad is
+        // about (ω Δt)² ω t / 24 = (1e-3)² / 24 ≈ 4e-8 rad; allow 1e-7.
+        assert!((angle - 1.0).abs() < 1e-7, "angle {angle}");
+    }
+}

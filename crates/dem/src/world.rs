@@ -1,0 +1,1877 @@
+//! The simulation world and its step pipeline.
+//!
+//! [`World::step`] reads top to bottom as the stages of one velocity-Verlet
+//! step (modelled on rapier's `PhysicsPipeline::step`): first half kick and
+//! drift of the bodies → wall motion and removal → insertion → neighbour
+//! maintenance (rebuild when the largest displacement exceeds half the skin)
+//! → pair and wall contact forces → per-body gather → second half kick →
+//! servo update. Every stage is timed in [`StepCounters`].
+//!
+//! Determinism: every parallel pass writes only to its own index (a pair, a
+//! sphere or a body), and every sum is taken in a fixed order (each body
+//! gathers its spheres' pair contributions in pair-list order), so a run is
+//! bitwise identical whatever the thread count.
+
+use std::ops::ControlFlow;
+use std::sync::Arc;
+use std::time::Instant;
+
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::clump::{ClumpTemplate, PreparedTemplate};
+use crate::contact::{ContactInput, contact_force, pair_contact};
+use crate::error::DemError;
+use crate::insert::{InsertionSpec, InsertionState};
+use crate::material::{Interaction, Material, MaterialId, MaterialTable};
+use crate::math::{
+    Mat3, QUAT_IDENTITY, Quat, Vec3, mq_to_omega, qmul, qnormalize, quat_to_mat, richardson,
+};
+use crate::mesh::{Feature, TriMesh, closest_point_on_triangle};
+use crate::wall::{Wall, WallGeometry, WallId, WallLoad, WallMotion, WallState};
+
+/// Index of a clump template in the world.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+pub struct TemplateId(pub u32);
+
+/// Stable identifier of a body (never reused, survives removal of others).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+pub struct BodyId(pub u64);
+
+/// Global settings of a world.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SimConfig {
+    /// Timestep Δt (s).
+    pub dt: f64,
+    /// Gravity (m/s²), applied to each body's centre of mass.
+    pub gravity: Vec3,
+    /// Neighbour skin (m): pairs closer than r_i + r_j + skin are listed; the
+    /// lists are rebuilt when a sphere has moved more than skin/2.
+    pub skin: f64,
+    /// Worker threads (1 = serial). Results do not depend on it.
+    pub threads: usize,
+    /// Refuse to step when Δt > 0.2 × the Rayleigh time (contact-model.md).
+    pub check_timestep: bool,
+}
+
+impl Default for SimConfig {
+    fn default() -> Self {
+        SimConfig {
+            dt: 1e-5,
+            gravity: Vec3::new(0.0, 0.0, -9.81),
+            skin: 5e-4,
+            threads: 1,
+            check_timestep: true,
+        }
+    }
+}
+
+/// Wall-clock time per stage (nanoseconds, summed over steps) and event counts.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct StepCounters {
+    /// Steps taken.
+    pub steps: u64,
+    /// Neighbour-list rebuilds.
+    pub rebuilds: u64,
+    /// Sphere–sphere contacts in the last step.
+    pub pair_contacts: u64,
+    /// Sphere–wall contacts in the last step.
+    pub wall_contacts: u64,
+    /// Listed neighbour pairs after the last rebuild.
+    pub neighbour_pairs: u64,
+    /// Integration (both half steps and sphere update).
+    pub ns_integrate: u64,
+    /// Wall motion, removal and insertion.
+    pub ns_walls: u64,
+    /// Displacement check and neighbour rebuilds.
+    pub ns_neighbour: u64,
+    /// Sphere–sphere contact forces.
+    pub ns_pair_forces: u64,
+    /// Sphere–wall contact forces.
+    pub ns_wall_forces: u64,
+    /// Per-body gather and wall-load sums.
+    pub ns_gather: u64,
+}
+
+/// Result of the timestep check (contact-model.md, "Timestep check").
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TimestepReport {
+    /// The timestep.
+    pub dt: f64,
+    /// Rayleigh time t_R = π r sqrt(ρ/G)/(0.1631ν + 0.8766), minimum over spheres.
+    pub rayleigh: f64,
+    /// Hertz time t_H = 2.87 [m²/(R E*² v)]^0.2 at the current speeds (∞ when nothing moves).
+    pub hertz: f64,
+    /// The speed used for t_H: max(2 v_max, v_max + v_mesh).
+    pub speed: f64,
+    /// True when v_max Δt exceeds the skin or the smallest radius (LIGGGHTS warns then).
+    pub warn_displacement: bool,
+}
+
+/// When a run stops.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub enum StopCondition {
+    /// At simulated time t (absolute).
+    Time(f64),
+    /// After this many steps of this run.
+    Steps(u64),
+    /// When the total kinetic energy falls below `threshold` (J), checked every
+    /// `check_every` steps once the simulated time is at least `min_time`.
+    KineticEnergyBelow {
+        /// Threshold in J.
+        threshold: f64,
+        /// Check interval in steps.
+        check_every: u64,
+        /// Earliest time to stop.
+        min_time: f64,
+    },
+}
+
+/// Why a run stopped.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum StopReason {
+    /// The time condition was met.
+    Time,
+    /// The step-count condition was met.
+    Steps,
+    /// The kinetic energy fell below the threshold.
+    KineticEnergy,
+    /// The callback asked to stop.
+    Callback,
+}
+
+/// Summary of a run.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RunOutcome {
+    /// Why it stopped.
+    pub reason: StopReason,
+    /// Steps taken in this run.
+    pub steps: u64,
+    /// Simulated time at the end.
+    pub time: f64,
+}
+
+/// A read-only view of one body.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BodyView {
+    /// Stable id.
+    pub id: BodyId,
+    /// Template.
+    pub template: TemplateId,
+    /// Centre of mass.
+    pub position: Vec3,
+    /// Velocity of the centre of mass.
+    pub velocity: Vec3,
+    /// Angular velocity (world frame).
+    pub omega: Vec3,
+    /// Orientation (body principal frame → world).
+    pub orientation: Quat,
+    /// Mass.
+    pub mass: f64,
+    /// Number of spheres.
+    pub spheres: usize,
+}
+
+/// A read-only view of one sphere.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SphereView {
+    /// The body it belongs to.
+    pub body: BodyId,
+    /// Centre.
+    pub position: Vec3,
+    /// Velocity of the centre.
+    pub velocity: Vec3,
+    /// Radius.
+    pub radius: f64,
+}
+
+pub(crate) const MAX_WALL_CONTACTS: usize = 4;
+const NO_TRI: u32 = u32::MAX;
+
+/// One sphere's contact with one wall feature, with its tangential history.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub(crate) struct WallSlot {
+    pub wall: u32,
+    pub tri: u32,
+    pub normal: Vec3,
+    pub hist: Vec3,
+    /// Force on the sphere and its torque about the sphere centre (last step).
+    pub force: Vec3,
+    pub torque: Vec3,
+}
+
+/// The wall contacts of one sphere (at most [`MAX_WALL_CONTACTS`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub(crate) struct WallSlots {
+    pub n: u8,
+    pub slot: [WallSlot; MAX_WALL_CONTACTS],
+}
+
+/// Everything that defines the state (serialised by save_state).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub(crate) struct Core {
+    pub config: SimConfig,
+    pub time: f64,
+    pub step: u64,
+    pub next_body_id: u64,
+    pub materials: MaterialTable,
+    pub templates: Vec<PreparedTemplate>,
+    // Bodies (structure of arrays).
+    pub b_id: Vec<u64>,
+    pub b_template: Vec<u32>,
+    pub b_x: Vec<Vec3>,
+    pub b_v: Vec<Vec3>,
+    pub b_q: Vec<Quat>,
+    pub b_l: Vec<Vec3>,
+    pub b_w: Vec<Vec3>,
+    pub b_f: Vec<Vec3>,
+    pub b_t: Vec<Vec3>,
+    pub b_mass: Vec<f64>,
+    pub b_moments: Vec<Vec3>,
+    pub b_sph: Vec<u32>,
+    // Spheres (structure of arrays); the spheres of a body are contiguous.
+    pub s_body: Vec<u32>,
+    pub s_local: Vec<Vec3>,
+    pub s_r: Vec<f64>,
+    pub s_mat: Vec<u32>,
+    pub s_mass: Vec<f64>,
+    pub s_x: Vec<Vec3>,
+    pub s_v: Vec<Vec3>,
+    pub s_w: Vec<Vec3>,
+    pub walls: Vec<WallState>,
+    // Neighbour state: reference positions, sorted pair list with history.
+    pub nb_valid: bool,
+    pub x_ref: Vec<Vec3>,
+    pub wall_ref: Vec<(Mat3, Vec3)>,
+    pub pair_i: Vec<u32>,
+    pub pair_j: Vec<u32>,
+    pub pair_hist: Vec<Vec3>,
+    pub cand_start: Vec<u32>,
+    pub cand: Vec<(u32, u32)>,
+    pub wall_slots: Vec<WallSlots>,
+    pub insertions: Vec<InsertionState>,
+    pub forces_valid: bool,
+    pub timestep_checked: bool,
+}
+
+#[derive(Clone, Copy, Debug, Default)]
+struct PairOut {
+    f: Vec3,
+    ti: Vec3,
+    tj: Vec3,
+    active: bool,
+}
+
+/// Reusable buffers (not part of the state).
+#[derive(Default)]
+struct Workspace {
+    pair_out: Vec<PairOut>,
+    gather_start: Vec<u32>,
+    gather: Vec<u32>,
+    s_wf: Vec<Vec3>,
+    s_wt: Vec<Vec3>,
+    b_rot: Vec<Mat3>,
+    cell_start: Vec<u32>,
+    cell_items: Vec<u32>,
+    s_cell: Vec<u32>,
+}
+
+/// A DEM world: materials, clump templates, bodies, walls and insertions.
+pub struct World {
+    pub(crate) core: Core,
+    ws: Workspace,
+    pool: Arc<rayon::ThreadPool>,
+    counters: StepCounters,
+}
+
+fn build_pool(threads: usize) -> Result<Arc<rayon::ThreadPool>, DemError> {
+    let threads = threads.max(1);
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .map(Arc::new)
+        .map_err(|e| DemError::ThreadPool {
+            threads,
+            message: e.to_string(),
+        })
+}
+
+/// Parallel passes split into pieces of at least this many items so that
+/// the scheduling overhead stays small next to the work.
+const MIN_LEN: usize = 256;
+
+impl World {
+    /// An empty world.
+    pub fn new(config: SimConfig) -> Result<World, DemError> {
+        if !(config.dt > 0.0 && config.dt.is_finite()) {
+            return Err(DemError::InvalidConfig {
+                field: "dt",
+                value: config.dt,
+                expected: "a finite Δt > 0 s".into(),
+            });
+        }
+        if !(config.skin > 0.0 && config.skin.is_finite()) {
+            return Err(DemError::InvalidConfig {
+                field: "skin",
+                value: config.skin,
+                expected: "a finite skin > 0 m".into(),
+            });
+        }
+        let pool = build_pool(config.threads)?;
+        let core = Core {
+            config,
+            time: 0.0,
+            step: 0,
+            next_body_id: 0,
+            materials: MaterialTable::default(),
+            templates: Vec::new(),
+            b_id: Vec::new(),
+            b_template: Vec::new(),
+            b_x: Vec::new(),
+            b_v: Vec::new(),
+            b_q: Vec::new(),
+            b_l: Vec::new(),
+            b_w: Vec::new(),
+            b_f: Vec::new(),
+            b_t: Vec::new(),
+            b_mass: Vec::new(),
+            b_moments: Vec::new(),
+            b_sph: vec![0],
+            s_body: Vec::new(),
+            s_local: Vec::new(),
+            s_r: Vec::new(),
+            s_mat: Vec::new(),
+            s_mass: Vec::new(),
+            s_x: Vec::new(),
+            s_v: Vec::new(),
+            s_w: Vec::new(),
+            walls: Vec::new(),
+            nb_valid: false,
+            x_ref: Vec::new(),
+            wall_ref: Vec::new(),
+            pair_i: Vec::new(),
+            pair_j: Vec::new(),
+            pair_hist: Vec::new(),
+            cand_start: vec![0],
+            cand: Vec::new(),
+            wall_slots: Vec::new(),
+            insertions: Vec::new(),
+            forces_valid: false,
+            timestep_checked: false,
+        };
+        Ok(World {
+            core,
+            ws: Workspace::default(),
+            pool,
+            counters: StepCounters::default(),
+        })
+    }
+
+    // ----- building -----
+
+    /// Adds a material.
+    pub fn add_material(&mut self, m: Material) -> Result<MaterialId, DemError> {
+        self.core.materials.add(m)
+    }
+
+    /// Sets the interaction of two materials (symmetric).
+    pub fn set_interaction(
+        &mut self,
+        a: MaterialId,
+        b: MaterialId,
+        it: Interaction,
+    ) -> Result<(), DemError> {
+        self.core.materials.set_interaction(a, b, it)?;
+        self.core.forces_valid = false;
+        Ok(())
+    }
+
+    /// The material table.
+    pub fn materials(&self) -> &MaterialTable {
+        &self.core.materials
+    }
+
+    /// Registers a clump template made of `material` at `density` (kg/m³).
+    pub fn add_template(
+        &mut self,
+        template: ClumpTemplate,
+        density: f64,
+        material: MaterialId,
+    ) -> Result<TemplateId, DemError> {
+        if material.0 as usize >= self.core.materials.len() {
+            return Err(DemError::UnknownMaterial(material.0));
+        }
+        let p = PreparedTemplate::new(template, density, material.0)?;
+        self.core.templates.push(p);
+        self.core.timestep_checked = false;
+        Ok(TemplateId(self.core.templates.len() as u32 - 1))
+    }
+
+    /// Mass properties of a registered template.
+    pub fn template_mass_properties(&self, t: TemplateId) -> Option<&crate::clump::MassProperties> {
+        self.core.templates.get(t.0 as usize).map(|p| &p.props)
+    }
+
+    /// Adds a body of template `t` with its template frame rotated by
+    /// `orientation` (template frame → world) and its centre of mass at `position`.
+    pub fn add_body(
+        &mut self,
+        t: TemplateId,
+        position: Vec3,
+        orientation: Quat,
+        velocity: Vec3,
+        omega: Vec3,
+    ) -> Result<BodyId, DemError> {
+        let tp = self
+            .core
+            .templates
+            .get(t.0 as usize)
+            .ok_or(DemError::UnknownTemplate(t.0))?;
+        let mut q = qmul(&orientation, &tp.body_to_template);
+        qnormalize(&mut q);
+        Ok(self.push_body(t.0, position, q, velocity, omega))
+    }
+
+    pub(crate) fn push_body(
+        &mut self,
+        t: u32,
+        position: Vec3,
+        q: Quat,
+        velocity: Vec3,
+        omega: Vec3,
+    ) -> BodyId {
+        let c = &mut self.core;
+        let tp = &c.templates[t as usize];
+        let id = c.next_body_id;
+        c.next_body_id += 1;
+        let b = c.b_id.len() as u32;
+        let rot = quat_to_mat(&q);
+        let moments = tp.props.principal_moments;
+        // Angular momentum L = R diag(I) Rᵀ ω.
+        let wb = rot.transpose() * omega;
+        let l = rot * Vec3::new(wb.x * moments.x, wb.y * moments.y, wb.z * moments.z);
+        c.b_id.push(id);
+        c.b_template.push(t);
+        c.b_x.push(position);
+        c.b_v.push(velocity);
+        c.b_q.push(q);
+        c.b_l.push(l);
+        c.b_w.push(mq_to_omega(&l, &q, &moments));
+        c.b_f.push(c.config.gravity * tp.props.mass);
+        c.b_t.push(Vec3::zeros());
+        c.b_mass.push(tp.props.mass);
+        c.b_moments.push(moments);
+        for (k, local) in tp.local.iter().enumerate() {
+            let x = position + rot * local;
+            c.s_body.push(b);
+            c.s_local.push(*local);
+            c.s_r.push(tp.radii[k]);
+            c.s_mat.push(tp.material);
+            c.s_mass.push(tp.props.mass);
+            c.s_x.push(x);
+            c.s_v.push(velocity + omega.cross(&(x - position)));
+            c.s_w.push(omega);
+            c.x_ref.push(x);
+            c.wall_slots.push(WallSlots::default());
+        }
+        c.b_sph.push(c.s_body.len() as u32);
+        c.nb_valid = false;
+        c.forces_valid = false;
+        c.timestep_checked = false;
+        BodyId(id)
+    }
+
+    /// Adds a wall.
+    pub fn add_wall(&mut self, wall: Wall) -> Result<WallId, DemError> {
+        if wall.material.0 as usize >= self.core.materials.len() {
+            return Err(DemError::UnknownMaterial(wall.material.0));
+        }
+        match &wall.geometry {
+            WallGeometry::Mesh(m) => m.validate()?,
+            WallGeometry::Plane { normal, .. } => {
+                if !(normal.norm() > 0.0) {
+                    return Err(DemError::InvalidMesh(format!(
+                        "plane wall '{}' has a zero normal",
+                        wall.name
+                    )));
+                }
+            }
+        }
+        let id = self.core.walls.len() as u32;
+        self.check_motion(id, &wall.motion)?;
+        let mut wall = wall;
+        if let WallGeometry::Plane { normal, .. } = &mut wall.geometry {
+            *normal = normal.normalize();
+        }
+        let ws = WallState::new(wall, self.core.time);
+        self.core.wall_ref.push((ws.rot_m, ws.trans));
+        self.core.walls.push(ws);
+        self.core.nb_valid = false;
+        self.core.forces_valid = false;
+        Ok(WallId(id))
+    }
+
+    fn check_motion(&self, id: u32, m: &WallMotion) -> Result<(), DemError> {
+        match m {
+            WallMotion::Servo(s) => {
+                let limit = self.core.config.skin / (2.0 * self.core.config.dt);
+                if !(s.v_max > 0.0) || s.v_max >= limit {
+                    return Err(DemError::ServoTooFast {
+                        wall: id,
+                        v_max: s.v_max,
+                        limit,
+                    });
+                }
+                if s.target == 0.0 || !s.target.is_finite() {
+                    return Err(DemError::InvalidConfig {
+                        field: "servo target",
+                        value: s.target,
+                        expected: "a non-zero force (N)".into(),
+                    });
+                }
+                if !(s.axis.norm() > 0.0) {
+                    return Err(DemError::InvalidConfig {
+                        field: "servo axis",
+                        value: 0.0,
+                        expected: "a non-zero axis".into(),
+                    });
+                }
+            }
+            WallMotion::Rotate { period, axis, .. } => {
+                if *period == 0.0 || !period.is_finite() || !(axis.norm() > 0.0) {
+                    return Err(DemError::InvalidConfig {
+                        field: "rotation period",
+                        value: *period,
+                        expected: "a finite non-zero period and a non-zero axis".into(),
+                    });
+                }
+            }
+            _ => {}
+        }
+        Ok(())
+    }
+
+    /// Changes a wall's motion from now on (the wall keeps its current pose).
+    pub fn set_wall_motion(&mut self, id: WallId, motion: WallMotion) -> Result<(), DemError> {
+        self.check_motion(id.0, &motion)?;
+        let mut motion = motion;
+        if let WallMotion::Servo(s) = &mut motion {
+            s.axis = s.axis.normalize();
+        }
+        let time = self.core.time;
+        let w = self.wall_mut(id)?;
+        w.set_motion(motion, time);
+        Ok(())
+    }
+
+    /// Removes a wall now.
+    pub fn remove_wall(&mut self, id: WallId) -> Result<(), DemError> {
+        let w = self.wall_mut(id)?;
+        w.alive = false;
+        w.load = WallLoad::default();
+        self.core.nb_valid = false;
+        Ok(())
+    }
+
+    fn wall_mut(&mut self, id: WallId) -> Result<&mut WallState, DemError> {
+        match self.core.walls.get_mut(id.0 as usize) {
+            Some(w) if w.alive => Ok(w),
+            _ => Err(DemError::UnknownWall(id.0)),
+        }
+    }
+
+    /// Schedules an insertion (see [`InsertionSpec`]); one with no rate inserts
+    /// everything at the next step. Use [`World::insert_now`] to insert at once.
+    pub fn add_insertion(&mut self, spec: InsertionSpec) -> Result<(), DemError> {
+        if spec.template.0 as usize >= self.core.templates.len() {
+            return Err(DemError::UnknownTemplate(spec.template.0));
+        }
+        self.core
+            .insertions
+            .push(InsertionState::new(spec, self.core.step));
+        self.core.timestep_checked = false;
+        Ok(())
+    }
+
+    /// Inserts all particles of `spec` now; fails if they do not all fit.
+    pub fn insert_now(&mut self, spec: InsertionSpec) -> Result<usize, DemError> {
+        if spec.template.0 as usize >= self.core.templates.len() {
+            return Err(DemError::UnknownTemplate(spec.template.0));
+        }
+        let mut st = InsertionState::new(spec, self.core.step);
+        let want = st.spec.count;
+        let placed = crate::insert::insert_batch(self, &mut st, want);
+        if placed < want {
+            return Err(DemError::InsertionFailed {
+                placed,
+                wanted: want,
+                attempts: st.spec.max_attempts * want,
+            });
+        }
+        Ok(placed)
+    }
+
+    /// Removes every body for which `pred` is true; returns how many.
+    pub fn remove_bodies_where(&mut self, mut pred: impl FnMut(&BodyView) -> bool) -> usize {
+        let nb = self.core.b_id.len();
+        let keep: Vec<bool> = (0..nb).map(|b| !pred(&self.body_view(b))).collect();
+        let removed = keep.iter().filter(|k| !**k).count();
+        if removed > 0 {
+            self.compact(&keep);
+        }
+        removed
+    }
+
+    /// Removes every body whose centre of mass lies inside `region`.
+    pub fn remove_bodies_in(&mut self, region: &crate::insert::Region) -> usize {
+        self.remove_bodies_where(|b| region.contains(&b.position))
+    }
+
+    /// Drops bodies with keep[b] == false, remapping sphere indices in the
+    /// pair list (the mapping is monotonic, so the list stays sorted and the
+    /// neighbour lists stay valid).
+    fn compact(&mut self, keep: &[bool]) {
+        let c = &mut self.core;
+        let ns = c.s_body.len();
+        let mut smap = vec![u32::MAX; ns];
+        let mut next = 0u32;
+        let mut bmap = vec![u32::MAX; keep.len()];
+        let mut nbk = 0u32;
+        for (b, &k) in keep.iter().enumerate() {
+            if k {
+                bmap[b] = nbk;
+                nbk += 1;
+                for s in c.b_sph[b]..c.b_sph[b + 1] {
+                    smap[s as usize] = next;
+                    next += 1;
+                }
+            }
+        }
+        fn filt<T: Copy>(v: &mut Vec<T>, keep: impl Fn(usize) -> bool) {
+            let mut k = 0;
+            for i in 0..v.len() {
+                if keep(i) {
+                    v[k] = v[i];
+                    k += 1;
+                }
+            }
+            v.truncate(k);
+        }
+        let kb = |b: usize| keep[b];
+        filt(&mut c.b_id, kb);
+        filt(&mut c.b_template, kb);
+        filt(&mut c.b_x, kb);
+        filt(&mut c.b_v, kb);
+        filt(&mut c.b_q, kb);
+        filt(&mut c.b_l, kb);
+        filt(&mut c.b_w, kb);
+        filt(&mut c.b_f, kb);
+        filt(&mut c.b_t, kb);
+        filt(&mut c.b_mass, kb);
+        filt(&mut c.b_moments, kb);
+        let ks = |s: usize| smap[s] != u32::MAX;
+        // Rebuild the sphere ranges before the sphere arrays are filtered.
+        let mut sph = vec![0u32];
+        for (b, &k) in keep.iter().enumerate() {
+            if k {
+                let n = c.b_sph[b + 1] - c.b_sph[b];
+                sph.push(sph.last().unwrap() + n);
+            }
+        }
+        c.b_sph = sph;
+        let old_body = c.s_body.clone();
+        filt(&mut c.s_body, ks);
+        for (s, b) in c.s_body.iter_mut().enumerate() {
+            let _ = s;
+            *b = bmap[*b as usize];
+        }
+        let _ = old_body;
+        filt(&mut c.s_local, ks);
+        filt(&mut c.s_r, ks);
+        filt(&mut c.s_mat, ks);
+        filt(&mut c.s_mass, ks);
+        filt(&mut c.s_x, ks);
+        filt(&mut c.s_v, ks);
+        filt(&mut c.s_w, ks);
+        filt(&mut c.x_ref, ks);
+        filt(&mut c.wall_slots, ks);
+        // Candidate lists per sphere.
+        let mut cs = vec![0u32];
+        let mut cand = Vec::with_capacity(c.cand.len());
+        if c.cand_start.len() == ns + 1 {
+            for s in 0..ns {
+                if smap[s] != u32::MAX {
+                    cand.extend_from_slice(
+                        &c.cand[c.cand_start[s] as usize..c.cand_start[s + 1] as usize],
+                    );
+                    cs.push(cand.len() as u32);
+                }
+            }
+            c.cand = cand;
+            c.cand_start = cs;
+        } else {
+            c.nb_valid = false;
+        }
+        // Pair list.
+        let mut k = 0;
+        for p in 0..c.pair_i.len() {
+            let (i, j) = (smap[c.pair_i[p] as usize], smap[c.pair_j[p] as usize]);
+            if i != u32::MAX && j != u32::MAX {
+                c.pair_i[k] = i;
+                c.pair_j[k] = j;
+                c.pair_hist[k] = c.pair_hist[p];
+                k += 1;
+            }
+        }
+        c.pair_i.truncate(k);
+        c.pair_j.truncate(k);
+        c.pair_hist.truncate(k);
+        self.build_gather();
+        self.core.forces_valid = false;
+    }
+
+    // ----- accessors -----
+
+    /// The configuration.
+    pub fn config(&self) -> &SimConfig {
+        &self.core.config
+    }
+
+    /// Simulated time (s).
+    pub fn time(&self) -> f64 {
+        self.core.time
+    }
+
+    /// Steps taken since the world was created.
+    pub fn step_count(&self) -> u64 {
+        self.core.step
+    }
+
+    /// Per-stage timings and counts.
+    pub fn counters(&self) -> &StepCounters {
+        &self.counters
+    }
+
+    /// Resets the counters.
+    pub fn reset_counters(&mut self) {
+        self.counters = StepCounters::default();
+    }
+
+    /// Number of bodies.
+    pub fn body_count(&self) -> usize {
+        self.core.b_id.len()
+    }
+
+    /// Number of spheres.
+    pub fn sphere_count(&self) -> usize {
+        self.core.s_body.len()
+    }
+
+    fn body_view(&self, b: usize) -> BodyView {
+        let c = &self.core;
+        BodyView {
+            id: BodyId(c.b_id[b]),
+            template: TemplateId(c.b_template[b]),
+            position: c.b_x[b],
+            velocity: c.b_v[b],
+            omega: c.b_w[b],
+            orientation: c.b_q[b],
+            mass: c.b_mass[b],
+            spheres: (c.b_sph[b + 1] - c.b_sph[b]) as usize,
+        }
+    }
+
+    /// All bodies, in creation order.
+    pub fn bodies(&self) -> impl Iterator<Item = BodyView> + '_ {
+        (0..self.body_count()).map(|b| self.body_view(b))
+    }
+
+    /// The body with id `id`, if it still exists.
+    pub fn body(&self, id: BodyId) -> Option<BodyView> {
+        self.core
+            .b_id
+            .binary_search(&id.0)
+            .ok()
+            .map(|b| self.body_view(b))
+    }
+
+    /// The spheres of body `id`.
+    pub fn body_spheres(&self, id: BodyId) -> Vec<SphereView> {
+        match self.core.b_id.binary_search(&id.0) {
+            Ok(b) => (self.core.b_sph[b]..self.core.b_sph[b + 1])
+                .map(|s| self.sphere_view(s as usize))
+                .collect(),
+            Err(_) => Vec::new(),
+        }
+    }
+
+    fn sphere_view(&self, s: usize) -> SphereView {
+        let c = &self.core;
+        SphereView {
+            body: BodyId(c.b_id[c.s_body[s] as usize]),
+            position: c.s_x[s],
+            velocity: c.s_v[s],
+            radius: c.s_r[s],
+        }
+    }
+
+    /// All spheres.
+    pub fn spheres(&self) -> impl Iterator<Item = SphereView> + '_ {
+        (0..self.sphere_count()).map(|s| self.sphere_view(s))
+    }
+
+    /// Sphere centres (same order as [`World::sphere_radii`]).
+    pub fn sphere_positions(&self) -> &[Vec3] {
+        &self.core.s_x
+    }
+
+    /// Sphere radii.
+    pub fn sphere_radii(&self) -> &[f64] {
+        &self.core.s_r
+    }
+
+    /// Sets the velocity and angular velocity of a body (e.g. to launch a test particle).
+    pub fn set_body_velocity(
+        &mut self,
+        id: BodyId,
+        velocity: Vec3,
+        omega: Vec3,
+    ) -> Result<(), DemError> {
+        let b = self
+            .core
+            .b_id
+            .binary_search(&id.0)
+            .map_err(|_| DemError::State(format!("no body {}", id.0)))?;
+        let c = &mut self.core;
+        let rot = quat_to_mat(&c.b_q[b]);
+        let m = c.b_moments[b];
+        let wb = rot.transpose() * omega;
+        c.b_l[b] = rot * Vec3::new(wb.x * m.x, wb.y * m.y, wb.z * m.z);
+        c.b_v[b] = velocity;
+        c.b_w[b] = mq_to_omega(&c.b_l[b], &c.b_q[b], &m);
+        self.update_spheres_of(b);
+        self.core.forces_valid = false;
+        Ok(())
+    }
+
+    fn update_spheres_of(&mut self, b: usize) {
+        let c = &mut self.core;
+        let rot = quat_to_mat(&c.b_q[b]);
+        for s in c.b_sph[b] as usize..c.b_sph[b + 1] as usize {
+            let d = rot * c.s_local[s];
+            c.s_x[s] = c.b_x[b] + d;
+            c.s_v[s] = c.b_v[b] + c.b_w[b].cross(&d);
+            c.s_w[s] = c.b_w[b];
+        }
+    }
+
+    /// Total kinetic energy, translational plus rotational (J).
+    pub fn kinetic_energy(&self) -> f64 {
+        let c = &self.core;
+        let mut e = 0.0;
+        for b in 0..c.b_id.len() {
+            e += 0.5 * c.b_mass[b] * c.b_v[b].norm_squared() + 0.5 * c.b_w[b].dot(&c.b_l[b]);
+        }
+        e
+    }
+
+    /// Force and torque the particles exerted on wall `id` in the last step.
+    pub fn wall_load(&self, id: WallId) -> Option<WallLoad> {
+        self.core
+            .walls
+            .get(id.0 as usize)
+            .filter(|w| w.alive)
+            .map(|w| w.load)
+    }
+
+    /// Number of walls ever added (ids are 0..count; removed walls stay counted).
+    pub fn wall_count(&self) -> usize {
+        self.core.walls.len()
+    }
+
+    /// True while wall `id` exists.
+    pub fn wall_alive(&self, id: WallId) -> bool {
+        self.core.walls.get(id.0 as usize).is_some_and(|w| w.alive)
+    }
+
+    /// Name of wall `id`.
+    pub fn wall_name(&self, id: WallId) -> Option<&str> {
+        self.core
+            .walls
+            .get(id.0 as usize)
+            .map(|w| w.wall.name.as_str())
+    }
+
+    /// Current translation of wall `id` from its initial position (m).
+    pub fn wall_displacement(&self, id: WallId) -> Option<Vec3> {
+        self.core.walls.get(id.0 as usize).map(|w| w.trans)
+    }
+
+    /// Current rotation of wall `id` from its initial orientation.
+    pub fn wall_rotation(&self, id: WallId) -> Option<Quat> {
+        self.core.walls.get(id.0 as usize).map(|w| w.rot)
+    }
+
+    /// A mesh wall's triangles in their current world position.
+    pub fn wall_mesh(&self, id: WallId) -> Option<TriMesh> {
+        self.core
+            .walls
+            .get(id.0 as usize)
+            .and_then(|w| w.world_mesh())
+    }
+
+    /// A plane wall's current (point, normal).
+    pub fn wall_plane(&self, id: WallId) -> Option<(Vec3, Vec3)> {
+        self.core
+            .walls
+            .get(id.0 as usize)
+            .and_then(|w| w.plane_world())
+    }
+
+    /// Ids of all live walls.
+    pub fn live_walls(&self) -> Vec<WallId> {
+        (0..self.core.walls.len() as u32)
+            .filter(|&w| self.core.walls[w as usize].alive)
+            .map(WallId)
+            .collect()
+    }
+
+    // ----- timestep check -----
+
+    /// The Rayleigh and Hertz times of the particles present or scheduled.
+    pub fn timestep_report(&self) -> Result<TimestepReport, DemError> {
+        let c = &self.core;
+        let mut v_max: f64 = 0.0;
+        for s in 0..c.s_v.len() {
+            v_max = v_max.max(c.s_v[s].norm());
+        }
+        for ins in &c.insertions {
+            v_max = v_max.max(ins.spec.velocity.norm());
+        }
+        let mut v_mesh: f64 = 0.0;
+        for w in c.walls.iter().filter(|w| w.alive) {
+            let v = match w.wall.motion {
+                WallMotion::Fixed => 0.0,
+                WallMotion::Linear { velocity } => velocity.norm(),
+                WallMotion::Rotate { period, .. } => {
+                    2.0 * std::f64::consts::PI / period.abs() * w.extent
+                }
+                WallMotion::Servo(s) => s.v_max,
+            };
+            v_mesh = v_mesh.max(v);
+        }
+        let speed = (2.0 * v_max).max(v_max + v_mesh);
+        let mut rayleigh = f64::INFINITY;
+        let mut hertz = f64::INFINITY;
+        let mut r_min = f64::INFINITY;
+        for t in &c.templates {
+            let m = c.materials.material(MaterialId(t.material));
+            let g = m.young / (2.0 * (1.0 + m.poisson));
+            let e_star = m.young / (2.0 * (1.0 - m.poisson * m.poisson));
+            for &r in &t.radii {
+                r_min = r_min.min(r);
+                let tr = std::f64::consts::PI * r * (t.density / g).sqrt()
+                    / (0.1631 * m.poisson + 0.8766);
+                rayleigh = rayleigh.min(tr);
+                if speed > 0.0 {
+                    // m the particle's own mass, R = r/2 (contact-model.md).
+                    let mass = t.density * 4.0 / 3.0 * std::f64::consts::PI * r.powi(3);
+                    let th = 2.87 * (mass * mass / (0.5 * r * e_star * e_star * speed)).powf(0.2);
+                    hertz = hertz.min(th);
+                }
+            }
+        }
+        let dt = c.config.dt;
+        let warn_displacement = v_max * dt > c.config.skin || v_max * dt > r_min;
+        Ok(TimestepReport {
+            dt,
+            rayleigh,
+            hertz,
+            speed,
+            warn_displacement,
+        })
+    }
+
+    /// Runs the timestep check; errors when Δt > 0.2 t_R with both times in the message.
+    pub fn check_timestep(&self) -> Result<TimestepReport, DemError> {
+        let rep = self.timestep_report()?;
+        if rep.rayleigh.is_finite() && rep.dt > 0.2 * rep.rayleigh {
+            return Err(DemError::TimestepTooLarge {
+                dt: rep.dt,
+                rayleigh: rep.rayleigh,
+                limit: 0.2 * rep.rayleigh,
+                hertz: if rep.hertz.is_finite() {
+                    format!("{:e}", rep.hertz)
+                } else {
+                    "inf (nothing moves)".into()
+                },
+            });
+        }
+        Ok(rep)
+    }
+
+    fn check_interactions(&self) -> Result<(), DemError> {
+        let c = &self.core;
+        let mut mats: Vec<u32> = c.templates.iter().map(|t| t.material).collect();
+        mats.sort_unstable();
+        mats.dedup();
+        for (k, &a) in mats.iter().enumerate() {
+            for &b in &mats[k..] {
+                c.materials.require(MaterialId(a), MaterialId(b))?;
+            }
+            for w in c.walls.iter().filter(|w| w.alive) {
+                c.materials.require(MaterialId(a), w.wall.material)?;
+            }
+        }
+        Ok(())
+    }
+
+    // ----- the step -----
+
+    /// Advances the world by one timestep.
+    pub fn step(&mut self) -> Result<(), DemError> {
+        if !self.core.timestep_checked {
+            self.check_interactions()?;
+            if self.core.config.check_timestep {
+                self.check_timestep()?;
+            }
+            self.core.timestep_checked = true;
+        }
+        let pool = self.pool.clone();
+        pool.install(|| self.step_inner())
+    }
+
+    /// Recomputes the contact forces and wall loads of the current state
+    /// without moving anything (tangential histories advance by one Δt of the
+    /// current relative velocity, as at the start of a LIGGGHTS run).
+    pub fn refresh_forces(&mut self) -> Result<(), DemError> {
+        self.check_interactions()?;
+        let pool = self.pool.clone();
+        pool.install(|| {
+            self.neighbour_stage(true);
+            self.force_stages();
+        });
+        self.core.forces_valid = true;
+        Ok(())
+    }
+
+    fn step_inner(&mut self) -> Result<(), DemError> {
+        if !self.core.forces_valid {
+            self.neighbour_stage(false);
+            self.force_stages();
+            self.core.forces_valid = true;
+        }
+        let dt = self.core.config.dt;
+
+        // 1. First half kick and drift of the bodies; spheres follow.
+        let t0 = Instant::now();
+        self.integrate_first_half();
+        self.counters.ns_integrate += t0.elapsed().as_nanos() as u64;
+
+        // 2. Wall motion, removal; insertion.
+        let t0 = Instant::now();
+        self.core.time = (self.core.step + 1) as f64 * dt;
+        let time = self.core.time;
+        for w in self.core.walls.iter_mut().filter(|w| w.alive) {
+            if let Some(tr) = w.wall.remove_at
+                && time >= tr - 0.5 * dt
+            {
+                w.alive = false;
+                w.load = WallLoad::default();
+                self.core.nb_valid = false;
+                continue;
+            }
+            w.update_pose(time, dt);
+        }
+        let inserted = crate::insert::run_scheduled(self);
+        if inserted > 0 {
+            self.core.timestep_checked = false;
+        }
+        self.counters.ns_walls += t0.elapsed().as_nanos() as u64;
+
+        // 3. Neighbour maintenance.
+        self.neighbour_stage(false);
+
+        // 4-5. Contact forces, gather.
+        self.force_stages();
+
+        // 6. Second half kick, servo update.
+        let t0 = Instant::now();
+        self.integrate_second_half();
+        for w in self.core.walls.iter_mut().filter(|w| w.alive) {
+            w.update_servo(dt);
+        }
+        self.core.step += 1;
+        self.counters.steps += 1;
+        self.counters.ns_integrate += t0.elapsed().as_nanos() as u64;
+        if self.core.step % 1000 == 0 {
+            self.check_finite()?;
+        }
+        Ok(())
+    }
+
+    fn check_finite(&self) -> Result<(), DemError> {
+        let c = &self.core;
+        for b in 0..c.b_id.len() {
+            let ok = c.b_x[b]
+                .iter()
+                .chain(c.b_v[b].iter())
+                .all(|v| v.is_finite());
+            if !ok {
+                return Err(DemError::NonFinite {
+                    step: c.step,
+                    time: c.time,
+                    body: c.b_id[b],
+                });
+            }
+        }
+        Ok(())
+    }
+
+    fn integrate_first_half(&mut self) {
+        let c = &mut self.core;
+        let dt = c.config.dt;
+        let dtf = 0.5 * dt;
+        let nb = c.b_id.len();
+        self.ws.b_rot.resize(nb, Mat3::identity());
+        (
+            &mut c.b_x[..],
+            &mut c.b_v[..],
+            &mut c.b_q[..],
+            &mut c.b_l[..],
+            &mut c.b_w[..],
+            &mut self.ws.b_rot[..],
+        )
+            .into_par_iter()
+            .zip((&c.b_f[..], &c.b_t[..], &c.b_mass[..], &c.b_moments[..]).into_par_iter())
+            .with_min_len(MIN_LEN)
+            .for_each(|((x, v, q, l, w, rot), (f, t, m, mom))| {
+                *v += f * (dtf / m);
+                *x += *v * dt;
+                *l += t * dtf;
+                let w0 = mq_to_omega(l, q, mom);
+                *w = richardson(q, l, &w0, mom, 0.5 * dt);
+                *rot = quat_to_mat(q);
+            });
+        self.update_spheres();
+    }
+
+    fn update_spheres(&mut self) {
+        let c = &mut self.core;
+        let (b_x, b_v, b_w, rot) = (&c.b_x, &c.b_v, &c.b_w, &self.ws.b_rot);
+        (&mut c.s_x[..], &mut c.s_v[..], &mut c.s_w[..])
+            .into_par_iter()
+            .zip((&c.s_body[..], &c.s_local[..]).into_par_iter())
+            .with_min_len(MIN_LEN)
+            .for_each(|((x, v, w), (b, local))| {
+                let b = *b as usize;
+                let d = rot[b] * local;
+                *x = b_x[b] + d;
+                *v = b_v[b] + b_w[b].cross(&d);
+                *w = b_w[b];
+            });
+    }
+
+    fn integrate_second_half(&mut self) {
+        let c = &mut self.core;
+        let dtf = 0.5 * c.config.dt;
+        (&mut c.b_v[..], &mut c.b_l[..], &mut c.b_w[..])
+            .into_par_iter()
+            .zip(
+                (
+                    &c.b_f[..],
+                    &c.b_t[..],
+                    &c.b_mass[..],
+                    &c.b_moments[..],
+                    &c.b_q[..],
+                )
+                    .into_par_iter(),
+            )
+            .with_min_len(MIN_LEN)
+            .for_each(|((v, l, w), (f, t, m, mom, q))| {
+                *v += f * (dtf / m);
+                *l += t * dtf;
+                *w = mq_to_omega(l, q, mom);
+            });
+        // Sphere velocities at the end of the step (positions are unchanged).
+        let (b_v, b_w, b_x) = (&c.b_v, &c.b_w, &c.b_x);
+        (&mut c.s_v[..], &mut c.s_w[..])
+            .into_par_iter()
+            .zip((&c.s_body[..], &c.s_x[..]).into_par_iter())
+            .with_min_len(MIN_LEN)
+            .for_each(|((v, w), (b, x))| {
+                let b = *b as usize;
+                *v = b_v[b] + b_w[b].cross(&(x - b_x[b]));
+                *w = b_w[b];
+            });
+    }
+
+    /// Largest displacement since the last rebuild; rebuilds when needed.
+    fn neighbour_stage(&mut self, force: bool) {
+        let t0 = Instant::now();
+        let c = &self.core;
+        let mut need = force || !c.nb_valid || c.cand_start.len() != c.s_body.len() + 1;
+        if !need {
+            let d2 = (&c.s_x[..], &c.x_ref[..])
+                .into_par_iter()
+                .with_min_len(1024)
+                .map(|(x, r)| (x - r).norm_squared())
+                .reduce(|| 0.0, f64::max);
+            let ds = d2.sqrt();
+            let mut dw: f64 = 0.0;
+            for (w, (r0, t0)) in c.walls.iter().zip(&c.wall_ref) {
+                if w.alive && w.is_mesh() {
+                    // Vertex displacement bound: |Δt| + ‖ΔR‖·extent.
+                    let d = (w.trans - t0).norm() + (w.rot_m - r0).norm() * w.extent;
+                    dw = dw.max(d);
+                }
+            }
+            need = 2.0 * ds > c.config.skin || ds + dw > c.config.skin;
+        }
+        if need {
+            self.rebuild();
+        }
+        self.counters.ns_neighbour += t0.elapsed().as_nanos() as u64;
+    }
+
+    /// Rebuilds cell list, pair list (carrying histories) and wall candidates.
+    fn rebuild(&mut self) {
+        self.counters.rebuilds += 1;
+        let skin = self.core.config.skin;
+        let ns = self.core.s_body.len();
+        for w in &mut self.core.walls {
+            w.ensure_bvh();
+        }
+        // Cell grid over the spheres' bounding box.
+        let c = &self.core;
+        let mut lo = Vec3::repeat(f64::INFINITY);
+        let mut hi = Vec3::repeat(f64::NEG_INFINITY);
+        let mut rmax: f64 = 0.0;
+        for s in 0..ns {
+            lo = lo.inf(&c.s_x[s]);
+            hi = hi.sup(&c.s_x[s]);
+            rmax = rmax.max(c.s_r[s]);
+        }
+        let mut cell = 2.0 * rmax + skin;
+        let (mut dims, mut ncell);
+        loop {
+            dims = [0usize; 3];
+            for k in 0..3 {
+                dims[k] = if ns == 0 {
+                    1
+                } else {
+                    (((hi[k] - lo[k]) / cell).floor() as usize + 1).max(1)
+                };
+            }
+            ncell = dims[0] * dims[1] * dims[2];
+            // Cap memory when particles are spread far apart.
+            if ncell <= 4 * ns.max(1) + 64 {
+                break;
+            }
+            cell *= 1.5;
+        }
+        let inv = 1.0 / cell;
+        let ws = &mut self.ws;
+        ws.s_cell.resize(ns, 0);
+        for s in 0..ns {
+            let ix = (((c.s_x[s].x - lo.x) * inv) as usize).min(dims[0] - 1);
+            let iy = (((c.s_x[s].y - lo.y) * inv) as usize).min(dims[1] - 1);
+            let iz = (((c.s_x[s].z - lo.z) * inv) as usize).min(dims[2] - 1);
+            ws.s_cell[s] = ((iz * dims[1] + iy) * dims[0] + ix) as u32;
+        }
+        ws.cell_start.clear();
+        ws.cell_start.resize(ncell + 1, 0);
+        for s in 0..ns {
+            ws.cell_start[ws.s_cell[s] as usize + 1] += 1;
+        }
+        for k in 0..ncell {
+            ws.cell_start[k + 1] += ws.cell_start[k];
+        }
+        ws.cell_items.resize(ns, 0);
+        let mut fill = ws.cell_start.clone();
+        for s in 0..ns {
+            let cidx = ws.s_cell[s] as usize;
+            ws.cell_items[fill[cidx] as usize] = s as u32;
+            fill[cidx] += 1;
+        }
+        // Pair candidates, per chunk of spheres, concatenated in sphere order.
+        let (cell_start, cell_items, s_cell) = (&ws.cell_start, &ws.cell_items, &ws.s_cell);
+        const CH: usize = 512;
+        let chunks: Vec<Vec<(u32, u32)>> = (0..ns.div_ceil(CH))
+            .into_par_iter()
+            .map(|chunk| {
+                let mut out = Vec::new();
+                let mut js: Vec<u32> = Vec::new();
+                for i in chunk * CH..((chunk + 1) * CH).min(ns) {
+                    let ci = s_cell[i] as usize;
+                    let ix = ci % dims[0];
+                    let iy = (ci / dims[0]) % dims[1];
+                    let iz = ci / (dims[0] * dims[1]);
+                    let xi = c.s_x[i];
+                    let ri = c.s_r[i];
+                    let bi = c.s_body[i];
+                    js.clear();
+                    for z in iz.saturating_sub(1)..=(iz + 1).min(dims[2] - 1) {
+                        for y in iy.saturating_sub(1)..=(iy + 1).min(dims[1] - 1) {
+                            for x in ix.saturating_sub(1)..=(ix + 1).min(dims[0] - 1) {
+                                let cc = (z * dims[1] + y) * dims[0] + x;
+                                for &j in &cell_items
+                                    [cell_start[cc] as usize..cell_start[cc + 1] as usize]
+                                {
+                                    if j as usize <= i || c.s_body[j as usize] == bi {
+                                        continue;
+                                    }
+                                    let cut = ri + c.s_r[j as usize] + skin;
+                                    if (xi - c.s_x[j as usize]).norm_squared() < cut * cut {
+                                        js.push(j);
+                                    }
+                                }
+                            }
+                        }
+                    }
+                    js.sort_unstable();
+                    out.extend(js.iter().map(|&j| (i as u32, j)));
+                }
+                out
+            })
+            .collect();
+        let total: usize = chunks.iter().map(|v| v.len()).sum();
+        let mut new_i = Vec::with_capacity(total);
+        let mut new_j = Vec::with_capacity(total);
+        for ch in &chunks {
+            for &(i, j) in ch {
+                new_i.push(i);
+                new_j.push(j);
+            }
+        }
+        // Carry the tangential histories over: both lists are sorted by (i, j).
+        let mut new_h = vec![Vec3::zeros(); total];
+        let (oi, oj, oh) = (&c.pair_i, &c.pair_j, &c.pair_hist);
+        let mut p = 0;
+        for k in 0..total {
+            let key = (new_i[k], new_j[k]);
+            while p < oi.len() && (oi[p], oj[p]) < key {
+                p += 1;
+            }
+            if p < oi.len() && (oi[p], oj[p]) == key {
+                new_h[k] = oh[p];
+            }
+        }
+        // Mesh-wall candidates: triangles within r + skin of each sphere.
+        let walls = &c.walls;
+        let cand_chunks: Vec<(Vec<u32>, Vec<(u32, u32)>)> = (0..ns.div_ceil(CH))
+            .into_par_iter()
+            .map(|chunk| {
+                let mut counts = Vec::with_capacity(CH);
+                let mut out = Vec::new();
+                for s in chunk * CH..((chunk + 1) * CH).min(ns) {
+                    let before = out.len();
+                    let reach = c.s_r[s] + skin;
+                    for (wi, w) in walls.iter().enumerate() {
+                        if !w.alive || !w.is_mesh() {
+                            continue;
+                        }
+                        let xl = w.rot_m.transpose() * (c.s_x[s] - w.trans);
+                        let start = out.len();
+                        if let Some(tm) = &w.bvh {
+                            let aabb = parry3d_f64::bounding_volume::Aabb::new(
+                                parry3d_f64::math::Vector::new(
+                                    xl.x - reach,
+                                    xl.y - reach,
+                                    xl.z - reach,
+                                ),
+                                parry3d_f64::math::Vector::new(
+                                    xl.x + reach,
+                                    xl.y + reach,
+                                    xl.z + reach,
+                                ),
+                            );
+                            for t in tm.bvh().intersect_aabb(&aabb) {
+                                let [a, b, cc] = &w.tris[t as usize];
+                                let (p, _) = closest_point_on_triangle(&xl, a, b, cc);
+                                if (p - xl).norm_squared() < reach * reach {
+                                    out.push((wi as u32, t));
+                                }
+                            }
+                        } else {
+                            for (t, [a, b, cc]) in w.tris.iter().enumerate() {
+                                let (p, _) = closest_point_on_triangle(&xl, a, b, cc);
+                                if (p - xl).norm_squared() < reach * reach {
+                                    out.push((wi as u32, t as u32));
+                                }
+                            }
+                        }
+                        out[start..].sort_unstable();
+                    }
+                    counts.push((out.len() - before) as u32);
+                }
+                (counts, out)
+            })
+            .collect();
+        let mut cand_start = Vec::with_capacity(ns + 1);
+        cand_start.push(0u32);
+        let mut cand = Vec::new();
+        for (counts, out) in cand_chunks {
+            for n in counts {
+                cand_start.push(cand_start.last().unwrap() + n);
+            }
+            cand.extend(out);
+        }
+        let c = &mut self.core;
+        c.pair_i = new_i;
+        c.pair_j = new_j;
+        c.pair_hist = new_h;
+        c.cand_start = cand_start;
+        c.cand = cand;
+        c.x_ref.clear();
+        c.x_ref.extend_from_slice(&c.s_x);
+        c.wall_ref = c.walls.iter().map(|w| (w.rot_m, w.trans)).collect();
+        c.nb_valid = true;
+        self.counters.neighbour_pairs = c.pair_i.len() as u64;
+        self.build_gather();
+    }
+
+    /// Per-sphere list of (pair index, side) in pair order: each body sums its
+    /// contributions in this fixed order, independent of thread count.
+    fn build_gather(&mut self) {
+        let c = &self.core;
+        let ns = c.s_body.len();
+        let ws = &mut self.ws;
+        ws.gather_start.clear();
+        ws.gather_start.resize(ns + 1, 0);
+        for p in 0..c.pair_i.len() {
+            ws.gather_start[c.pair_i[p] as usize + 1] += 1;
+            ws.gather_start[c.pair_j[p] as usize + 1] += 1;
+        }
+        for s in 0..ns {
+            ws.gather_start[s + 1] += ws.gather_start[s];
+        }
+        ws.gather.resize(2 * c.pair_i.len(), 0);
+        let mut fill: Vec<u32> = ws.gather_start[..ns].to_vec();
+        for p in 0..c.pair_i.len() {
+            let i = c.pair_i[p] as usize;
+            ws.gather[fill[i] as usize] = (p as u32) << 1;
+            fill[i] += 1;
+            let j = c.pair_j[p] as usize;
+            ws.gather[fill[j] as usize] = ((p as u32) << 1) | 1;
+            fill[j] += 1;
+        }
+    }
+
+    fn force_stages(&mut self) {
+        let dt = self.core.config.dt;
+        // Pair forces: once per pair into the pair buffer.
+        let t0 = Instant::now();
+        let c = &mut self.core;
+        let np = c.pair_i.len();
+        self.ws.pair_out.resize(np, PairOut::default());
+        let mats = &c.materials;
+        let (s_x, s_v, s_w, s_r, s_mass, s_mat) =
+            (&c.s_x, &c.s_v, &c.s_w, &c.s_r, &c.s_mass, &c.s_mat);
+        let pair_contacts: usize = (
+            &mut self.ws.pair_out[..],
+            &mut c.pair_hist[..],
+            &c.pair_i[..],
+            &c.pair_j[..],
+        )
+            .into_par_iter()
+            .with_min_len(1024)
+            .map(|(out, hist, &i, &j)| {
+                let (i, j) = (i as usize, j as usize);
+                let k = mats.coeffs(s_mat[i], s_mat[j]);
+                match pair_contact(
+                    &s_x[i], &s_x[j], &s_v[i], &s_v[j], &s_w[i], &s_w[j], s_r[i], s_r[j],
+                    s_mass[i], s_mass[j], k, hist, dt,
+                ) {
+                    Some(o) => {
+                        *out = PairOut {
+                            f: o.force,
+                            ti: o.torque_i,
+                            tj: o.torque_j,
+                            active: true,
+                        };
+                        1
+                    }
+                    None => {
+                        out.active = false;
+                        0
+                    }
+                }
+            })
+            .sum();
+        self.counters.pair_contacts = pair_contacts as u64;
+        self.counters.ns_pair_forces += t0.elapsed().as_nanos() as u64;
+
+        // Wall forces: each sphere handles its own wall contacts.
+        let t0 = Instant::now();
+        let ns = c.s_body.len();
+        self.ws.s_wf.resize(ns, Vec3::zeros());
+        self.ws.s_wt.resize(ns, Vec3::zeros());
+        let walls = &c.walls;
+        let planes: Vec<u32> = (0..walls.len() as u32)
+            .filter(|&w| walls[w as usize].alive && !walls[w as usize].is_mesh())
+            .collect();
+        let (cand_start, cand) = (&c.cand_start, &c.cand);
+        let wall_contacts: usize = (
+            &mut c.wall_slots[..],
+            &mut self.ws.s_wf[..],
+            &mut self.ws.s_wt[..],
+        )
+            .into_par_iter()
+            .enumerate()
+            .with_min_len(MIN_LEN)
+            .map(|(s, (slots, wf, wt))| {
+                let cands = &cand[cand_start[s] as usize..cand_start[s + 1] as usize];
+                sphere_wall_forces(
+                    s, s_x, s_v, s_w, s_r, s_mass, s_mat, walls, &planes, cands, mats, slots, wf,
+                    wt, dt,
+                )
+            })
+            .sum();
+        self.counters.wall_contacts = wall_contacts as u64;
+        self.counters.ns_wall_forces += t0.elapsed().as_nanos() as u64;
+
+        // Gather per body in a fixed order.
+        let t0 = Instant::now();
+        let g = c.config.gravity;
+        let (pair_out, gather, gather_start, s_wf, s_wt) = (
+            &self.ws.pair_out,
+            &self.ws.gather,
+            &self.ws.gather_start,
+            &self.ws.s_wf,
+            &self.ws.s_wt,
+        );
+        let b_sph = &c.b_sph;
+        let b_x = &c.b_x;
+        (&mut c.b_f[..], &mut c.b_t[..], &c.b_mass[..])
+            .into_par_iter()
+            .enumerate()
+            .with_min_len(MIN_LEN)
+            .for_each(|(b, (f, t, m))| {
+                let mut fb = g * *m;
+                let mut tb = Vec3::zeros();
+                for s in b_sph[b] as usize..b_sph[b + 1] as usize {
+                    let mut fs = s_wf[s];
+                    let mut ts = s_wt[s];
+                    for &e in &gather[gather_start[s] as usize..gather_start[s + 1] as usize] {
+                        let o = &pair_out[(e >> 1) as usize];
+                        if !o.active {
+                            continue;
+                        }
+                        if e & 1 == 0 {
+                            fs += o.f;
+                            ts += o.ti;
+                        } else {
+                            fs -= o.f;
+                            ts += o.tj;
+                        }
+                    }
+                    fb += fs;
+                    tb += (s_x[s] - b_x[b]).cross(&fs) + ts;
+                }
+                *f = fb;
+                *t = tb;
+            });
+        // Wall loads: serial sum in sphere order (deterministic).
+        let walls = &mut c.walls;
+        for w in walls.iter_mut() {
+            w.load = WallLoad::default();
+        }
+        for s in 0..ns {
+            let sl = &c.wall_slots[s];
+            for k in 0..sl.n as usize {
+                let slot = &sl.slot[k];
+                let w = &mut walls[slot.wall as usize];
+                w.load.force -= slot.force;
+                w.load.torque -= s_x[s].cross(&slot.force) + slot.torque;
+                w.load.contacts += 1;
+            }
+        }
+        self.counters.ns_gather += t0.elapsed().as_nanos() as u64;
+    }
+
+    // ----- running -----
+
+    /// Steps until one of `stop` holds or `callback` (called every `every`
+    /// steps, and once more at the end) returns `ControlFlow::Break`.
+    pub fn run(
+        &mut self,
+        stop: &[StopCondition],
+        every: u64,
+        mut callback: impl FnMut(&World) -> ControlFlow<()>,
+    ) -> Result<RunOutcome, DemError> {
+        let start = self.core.step;
+        let dt = self.core.config.dt;
+        loop {
+            let done = self.core.step - start;
+            for s in stop {
+                let reason = match *s {
+                    StopCondition::Time(t) if self.core.time >= t - 0.5 * dt => {
+                        Some(StopReason::Time)
+                    }
+                    StopCondition::Steps(n) if done >= n => Some(StopReason::Steps),
+                    StopCondition::KineticEnergyBelow {
+                        threshold,
+                        check_every,
+                        min_time,
+                    } if done > 0
+                        && self.core.time >= min_time
+                        && done % check_every.max(1) == 0
+                        && self.kinetic_energy() < threshold =>
+                    {
+                        Some(StopReason::KineticEnergy)
+                    }
+                    _ => None,
+                };
+                if let Some(reason) = reason {
+                    return Ok(RunOutcome {
+                        reason,
+                        steps: done,
+                        time: self.core.time,
+                    });
+                }
+            }
+            self.step()?;
+            if every > 0 && (self.core.step - start) % every == 0 && callback(self).is_break() {
+                return Ok(RunOutcome {
+                    reason: StopReason::Callback,
+                    steps: self.core.step - start,
+                    time: self.core.time,
+                });
+            }
+        }
+    }
+
+    /// Steps until simulated time `t`.
+    pub fn run_until_time(&mut self, t: f64) -> Result<RunOutcome, DemError> {
+        self.run(&[StopCondition::Time(t)], 0, |_| ControlFlow::Continue(()))
+    }
+
+    /// Changes the number of worker threads (results do not change).
+    pub fn set_threads(&mut self, threads: usize) -> Result<(), DemError> {
+        self.pool = build_pool(threads)?;
+        self.core.config.threads = threads.max(1);
+        Ok(())
+    }
+
+    pub(crate) fn from_core(core: Core) -> Result<World, DemError> {
+        let pool = build_pool(core.config.threads)?;
+        let mut w = World {
+            core,
+            ws: Workspace::default(),
+            pool,
+            counters: StepCounters::default(),
+        };
+        for wall in &mut w.core.walls {
+            wall.ensure_bvh();
+        }
+        w.build_gather();
+        Ok(w)
+    }
+
+    /// Default orientation for `add_body`.
+    pub const IDENTITY: Quat = QUAT_IDENTITY;
+}
+
+/// One raw sphere–feature contact before de-duplication.
+#[derive(Clone, Copy)]
+struct Raw {
+    wall: u32,
+    tri: u32,
+    point: Vec3,
+    dist: f64,
+    face: bool,
+    normal_hint: Vec3,
+}
+
+const MAX_RAW: usize = 16;
+
+/// Contacts of sphere `s` with all walls: planes, then mesh candidates; one
+/// contact per touched surface feature set (see [`dedupe`]); histories matched
+/// to the previous step's slots by wall and triangle or by normal direction.
+#[allow(clippy::too_many_arguments)]
+#[inline]
+fn sphere_wall_forces(
+    s: usize,
+    s_x: &[Vec3],
+    s_v: &[Vec3],
+    s_w: &[Vec3],
+    s_r: &[f64],
+    s_mass: &[f64],
+    s_mat: &[u32],
+    walls: &[WallState],
+    planes: &[u32],
+    cands: &[(u32, u32)],
+    mats: &MaterialTable,
+    slots: &mut WallSlots,
+    wf: &mut Vec3,
+    wt: &mut Vec3,
+    dt: f64,
+) -> usize {
+    let x = s_x[s];
+    let r = s_r[s];
+    let mut raw = [Raw {
+        wall: 0,
+        tri: 0,
+        point: Vec3::zeros(),
+        dist: 0.0,
+        face: true,
+        normal_hint: Vec3::zeros(),
+    }; MAX_RAW];
+    let mut nraw = 0;
+    for &wi in planes {
+        let w = &walls[wi as usize];
+        let (p0, n) = w.plane_world().unwrap_or((Vec3::zeros(), Vec3::z()));
+        let d = (x - p0).dot(&n);
+        if d.abs() < r && nraw < MAX_RAW {
+            raw[nraw] = Raw {
+                wall: wi,
+                tri: NO_TRI,
+                point: x - n * d,
+                dist: d.abs(),
+                face: true,
+                normal_hint: if d >= 0.0 { n } else { -n },
+            };
+            nraw += 1;
+        }
+    }
+    let mut k = 0;
+    while k < cands.len() {
+        let wi = cands[k].0;
+        let w = &walls[wi as usize];
+        let start = nraw;
+        let xl = w.rot_m.transpose() * (x - w.trans);
+        while k < cands.len() && cands[k].0 == wi {
+            let t = cands[k].1;
+            let [a, b, c] = &w.tris[t as usize];
+            let (p, f) = closest_point_on_triangle(&xl, a, b, c);
+            let d2 = (p - xl).norm_squared();
+            if d2 < r * r && nraw < MAX_RAW {
+                let nl = (b - a).cross(&(c - a)).normalize();
+                let hint = if (xl - p).dot(&nl) >= 0.0 { nl } else { -nl };
+                raw[nraw] = Raw {
+                    wall: wi,
+                    tri: t,
+                    point: p,
+                    dist: d2.sqrt(),
+                    face: f == Feature::Face,
+                    normal_hint: hint,
+                };
+                nraw += 1;
+            }
+            k += 1;
+        }
+        let kept = dedupe(&mut raw[start..nraw], w);
+        // Convert the kept local contacts to world coordinates.
+        for c in &mut raw[start..start + kept] {
+            c.point = w.rot_m * c.point + w.trans;
+            c.normal_hint = w.rot_m * c.normal_hint;
+        }
+        nraw = start + kept;
+    }
+    // Match histories and compute forces.
+    let old = *slots;
+    let mut used = [false; MAX_WALL_CONTACTS];
+    let mut new = WallSlots::default();
+    let mut ftot = Vec3::zeros();
+    let mut ttot = Vec3::zeros();
+    // Deepest first so that, beyond MAX_WALL_CONTACTS, the shallowest are dropped.
+    let contacts = &mut raw[..nraw];
+    contacts.sort_by(|a, b| {
+        a.dist
+            .total_cmp(&b.dist)
+            .then(a.wall.cmp(&b.wall))
+            .then(a.tri.cmp(&b.tri))
+    });
+    for c in contacts.iter().take(MAX_WALL_CONTACTS) {
+        let w = &walls[c.wall as usize];
+        let dvec = x - c.point;
+        let n = if c.dist > 1e-12 * r {
+            dvec / c.dist
+        } else {
+            c.normal_hint
+        };
+        let mut hist = Vec3::zeros();
+        for (o, u) in old.slot[..old.n as usize].iter().zip(used.iter_mut()) {
+            if !*u && o.wall == c.wall && (o.tri == c.tri || o.normal.dot(&n) > 0.95) {
+                hist = o.hist;
+                *u = true;
+                break;
+            }
+        }
+        let k = mats.coeffs(s_mat[s], w.wall.material.0);
+        let vw = w.velocity_at(&c.point);
+        let input = ContactInput {
+            n,
+            delta: r - c.dist,
+            r: c.dist,
+            ri: r,
+            rj: 0.0,
+            reff: r,
+            meff: s_mass[s],
+            vrel: s_v[s] - vw,
+            wi: s_w[s],
+            wj: Vec3::zeros(),
+            wall: true,
+        };
+        let o = contact_force(&input, k, &mut hist, dt);
+        ftot += o.force;
+        ttot += o.torque_i;
+        let idx = new.n as usize;
+        new.slot[idx] = WallSlot {
+            wall: c.wall,
+            tri: c.tri,
+            normal: n,
+            hist,
+            force: o.force,
+            torque: o.torque_i,
+        };
+        new.n += 1;
+    }
+    *slots = new;
+    *wf = ftot;
+    *wt = ttot;
+    new.n as usize
+}
+
+/// Keeps one contact per surface feature set of one mesh (LIGGGHTS-like):
+/// face contacts first (deepest first), then an edge or vertex contact only
+/// when its closest point neither coincides with a kept contact's point nor
+/// lies on a kept face's triangle (in which case that face already accounts
+/// for it). Returns how many were kept (moved to the front).
+fn dedupe(raw: &mut [Raw], w: &WallState) -> usize {
+    if raw.len() <= 1 {
+        return raw.len();
+    }
+    raw.sort_by(|a, b| {
+        b.face
+            .cmp(&a.face)
+            .then(a.dist.total_cmp(&b.dist))
+            .then(a.tri.cmp(&b.tri))
+    });
+    let mut kept = 0;
+    for k in 0..raw.len() {
+        let c = raw[k];
+        let scale = 1e-9 * (1.0 + c.point.norm());
+        let mut dup = false;
+        for a in &raw[..kept] {
+            if (a.point - c.point).norm() <= scale * 1e3 {
+                dup = true;
+                break;
+            }
+            if a.face && !c.face {
+                let [p, q, r] = &w.tris[a.tri as usize];
+                let (cp, _) = closest_point_on_triangle(&c.point, p, q, r);
+                if (cp - c.point).norm() <= scale * 1e3 {
+                    dup = true;
+                    break;
+                }
+            }
+        }
+        if !dup {
+            raw[kept] = c;
+            kept += 1;
+        }
+    }
+    kept
+}
