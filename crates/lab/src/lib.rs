@@ -51,6 +51,8 @@
 //! and 0.10. The wall shear uses the published per-step normal stress, which
 //! equals (hanger + 0.5 kg + 0.3 kg sample)·g/A for a 95 mm ring.
 
+#![warn(missing_docs)]
+
 mod error;
 mod measured;
 mod process;

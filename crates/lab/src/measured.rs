@@ -11,7 +11,6 @@ use serde::{Deserialize, Serialize};
 /// replicate, a published summary without bounds) the estimate is 0 and a
 /// line in `notes` says so.
 #[derive(Serialize, Deserialize, Debug, Clone, PartialEq)]
-#[serde(deny_unknown_fields)]
 pub struct Measured {
     /// Mean of the replicates (or the published mean).
     pub value: f64,

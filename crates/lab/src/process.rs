@@ -13,7 +13,6 @@ use crate::{LabError, LabTest, repose, wall_shear};
 
 /// What processing one lab test produced.
 #[derive(Serialize, Deserialize, Debug, Clone, PartialEq)]
-#[serde(deny_unknown_fields)]
 pub struct LabResult {
     /// The test's `kind` tag.
     pub kind: String,

@@ -197,9 +197,36 @@ pub struct ShearStep {
     /// End of the steady averaging window, s (inclusive).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub end_s: Option<f64>,
-    /// Load-step id in the file's `step` column.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    /// Load-step id in the file's `step` column (a YAML/JSON integer is
+    /// accepted and compared as its decimal text).
+    #[serde(
+        default,
+        skip_serializing_if = "Option::is_none",
+        deserialize_with = "step_id"
+    )]
     pub step: Option<String>,
+}
+
+/// Accept a step id written as a string or as an integer (`step: 2` in
+/// YAML), since the CSV cell is compared as text either way.
+fn step_id<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Option<String>, D::Error> {
+    struct V;
+    impl serde::de::Visitor<'_> for V {
+        type Value = Option<String>;
+        fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+            f.write_str("a load-step id (string or integer)")
+        }
+        fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<Self::Value, E> {
+            Ok(Some(v.to_owned()))
+        }
+        fn visit_u64<E: serde::de::Error>(self, v: u64) -> Result<Self::Value, E> {
+            Ok(Some(v.to_string()))
+        }
+        fn visit_i64<E: serde::de::Error>(self, v: i64) -> Result<Self::Value, E> {
+            Ok(Some(v.to_string()))
+        }
+    }
+    d.deserialize_any(V)
 }
 
 impl LabTest {
@@ -359,6 +386,28 @@ mod tests {
         assert!(err.to_string().contains("condition"), "{err}");
         let err = parse(r#"{"file":"a.csv"}"#).unwrap_err();
         assert!(err.to_string().contains("kind"), "{err}");
+    }
+
+    #[test]
+    fn integers_where_numbers_or_ids_are_expected() {
+        // YAML users write `sem: 1` and `step: 2`.
+        let t = parse(
+            r#"{"kind":"wall_shear_series","file":"a.csv","material_mass_kg":0,"sem":1,
+                "steps":[{"step":2,"start_s":10,"end_s":20},{"step":"3b"}]}"#,
+        )
+        .unwrap();
+        assert_eq!(t.overrides().sem, Some(1.0));
+        let LabTest::WallShearSeries { steps, .. } = &t else {
+            panic!("wrong variant")
+        };
+        assert_eq!(steps[0].step.as_deref(), Some("2"));
+        assert_eq!(steps[1].step.as_deref(), Some("3b"));
+        assert_eq!(steps[1].start_s, None);
+        let err = parse(
+            r#"{"kind":"wall_shear_series","file":"a.csv","material_mass_kg":0,"steps":[{"step":[1]}]}"#,
+        )
+        .unwrap_err();
+        assert!(err.to_string().contains("load-step id"), "{err}");
     }
 
     #[test]
