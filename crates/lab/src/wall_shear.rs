@@ -111,6 +111,9 @@ pub(crate) fn from_steps(base: &Path, file: &Path, o: Overrides) -> Result<Proce
     let ce = t.col("experiment")?;
     let cs = t.col("normal_stress_kpa")?;
     let ct = t.col("mean_shear_stress_kpa")?;
+    // Optional cross-check column: the total mass on the shear plane.
+    let cmass = t.opt_col("normal_mass_kg");
+    let default_area = std::f64::consts::PI * DEFAULT_RING_DIAMETER_M.powi(2) / 4.0;
     let mut points = Vec::with_capacity(t.rows.len());
     for row in &t.rows {
         let s = t.num(row, cs, "the normal stress in kPa (a number > 0)")?;
@@ -121,7 +124,16 @@ pub(crate) fn from_steps(base: &Path, file: &Path, o: Overrides) -> Result<Proce
         if tau < 0.0 {
             return Err(t.unphysical(row, format!("mean_shear_stress_kpa = {tau}: must be >= 0")));
         }
-        points.push((row.cells[ce].clone(), (s, tau, row.line)));
+        let mut step = json!({ "line": row.line });
+        if let Some(c) = cmass
+            && let Some(m) = t.opt_num(row, c, "the normal mass in kg, or empty")?
+        {
+            // Only reported, not used: the ring of another campaign may
+            // differ from the default 95 mm one.
+            step["normal_stress_from_mass_95mm_ring_kpa"] =
+                json!(m * crate::spec::DEFAULT_GRAVITY / default_area / 1000.0);
+        }
+        points.push((row.cells[ce].clone(), (s, tau, step)));
     }
     let experiments = group(points.into_iter())
         .into_iter()
@@ -129,7 +141,7 @@ pub(crate) fn from_steps(base: &Path, file: &Path, o: Overrides) -> Result<Proce
             id,
             sigma: pts.iter().map(|p| p.0).collect(),
             tau: pts.iter().map(|p| p.1).collect(),
-            steps: pts.iter().map(|p| json!({ "line": p.2 })).collect(),
+            steps: pts.iter().map(|p| p.2.clone()).collect(),
         })
         .collect();
     summarise(&t.path, experiments, o)

@@ -104,6 +104,17 @@ fn wall_friction_angles() {
     assert_rounds_to(ex[1]["wall_friction_angle_deg"].as_f64().unwrap(), 23.8, 1);
     // Four loads on a near-perfect line.
     assert!(ex[0]["r2"].as_f64().unwrap() > 0.99);
+    // The published σ is (hanger + 0.5 kg carrier + 0.3 kg sample)·g / A of
+    // the 95 mm ring, to its printed 2 decimals.
+    for e in ex {
+        let sigma = e["normal_stress_kpa"].as_array().unwrap();
+        for (s, step) in sigma.iter().zip(e["steps"].as_array().unwrap()) {
+            let from_mass = step["normal_stress_from_mass_95mm_ring_kpa"]
+                .as_f64()
+                .unwrap();
+            assert_rounds_to(from_mass, s.as_f64().unwrap(), 2);
+        }
+    }
 }
 
 #[test]
