@@ -358,7 +358,9 @@ pub fn params(path: &Path, as_json: bool, engine: Option<&str>, cache_dir: &Path
     let cache = open_cache(cache_dir)?;
     // Plan the params node: lab nodes are cheap and evaluated even on an
     // empty cache, fits are available once their simulations are cached.
-    let plan = do_plan(&l, &cache, &["params".to_string()])?;
+    let mut targets = vec!["params".to_string()];
+    targets.extend(l.campaign.lab.keys().map(|k| format!("lab/{k}")));
+    let plan = do_plan(&l, &cache, &targets)?;
     let output_of = |id: &str| plan.get(id).and_then(|n| n.output.as_ref()).map(|o| &o.value);
 
     let mut lab = serde_json::Map::new();
