@@ -203,3 +203,19 @@ fn lab_processing_reproduces_the_published_summaries() {
     assert_eq!(params["parameters"]["e_pp"]["source"], "lab test drop_pp (e)");
     assert_eq!(params["parameters"]["E_particle"]["source"], "literature");
 }
+
+/// tests/data/iron-ore-import.csv is the generator's output, committed so
+/// that `demflow run pipelines/iron-ore.yaml --engine
+/// import:tests/data/iron-ore-import.csv` can be tried by hand. Regenerate
+/// with `DEMFLOW_BLESS=1 cargo test -p demflow --test pipeline committed`.
+#[test]
+fn committed_import_file_matches_the_generator() {
+    let path = root().join("tests/data/iron-ore-import.csv");
+    let generated = synthetic_import(true);
+    if std::env::var_os("DEMFLOW_BLESS").is_some() {
+        std::fs::create_dir_all(path.parent().unwrap()).unwrap();
+        std::fs::write(&path, &generated).unwrap();
+    }
+    let committed = std::fs::read_to_string(&path).unwrap_or_default();
+    assert!(committed == generated, "{} is stale: rerun with DEMFLOW_BLESS=1", path.display());
+}
