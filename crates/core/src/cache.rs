@@ -56,14 +56,6 @@ pub enum CacheError {
         /// Why it was rejected.
         message: String,
     },
-    /// A namespace with characters that are not safe in a directory name.
-    #[error(
-        "invalid cache namespace `{namespace}`: use letters, digits, `.`, `_`, `-`, not starting with `.`"
-    )]
-    InvalidNamespace {
-        /// The rejected namespace.
-        namespace: String,
-    },
     /// An output value could not be hashed.
     #[error(transparent)]
     Key(#[from] KeyError),
@@ -110,7 +102,7 @@ struct OutputRecord {
 
 /// A complete cache entry (or, during `plan`, an uncommitted evaluation of
 /// a cheap node whose `dir` is a scratch directory).
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct CachedOutput {
     /// The entry's key.
     pub key: Key,
@@ -564,11 +556,10 @@ impl Cache {
     }
 
     fn manifest_path(&self, namespace: &str, id: &str) -> Result<PathBuf, CacheError> {
-        check_namespace(namespace)?;
         Ok(self
             .root
             .join("manifests")
-            .join(namespace)
+            .join(namespace_dir(namespace))
             .join(format!("{}.json", blake3::hash(id.as_bytes()).to_hex())))
     }
 
@@ -581,7 +572,9 @@ impl Cache {
         Ok(m.filter(|m| m.node_id == id))
     }
 
-    /// Atomically replaces the manifest of `m.node_id` in `namespace`.
+    /// Atomically replaces the manifest of `m.node_id` in `namespace`. Call
+    /// it while holding the exclusive lock (as `run` does): the temp file
+    /// lives in `tmp/`, which the next locker cleans.
     pub fn write_manifest(&self, namespace: &str, m: &Manifest) -> Result<(), CacheError> {
         let path = self.manifest_path(namespace, &m.node_id)?;
         let dir = path.parent().expect("manifest has a parent");
@@ -678,19 +671,21 @@ impl Cache {
     }
 }
 
-/// Validates a manifest namespace (used as a directory name).
-pub fn check_namespace(namespace: &str) -> Result<(), CacheError> {
-    let ok = !namespace.is_empty()
+/// The directory name of a manifest namespace: the namespace itself when it
+/// is a safe name (letters, digits, `.`, `_`, `-`, not starting with `.`),
+/// otherwise `ns-` plus the first 32 hex digits of its blake3 hash, so any
+/// string (a campaign title with spaces, a path) is usable.
+pub fn namespace_dir(namespace: &str) -> String {
+    let safe = !namespace.is_empty()
         && !namespace.starts_with('.')
+        && namespace.len() <= 100
         && namespace
             .bytes()
             .all(|b| b.is_ascii_alphanumeric() || b == b'.' || b == b'_' || b == b'-');
-    if ok {
-        Ok(())
+    if safe {
+        namespace.to_owned()
     } else {
-        Err(CacheError::InvalidNamespace {
-            namespace: namespace.to_owned(),
-        })
+        format!("ns-{}", &blake3::hash(namespace.as_bytes()).to_hex()[..32])
     }
 }
 

@@ -7,6 +7,7 @@ use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::sync::{Arc, Condvar, Mutex};
 use std::time::Instant;
 
+use serde::Serialize;
 use serde_json::Value;
 
 use crate::CoreError;
@@ -111,7 +112,7 @@ impl<F: Fn(RunEvent) + Sync> Observer for F {
 }
 
 /// The outcome of [`run`]. Every list is in topological order.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug, Default, Serialize)]
 pub struct RunReport {
     /// Nodes evaluated and committed by this run.
     pub ran: Vec<NodeId>,
@@ -176,7 +177,6 @@ pub fn run<E: Evaluator + ?Sized>(
     observer: &dyn Observer,
 ) -> Result<RunReport, CoreError> {
     let started = Instant::now();
-    cache::check_namespace(&opts.namespace)?;
     let closure = graph.upstream_closure(targets)?;
     let _lock = cache.lock_exclusive(opts.wait_for_lock, |m| {
         observer.event(RunEvent::WaitingForLock {
@@ -219,10 +219,10 @@ pub fn run<E: Evaluator + ?Sized>(
             let (i, upstream) = {
                 let mut st = state.lock().expect("executor state poisoned");
                 let i = loop {
-                    if !st.stop {
-                        if let Some(Reverse(i)) = st.ready.pop() {
-                            break i;
-                        }
+                    if !st.stop
+                        && let Some(Reverse(i)) = st.ready.pop()
+                    {
+                        break i;
                     }
                     if st.running == 0 && (st.stop || st.ready.is_empty()) {
                         return;
@@ -307,7 +307,7 @@ pub fn run<E: Evaluator + ?Sized>(
     };
     std::thread::scope(|s| {
         for _ in 0..workers {
-            s.spawn(&worker);
+            s.spawn(worker);
         }
     });
 

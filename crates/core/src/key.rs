@@ -265,8 +265,8 @@ pub fn bytes_hash(bytes: &[u8]) -> String {
     blake3::hash(bytes).to_hex().to_string()
 }
 
-/// blake3 hex of the canonical encoding of `value` (the default
-/// "upstream:<id>"-style component uses output hashes instead).
+/// blake3 hex of the canonical encoding of `value`, for callers that want a
+/// short component standing for a large value.
 pub fn value_hash(value: &Value, path: &str) -> Result<String, KeyError> {
     Ok(blake3::hash(canonical_json(value, path)?.as_bytes())
         .to_hex()

@@ -149,7 +149,7 @@ impl Reason {
 }
 
 /// One node of a [`Plan`].
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct PlannedNode {
     /// Node id.
     pub id: NodeId,
@@ -182,7 +182,8 @@ pub struct PlannedNode {
     pub resolved: Option<BTreeMap<String, Value>>,
     /// The output, for cached nodes and cheap nodes evaluated during
     /// planning (their `dir` is a scratch directory that lives as long as
-    /// the [`Plan`]).
+    /// the [`Plan`]). Not serialised (outputs can be large).
+    #[serde(skip)]
     pub output: Option<CachedOutput>,
 }
 
@@ -294,7 +295,6 @@ pub fn plan<E: Evaluator + ?Sized>(
     targets: &[NodeId],
     namespace: &str,
 ) -> Result<Plan, CoreError> {
-    cache::check_namespace(namespace)?;
     let closure = graph.upstream_closure(targets)?;
     let mut out: Vec<PlannedNode> = Vec::with_capacity(closure.len());
     let mut pos: HashMap<&str, usize> = HashMap::new();

@@ -261,11 +261,12 @@ fn missing_entry_and_planning_errors() {
         "{msg}"
     );
 
-    // A namespace that is not a safe directory name is refused.
-    assert!(matches!(
-        plan(&g, &toy, &cache, &[], "../x"),
-        Err(CoreError::Cache(CacheError::InvalidNamespace { .. }))
-    ));
+    // A namespace that is not a safe directory name is hashed into one.
+    toy.set_fail("lab", false);
+    let p = plan(&g, &toy, &cache, &[], "../x y").unwrap();
+    assert_eq!(p.get("sim3").unwrap().reason, Reason::New);
+    assert_eq!(cache::namespace_dir("../x y").len(), 35);
+    assert_eq!(cache::namespace_dir("iron-ore"), "iron-ore");
 }
 
 #[test]
