@@ -310,6 +310,36 @@ impl LabTest {
         Overrides { sem, reading_error }
     }
 
+    /// Names of the quantities [`crate::process`] will return, known from
+    /// the spec alone so that a campaign's `test.quantity` references can be
+    /// checked before any file is read. Empty for the size distribution,
+    /// whose quantity names come from the sieve sizes in the file.
+    pub fn quantity_names(&self) -> Vec<&'static str> {
+        match self {
+            LabTest::DropTest { .. } => vec!["e"],
+            LabTest::InclinedPlane { .. } => vec!["mu_s", "mu_r", "sliding_angle", "rolling_angle"],
+            LabTest::InclinedPlaneMoist { .. } => vec!["sliding_angle"],
+            LabTest::BulkDensity { .. } => vec!["bulk_density"],
+            LabTest::WallShearSteps { .. } | LabTest::WallShearSeries { .. } => {
+                vec!["wall_friction_angle"]
+            }
+            LabTest::ReposeAngle { .. } => vec!["repose_angle"],
+            // `mass_flow_rate_scale` exists only when the file has the
+            // scale's column, so it is not promised here.
+            LabTest::SiloDischarge {
+                loadcell_summary, ..
+            } => {
+                let mut v = vec!["mass_flow_rate", "mass_flow_rate_weighed"];
+                if loadcell_summary.is_some() {
+                    v.push("mass_flow_rate_loadcell");
+                }
+                v
+            }
+            LabTest::ChuteRemainingMass { .. } => vec!["remaining_mass"],
+            LabTest::ParticleSizeDistribution { .. } => Vec::new(),
+        }
+    }
+
     /// The quantity a calibration stage or validation normally targets, and
     /// the one `LabResult::primary` names (`None` for the size distribution,
     /// which has one quantity per fraction).

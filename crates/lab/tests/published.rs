@@ -253,7 +253,29 @@ fn every_copied_file_is_used() {
     for s in specs {
         let t: LabTest = serde_json::from_str(s).unwrap();
         used.extend(t.files().into_iter().map(Path::to_path_buf));
-        run(s);
+        let r = run(s);
+        // Every promised quantity is produced, and so is the primary one.
+        for name in t.quantity_names() {
+            assert!(r.quantities.contains_key(name), "{s}: no {name}");
+        }
+        if let Some(p) = t.primary_quantity() {
+            assert!(
+                t.quantity_names().contains(&p) && r.primary.as_deref() == Some(p),
+                "{s}"
+            );
+        }
+        // Every quantity is a finite, consistent summary.
+        for (name, m) in &r.quantities {
+            assert!(
+                m.value.is_finite() && m.uncertainty.is_finite() && m.uncertainty >= m.sem,
+                "{s} {name}"
+            );
+            assert!(m.min <= m.value && m.value <= m.max, "{s} {name}: {m:?}");
+            assert!(
+                m.replicates.is_empty() || m.replicates.len() == m.n,
+                "{s} {name}"
+            );
+        }
     }
     for entry in std::fs::read_dir(data_dir()).unwrap() {
         let name = PathBuf::from(entry.unwrap().file_name());
