@@ -21,7 +21,11 @@ pub const CCD_ALPHA: f64 = std::f64::consts::SQRT_2;
 ///
 /// Points are sorted by x1, then x2 (the order framework.md lists them in),
 /// so the design is deterministic and independent of how it was generated.
-pub fn central_composite(lower: [f64; 2], upper: [f64; 2], round_decimals: Option<u32>) -> Vec<[f64; 2]> {
+pub fn central_composite(
+    lower: [f64; 2],
+    upper: [f64; 2],
+    round_decimals: Option<u32>,
+) -> Vec<[f64; 2]> {
     let coded: [[f64; 2]; 9] = [
         [-1.0, -1.0],
         [1.0, -1.0],

@@ -78,7 +78,12 @@ fn response_range(fit: &PolyFit, lo: f64, hi: f64) -> (f64, f64, Option<f64>) {
 /// calibration response that is not monotone over its design cannot pick a
 /// parameter value, and the message says how to fix the design. Orders other
 /// than 1 and 2 give [`FitError::UnsupportedOrder`].
-pub fn solve_inverse(fit: &PolyFit, target: f64, lo: f64, hi: f64) -> Result<InverseSolution, FitError> {
+pub fn solve_inverse(
+    fit: &PolyFit,
+    target: f64,
+    lo: f64,
+    hi: f64,
+) -> Result<InverseSolution, FitError> {
     check_range(lo, hi)?;
     if !target.is_finite() {
         return Err(FitError::NonFinite {

@@ -11,6 +11,9 @@
 //! Every result struct is serde-serializable (results are cached as JSON).
 //! Nothing here prints; warnings are returned as plain-language strings.
 
+// Small fixed-size matrix code reads best with explicit indices.
+#![allow(clippy::needless_range_loop)]
+
 mod ccd;
 mod error;
 mod inverse;

@@ -63,7 +63,7 @@ pub(crate) fn solve(rows: &[Vec<f64>], y: &[f64]) -> Result<Lsq, Singular> {
     let smax = s[0];
     let smin = s[p - 1];
     let ratio = if smax > 0.0 { smin / smax } else { 0.0 };
-    if !(ratio >= SINGULAR_RATIO) {
+    if ratio.is_nan() || ratio < SINGULAR_RATIO {
         return Err(Singular { ratio });
     }
     // z = Σ⁻¹ Uᵀ y ; b_scaled = V z ; b = b_scaled / scale

@@ -46,7 +46,11 @@ pub(crate) fn singular_values2(m: [[f64; 2]; 2]) -> (f64, f64) {
 
 pub(crate) fn condition2(m: [[f64; 2]; 2]) -> f64 {
     let (smax, smin) = singular_values2(m);
-    if smin > 0.0 { smax / smin } else { f64::INFINITY }
+    if smin > 0.0 {
+        smax / smin
+    } else {
+        f64::INFINITY
+    }
 }
 
 pub(crate) fn jacobian(s1: &Surface2, s2: &Surface2, x: [f64; 2]) -> [[f64; 2]; 2] {
@@ -144,7 +148,9 @@ pub fn solve_pair_from(
             let rnew = residual_vec(s1, t1, s2, t2, xn);
             let rnn = norm(rnew);
             if rnn < rn {
-                let moved = ((xn[0] - x[0]) / width[0]).abs().max(((xn[1] - x[1]) / width[1]).abs());
+                let moved = ((xn[0] - x[0]) / width[0])
+                    .abs()
+                    .max(((xn[1] - x[1]) / width[1]).abs());
                 x = xn;
                 r = rnew;
                 rn = rnn;
@@ -161,7 +167,8 @@ pub fn solve_pair_from(
     }
     let j = jacobian(s1, s2, x);
     let eps = 1e-12;
-    let on_boundary = (0..2).any(|k| (x[k] - lo[k]) <= eps * width[k] || (hi[k] - x[k]) <= eps * width[k]);
+    let on_boundary =
+        (0..2).any(|k| (x[k] - lo[k]) <= eps * width[k] || (hi[k] - x[k]) <= eps * width[k]);
     if !converged {
         return Err(if on_boundary {
             FitError::PairNotReachable {

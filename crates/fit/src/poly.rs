@@ -101,7 +101,11 @@ pub(crate) fn quad_form(m: &[Vec<f64>], v: &[f64]) -> f64 {
     acc
 }
 
-pub(crate) fn check_finite(what: &'static str, field: &'static str, v: &[f64]) -> Result<(), FitError> {
+pub(crate) fn check_finite(
+    what: &'static str,
+    field: &'static str,
+    v: &[f64],
+) -> Result<(), FitError> {
     match v.iter().position(|x| !x.is_finite()) {
         Some(index) => Err(FitError::NonFinite {
             what,

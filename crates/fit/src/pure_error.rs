@@ -74,13 +74,23 @@ pub(crate) fn pure_error_groups<K: PartialEq>(
     })
 }
 
-pub(crate) fn pure_error_1d(x: &[f64], y: &[f64], sse: f64, residual_dof: usize) -> Option<PureError> {
+pub(crate) fn pure_error_1d(
+    x: &[f64],
+    y: &[f64],
+    sse: f64,
+    residual_dof: usize,
+) -> Option<PureError> {
     pure_error_groups(x, y, sse, residual_dof)
 }
 
 /// Pure error of responses `y` at design points `x` (any dimension), given
 /// the residual sum of squares and dof of a fit to them. `None` when no
 /// point is repeated.
-pub fn pure_error<K: PartialEq>(x: &[K], y: &[f64], sse: f64, residual_dof: usize) -> Option<PureError> {
+pub fn pure_error<K: PartialEq>(
+    x: &[K],
+    y: &[f64],
+    sse: f64,
+    residual_dof: usize,
+) -> Option<PureError> {
     pure_error_groups(x, y, sse, residual_dof)
 }

@@ -5,6 +5,7 @@
 /// ln Γ(x) for x > 0 (Lanczos, g = 7, n = 9; relative error < 1e-15).
 pub fn ln_gamma(x: f64) -> f64 {
     const G: f64 = 7.0;
+    #[allow(clippy::excessive_precision)] // published Lanczos coefficients, kept verbatim
     const C: [f64; 9] = [
         0.999_999_999_999_809_93,
         676.520_368_121_885_1,
@@ -247,7 +248,12 @@ mod tests {
     #[test]
     fn t_quantiles_match_tables() {
         // Classic two-sided 95 % table values t_{0.975, ν}.
-        for (nu, t) in [(1.0, 12.7062), (3.0, 3.18245), (6.0, 2.44691), (30.0, 2.04227)] {
+        for (nu, t) in [
+            (1.0, 12.7062),
+            (3.0, 3.18245),
+            (6.0, 2.44691),
+            (30.0, 2.04227),
+        ] {
             let q = t_quantile(0.975, nu);
             assert!((q - t).abs() < 1e-4, "ν={nu}: {q} vs {t}");
         }

@@ -156,7 +156,11 @@ pub fn fit_surface2(x: &[[f64; 2]], y: &[f64]) -> Result<Surface2, FitError> {
         r2,
         r2_first_order: r2_1,
         residual_se,
-        covariance: q.xtx_inv.iter().map(|r| r.iter().map(|v| v * s2).collect()).collect(),
+        covariance: q
+            .xtx_inv
+            .iter()
+            .map(|r| r.iter().map(|v| v * s2).collect())
+            .collect(),
         n,
         x_min,
         x_max,
@@ -193,7 +197,10 @@ pub fn fit_surface2_first_order(x: &[[f64; 2]], y: &[f64]) -> Result<Surface2, F
         r2,
         r2_first_order: r2,
         residual_se,
-        covariance: xtx_inv.iter().map(|r| r.iter().map(|v| v * s2).collect()).collect(),
+        covariance: xtx_inv
+            .iter()
+            .map(|r| r.iter().map(|v| v * s2).collect())
+            .collect(),
         n,
         x_min,
         x_max,

@@ -74,7 +74,11 @@ pub fn combine_lab_uncertainty(sem: f64, reading_error: f64) -> f64 {
 
 /// [`combine_lab_uncertainty`] with an explicit reading-error convention
 /// (a campaign may override the default).
-pub fn combine_lab_uncertainty_with(sem: f64, reading_error: f64, convention: ReadingErrorConvention) -> f64 {
+pub fn combine_lab_uncertainty_with(
+    sem: f64,
+    reading_error: f64,
+    convention: ReadingErrorConvention,
+) -> f64 {
     let u_read = match convention {
         ReadingErrorConvention::UniformHalfWidth => reading_error.abs() / 3f64.sqrt(),
         ReadingErrorConvention::StandardUncertainty => reading_error.abs(),
@@ -109,7 +113,10 @@ impl Default for MonteCarloOptions {
     /// (relative sd of a sample sd ≈ 1/√(2N)), and the 2.5 % / 97.5 %
     /// percentiles from ~100 draws in each tail. Seed 8, after the issue.
     fn default() -> Self {
-        MonteCarloOptions { draws: 4000, seed: 8 }
+        MonteCarloOptions {
+            draws: 4000,
+            seed: 8,
+        }
     }
 }
 
@@ -172,7 +179,9 @@ impl CoeffSampler {
     fn draw(&self, rng: &mut ChaCha8Rng, out: &mut [f64]) {
         let std_normal = Normal::new(0.0, 1.0).expect("unit normal");
         let sigma = self.sigma_hat * (self.dof / self.chi2.sample(rng)).sqrt();
-        let z: Vec<f64> = (0..self.mean.len()).map(|_| std_normal.sample(rng)).collect();
+        let z: Vec<f64> = (0..self.mean.len())
+            .map(|_| std_normal.sample(rng))
+            .collect();
         for (i, o) in out.iter_mut().enumerate() {
             let lz: f64 = (0..=i).map(|k| self.chol[i][k] * z[k]).sum();
             *o = self.mean[i] + sigma * lz;
@@ -253,8 +262,21 @@ pub struct Interval1D {
 }
 
 /// [`interval_1d_with`] with [`MonteCarloOptions::default`].
-pub fn interval_1d(fit: &PolyFit, target: f64, target_sigma: f64, lo: f64, hi: f64) -> Result<Interval1D, FitError> {
-    interval_1d_with(fit, target, target_sigma, lo, hi, MonteCarloOptions::default())
+pub fn interval_1d(
+    fit: &PolyFit,
+    target: f64,
+    target_sigma: f64,
+    lo: f64,
+    hi: f64,
+) -> Result<Interval1D, FitError> {
+    interval_1d_with(
+        fit,
+        target,
+        target_sigma,
+        lo,
+        hi,
+        MonteCarloOptions::default(),
+    )
 }
 
 /// Value and uncertainty of the x in [lo, hi] where `fit` equals `target`
@@ -516,7 +538,19 @@ pub fn pair_monte_carlo(
     draws: usize,
     seed: u64,
 ) -> Result<PairUncertainty, FitError> {
-    pair_monte_carlo_labeled(s1, t1, sigma1, s2, t2, sigma2, lo, hi, draws, seed, &PairLabels::default())
+    pair_monte_carlo_labeled(
+        s1,
+        t1,
+        sigma1,
+        s2,
+        t2,
+        sigma2,
+        lo,
+        hi,
+        draws,
+        seed,
+        &PairLabels::default(),
+    )
 }
 
 /// [`pair_monte_carlo`] with names for the variables and responses, used in
@@ -738,7 +772,13 @@ pub struct Identifiability {
 }
 
 /// [`pair_identifiability_labeled`] with generic labels.
-pub fn pair_identifiability(s1: &Surface2, s2: &Surface2, x: [f64; 2], sigma1: f64, sigma2: f64) -> Identifiability {
+pub fn pair_identifiability(
+    s1: &Surface2,
+    s2: &Surface2,
+    x: [f64; 2],
+    sigma1: f64,
+    sigma2: f64,
+) -> Identifiability {
     pair_identifiability_labeled(s1, s2, x, sigma1, sigma2, &PairLabels::default())
 }
 
@@ -756,7 +796,9 @@ pub fn pair_identifiability_labeled(
     let n1 = j[0][0].hypot(j[0][1]);
     let n2 = j[1][0].hypot(j[1][1]);
     let cos = if n1 > 0.0 && n2 > 0.0 {
-        ((j[0][0] * j[1][0] + j[0][1] * j[1][1]) / (n1 * n2)).abs().min(1.0)
+        ((j[0][0] * j[1][0] + j[0][1] * j[1][1]) / (n1 * n2))
+            .abs()
+            .min(1.0)
     } else {
         1.0
     };
@@ -764,13 +806,19 @@ pub fn pair_identifiability_labeled(
     let finite = |c: f64| if c.is_finite() { c } else { 1e300 };
     let cond = finite(condition2(j));
     let ncond = if n1 > 0.0 && n2 > 0.0 {
-        finite(condition2([[j[0][0] / n1, j[0][1] / n1], [j[1][0] / n2, j[1][1] / n2]]))
+        finite(condition2([
+            [j[0][0] / n1, j[0][1] / n1],
+            [j[1][0] / n2, j[1][1] / n2],
+        ]))
     } else {
         1e300
     };
     let det = j[0][0] * j[1][1] - j[0][1] * j[1][0];
     let sens = if det != 0.0 {
-        [[j[1][1] / det, -j[0][1] / det], [-j[1][0] / det, j[0][0] / det]]
+        [
+            [j[1][1] / det, -j[0][1] / det],
+            [-j[1][0] / det, j[0][0] / det],
+        ]
     } else {
         [[f64::MAX; 2]; 2]
     };
@@ -839,7 +887,12 @@ pub fn pair_identifiability_labeled(
 /// uncertainty of the higher-order answer (its uncertainty does not explain
 /// the shift, so the choice of model matters more than the noise).
 /// `None` when the shift is within `sigma`.
-pub fn order_sensitivity_warning(name: &str, lower_order: f64, higher_order: f64, sigma: f64) -> Option<String> {
+pub fn order_sensitivity_warning(
+    name: &str,
+    lower_order: f64,
+    higher_order: f64,
+    sigma: f64,
+) -> Option<String> {
     let shift = higher_order - lower_order;
     if shift.abs() > sigma {
         Some(format!(
@@ -862,7 +915,9 @@ pub fn order_sensitivity_warning_pair(
     std: [f64; 2],
 ) -> Vec<String> {
     (0..2)
-        .filter_map(|k| order_sensitivity_warning(&labels.x[k], lower_order[k], higher_order[k], std[k]))
+        .filter_map(|k| {
+            order_sensitivity_warning(&labels.x[k], lower_order[k], higher_order[k], std[k])
+        })
         .collect()
 }
 
@@ -898,7 +953,8 @@ pub fn compare_orders_1d(
 ) -> Result<OrderComparison, FitError> {
     let first = fit_polynomial(x, y, 1)?;
     let second = fit_polynomial(x, y, 2).ok();
-    let first_interval = interval_1d_with(&first, target, target_sigma, lo, hi, mc).map_err(|e| e.to_string());
+    let first_interval =
+        interval_1d_with(&first, target, target_sigma, lo, hi, mc).map_err(|e| e.to_string());
     let second_interval = second
         .as_ref()
         .map(|f| interval_1d_with(f, target, target_sigma, lo, hi, mc).map_err(|e| e.to_string()));

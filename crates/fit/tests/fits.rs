@@ -1,6 +1,9 @@
 //! Hand-computed polynomial and surface fits, pure error, CCD points.
+#![allow(clippy::needless_range_loop)]
 
-use demflow_fit::{FitError, central_composite, fit_polynomial, fit_surface2, fit_surface2_first_order, pure_error};
+use demflow_fit::{
+    FitError, central_composite, fit_polynomial, fit_surface2, fit_surface2_first_order, pure_error,
+};
 
 fn close(a: f64, b: f64, tol: f64) -> bool {
     (a - b).abs() <= tol
@@ -12,7 +15,11 @@ fn exact_line_recovers_coefficients_and_r2_one() {
     let y: Vec<f64> = x.iter().map(|x| 1.0 + 2.0 * x).collect();
     let f = fit_polynomial(&x, &y, 1).unwrap();
     // Exact data: only rounding error, ~1e-15 relative.
-    assert!(close(f.coeffs[0], 1.0, 1e-12) && close(f.coeffs[1], 2.0, 1e-12), "{:?}", f.coeffs);
+    assert!(
+        close(f.coeffs[0], 1.0, 1e-12) && close(f.coeffs[1], 2.0, 1e-12),
+        "{:?}",
+        f.coeffs
+    );
     assert!(close(f.r2, 1.0, 1e-12));
     assert!(f.residual_se < 1e-12);
     assert_eq!((f.n, f.dof, f.order), (5, 3, 1));
@@ -43,7 +50,11 @@ fn noisy_line_matches_hand_computation() {
     // Cov = −x̄σ̂²/Sxx = −0.405, se of the mean at x̄ = √(σ̂²/4).
     let f = fit_polynomial(&[0.0, 1.0, 2.0, 3.0], &[1.0, 3.0, 2.0, 5.0], 1).unwrap();
     let t = 1e-12;
-    assert!(close(f.coeffs[0], 1.1, t) && close(f.coeffs[1], 1.1, t), "{:?}", f.coeffs);
+    assert!(
+        close(f.coeffs[0], 1.1, t) && close(f.coeffs[1], 1.1, t),
+        "{:?}",
+        f.coeffs
+    );
     assert!(close(f.r2, 6.05 / 8.75, t), "{}", f.r2);
     assert!(close(f.adjusted_r2, 1.0 - (1.0 - 6.05 / 8.75) * 1.5, t));
     assert!(close(f.sse, 2.7, t));
@@ -59,13 +70,24 @@ fn noisy_line_matches_hand_computation() {
 fn fit_errors_name_the_problem() {
     assert!(matches!(
         fit_polynomial(&[1.0, 2.0], &[1.0, 2.0], 2),
-        Err(FitError::TooFewPoints { n: 2, needed: 3, .. })
+        Err(FitError::TooFewPoints {
+            n: 2,
+            needed: 3,
+            ..
+        })
     ));
     assert!(matches!(
         fit_polynomial(&[1.0, 2.0, 3.0], &[1.0, f64::NAN, 2.0], 1),
-        Err(FitError::NonFinite { field: "y", index: 1, .. })
+        Err(FitError::NonFinite {
+            field: "y",
+            index: 1,
+            ..
+        })
     ));
-    assert!(matches!(fit_polynomial(&[1.0, 2.0], &[1.0], 1), Err(FitError::LengthMismatch { .. })));
+    assert!(matches!(
+        fit_polynomial(&[1.0, 2.0], &[1.0], 1),
+        Err(FitError::LengthMismatch { .. })
+    ));
     // Three points but only two distinct x: a quadratic is not determined.
     let e = fit_polynomial(&[1.0, 1.0, 2.0], &[1.0, 1.1, 2.0], 2).unwrap_err();
     assert!(matches!(e, FitError::SingularDesign { .. }), "{e:?}");
@@ -103,10 +125,18 @@ fn surface_on_exact_quadratic_recovers_coefficients() {
     let y: Vec<f64> = pts.iter().map(|&p| quad(b, p)).collect();
     let s = fit_surface2(&pts, &y).unwrap();
     for k in 0..6 {
-        assert!(close(s.coeffs[k], b[k], 1e-9), "b{k}: {} vs {}", s.coeffs[k], b[k]);
+        assert!(
+            close(s.coeffs[k], b[k], 1e-9),
+            "b{k}: {} vs {}",
+            s.coeffs[k],
+            b[k]
+        );
     }
     assert!(close(s.r2, 1.0, 1e-12));
-    assert!(s.r2_first_order < 1.0, "curvature must cost the plane some R²");
+    assert!(
+        s.r2_first_order < 1.0,
+        "curvature must cost the plane some R²"
+    );
     assert_eq!((s.n, s.dof, s.order), (9, 3, 2));
     let x = [0.5, 0.7];
     assert!(close(s.predict(x), quad(b, x), 1e-9));
@@ -140,8 +170,14 @@ fn surface_needs_a_two_dimensional_design() {
     // Points along a line cannot separate x1 from x2.
     let pts: Vec<[f64; 2]> = (0..9).map(|i| [i as f64, 2.0 * i as f64]).collect();
     let y: Vec<f64> = (0..9).map(|i| i as f64).collect();
-    assert!(matches!(fit_surface2(&pts, &y), Err(FitError::SingularDesign { .. })));
-    assert!(matches!(fit_surface2(&pts[..5], &y[..5]), Err(FitError::TooFewPoints { needed: 6, .. })));
+    assert!(matches!(
+        fit_surface2(&pts, &y),
+        Err(FitError::SingularDesign { .. })
+    ));
+    assert!(matches!(
+        fit_surface2(&pts[..5], &y[..5]),
+        Err(FitError::TooFewPoints { needed: 6, .. })
+    ));
 }
 
 #[test]
@@ -163,11 +199,22 @@ fn ccd_matches_framework_points() {
     let got = central_composite([0.3, 0.3], [0.9, 0.9], Some(2));
     assert_eq!(got.len(), 9);
     for (g, e) in got.iter().zip(&expected) {
-        assert!(close(g[0], e[0], 1e-12) && close(g[1], e[1], 1e-12), "{g:?} vs {e:?}");
+        assert!(
+            close(g[0], e[0], 1e-12) && close(g[1], e[1], 1e-12),
+            "{g:?} vs {e:?}"
+        );
     }
     let raw = central_composite([0.3, 0.3], [0.9, 0.9], None);
-    assert!(close(raw[0][0], 0.6 - 0.3 * std::f64::consts::SQRT_2, 1e-15));
-    assert!(close(raw[8][0], 0.6 + 0.3 * std::f64::consts::SQRT_2, 1e-15));
+    assert!(close(
+        raw[0][0],
+        0.6 - 0.3 * std::f64::consts::SQRT_2,
+        1e-15
+    ));
+    assert!(close(
+        raw[8][0],
+        0.6 + 0.3 * std::f64::consts::SQRT_2,
+        1e-15
+    ));
 }
 
 #[test]
@@ -178,7 +225,12 @@ fn results_round_trip_through_json() {
     // serde_json's default float parser may be 1 ulp off the printed value,
     // so compare numbers to 1e-15 relative rather than bit for bit.
     assert_eq!((back.order, back.n, back.dof), (f.order, f.n, f.dof));
-    for (a, b) in back.coeffs.iter().zip(&f.coeffs).chain(back.covariance[0].iter().zip(&f.covariance[0])) {
+    for (a, b) in back
+        .coeffs
+        .iter()
+        .zip(&f.coeffs)
+        .chain(back.covariance[0].iter().zip(&f.covariance[0]))
+    {
         assert!(close(*a, *b, 1e-15 * b.abs()), "{a} vs {b}");
     }
     assert!(close(back.r2, f.r2, 1e-15));

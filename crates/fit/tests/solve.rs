@@ -1,6 +1,8 @@
 //! Inverse solves of 1-D fits and the two-surface pair solve.
 
-use demflow_fit::{FitError, central_composite, fit_polynomial, fit_surface2, solve_inverse, solve_pair};
+use demflow_fit::{
+    FitError, central_composite, fit_polynomial, fit_surface2, solve_inverse, solve_pair,
+};
 
 fn line() -> demflow_fit::PolyFit {
     let x = [0.0, 1.0, 2.0, 3.0, 4.0];
@@ -30,7 +32,13 @@ fn linear_inverse_inside_range() {
 fn target_outside_range_is_an_error_that_says_widen() {
     let e = solve_inverse(&line(), 10.0, 0.0, 4.0).unwrap_err();
     match &e {
-        FitError::TargetOutsideRange { target, response_min, response_max, lo, hi } => {
+        FitError::TargetOutsideRange {
+            target,
+            response_min,
+            response_max,
+            lo,
+            hi,
+        } => {
             assert_eq!((*target, *lo, *hi), (10.0, 0.0, 4.0));
             assert!((response_min - 1.0).abs() < 1e-12 && (response_max - 9.0).abs() < 1e-12);
         }
@@ -38,13 +46,22 @@ fn target_outside_range_is_an_error_that_says_widen() {
     }
     assert!(e.to_string().contains("widen the design"), "{e}");
     // A sub-range narrows the reachable responses: 8 is beyond f(3) = 7.
-    assert!(matches!(solve_inverse(&line(), 8.0, 0.0, 3.0), Err(FitError::TargetOutsideRange { .. })));
+    assert!(matches!(
+        solve_inverse(&line(), 8.0, 0.0, 3.0),
+        Err(FitError::TargetOutsideRange { .. })
+    ));
 }
 
 #[test]
 fn never_solves_beyond_the_design() {
-    assert!(matches!(solve_inverse(&line(), 5.0, -1.0, 4.0), Err(FitError::RangeBeyondDesign { .. })));
-    assert!(matches!(solve_inverse(&line(), 5.0, 3.0, 1.0), Err(FitError::InvalidRange { .. })));
+    assert!(matches!(
+        solve_inverse(&line(), 5.0, -1.0, 4.0),
+        Err(FitError::RangeBeyondDesign { .. })
+    ));
+    assert!(matches!(
+        solve_inverse(&line(), 5.0, 3.0, 1.0),
+        Err(FitError::InvalidRange { .. })
+    ));
 }
 
 #[test]
@@ -56,7 +73,12 @@ fn quadratic_root_choice() {
     assert!(!s.monotone);
     // Target 1: roots 1 and 3, both inside → refuse, naming both and the turning point.
     match solve_inverse(&p, 1.0, 0.0, 5.0) {
-        Err(FitError::TwoRoots { x1, x2, turning_point, .. }) => {
+        Err(FitError::TwoRoots {
+            x1,
+            x2,
+            turning_point,
+            ..
+        }) => {
             assert!((x1 - 1.0).abs() < 1e-9 && (x2 - 3.0).abs() < 1e-9);
             assert!((turning_point - 2.0).abs() < 1e-9);
         }
@@ -66,7 +88,10 @@ fn quadratic_root_choice() {
     let s = solve_inverse(&p, 1.0, 2.5, 5.0).unwrap();
     assert!((s.x - 3.0).abs() < 1e-9 && s.monotone);
     // Below the minimum of the parabola: unreachable.
-    assert!(matches!(solve_inverse(&p, -0.5, 0.0, 5.0), Err(FitError::TargetOutsideRange { .. })));
+    assert!(matches!(
+        solve_inverse(&p, -0.5, 0.0, 5.0),
+        Err(FitError::TargetOutsideRange { .. })
+    ));
 }
 
 #[test]
@@ -81,8 +106,16 @@ fn monotone_quadratic_inverse() {
 
 fn surface(b: [f64; 6]) -> demflow_fit::Surface2 {
     let pts = central_composite([0.3, 0.3], [0.9, 0.9], None);
-    let y: Vec<f64> =
-        pts.iter().map(|x| b[0] + b[1] * x[0] + b[2] * x[1] + b[3] * x[0] * x[0] + b[4] * x[1] * x[1] + b[5] * x[0] * x[1]).collect();
+    let y: Vec<f64> = pts
+        .iter()
+        .map(|x| {
+            b[0] + b[1] * x[0]
+                + b[2] * x[1]
+                + b[3] * x[0] * x[0]
+                + b[4] * x[1] * x[1]
+                + b[5] * x[0] * x[1]
+        })
+        .collect();
     fit_surface2(&pts, &y).unwrap()
 }
 
@@ -96,9 +129,17 @@ fn pair_of_planes_meets_at_known_point() {
     let s2 = surface([0.0, 1.0, -1.0, 0.0, 0.0, 0.0]);
     let p = solve_pair(&s1, 1.2, &s2, -0.2, LO, HI).unwrap();
     assert!(p.converged && !p.on_boundary);
-    assert!((p.x[0] - 0.5).abs() < 1e-9 && (p.x[1] - 0.7).abs() < 1e-9, "{:?}", p.x);
+    assert!(
+        (p.x[0] - 0.5).abs() < 1e-9 && (p.x[1] - 0.7).abs() < 1e-9,
+        "{:?}",
+        p.x
+    );
     // J = [[1, 1], [1, −1]]: orthogonal rows of equal length → condition 1.
-    assert!((p.jacobian_condition - 1.0).abs() < 1e-9, "{}", p.jacobian_condition);
+    assert!(
+        (p.jacobian_condition - 1.0).abs() < 1e-9,
+        "{}",
+        p.jacobian_condition
+    );
     assert!(p.residual < 1e-9);
 }
 
@@ -112,7 +153,11 @@ fn pair_of_curved_surfaces_meets_at_known_point() {
     let x = [0.4, 0.8];
     let (t1, t2) = (x[0] * x[0] + x[1], x[0] - x[1] * x[1]);
     let p = solve_pair(&s1, t1, &s2, t2, LO, HI).unwrap();
-    assert!((p.x[0] - 0.4).abs() < 1e-8 && (p.x[1] - 0.8).abs() < 1e-8, "{:?}", p.x);
+    assert!(
+        (p.x[0] - 0.4).abs() < 1e-8 && (p.x[1] - 0.8).abs() < 1e-8,
+        "{:?}",
+        p.x
+    );
     assert!(p.iterations < 50);
 }
 
