@@ -90,6 +90,9 @@ pub struct SectorAngle {
     /// Angle of repose atan(−slope) [deg]; `None` when no flank was found
     /// (see `failure`).
     pub angle_deg: Option<f64>,
+    /// Standard error of the angle from the line fit [deg] (a scale of the
+    /// fit noise: neighbouring cells are correlated).
+    pub angle_se_deg: f64,
     /// Fitted dz/dr [-].
     pub slope: f64,
     /// Fitted height at r = 0 [m].
@@ -351,6 +354,7 @@ pub fn repose_angle(
             from_deg: k as f64 * 360.0 / n_sec as f64,
             to_deg: (k + 1) as f64 * 360.0 / n_sec as f64,
             angle_deg: None,
+            angle_se_deg: f64::NAN,
             slope: f64::NAN,
             intercept: f64::NAN,
             r2: f64::NAN,
@@ -371,6 +375,7 @@ pub fn repose_angle(
         ) {
             Ok(f) => {
                 s.angle_deg = Some(f.angle_deg());
+                s.angle_se_deg = f.angle_se_deg();
                 s.slope = f.slope;
                 s.intercept = f.intercept;
                 s.r2 = f.r2;

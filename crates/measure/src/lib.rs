@@ -26,6 +26,8 @@
 //! small, so that a mis-sized rig shows itself instead of producing a
 //! plausible number.
 
+#![warn(missing_docs)]
+
 pub mod error;
 pub mod heap;
 pub mod planar;

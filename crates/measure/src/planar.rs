@@ -109,6 +109,9 @@ impl Default for PlanarConfig {
 pub struct PlanarAngle {
     /// Angle atan(|dz/dx|) [deg].
     pub angle_deg: f64,
+    /// Standard error of the angle from the line fit [deg] (a scale of the
+    /// fit noise: neighbouring bins are correlated).
+    pub angle_se_deg: f64,
     /// Fitted dz/dx [-] (its sign follows the flank's direction).
     pub slope: f64,
     /// R² of the flank line.
@@ -235,6 +238,7 @@ fn flank_angle(
     let window = [sign * f.u_from, sign * f.u_to];
     Ok(PlanarAngle {
         angle_deg: f.angle_deg(),
+        angle_se_deg: f.angle_se_deg(),
         slope: sign * f.slope,
         r2: f.r2,
         n_points: f.n_points,

@@ -438,6 +438,8 @@ pub(crate) fn reject_outliers(
 #[derive(Debug, Clone, PartialEq)]
 pub(crate) struct Flank {
     pub slope: f64,
+    /// Standard error of the slope from the line fit.
+    pub slope_se: f64,
     pub intercept: f64,
     pub r2: f64,
     pub n_points: usize,
@@ -453,6 +455,13 @@ impl Flank {
     pub fn angle_deg(&self) -> f64 {
         (-self.slope).atan().to_degrees()
     }
+
+    /// Standard error of the angle from the slope's, d(atan b)/db = 1/(1+b²)
+    /// [deg]. Neighbouring surface cells are not independent, so read it as
+    /// a scale of the fit noise rather than an exact confidence.
+    pub fn angle_se_deg(&self) -> f64 {
+        (self.slope_se / (1.0 + self.slope * self.slope)).to_degrees()
+    }
 }
 
 /// Step 5 on (u, z) points, u increasing down the slope. `Err` says why no
@@ -467,11 +476,11 @@ pub(crate) fn fit_flank(
 ) -> Result<Flank, String> {
     let z_lo = base + lo * height;
     let z_hi = base + hi * height;
-    let line = |sel: &[usize]| -> Result<(f64, f64, f64), String> {
+    let line = |sel: &[usize]| -> Result<(f64, f64, f64, f64), String> {
         let u: Vec<f64> = sel.iter().map(|&i| pts[i].0).collect();
         let z: Vec<f64> = sel.iter().map(|&i| pts[i].1).collect();
         let f = demflow_fit::fit_polynomial(&u, &z, 1).map_err(|e| e.to_string())?;
-        Ok((f.coeffs[0], f.coeffs[1], f.r2))
+        Ok((f.coeffs[0], f.coeffs[1], f.r2, f.covariance[1][1].max(0.0).sqrt()))
     };
     let too_few = |n: usize, how: &str| {
         format!(
@@ -494,7 +503,7 @@ pub(crate) fn fit_flank(
     // Converges in 2–3 rounds on a straight flank; the cap only guards
     // against a selection that oscillates between two sets.
     for _ in 0..20 {
-        let (a, b, _) = line(&sel)?;
+        let (a, b, _, _) = line(&sel)?;
         if !(b < 0.0) {
             return Err(format!(
                 "the surface does not descend in the expected direction (fitted slope {b:.3})"
@@ -512,7 +521,7 @@ pub(crate) fn fit_flank(
         }
         sel = next;
     }
-    let (a, b, r2) = line(&sel)?;
+    let (a, b, r2, slope_se) = line(&sel)?;
     if !(b < 0.0) {
         return Err(format!(
             "the surface does not descend in the expected direction (fitted slope {b:.3})"
@@ -525,6 +534,7 @@ pub(crate) fn fit_flank(
         .fold(f64::NEG_INFINITY, f64::max);
     Ok(Flank {
         slope: b,
+        slope_se,
         intercept: a,
         r2,
         n_points: sel.len(),
