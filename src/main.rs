@@ -151,6 +151,8 @@ enum Command {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    // Long messages (cycles, paths) must stay greppable on one line.
+    let _ = miette::set_hook(Box::new(|_| Box::new(miette::MietteHandlerOpts::new().wrap_lines(false).build())));
     let result = match cli.command {
         Command::Plan { campaign, targets, json, engine, cache } => {
             commands::plan(&campaign, &targets, json, engine.engine.as_deref(), &cache.cache)

@@ -248,7 +248,7 @@ pub enum CampaignError {
         report: String,
     },
     /// A value or reference is invalid.
-    #[error("{file}:{line}:{column}: {field}: {message}")]
+    #[error("{}: {field}: {message}", location(file, *line, *column))]
     Invalid {
         /// The file.
         file: String,
@@ -261,6 +261,11 @@ pub enum CampaignError {
         /// What is wrong and what is expected.
         message: String,
     },
+}
+
+/// `file:line:column`, or just `file` when the position is unknown.
+fn location(file: &str, line: u64, column: u64) -> String {
+    if line == 0 { file.to_string() } else { format!("{file}:{line}:{column}") }
 }
 
 impl Campaign {
