@@ -76,6 +76,8 @@ fn summarise(
         // standard error from the four-load fit is the best available
         // estimate of the standard error of φ_w.
         if let Some(se) = single_fit_se {
+            // Replaces the generic "single replicate, SEM 0" note.
+            m.notes.clear();
             m.sem = se;
             m.uncertainty = crate::measured::combined_uncertainty(se, m.reading_error);
             m.notes.push(format!(

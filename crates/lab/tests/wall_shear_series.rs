@@ -87,6 +87,11 @@ fn hanger_loads_and_time_windows_recover_the_line() {
         "{:?}",
         phi.notes
     );
+    assert!(
+        !phi.notes.iter().any(|n| n.contains("single replicate")),
+        "{:?}",
+        phi.notes
+    );
     let ex = &r.details["experiments"][0];
     assert!((ex["intercept_kpa"].as_f64().unwrap() - 0.150).abs() < 1e-9);
     // σ of the lightest load: (1.5 + 0.5 + 0.3)·g / A = 3.18 kPa, as published.
@@ -180,4 +185,41 @@ fn negative_shear_force_is_unphysical() {
         "{e}"
     );
     assert!(e.to_string().contains("negative"));
+}
+
+#[test]
+fn one_noisy_experiment_takes_its_sem_from_the_fit() {
+    // Offsets of a few newtons on the window means (pattern +, −, −, +) put
+    // the four points off the line, so the slope has a nonzero standard error.
+    let offsets = [2.0, -3.0, -3.0, 2.0];
+    let mut csv = vec!["time_s,shear_force_n,normal_force_n".to_owned()];
+    for (i, row) in experiment_rows(25.0, 150.0, "", false)
+        .into_iter()
+        .enumerate()
+    {
+        let (k, s) = (i / 100, i % 100);
+        let mut cells: Vec<String> = row.split(',').map(str::to_owned).collect();
+        if (40..80).contains(&s) {
+            let f: f64 = cells[1].parse().unwrap();
+            cells[1] = (f + offsets[k]).to_string();
+        }
+        csv.push(cells.join(","));
+    }
+    let spec = format!(
+        r#"{{"kind":"wall_shear_series","file":"series.csv","material_mass_kg":0.3,"steps":{}}}"#,
+        hanger_steps()
+    );
+    let r = run_in_dir(&spec, &csv.join("\n")).unwrap();
+    let phi = &r.quantities["wall_friction_angle"];
+    let fit_se = r.details["experiments"][0]["wall_friction_angle_fit_se_deg"]
+        .as_f64()
+        .unwrap();
+    assert!(fit_se > 0.0);
+    assert_eq!(phi.sem, fit_se);
+    assert_eq!(
+        phi.uncertainty, fit_se,
+        "no reading error: the uncertainty is the SEM"
+    );
+    // The symmetric offset pattern leaves the slope close to tan 25°.
+    assert!((phi.value - 25.0).abs() < 1.0, "{}", phi.value);
 }
