@@ -93,6 +93,11 @@ pub enum RunEvent {
 }
 
 /// Receives [`RunEvent`]s, from any worker thread.
+///
+/// Events are causally ordered: a node's `NodeFinished`/`NodeCached` is
+/// delivered before any dependent's `NodeStarted`. Completion events are
+/// delivered while the scheduler's state is locked, so keep `event` quick
+/// (update a progress bar, push to a channel).
 pub trait Observer: Sync {
     /// Called for every event.
     fn event(&self, e: RunEvent);

@@ -303,6 +303,27 @@ mod tests {
     }
 
     #[test]
+    fn float_encoding_is_injective() {
+        // Shortest round-trip formatting: parsing the canonical text gives
+        // back the identical f64, so distinct floats never share a key.
+        let mut state: u64 = 0x9E37_79B9_7F4A_7C15;
+        for _ in 0..20_000 {
+            // xorshift64: arbitrary bit patterns cover subnormals, huge and
+            // tiny exponents and both signs.
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            let x = f64::from_bits(state);
+            if !x.is_finite() {
+                continue;
+            }
+            let text = canonical_json(&json!(x), "x").unwrap();
+            let back: f64 = text.parse().unwrap();
+            assert!(back == x, "{x:e} -> {text} -> {back:e}");
+        }
+    }
+
+    #[test]
     fn objects_sorted_and_compact() {
         let a: Value =
             serde_json::from_str(r#"{ "b": [1, 2.0, {"z":1,"a":null}], "a": "x\"y" }"#).unwrap();

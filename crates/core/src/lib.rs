@@ -99,6 +99,48 @@
 //!   atomically.
 //!
 //! This crate never prints; callers observe runs through [`Observer`].
+//!
+//! # Example
+//!
+//! ```
+//! use std::collections::BTreeMap;
+//! use demflow_core::*;
+//! use serde_json::{json, Value};
+//!
+//! /// Doubles its input `x`, or sums its dependencies' outputs.
+//! struct Doubler;
+//! impl Evaluator for Doubler {
+//!     fn evaluate(&self, node: &NodeSpec, _resolved: &BTreeMap<String, Value>,
+//!                 upstream: &BTreeMap<NodeId, &CachedOutput>, _ctx: &EvalContext)
+//!                 -> Result<Output, NodeError> {
+//!         let v = match node.inputs.get("x") {
+//!             Some(x) => 2.0 * x.as_f64().ok_or("x must be a number")?,
+//!             None => upstream.values().filter_map(|o| o.value.as_f64()).sum(),
+//!         };
+//!         Ok(Output::value(json!(v)))
+//!     }
+//! }
+//!
+//! let spec = |id: &str, deps: &[&str], x: Option<f64>| NodeSpec {
+//!     id: id.into(), kind: "toy".into(), stage: None,
+//!     cost: if deps.is_empty() { Cost::Expensive } else { Cost::Cheap },
+//!     deps: deps.iter().map(|d| d.to_string()).collect(),
+//!     inputs: x.map(|x| ("x".to_string(), json!(x))).into_iter().collect(),
+//!     label: String::new(),
+//! };
+//! let graph = Graph::new(vec![spec("a", &[], Some(1.0)), spec("b", &[], Some(2.0)),
+//!                             spec("sum", &["a", "b"], None)])?;
+//! let dir = tempfile::tempdir()?;
+//! let cache = Cache::open(dir.path())?;
+//! let opts = RunOptions { jobs: 2, namespace: "example".into(), ..RunOptions::default() };
+//!
+//! let p = plan(&graph, &Doubler, &cache, &[], "example")?;
+//! assert_eq!(p.will_run().count(), 3);
+//! let report = run(&graph, &Doubler, &cache, &[], &opts, &NoopObserver)?;
+//! assert_eq!(report.outputs["sum"].value, json!(6.0));
+//! assert!(plan(&graph, &Doubler, &cache, &[], "example")?.is_up_to_date());
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
 
 pub mod cache;
 pub mod eval;

@@ -37,13 +37,22 @@ pub struct ChangedInput {
 
 impl ChangedInput {
     /// E.g. "file lab/x.csv changed", "param:ed_c changed 150000 → 162000",
-    /// "param:ed_a added (= 5)".
+    /// "param:ed_a added (= 5)", "output of fit/cohesion changed" (for the
+    /// default `upstream:<id>` components).
     pub fn describe(&self) -> String {
         if let Some(path) = self.name.strip_prefix("file:") {
             return match (&self.before, &self.after) {
                 (Some(_), Some(_)) => format!("file {path} changed"),
                 (None, _) => format!("file {path} added"),
                 (_, None) => format!("file {path} no longer read"),
+            };
+        }
+        if let Some(id) = self.name.strip_prefix("upstream:") {
+            // The value is an output hash: saying which hash is noise.
+            return match (&self.before, &self.after) {
+                (Some(_), Some(_)) => format!("output of {id} changed"),
+                (None, _) => format!("now depends on {id}"),
+                (_, None) => format!("no longer depends on {id}"),
             };
         }
         match (&self.before, &self.after) {

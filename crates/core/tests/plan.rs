@@ -179,6 +179,17 @@ fn plan_explains_changes_and_stops_at_unchanged_outputs() {
     assert_eq!(p.get("sim3").unwrap().reason.describe(), "v changed 3 → 4");
     assert_eq!(p.get("sim3").unwrap().root_causes, ["v"]);
 
+    // Default `upstream:<id>` components are described by the dependency,
+    // not by its hash: change other_lab's input, sim3 depends on it.
+    let mut nodes = g.nodes().to_vec();
+    nodes[1].inputs.insert("v".into(), json!("o2"));
+    let p2 = plan(&Graph::new(nodes).unwrap(), &toy, &cache, &[], "t").unwrap();
+    assert_eq!(
+        p2.get("sim3").unwrap().reason.describe(),
+        "v changed 3 → 4; output of other_lab changed; upstream output changed: other_lab"
+    );
+    assert_eq!(p2.get("sim3").unwrap().root_causes, ["v"]);
+
     // Targets restrict the walk to the upstream closure.
     let p = plan(&g, &toy, &cache, &["sim1".into()], "t").unwrap();
     assert_eq!(
