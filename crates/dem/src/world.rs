@@ -865,6 +865,21 @@ impl World {
         }
     }
 
+    /// Sets gravity (takes effect from the next force computation).
+    pub fn set_gravity(&mut self, g: Vec3) {
+        self.core.config.gravity = g;
+    }
+
+    /// Total force and torque (about the centre of mass) on each body from the
+    /// last force computation, gravity included, in body order.
+    pub fn body_forces(&self) -> impl Iterator<Item = (Vec3, Vec3)> + '_ {
+        self.core
+            .b_f
+            .iter()
+            .copied()
+            .zip(self.core.b_t.iter().copied())
+    }
+
     /// Total kinetic energy, translational plus rotational (J).
     pub fn kinetic_energy(&self) -> f64 {
         let c = &self.core;
@@ -1508,8 +1523,9 @@ impl World {
         self.ws.s_wf.resize(ns, Vec3::zeros());
         self.ws.s_wt.resize(ns, Vec3::zeros());
         let walls = &c.walls;
-        let planes: Vec<u32> = (0..walls.len() as u32)
-            .filter(|&w| walls[w as usize].alive && !walls[w as usize].is_mesh())
+        let planes: Vec<(u32, Vec3, Vec3)> = (0..walls.len() as u32)
+            .filter(|&w| walls[w as usize].alive)
+            .filter_map(|w| walls[w as usize].plane_world().map(|(p, n)| (w, p, n)))
             .collect();
         let (cand_start, cand) = (&c.cand_start, &c.cand);
         let wall_contacts: usize = (
@@ -1700,7 +1716,7 @@ fn sphere_wall_forces(
     s_mass: &[f64],
     s_mat: &[u32],
     walls: &[WallState],
-    planes: &[u32],
+    planes: &[(u32, Vec3, Vec3)],
     cands: &[(u32, u32)],
     mats: &MaterialTable,
     slots: &mut WallSlots,
@@ -1710,6 +1726,13 @@ fn sphere_wall_forces(
 ) -> usize {
     let x = s_x[s];
     let r = s_r[s];
+    // Fast path: most spheres touch no wall.
+    if cands.is_empty() && planes.iter().all(|(_, p0, n)| (x - p0).dot(n).abs() >= r) {
+        slots.n = 0;
+        *wf = Vec3::zeros();
+        *wt = Vec3::zeros();
+        return 0;
+    }
     let mut raw = [Raw {
         wall: 0,
         tri: 0,
@@ -1719,9 +1742,7 @@ fn sphere_wall_forces(
         normal_hint: Vec3::zeros(),
     }; MAX_RAW];
     let mut nraw = 0;
-    for &wi in planes {
-        let w = &walls[wi as usize];
-        let (p0, n) = w.plane_world().unwrap_or((Vec3::zeros(), Vec3::z()));
+    for &(wi, p0, n) in planes {
         let d = (x - p0).dot(&n);
         if d.abs() < r && nraw < MAX_RAW {
             raw[nraw] = Raw {
