@@ -244,3 +244,36 @@ fn bad_output_file_fails_the_node() {
         "work dir removed"
     );
 }
+
+#[test]
+fn running_nodes_finish_and_commit_after_a_failure() {
+    // a → {b (fails at once), c (slow)} → d; e after c. With 2 jobs, b and c
+    // start together; b's failure stops new starts, but c completes and is
+    // committed, so a rerun reuses it.
+    let g = Graph::new(vec![
+        node("a", "cat", Cost::Cheap, &[], json!("a")),
+        node("b", "cat", Cost::Expensive, &["a"], json!("b")),
+        node("c", "cat", Cost::Expensive, &["a"], json!("c")),
+        node("d", "cat", Cost::Cheap, &["b", "c"], json!("d")),
+        node("e", "cat", Cost::Cheap, &["c"], json!("e")),
+    ])
+    .unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let cache = Cache::open(dir.path()).unwrap();
+    let toy = Toy::new();
+    toy.set_fail("b", true);
+    // b fails after 200 ms, so c has certainly been started by then.
+    toy.set_delay("b", 200);
+    toy.set_delay("c", 500);
+    let r = run_all(&g, &toy, &cache, 2, false);
+    assert_eq!(ids(&r.ran), ["a", "c"]);
+    assert_eq!(ids(&r.skipped), ["d"]);
+    assert_eq!(ids(&r.not_started), ["e"]);
+    assert!(cache.contains(&r.outputs["c"].key));
+
+    toy.set_fail("b", false);
+    let r = run_all(&g, &toy, &cache, 2, false);
+    assert_eq!(ids(&r.cached), ["a", "c"]);
+    assert_eq!(ids(&r.ran), ["b", "d", "e"]);
+    assert_eq!(toy.runs("c"), 1);
+}

@@ -124,10 +124,6 @@ impl Evaluator for Toy {
         if self.panic_on.lock().unwrap().contains(&node.id) {
             panic!("toy panic in {}", node.id);
         }
-        if self.fail.lock().unwrap().contains(&node.id) {
-            return Err(NodeError::new(format!("toy failure in {}", node.id))
-                .with_detail("because the test said so"));
-        }
         let now = self.current.fetch_add(1, Ordering::SeqCst) + 1;
         self.peak.fetch_max(now, Ordering::SeqCst);
         let delay = self.delay.lock().unwrap().get(&node.id).copied();
@@ -136,6 +132,10 @@ impl Evaluator for Toy {
             std::thread::sleep(d);
         }
         self.current.fetch_sub(1, Ordering::SeqCst);
+        if self.fail.lock().unwrap().contains(&node.id) {
+            return Err(NodeError::new(format!("toy failure in {}", node.id))
+                .with_detail("because the test said so"));
+        }
         let v = &node.inputs["v"];
         let out = match node.kind.as_str() {
             "parity" => json!(v.as_i64().ok_or("parity needs an integer v")? % 2),
