@@ -158,6 +158,47 @@ pub enum FitError {
         /// Iterations used.
         iterations: usize,
     },
+    /// The pair's solve box reaches beyond the design of a surface.
+    #[error(
+        "solve box [{lo}, {hi}] for variable x{variable} reaches beyond the design range \
+         [{x_min}, {x_max}] of the fitted surfaces; a surface is valid only between its design \
+         points: solve inside the design or extend the design"
+    )]
+    BoxBeyondDesign {
+        /// 1 or 2.
+        variable: usize,
+        /// Lower end of the box.
+        lo: f64,
+        /// Upper end of the box.
+        hi: f64,
+        /// Smallest design value of that variable (over both surfaces).
+        x_min: f64,
+        /// Largest design value of that variable (over both surfaces).
+        x_max: f64,
+    },
+    /// The fit's slope vanishes at the solution, so it does not determine x.
+    #[error(
+        "the fit is flat at the solution x = {x} (the target equals the fit's extremum), so the \
+         response does not determine the parameter there: narrow the design to one side of the \
+         turning point or use a first-order fit"
+    )]
+    FlatAtSolution {
+        /// The solution.
+        x: f64,
+    },
+    /// Too few Monte Carlo draws produced a solution to estimate anything.
+    #[error(
+        "{what}: only {succeeded} of {draws} Monte Carlo draws had a solution inside the design \
+         range, too few for an uncertainty; the target is barely reachable: widen the design"
+    )]
+    MonteCarloFailed {
+        /// The procedure.
+        what: &'static str,
+        /// Draws that had a solution.
+        succeeded: usize,
+        /// Draws made.
+        draws: usize,
+    },
     /// No residual degrees of freedom, so no uncertainty can be estimated.
     #[error(
         "{what}: the fit has no residual degrees of freedom (n = {n} points for {p} coefficients), \

@@ -23,7 +23,8 @@ pub struct PairSolution {
     pub residual: f64,
     /// Jacobian at `x`: `jacobian[i][j] = ∂s_i/∂x_j`.
     pub jacobian: [[f64; 2]; 2],
-    /// 2-norm condition number σ_max/σ_min of the Jacobian (∞ if singular).
+    /// 2-norm condition number σ_max/σ_min of the Jacobian (1e300 if
+    /// singular, so that the value survives JSON).
     /// It depends on the units of responses and variables; the scale-free
     /// measure is the angle between the contours (see `pair_identifiability`).
     pub jacobian_condition: f64,
@@ -68,9 +69,17 @@ fn norm(r: [f64; 2]) -> f64 {
 /// Solve `s1(x) = t1`, `s2(x) = t2` for `x` inside the box [lo, hi] by
 /// projected Levenberg–Marquardt from the design centre (lo + hi)/2.
 ///
-/// Errors: a solution only on the box boundary with a nonzero residual is
-/// [`FitError::PairNotReachable`] (widen the design); an interior point that
-/// does not reach the targets is [`FitError::PairNotConverged`].
+/// If the solve from the centre stalls (a local minimum of the residual, or
+/// a boundary point), it is retried from the four points at ¼ and ¾ of the
+/// box in each variable; the first start that converges wins, so the
+/// centre's basin is always preferred when two intersections exist.
+///
+/// The box must lie inside both surfaces' design ranges (never extrapolate):
+/// otherwise [`FitError::BoxBeyondDesign`].
+///
+/// Errors: when no start converges, a best point on the box boundary with a
+/// nonzero residual is [`FitError::PairNotReachable`] (widen the design); an
+/// interior one is [`FitError::PairNotConverged`].
 pub fn solve_pair(
     s1: &Surface2,
     t1: f64,
@@ -79,8 +88,67 @@ pub fn solve_pair(
     lo: [f64; 2],
     hi: [f64; 2],
 ) -> Result<PairSolution, FitError> {
-    let start = [0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1])];
-    solve_pair_from(s1, t1, s2, t2, lo, hi, start)
+    let at = |f0: f64, f1: f64| [lo[0] + f0 * (hi[0] - lo[0]), lo[1] + f1 * (hi[1] - lo[1])];
+    let starts = [
+        at(0.5, 0.5),
+        at(0.25, 0.25),
+        at(0.75, 0.25),
+        at(0.25, 0.75),
+        at(0.75, 0.75),
+    ];
+    solve_pair_multistart(s1, t1, s2, t2, lo, hi, &starts)
+}
+
+/// Try each start in turn; return the first converged solution, else the
+/// error of the attempt with the smallest residual.
+pub(crate) fn solve_pair_multistart(
+    s1: &Surface2,
+    t1: f64,
+    s2: &Surface2,
+    t2: f64,
+    lo: [f64; 2],
+    hi: [f64; 2],
+    starts: &[[f64; 2]],
+) -> Result<PairSolution, FitError> {
+    let mut best: Option<(f64, FitError)> = None;
+    for &start in starts {
+        match solve_pair_from(s1, t1, s2, t2, lo, hi, start) {
+            Ok(s) => return Ok(s),
+            Err(e) => {
+                let r = match &e {
+                    FitError::PairNotReachable { residual, .. }
+                    | FitError::PairNotConverged { residual, .. } => *residual,
+                    // Argument errors do not depend on the start.
+                    _ => return Err(e),
+                };
+                if best.as_ref().is_none_or(|(b, _)| r < *b) {
+                    best = Some((r, e));
+                }
+            }
+        }
+    }
+    Err(best.map(|(_, e)| e).expect("at least one start"))
+}
+
+fn check_box(s1: &Surface2, s2: &Surface2, lo: [f64; 2], hi: [f64; 2]) -> Result<(), FitError> {
+    for k in 0..2 {
+        crate::inverse::check_range(lo[k], hi[k])?;
+        // Slack of 1e-9 of the width, so a box copied from rounded design
+        // values is not rejected for a last-digit difference.
+        let slack = 1e-9 * (hi[k] - lo[k]);
+        let x_min = s1.x_min[k].max(s2.x_min[k]);
+        let x_max = s1.x_max[k].min(s2.x_max[k]);
+        if lo[k] < x_min - slack || hi[k] > x_max + slack {
+            return Err(FitError::BoxBeyondDesign {
+                variable: k + 1,
+                lo: lo[k],
+                hi: hi[k],
+                x_min,
+                x_max,
+            });
+        }
+    }
+    Ok(())
 }
 
 /// [`solve_pair`] from a given starting point (clamped into the box). The
@@ -95,9 +163,7 @@ pub fn solve_pair_from(
     hi: [f64; 2],
     start: [f64; 2],
 ) -> Result<PairSolution, FitError> {
-    for k in 0..2 {
-        crate::inverse::check_range(lo[k], hi[k])?;
-    }
+    check_box(s1, s2, lo, hi)?;
     for (i, t) in [t1, t2].into_iter().enumerate() {
         if !t.is_finite() {
             return Err(FitError::NonFinite {

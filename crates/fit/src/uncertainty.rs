@@ -34,7 +34,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::FitError;
 use crate::inverse::{InverseSolution, solve_inverse};
-use crate::pair::{PairSolution, condition2, jacobian, solve_pair, solve_pair_from};
+use crate::pair::{PairSolution, condition2, jacobian, solve_pair, solve_pair_multistart};
 use crate::poly::{PolyFit, fit_polynomial};
 use crate::stats;
 use crate::surface::Surface2;
@@ -284,7 +284,9 @@ pub fn interval_1d(
 /// with the fit's prediction uncertainty. See [`Interval1D`] for each field.
 ///
 /// Errors: those of [`solve_inverse`]; [`FitError::NoResidualDof`] when the
-/// fit has no residual dof (its uncertainty is unknown).
+/// fit has no residual dof (its uncertainty is unknown);
+/// [`FitError::FlatAtSolution`] when the slope vanishes at the solution;
+/// [`FitError::MonteCarloFailed`] when fewer than 2 draws have a solution.
 pub fn interval_1d_with(
     fit: &PolyFit,
     target: f64,
@@ -312,6 +314,9 @@ pub fn interval_1d_with(
     }
     let sol = solve_inverse(fit, target, lo, hi)?;
     let x0 = sol.x;
+    if sol.slope == 0.0 {
+        return Err(FitError::FlatAtSolution { x: x0 });
+    }
     let var_t = target_sigma * target_sigma;
     let se0 = fit.prediction_se(x0);
     let var_f = se0 * se0;
@@ -352,13 +357,16 @@ pub fn interval_1d_with(
             Err(_) => failed += 1,
         }
     }
-    let (mc_mean, mc_sigma, mc_lo95, mc_hi95) = if xs.is_empty() {
-        (f64::NAN, f64::NAN, f64::NAN, f64::NAN)
-    } else {
-        xs.sort_by(f64::total_cmp);
-        let (m, s) = mean_std(&xs);
-        (m, s, percentile(&xs, 0.025), percentile(&xs, 0.975))
-    };
+    if xs.len() < 2 {
+        return Err(FitError::MonteCarloFailed {
+            what: WHAT,
+            succeeded: xs.len(),
+            draws: mc.draws,
+        });
+    }
+    xs.sort_by(f64::total_cmp);
+    let (mc_mean, mc_sigma) = mean_std(&xs);
+    let (mc_lo95, mc_hi95) = (percentile(&xs, 0.025), percentile(&xs, 0.975));
 
     let clipped = clipped_lo || clipped_hi;
     let near_edge = sol.near_edge || clipped;
@@ -383,7 +391,7 @@ pub fn interval_1d_with(
             mc.draws
         ));
     }
-    if xs.len() > 1 && sigma > 0.0 && ((mc_sigma - sigma) / sigma).abs() > 0.3 {
+    if sigma > 0.0 && ((mc_sigma - sigma) / sigma).abs() > 0.3 {
         warnings.push(format!(
             "the delta-method uncertainty {sigma:.4} and the Monte Carlo one {mc_sigma:.4} differ by more \
              than 30 %: the fit is strongly non-linear over the uncertainty or has very few residual \
@@ -524,7 +532,8 @@ fn check_surface(what: &'static str, s: &Surface2) -> Result<(), FitError> {
 /// `failed_draws`. Deterministic for a given `seed`.
 ///
 /// Errors: the nominal solve fails ([`solve_pair`]'s errors), a surface has
-/// no residual dof, a σ is negative, or `draws < 3`.
+/// no residual dof, a σ is negative, `draws < 3`, or fewer than 3 draws
+/// have a solution ([`FitError::MonteCarloFailed`]).
 #[allow(clippy::too_many_arguments)]
 pub fn pair_monte_carlo(
     s1: &Surface2,
@@ -583,6 +592,15 @@ pub fn pair_monte_carlo_labeled(
         });
     }
     let nominal = solve_pair(s1, t1, s2, t2, lo, hi)?;
+    let at = |f0: f64, f1: f64| [lo[0] + f0 * (hi[0] - lo[0]), lo[1] + f1 * (hi[1] - lo[1])];
+    let starts = [
+        nominal.x,
+        at(0.5, 0.5),
+        at(0.25, 0.25),
+        at(0.75, 0.25),
+        at(0.25, 0.75),
+        at(0.75, 0.75),
+    ];
     let samp1 = CoeffSampler::new(&s1.coeffs, &s1.xtx_inv, s1.residual_se, s1.dof);
     let samp2 = CoeffSampler::new(&s2.coeffs, &s2.xtx_inv, s2.residual_se, s2.dof);
     let d1 = Normal::new(t1, sigma1).expect("sigma checked");
@@ -596,7 +614,9 @@ pub fn pair_monte_carlo_labeled(
         samp2.draw(&mut rng, &mut c2);
         let (a, b) = (d1.sample(&mut rng), d2.sample(&mut rng));
         let (f1, f2) = (s1.with_coeffs(c1), s2.with_coeffs(c2));
-        match solve_pair_from(&f1, a, &f2, b, lo, hi, nominal.x) {
+        // From the nominal solution first, so each draw follows the same
+        // intersection; the usual starts only if that stalls.
+        match solve_pair_multistart(&f1, a, &f2, b, lo, hi, &starts) {
             Ok(s) => pts.push(s.x),
             Err(_) => failed += 1,
         }
@@ -610,11 +630,10 @@ pub fn pair_monte_carlo_labeled(
         ));
     }
     if pts.len() < 3 {
-        return Err(FitError::PairNotReachable {
-            x0: nominal.x[0],
-            x1: nominal.x[1],
-            residual: f64::NAN,
-            iterations: 0,
+        return Err(FitError::MonteCarloFailed {
+            what: WHAT,
+            succeeded: pts.len(),
+            draws,
         });
     }
     let n = pts.len() as f64;
@@ -969,4 +988,58 @@ pub fn compare_orders_1d(
         second_interval,
         warning,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn cholesky_reproduces_matrix_and_skips_null_directions() {
+        // [[4, 2, 0], [2, 5, 0], [0, 0, 0]]: L = [[2, 0, 0], [1, 2, 0], [0, 0, 0]].
+        let m = vec![
+            vec![4.0, 2.0, 0.0],
+            vec![2.0, 5.0, 0.0],
+            vec![0.0, 0.0, 0.0],
+        ];
+        let l = cholesky_psd(&m);
+        assert_eq!(
+            l,
+            vec![
+                vec![2.0, 0.0, 0.0],
+                vec![1.0, 2.0, 0.0],
+                vec![0.0, 0.0, 0.0]
+            ]
+        );
+    }
+
+    #[test]
+    fn ellipse_of_a_known_rotated_cloud() {
+        // Points on a regular grid of an ellipse-shaped cloud: covariance
+        // R diag(4, 1) Rᵀ with R a rotation by 30°. Build the exact sample
+        // covariance and check the eigen-geometry.
+        let th = 30f64.to_radians();
+        let (c, s) = (th.cos(), th.sin());
+        let cov = [
+            [4.0 * c * c + s * s, 3.0 * c * s],
+            [3.0 * c * s, 4.0 * s * s + c * c],
+        ];
+        // 20 points at Mahalanobis distance 1 and one at 3: the type-7 95 %
+        // percentile of the 21 sorted d² sits at index 20·0.95 = 19, a d² of 1.
+        let mut pts = Vec::new();
+        for i in 0..21 {
+            let r = if i < 20 { 1.0 } else { 3.0 };
+            let a = i as f64 * 0.3;
+            let (u, v) = (2.0 * r * a.cos(), r * a.sin());
+            pts.push([c * u - s * v, s * u + c * v]);
+        }
+        let e = ellipse(&pts, [0.0, 0.0], cov, pts.len());
+        assert!((e.angle_deg - 30.0).abs() < 1e-9, "{}", e.angle_deg);
+        let r = e.mahalanobis_radius;
+        assert!((r - 1.0).abs() < 1e-9, "{r}");
+        assert!((e.semi_axes[0] - 2.0 * r).abs() < 1e-9 && (e.semi_axes[1] - r).abs() < 1e-9);
+        assert!(!e.exceeds_box);
+        // Counting 2 failed draws among 23: level 0.95·23/21 > 1 → exceeds the box.
+        assert!(ellipse(&pts, [0.0, 0.0], cov, 23).exceeds_box);
+    }
 }

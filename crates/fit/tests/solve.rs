@@ -170,3 +170,30 @@ fn pair_outside_the_box_is_an_error() {
     assert!(matches!(e, FitError::PairNotReachable { .. }), "{e:?}");
     assert!(e.to_string().contains("widen the design"), "{e}");
 }
+
+#[test]
+fn pair_box_must_lie_inside_the_design() {
+    let s1 = surface([0.0, 1.0, 1.0, 0.0, 0.0, 0.0]);
+    let s2 = surface([0.0, 1.0, -1.0, 0.0, 0.0, 0.0]);
+    let e = solve_pair(&s1, 1.2, &s2, -0.2, [0.1, 0.18], HI).unwrap_err();
+    assert!(
+        matches!(e, FitError::BoxBeyondDesign { variable: 1, .. }),
+        "{e:?}"
+    );
+}
+
+#[test]
+fn pair_retries_other_starts_when_the_centre_stalls() {
+    // s1 = (x1 − 0.6)² + x2 has a fold at x1 = 0.6, the centre: there
+    // ∂s1/∂x1 = 0 and, with s2 = x2, the Gauss–Newton step cannot tell which
+    // side of the fold to go. Targets from (0.9, 0.5): the solutions are
+    // x1 = 0.6 ± 0.3, both inside; the solve must find one of them exactly.
+    let s1 = surface([0.36, -1.2, 1.0, 1.0, 0.0, 0.0]);
+    let s2 = surface([0.0, 0.0, 1.0, 0.0, 0.0, 0.0]);
+    let p = solve_pair(&s1, 0.09 + 0.5, &s2, 0.5, LO, HI).unwrap();
+    assert!(
+        ((p.x[0] - 0.6).abs() - 0.3).abs() < 1e-8 && (p.x[1] - 0.5).abs() < 1e-8,
+        "{:?}",
+        p.x
+    );
+}

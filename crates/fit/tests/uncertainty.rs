@@ -15,8 +15,9 @@
 
 use demflow_fit::uncertainty::{
     MonteCarloOptions, PairLabels, ReadingErrorConvention, combine_lab_uncertainty,
-    combine_lab_uncertainty_with, interval_1d, interval_1d_with, order_sensitivity_warning,
-    pair_identifiability, pair_monte_carlo, pair_monte_carlo_labeled, standard_error_of_mean,
+    combine_lab_uncertainty_with, compare_orders_1d, interval_1d, interval_1d_with,
+    order_sensitivity_warning, pair_identifiability, pair_monte_carlo, pair_monte_carlo_labeled,
+    standard_error_of_mean,
 };
 use demflow_fit::{
     FitError, central_composite, fit_polynomial, fit_surface2, fit_surface2_first_order,
@@ -385,6 +386,34 @@ fn identifiability_of_known_planes() {
 fn order_sensitivity() {
     assert!(order_sensitivity_warning("mu_pw_s", 0.50, 0.47, 0.02).is_some());
     assert!(order_sensitivity_warning("mu_pw_s", 0.50, 0.49, 0.02).is_none());
+    let opts = MonteCarloOptions {
+        draws: 500,
+        seed: 3,
+    };
+    // Strongly curved truth φ = 8 + 40 μ − 25 μ² with small noise: the line
+    // through it misplaces the target by far more than the quadratic's σ.
+    let x = [0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9];
+    let wiggle = [0.05, -0.05, 0.03, -0.02, 0.0, 0.04, -0.03, -0.02];
+    let curved: Vec<f64> = x
+        .iter()
+        .zip(&wiggle)
+        .map(|(m, w)| 8.0 + 40.0 * m - 25.0 * m * m + w)
+        .collect();
+    let c = compare_orders_1d("mu_pw_s", &x, &curved, 20.0, 0.1, 0.2, 0.9, opts).unwrap();
+    assert!(
+        c.warning.as_deref().is_some_and(|w| w.contains("mu_pw_s")),
+        "{:?}",
+        c.warning
+    );
+    // A straight truth: both orders agree within the uncertainty.
+    let straight: Vec<f64> = x
+        .iter()
+        .zip(&wiggle)
+        .map(|(m, w)| 8.0 + 20.0 * m + w)
+        .collect();
+    let c = compare_orders_1d("mu_pw_s", &x, &straight, 18.0, 0.1, 0.2, 0.9, opts).unwrap();
+    assert!(c.warning.is_none(), "{:?}", c.warning);
+    assert!(c.first_interval.is_ok() && matches!(c.second_interval, Some(Ok(_))));
 }
 
 #[test]
