@@ -471,31 +471,60 @@ impl Cache {
 
         let target = self.entry_dir(key);
         let shard = target.parent().expect("entry dir has a shard parent");
-        fs::create_dir_all(shard).map_err(io_err(shard))?;
-        match fs::rename(&wp, &target) {
-            Ok(()) => {
-                // Disarm the drop guard: the directory now is the entry.
-                let mut work = work;
-                work.path = PathBuf::new();
-                fsync_dir(shard)?;
-                Ok(CachedOutput {
-                    key: key.clone(),
-                    value: output.value.clone(),
-                    files,
-                    dir: target,
-                    output_hash,
-                    meta,
-                })
-            }
-            Err(e) => {
-                // Renaming a directory onto a non-empty one fails (ENOTEMPTY /
-                // EEXIST): someone else committed this key first. Keep theirs.
-                drop(work);
-                match self.get(key)? {
-                    Some(theirs) => Ok(theirs),
-                    None => Err(io_err(&target)(e)),
+        if !shard.is_dir() {
+            fs::create_dir_all(shard).map_err(io_err(shard))?;
+            fsync_dir(&self.root.join("objects"))?;
+        }
+        let mut work = work;
+        for attempt in 0..2 {
+            let err = match fs::rename(&wp, &target) {
+                Ok(()) => {
+                    // Disarm the drop guard: the directory now is the entry.
+                    work.path = PathBuf::new();
+                    fsync_dir(shard)?;
+                    return Ok(CachedOutput {
+                        key: key.clone(),
+                        value: output.value.clone(),
+                        files,
+                        dir: target,
+                        output_hash,
+                        meta,
+                    });
                 }
+                Err(e) => e,
+            };
+            // Renaming a directory onto a non-empty one fails (ENOTEMPTY /
+            // EEXIST): normally someone else committed this key first, and
+            // we keep theirs (equal keys mean equivalent results).
+            match self.get(key) {
+                Ok(Some(theirs)) => return Ok(theirs),
+                // A damaged entry (only possible through outside
+                // interference, e.g. a disk error or a hand edit) would block
+                // this key forever: move it aside and retry once.
+                Err(CacheError::Corrupt { .. }) | Ok(None) if attempt == 0 && target.exists() => {
+                    let grave = self
+                        .root
+                        .join("tmp")
+                        .join(format!("damaged-{}", unique_name()));
+                    fs::rename(&target, &grave).map_err(io_err(&target))?;
+                    let _ = fs::remove_dir_all(&grave);
+                }
+                Err(other) => return Err(other),
+                Ok(None) => return Err(io_err(&target)(err)),
             }
+        }
+        Err(CacheError::Corrupt {
+            path: target,
+            message: "entry could not be replaced".into(),
+        })
+    }
+
+    /// Like [`Cache::get`], but a damaged entry counts as absent (so it is
+    /// recomputed and replaced instead of failing every plan and run).
+    pub fn lookup(&self, key: &Key) -> Result<Option<CachedOutput>, CacheError> {
+        match self.get(key) {
+            Err(CacheError::Corrupt { .. }) => Ok(None),
+            other => other,
         }
     }
 

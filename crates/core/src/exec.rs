@@ -404,7 +404,7 @@ fn process<E: Evaluator + ?Sized>(
             .write_manifest(namespace, &m)
             .map_err(|e| format!("recording manifest: {e}"))
     };
-    match cache.get(&key) {
+    match cache.lookup(&key) {
         Ok(Some(hit)) => {
             return match record(&hit) {
                 Ok(()) => Outcome::Cached(hit),

@@ -378,7 +378,7 @@ pub fn plan<E: Evaluator + ?Sized>(
                     source,
                 }
             })?;
-            if let Some(hit) = cache.get(&key)? {
+            if let Some(hit) = cache.lookup(&key)? {
                 planned.will_run = false;
                 planned.reason = Reason::Cached;
                 planned.output = Some(hit);

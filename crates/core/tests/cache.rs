@@ -456,3 +456,24 @@ fn gc_removes_unreferenced_entries() {
     assert!(plan(&g2, &toy, &cache, &[], "t").unwrap().is_up_to_date());
     assert_eq!(tmp_count(dir.path()), 0);
 }
+
+#[test]
+fn damaged_entry_is_recomputed_and_replaced() {
+    let dir = tempfile::tempdir().unwrap();
+    let cache = Cache::open(dir.path()).unwrap();
+    let toy = Toy::new();
+    let g = Graph::new(vec![node("a", "file", Cost::Expensive, &[], json!(1))]).unwrap();
+    let r = run_all(&g, &toy, &cache, 1, false);
+    let entry = r.outputs["a"].dir.clone();
+    std::fs::write(entry.join("output.json"), "{ not json").unwrap();
+    let err = cache.get(&r.outputs["a"].key).unwrap_err();
+    assert!(err.to_string().contains("output.json"), "{err}");
+
+    let p = plan(&g, &toy, &cache, &[], "t").unwrap();
+    assert_eq!(p.get("a").unwrap().reason, Reason::Missing);
+    let r2 = run_all(&g, &toy, &cache, 1, false);
+    assert_eq!(ids(&r2.ran), ["a"]);
+    let fixed = cache.get(&r.outputs["a"].key).unwrap().unwrap();
+    assert_eq!(fixed.output_hash, r.outputs["a"].output_hash);
+    assert_eq!(tmp_count(dir.path()), 0);
+}
