@@ -561,3 +561,65 @@ pub fn rig(name: &str, set: &[String], preset: Preset, moist: bool, seed: u64, a
     }
     Ok(ExitCode::SUCCESS)
 }
+
+/// The LIGGGHTS binary: `DEMFLOW_LIGGGHTS`, else `liggghts` or `lmp` on PATH.
+fn find_liggghts() -> Option<PathBuf> {
+    if let Some(p) = std::env::var_os("DEMFLOW_LIGGGHTS") {
+        return Some(PathBuf::from(p));
+    }
+    let path = std::env::var_os("PATH")?;
+    std::env::split_paths(&path)
+        .flat_map(|d| ["liggghts", "lmp_auto", "lmp"].map(|n| d.join(n)))
+        .find(|p| p.is_file())
+}
+
+pub fn bench_pour(threads: usize, steps: u64, clumps: usize, as_json: bool, compare: bool) -> Result<ExitCode> {
+    use demflow_dem::bench::{PourBenchOptions, run_pour, run_pour_liggghts};
+    let opts = PourBenchOptions { threads: threads.max(1), steps, clumps, ..PourBenchOptions::default() };
+    let liggghts = if compare {
+        Some(find_liggghts().ok_or_else(|| {
+            miette!("--compare-liggghts: no LIGGGHTS binary found; set DEMFLOW_LIGGGHTS=/path/to/liggghts or put `liggghts` (or `lmp`) on PATH")
+        })?)
+    } else {
+        None
+    };
+    eprintln!("pour benchmark: {} clumps, {} steps, {} threads (embedded engine)...", opts.clumps, opts.steps, opts.threads);
+    let ours = run_pour(&opts).map_err(|e| miette!("embedded pour benchmark: {e}"))?;
+    let theirs = match &liggghts {
+        Some(bin) => {
+            eprintln!("pour benchmark in LIGGGHTS ({})...", bin.display());
+            let dir = tempfile::tempdir().into_diagnostic()?;
+            Some(run_pour_liggghts(&opts, bin, dir.path()).map_err(|e| miette!("LIGGGHTS pour benchmark: {e}"))?)
+        }
+        None => None,
+    };
+    if as_json {
+        let mut v = json!({ "options": opts, "embedded": ours });
+        if let Some(t) = &theirs {
+            v["liggghts"] = json!(t);
+            v["speed_ratio"] = json!(ours.sphere_steps_per_second / t.sphere_steps_per_second);
+        }
+        println!("{}", serde_json::to_string_pretty(&v).into_diagnostic()?);
+        return Ok(ExitCode::SUCCESS);
+    }
+    println!("{:<14} {:>18} {:>10} {:>14} {:>10}", "engine", "sphere-steps/s", "wall s", "bed height mm", "packing");
+    for r in std::iter::once(&ours).chain(theirs.as_ref()) {
+        println!(
+            "{:<14} {:>18.3e} {:>10.2} {:>14.2} {:>10.4}",
+            r.engine,
+            r.sphere_steps_per_second,
+            r.wall_seconds,
+            r.bed_height * 1e3,
+            r.packing_fraction
+        );
+    }
+    if let Some(t) = &theirs {
+        println!(
+            "embedded / LIGGGHTS: speed {:.2}x, bed height {:+.1} %, packing {:+.1} %",
+            ours.sphere_steps_per_second / t.sphere_steps_per_second,
+            100.0 * (ours.bed_height / t.bed_height - 1.0),
+            100.0 * (ours.packing_fraction / t.packing_fraction - 1.0)
+        );
+    }
+    Ok(ExitCode::SUCCESS)
+}

@@ -11,14 +11,11 @@ use demflow_core::{CachedOutput, EvalContext, Evaluator, NodeError, NodeId, Node
 use demflow_engine_api::{Engine, FillRequest, Progress, ProgressSink, SimOutput, SimRequest};
 use serde_json::{Value, json};
 
-use crate::campaign::{Campaign, FitModel, Source};
+use crate::campaign::{Campaign, Source};
 use crate::expand::{Expanded, FitRun, NodeInfo, ParamRef, TargetRef};
 
 /// Bump when fit-node computations change their results.
-pub const FIT_NODE_VERSION: u32 = 1;
-
-/// Monte Carlo draws for the pair uncertainty.
-pub const PAIR_MC_DRAWS: usize = 2000;
+pub const FIT_NODE_VERSION: u32 = 2;
 
 /// demflow's [`Evaluator`].
 pub struct DemflowEvaluator<'a> {
@@ -314,9 +311,4 @@ pub fn describe_source(s: &Source) -> String {
         Source::Lab { test, quantity } => format!("lab test {test} ({quantity})"),
         Source::Stage { stage, .. } => format!("stage {stage}"),
     }
-}
-
-#[allow(dead_code)]
-fn _fit_model_is_used(f: FitModel) -> FitModel {
-    f
 }

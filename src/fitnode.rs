@@ -60,7 +60,6 @@ pub fn evaluate(stage: &Stage, resolved: &BTreeMap<String, Value>, seed: u64) ->
 }
 
 fn poly(stage: &Stage, d: &Data, order: usize, lo: f64, hi: f64, seed: u64) -> Result<Value, NodeError> {
-    let _ = seed;
     let x: Vec<f64> = d.x.iter().map(|p| p[0]).collect();
     let name = &stage.calibrates[0];
     let fits: Vec<(usize, Result<PolyFit, FitError>)> = (1..=2).map(|o| (o, demflow_fit::fit_polynomial(&x, &d.y, o))).collect();
@@ -71,12 +70,6 @@ fn poly(stage: &Stage, d: &Data, order: usize, lo: f64, hi: f64, seed: u64) -> R
     let solution = demflow_fit::solve_inverse(&chosen, d.target, lo, hi)
         .map_err(|e| fit_err(stage, &format!("solving {} = {} for {name}", d.label, d.target), e))?;
     let mut warnings = Vec::new();
-    if solution.near_edge {
-        warnings.push(format!(
-            "{name} = {:.4} lies near the edge of the design range [{lo}, {hi}]; consider widening the design",
-            solution.x
-        ));
-    }
     // The other order's answer, for the side-by-side report.
     let mut other = Value::Null;
     let other_order = 3 - order;
@@ -94,12 +87,19 @@ fn poly(stage: &Stage, d: &Data, order: usize, lo: f64, hi: f64, seed: u64) -> R
         "r2_first_order": r2(1),
         "r2_second_order": r2(2),
     });
-    if let Some(u) = crate::uncertainty::interval_1d(&chosen, d.target, d.target_sigma, lo, hi, &mut warnings) {
-        for (k, v) in u {
-            param[k] = v;
+    match crate::uncertainty::interval_1d(&chosen, d.target, d.target_sigma, lo, hi, seed, &mut warnings) {
+        Some(u) => {
+            for (k, v) in u {
+                param[k] = v;
+            }
         }
+        None if solution.near_edge => warnings.push(format!(
+            "{name} = {:.4} lies near the edge of the design range [{lo}, {hi}]; consider widening the design",
+            solution.x
+        )),
+        None => {}
     }
-    if let Some(w) = crate::uncertainty::order_warning(stage, &fits, order, d.target, d.target_sigma, lo, hi) {
+    if let Some(w) = crate::uncertainty::order_warning(stage, &fits, d.target, d.target_sigma, lo, hi, seed) {
         warnings.push(w);
     }
     Ok(json!({
@@ -123,10 +123,14 @@ fn poly(stage: &Stage, d: &Data, order: usize, lo: f64, hi: f64, seed: u64) -> R
 
 fn surface(stage: &Stage, d: &[Data], lo: [f64; 2], hi: [f64; 2], seed: u64) -> Result<Value, NodeError> {
     let mut surfaces: Vec<Surface2> = Vec::new();
+    let mut xs = Vec::new();
+    let mut ys = Vec::new();
     for di in d {
         let x: Vec<[f64; 2]> = di.x.iter().map(|p| [p[0], p[1]]).collect();
         let s = demflow_fit::fit_surface2(&x, &di.y).map_err(|e| fit_err(stage, &format!("response surface of {}", di.label), e))?;
         surfaces.push(s);
+        xs.push(x);
+        ys.push(di.y.clone());
     }
     let sol = demflow_fit::solve_pair(&surfaces[0], d[0].target, &surfaces[1], d[1].target, lo, hi).map_err(|e| {
         fit_err(
@@ -152,7 +156,8 @@ fn surface(stage: &Stage, d: &[Data], lo: [f64; 2], hi: [f64; 2], seed: u64) -> 
         );
     }
     let mut extra = Value::Null;
-    if let Some(u) = crate::uncertainty::pair(stage, &surfaces, d.iter().map(|x| (x.target, x.target_sigma)).collect(), lo, hi, sol.x, seed, &mut warnings) {
+    let targets: Vec<(f64, f64)> = d.iter().map(|x| (x.target, x.target_sigma)).collect();
+    if let Some(u) = crate::uncertainty::pair(stage, &surfaces, &xs, &ys, &targets, lo, hi, seed, &mut warnings) {
         for (k, name) in stage.calibrates.iter().enumerate() {
             if let Some(p) = params.get_mut(name) {
                 for (key, v) in &u.per_param[k] {

@@ -125,6 +125,11 @@ enum Command {
         #[command(flatten)]
         cache: CacheArgs,
     },
+    /// Benchmarks of the embedded DEM engine.
+    Bench {
+        #[command(subcommand)]
+        bench: BenchCommand,
+    },
     /// Run one rig ad hoc with default parameters and print its responses.
     Rig {
         /// Canonical rig name.
@@ -149,6 +154,30 @@ enum Command {
     },
 }
 
+/// `demflow bench ...`.
+#[derive(Subcommand, Debug)]
+pub enum BenchCommand {
+    /// The reference pour: 5 000 two-sphere clumps into a box (crates/dem/src/bench.rs).
+    Pour {
+        /// Worker threads (LIGGGHTS: MPI processes).
+        #[arg(long, default_value_t = 2)]
+        threads: usize,
+        /// Steps to run (reference: 50 000).
+        #[arg(long, default_value_t = 50_000)]
+        steps: u64,
+        /// Clumps to insert (reference: 5 000).
+        #[arg(long, default_value_t = 5_000)]
+        clumps: usize,
+        /// Machine-readable output.
+        #[arg(long)]
+        json: bool,
+        /// Also run the same case in LIGGGHTS (binary from `DEMFLOW_LIGGGHTS`,
+        /// else `liggghts` or `lmp` on PATH) and compare.
+        #[arg(long)]
+        compare_liggghts: bool,
+    },
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     // Long messages (cycles, paths) must stay greppable on one line.
@@ -170,6 +199,9 @@ fn main() -> ExitCode {
         Command::Graph { campaign, format, engine } => commands::graph(&campaign, format, engine.engine.as_deref()),
         Command::Gc { campaigns, dry_run, engine, cache } => {
             commands::gc(&campaigns, dry_run, engine.engine.as_deref(), &cache.cache)
+        }
+        Command::Bench { bench: BenchCommand::Pour { threads, steps, clumps, json, compare_liggghts } } => {
+            commands::bench_pour(threads, steps, clumps, json, compare_liggghts)
         }
         Command::Rig { name, set, preset, moist, seed, json, engine } => {
             commands::rig(&name, &set, preset, moist, seed, json, engine.engine.as_deref())

@@ -114,7 +114,17 @@ fn import_run_calibrates_five_stages_then_nothing_reruns() {
         let e = &params["parameters"][n];
         assert_eq!(e["calibrated"], true, "{n}: {e}");
         assert!(e["r2_first_order"].as_f64().is_some(), "{n} lacks R²: {e}");
+        // Issue 8: value ± uncertainty and a 95 % interval around the value.
+        let u = e["uncertainty"].as_f64().unwrap_or_else(|| panic!("{n} lacks an uncertainty: {e}"));
+        assert!(u > 0.0 && u.is_finite(), "{n}: {u}");
+        let (lo, hi) = (e["lo95"].as_f64().unwrap(), e["hi95"].as_f64().unwrap());
+        assert!(lo <= e["value"].as_f64().unwrap() + 1e-9 && e["value"].as_f64().unwrap() <= hi + 1e-9, "{n}: [{lo}, {hi}]");
     }
+    // The pair's identifiability report and the warnings are in the fit output
+    // and in the human table.
+    let text = ws.demflow(&["params", c, "--engine", &engine]);
+    let stdout = String::from_utf8_lossy(&text.stdout);
+    assert!(stdout.lines().any(|l| l.starts_with("mu_pp_s") && l.contains(" ± ")), "{stdout}");
 }
 
 #[test]
