@@ -66,11 +66,15 @@
 //!   (equal keys mean equivalent results). A process killed at any moment
 //!   leaves at most a directory in `tmp/`, which the next holder of the
 //!   exclusive lock removes. Manifests are replaced the same way (temp file
-//!   + rename).
+//!   + rename). An entry damaged from outside (disk error, hand edit) counts
+//!   as absent for `plan` and `run` ([`Cache::lookup`]) and is replaced by
+//!   the next commit of its key.
 //! * **One writer at a time.** [`run()`](exec::run) holds `<root>/lock`
 //!   exclusively for its whole duration and either waits for another holder
 //!   (reporting [`RunEvent::WaitingForLock`]) or fails with
-//!   [`cache::CacheError::Locked`]. [`plan()`](plan::plan) takes no lock: it
+//!   [`cache::CacheError::Locked`]. The lock is an OS advisory lock
+//!   (`flock` on Unix) that the OS releases when its holder dies, so a
+//!   killed run never leaves a stale lock behind. [`plan()`](plan::plan) takes no lock: it
 //!   only reads complete entries and manifests (both appear atomically).
 //!   Plan's cheap evaluations go to scratch directories in the system temp
 //!   dir, never into the cache.
