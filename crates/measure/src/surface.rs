@@ -403,19 +403,18 @@ pub(crate) fn reject_outliers(
     if profile.len() < 2 {
         return (sorted, 0);
     }
+    // Linear between bin medians and linearly extrapolated beyond the end
+    // ones: on a slope, holding the end value constant would make the
+    // outermost points look like outliers by slope × distance.
     let interp = |u: f64| -> f64 {
-        let j = profile.partition_point(|p| p.0 < u);
-        if j == 0 {
-            profile[0].1
-        } else if j == profile.len() {
-            profile[j - 1].1
+        let j = profile
+            .partition_point(|p| p.0 < u)
+            .clamp(1, profile.len() - 1);
+        let (a, b) = (profile[j - 1], profile[j]);
+        if b.0 > a.0 {
+            a.1 + (b.1 - a.1) * (u - a.0) / (b.0 - a.0)
         } else {
-            let (a, b) = (profile[j - 1], profile[j]);
-            if b.0 > a.0 {
-                a.1 + (b.1 - a.1) * (u - a.0) / (b.0 - a.0)
-            } else {
-                a.1
-            }
+            a.1
         }
     };
     let res: Vec<f64> = sorted.iter().map(|p| p.1 - interp(p.0)).collect();
@@ -480,7 +479,12 @@ pub(crate) fn fit_flank(
         let u: Vec<f64> = sel.iter().map(|&i| pts[i].0).collect();
         let z: Vec<f64> = sel.iter().map(|&i| pts[i].1).collect();
         let f = demflow_fit::fit_polynomial(&u, &z, 1).map_err(|e| e.to_string())?;
-        Ok((f.coeffs[0], f.coeffs[1], f.r2, f.covariance[1][1].max(0.0).sqrt()))
+        Ok((
+            f.coeffs[0],
+            f.coeffs[1],
+            f.r2,
+            f.covariance[1][1].max(0.0).sqrt(),
+        ))
     };
     let too_few = |n: usize, how: &str| {
         format!(

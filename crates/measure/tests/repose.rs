@@ -42,7 +42,9 @@ fn cone(angle_deg: f64, base_r: f64, centre: [f64; 2], seed: u64) -> Vec<[f64; 3
             (-1..=1).any(|b| {
                 (-1..=1).any(|c| {
                     grid.get(&[k[0] + a, k[1] + b, k[2] + c]).is_some_and(|v| {
-                        v.iter().any(|q| (0..3).map(|i| (p[i] - q[i]).powi(2)).sum::<f64>() < core * core)
+                        v.iter().any(|q| {
+                            (0..3).map(|i| (p[i] - q[i]).powi(2)).sum::<f64>() < core * core
+                        })
                     })
                 })
             })
@@ -53,7 +55,9 @@ fn cone(angle_deg: f64, base_r: f64, centre: [f64; 2], seed: u64) -> Vec<[f64; 3
         grid.entry(k).or_default().push(p);
         out.push(p);
     }
-    out.iter().map(|p| [p[0] + centre[0], p[1] + centre[1], p[2]]).collect()
+    out.iter()
+        .map(|p| [p[0] + centre[0], p[1] + centre[1], p[2]])
+        .collect()
 }
 
 /// Strays: five spheres resting alone on the pedestal beyond the heap,
@@ -65,7 +69,11 @@ fn add_strays(pos: &mut Vec<[f64; 3]>, centre: [f64; 2], base_r: f64, h: f64) {
         pos.push([centre[0] + r * a.cos(), centre[1] + r * a.sin(), R]);
     }
     for k in 0..3 {
-        pos.push([centre[0] + 0.01 * k as f64, centre[1], h + 0.01 + 0.005 * k as f64]);
+        pos.push([
+            centre[0] + 0.01 * k as f64,
+            centre[1],
+            h + 0.01 + 0.005 * k as f64,
+        ]);
     }
     pos.push([centre[0] - base_r - 0.02, centre[1], R]);
     pos.push([centre[0] - base_r - 0.02 + 2.0 * R, centre[1], R]);
@@ -86,7 +94,12 @@ fn fcc_cone(angle_deg: f64, base_r: f64, rot: f64, shift: [f64; 3]) -> Vec<[f64;
     let s = angle_deg.to_radians().tan();
     let h = base_r * s;
     let a = 2.0 * R * 2f64.sqrt(); // cube edge for touching spheres
-    let basis = [[0.0, 0.0, 0.0], [0.5, 0.5, 0.0], [0.5, 0.0, 0.5], [0.0, 0.5, 0.5]];
+    let basis = [
+        [0.0, 0.0, 0.0],
+        [0.5, 0.5, 0.0],
+        [0.5, 0.0, 0.5],
+        [0.0, 0.5, 0.5],
+    ];
     let n = (base_r / a).ceil() as i64 + 2;
     let (sr, cr) = rot.sin_cos();
     let mut out = Vec::new();
@@ -112,9 +125,10 @@ fn fcc_cone(angle_deg: f64, base_r: f64, rot: f64, shift: [f64; 3]) -> Vec<[f64;
 // spheres: offset upwards by about a radius (moves the line, not its slope)
 // and rough at the scale of a diameter. Over 10 seeds per angle (15°–45°)
 // the sector angles scattered with a standard deviation of 0.2°–0.45° and
-// the 8-sector means by 0.12°–0.15° (≈ 0.35°/√8, i.e. sectors independent),
-// with no visible bias (mean error within ±0.05°); the largest mean error
-// seen was 0.35° (15°, the lowest heap: 7 diameters, the fewest points).
+// the 8-sector means by 0.07°–0.15° (≈ 0.35°/√8, i.e. sectors nearly
+// independent), with no significant bias (mean error −0.08° at 15°, within
+// ±0.03° otherwise); the largest mean error seen was 0.34° (15°, the lowest
+// heap: 7 diameters, the fewest points).
 // So 0.5° on the mean (the acceptance bound) is > 3 of its standard
 // deviations, and 1.5° per sector is > 3 of theirs.
 const MEAN_TOL: f64 = 0.5;
@@ -125,35 +139,72 @@ fn cones_of_known_angle_are_measured_within_half_a_degree() {
     let centre = [0.003, -0.002];
     for (k, angle) in [15.0, 25.0, 35.0, 45.0].into_iter().enumerate() {
         let m = measure(angle, 11 + k as u64, &HeapConfig::default());
-        assert!((m.mean_deg - angle).abs() < MEAN_TOL, "{angle}°: mean {}", m.mean_deg);
+        assert!(
+            (m.mean_deg - angle).abs() < MEAN_TOL,
+            "{angle}°: mean {}",
+            m.mean_deg
+        );
         assert_eq!(m.n_valid_sectors, 8, "{angle}°: {:?}", m.warnings);
         for s in &m.sectors {
             let a = s.angle_deg.unwrap();
-            assert!((a - angle).abs() < SECTOR_TOL, "{angle}°: sector {} gave {a}", s.index);
+            assert!(
+                (a - angle).abs() < SECTOR_TOL,
+                "{angle}°: sector {} gave {a}",
+                s.index
+            );
             // R² = 1 − σ²/var(z): the shallowest flank (15°) spans only
             // ~8 mm of height (var 5.3 mm²) against a roughness σ ≈ 0.7 mm.
             assert!(s.r2 > 0.8, "{angle}°: sector {} R² {}", s.index, s.r2);
-            assert!(s.n_points >= 30, "{angle}°: sector {} {} points", s.index, s.n_points);
+            assert!(
+                s.n_points >= 30,
+                "{angle}°: sector {} {} points",
+                s.index,
+                s.n_points
+            );
             assert!(s.angle_se_deg > 0.0 && s.angle_se_deg < 1.0);
         }
-        assert!(m.std_deg > 0.0 && m.std_deg < 1.0, "{angle}°: std {}", m.std_deg);
+        assert!(
+            m.std_deg > 0.0 && m.std_deg < 1.0,
+            "{angle}°: std {}",
+            m.std_deg
+        );
         assert!(m.min_deg <= m.mean_deg && m.mean_deg <= m.max_deg);
         // The summit centroid finds the apex within a diameter.
-        assert!((m.centre[0] - centre[0]).hypot(m.centre[1] - centre[1]) < 2.0 * R, "{:?}", m.centre);
+        assert!(
+            (m.centre[0] - centre[0]).hypot(m.centre[1] - centre[1]) < 2.0 * R,
+            "{:?}",
+            m.centre
+        );
         // Height: the apex sphere's top lies within [h − 2R·…, h + R]: the
         // cone height h plus at most a radius, minus the sparse apex.
         let h = 0.05 * f64::to_radians(angle).tan();
-        assert!(m.heap_height > h - 4.0 * R && m.heap_height < h + R, "{angle}°: {}", m.heap_height);
+        assert!(
+            m.heap_height > h - 4.0 * R && m.heap_height < h + R,
+            "{angle}°: {}",
+            m.heap_height
+        );
         // Extent: centres reach r = 50 mm minus where the cone is thinner than a radius.
         assert!((m.base_radius - 0.05).abs() < 4.0 * R / f64::to_radians(angle).tan() + R);
         // All ten strays rejected (plus the few interior spheres the random
         // packing left without a neighbour inside the tolerance).
-        assert!(m.n_rejected_spheres >= 10, "{angle}°: {}", m.n_rejected_spheres);
+        assert!(
+            m.n_rejected_spheres >= 10,
+            "{angle}°: {}",
+            m.n_rejected_spheres
+        );
         assert!(m.n_components > 10);
         // Only the 15° heap (13.4 mm, 6.7 diameters) is too low.
-        let too_low = m.warnings.iter().any(|w| matches!(w, Warning::HeapTooLow { .. }));
+        let too_low = m
+            .warnings
+            .iter()
+            .any(|w| matches!(w, Warning::HeapTooLow { .. }));
         assert_eq!(too_low, angle < 20.0, "{angle}°: {:?}", m.warnings);
-        assert_eq!(m.warnings.len(), usize::from(too_low), "{angle}°: {:?}", m.warnings);
+        assert_eq!(
+            m.warnings.len(),
+            usize::from(too_low),
+            "{angle}°: {:?}",
+            m.warnings
+        );
     }
 }
 
@@ -166,23 +217,45 @@ fn lattice_cones_are_measured_within_half_a_degree() {
             let pos = fcc_cone(angle, 0.05, t, [0.0003 * t, 0.0007 * t, 0.0]);
             let radii = vec![R; pos.len()];
             let m = repose_angle(&pos, &radii, &HeapConfig::default()).unwrap();
-            assert!((m.mean_deg - angle).abs() < MEAN_TOL, "{angle}° rot {t}: {}", m.mean_deg);
-            assert_eq!(m.n_rejected_spheres, 0, "touching lattice spheres are one body");
+            assert!(
+                (m.mean_deg - angle).abs() < MEAN_TOL,
+                "{angle}° rot {t}: {}",
+                m.mean_deg
+            );
+            assert_eq!(
+                m.n_rejected_spheres, 0,
+                "touching lattice spheres are one body"
+            );
         }
     }
 }
 
 #[test]
 fn given_centre_and_twelve_sectors() {
-    let cfg = HeapConfig { centre: HeapCentre::Given([0.003, -0.002]), sectors: 12, ..Default::default() };
+    let cfg = HeapConfig {
+        centre: HeapCentre::Given([0.003, -0.002]),
+        sectors: 12,
+        ..Default::default()
+    };
     let m = measure(30.0, 3, &cfg);
     assert_eq!(m.sectors.len(), 12);
     assert_eq!(m.centre, [0.003, -0.002]);
     assert!((m.mean_deg - 30.0).abs() < MEAN_TOL, "{}", m.mean_deg);
     assert!((m.sectors[1].from_deg - 30.0).abs() < 1e-12);
     // The volume centroid of a cone is on its axis too.
-    let m = measure(30.0, 3, &HeapConfig { centre: HeapCentre::Centroid, ..Default::default() });
-    assert!((m.centre[0] - 0.003).hypot(m.centre[1] + 0.002) < R, "{:?}", m.centre);
+    let m = measure(
+        30.0,
+        3,
+        &HeapConfig {
+            centre: HeapCentre::Centroid,
+            ..Default::default()
+        },
+    );
+    assert!(
+        (m.centre[0] - 0.003).hypot(m.centre[1] + 0.002) < R,
+        "{:?}",
+        m.centre
+    );
 }
 
 #[test]
@@ -193,7 +266,10 @@ fn a_chimney_on_the_flank_is_an_outlier_not_a_slope_change() {
     let mut pos = cone(angle, 0.05, [0.0, 0.0], 7);
     // The axis is given: the chimney reaches into the summit band and
     // would otherwise move a detected centre (a different test).
-    let cfg = HeapConfig { centre: HeapCentre::Given([0.0, 0.0]), ..Default::default() };
+    let cfg = HeapConfig {
+        centre: HeapCentre::Given([0.0, 0.0]),
+        ..Default::default()
+    };
     let clean = repose_angle(&pos, &vec![R; pos.len()], &cfg).unwrap();
     let s = angle.to_radians().tan();
     let rho = 0.025;
@@ -209,11 +285,22 @@ fn a_chimney_on_the_flank_is_an_outlier_not_a_slope_change() {
         pos.push([foot[0], foot[1], foot[2] + 2.0 * R * k as f64]);
     }
     let m = repose_angle(&pos, &vec![R; pos.len()], &cfg).unwrap();
-    assert_eq!(m.n_rejected_spheres, clean.n_rejected_spheres, "the chimney is part of the heap");
-    assert!(m.n_outliers > clean.n_outliers, "{} vs {}", m.n_outliers, clean.n_outliers);
+    assert_eq!(
+        m.n_rejected_spheres, clean.n_rejected_spheres,
+        "the chimney is part of the heap"
+    );
+    assert!(
+        m.n_outliers > clean.n_outliers,
+        "{} vs {}",
+        m.n_outliers,
+        clean.n_outliers
+    );
     // Sector 0 (0°–45°) holds the chimney; its angle is unchanged within
     // the fit noise (the chimney's cell is dropped, nothing else moves).
-    let (a0, a1) = (clean.sectors[0].angle_deg.unwrap(), m.sectors[0].angle_deg.unwrap());
+    let (a0, a1) = (
+        clean.sectors[0].angle_deg.unwrap(),
+        m.sectors[0].angle_deg.unwrap(),
+    );
     assert!((a0 - a1).abs() < 0.05, "{a0} vs {a1}");
     assert!((m.mean_deg - angle).abs() < MEAN_TOL);
 }
@@ -238,9 +325,20 @@ fn clump_cone(angle_deg: f64, base_r: f64, seed: u64) -> (Vec<[f64; 3]>, Vec<f64
         if placed == target {
             break;
         }
-        let c = [rng.random_range(-base_r..base_r), rng.random_range(-base_r..base_r), rng.random_range(0.0015..h)];
-        let (th, ph) = (rng.random_range(0.0..std::f64::consts::TAU), rng.random_range(-1.0f64..1.0).acos());
-        let small = [c[0] + 0.002 * ph.sin() * th.cos(), c[1] + 0.002 * ph.sin() * th.sin(), c[2] + 0.002 * ph.cos()];
+        let c = [
+            rng.random_range(-base_r..base_r),
+            rng.random_range(-base_r..base_r),
+            rng.random_range(0.0015..h),
+        ];
+        let (th, ph) = (
+            rng.random_range(0.0..std::f64::consts::TAU),
+            rng.random_range(-1.0f64..1.0).acos(),
+        );
+        let small = [
+            c[0] + 0.002 * ph.sin() * th.cos(),
+            c[1] + 0.002 * ph.sin() * th.sin(),
+            c[2] + 0.002 * ph.cos(),
+        ];
         let spheres = [(c, 0.0015), (small, 0.0005)];
         if !spheres.iter().all(|&(p, r)| inside(p, r)) {
             continue;
@@ -280,10 +378,17 @@ fn clump_heap_is_measured_within_half_a_degree() {
     // 4 mm clump length; the cell defaults to D[4,3] = 2.93 mm.
     let angle = 36.0;
     let (pos, radii) = clump_cone(angle, 0.06, 5);
-    let cfg = HeapConfig { particle_size: Some(0.004), ..Default::default() };
+    let cfg = HeapConfig {
+        particle_size: Some(0.004),
+        ..Default::default()
+    };
     let m = repose_angle(&pos, &radii, &cfg).unwrap();
     assert!((m.mean_deg - angle).abs() < MEAN_TOL, "{}", m.mean_deg);
-    assert!((m.cell_size - 82.0 / 28.0 * 1e-3).abs() < 1e-9, "{}", m.cell_size);
+    assert!(
+        (m.cell_size - 82.0 / 28.0 * 1e-3).abs() < 1e-9,
+        "{}",
+        m.cell_size
+    );
     assert!((m.height_in_particles - m.heap_height / 0.004).abs() < 1e-12);
     // 43.6 mm = 10.9 clump lengths: tall enough, no warning.
     assert!(m.warnings.is_empty(), "{:?}", m.warnings);
@@ -295,13 +400,33 @@ fn heap_at_the_pedestal_edge_and_lopsided_heap_warn() {
     let pos = cone(35.0, 0.05, [0.0, 0.0], 9);
     let radii = vec![R; pos.len()];
     let cfg = HeapConfig {
-        pedestal: Some(Pedestal { centre: [0.0, 0.0], radius: 0.049 }),
+        pedestal: Some(Pedestal {
+            centre: [0.0, 0.0],
+            radius: 0.049,
+        }),
         ..Default::default()
     };
     let m = repose_angle(&pos, &radii, &cfg).unwrap();
-    assert!(m.warnings.iter().any(|w| matches!(w, Warning::ReachesPedestalEdge { .. })), "{:?}", m.warnings);
-    let roomy = HeapConfig { pedestal: Some(Pedestal { centre: [0.0, 0.0], radius: 0.115 }), ..Default::default() };
-    assert!(repose_angle(&pos, &radii, &roomy).unwrap().warnings.is_empty());
+    assert!(
+        m.warnings
+            .iter()
+            .any(|w| matches!(w, Warning::ReachesPedestalEdge { .. })),
+        "{:?}",
+        m.warnings
+    );
+    let roomy = HeapConfig {
+        pedestal: Some(Pedestal {
+            centre: [0.0, 0.0],
+            radius: 0.115,
+        }),
+        ..Default::default()
+    };
+    assert!(
+        repose_angle(&pos, &radii, &roomy)
+            .unwrap()
+            .warnings
+            .is_empty()
+    );
 
     // A heap steeper on the +x side (40°) than on the −x side (25°): equal
     // apex height, so a cone on each half with its own base radius.
@@ -312,13 +437,31 @@ fn heap_at_the_pedestal_edge_and_lopsided_heap_warn() {
         .filter(|p| p[0] <= 0.0 || p[2] <= h - s_pos * p[0].hypot(p[1]))
         .collect();
     let radii = vec![R; lopsided.len()];
-    let cfg = HeapConfig { centre: HeapCentre::Given([0.0, 0.0]), ..Default::default() };
+    let cfg = HeapConfig {
+        centre: HeapCentre::Given([0.0, 0.0]),
+        ..Default::default()
+    };
     let m = repose_angle(&lopsided, &radii, &cfg).unwrap();
-    assert!(m.warnings.iter().any(|w| matches!(w, Warning::LargeSectorSpread { .. })), "{:?}", m.warnings);
+    assert!(
+        m.warnings
+            .iter()
+            .any(|w| matches!(w, Warning::LargeSectorSpread { .. })),
+        "{:?}",
+        m.warnings
+    );
     // Sectors 0, 1, 6, 7 lie in x > 0, sectors 2–5 in x < 0.
     for s in &m.sectors {
-        let want = if [0, 1, 6, 7].contains(&s.index) { 40.0 } else { 25.0 };
-        assert!((s.angle_deg.unwrap() - want).abs() < SECTOR_TOL, "sector {}: {:?}", s.index, s.angle_deg);
+        let want = if [0, 1, 6, 7].contains(&s.index) {
+            40.0
+        } else {
+            25.0
+        };
+        assert!(
+            (s.angle_deg.unwrap() - want).abs() < SECTOR_TOL,
+            "sector {}: {:?}",
+            s.index,
+            s.angle_deg
+        );
     }
     assert!(m.max_deg - m.min_deg > 12.0);
 }
@@ -327,17 +470,38 @@ fn heap_at_the_pedestal_edge_and_lopsided_heap_warn() {
 fn no_heap_is_an_error_that_says_so() {
     // Everything below the given base: the heap ran off the pedestal.
     let pos = vec![[0.0, 0.0, -0.05], [0.002, 0.0, -0.05]];
-    let e = repose_angle(&pos, &[R, R], &HeapConfig { base_z: Some(0.0), ..Default::default() }).unwrap_err();
-    assert!(e.to_string().contains("the heap collapsed or the rig is mis-sized"), "{e}");
+    let e = repose_angle(
+        &pos,
+        &[R, R],
+        &HeapConfig {
+            base_z: Some(0.0),
+            ..Default::default()
+        },
+    )
+    .unwrap_err();
+    assert!(
+        e.to_string()
+            .contains("the heap collapsed or the rig is mis-sized"),
+        "{e}"
+    );
     // A flat single layer has no flank between 20 % and 80 % of its height.
-    let layer: Vec<[f64; 3]> =
-        (0..900).map(|i| [(i % 30) as f64 * 2.0 * R, (i / 30) as f64 * 2.0 * R, R]).collect();
+    let layer: Vec<[f64; 3]> = (0..900)
+        .map(|i| [(i % 30) as f64 * 2.0 * R, (i / 30) as f64 * 2.0 * R, R])
+        .collect();
     let e = repose_angle(&layer, &vec![R; 900], &HeapConfig::default()).unwrap_err();
     assert!(e.to_string().contains("no flank could be fitted"), "{e}");
     // Mismatched inputs.
     assert!(repose_angle(&pos, &[R], &HeapConfig::default()).is_err());
-    let bad = HeapConfig { sectors: 0, ..Default::default() };
-    assert!(repose_angle(&layer, &vec![R; 900], &bad).unwrap_err().to_string().contains("sectors"));
+    let bad = HeapConfig {
+        sectors: 0,
+        ..Default::default()
+    };
+    assert!(
+        repose_angle(&layer, &vec![R; 900], &bad)
+            .unwrap_err()
+            .to_string()
+            .contains("sectors")
+    );
 }
 
 #[test]
@@ -347,7 +511,8 @@ fn results_round_trip_through_json() {
     let back: demflow_measure::HeapAngle = serde_json::from_str(&json).unwrap();
     assert_eq!(back.mean_deg, m.mean_deg);
     assert_eq!(back.sectors.len(), m.sectors.len());
-    let cfg: HeapConfig = serde_json::from_str(r#"{"sectors": 12, "centre": {"given": [0.0, 0.0]}}"#).unwrap();
+    let cfg: HeapConfig =
+        serde_json::from_str(r#"{"sectors": 12, "centre": {"given": [0.0, 0.0]}}"#).unwrap();
     assert_eq!(cfg.sectors, 12);
     assert_eq!(cfg.lo_frac, 0.2);
 }
