@@ -9,6 +9,7 @@ use serde_json::Value;
 
 use crate::cache::CachedOutput;
 use crate::graph::{NodeId, NodeSpec};
+use crate::key::Key;
 
 /// What an evaluator computed for one node.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -52,6 +53,15 @@ pub struct EvalContext<'a> {
     pub progress: &'a (dyn Fn(ProgressEvent) + Sync),
     /// True when called from `plan` (the result is not committed).
     pub planning: bool,
+    /// The key the result will be committed under.
+    pub key: &'a Key,
+    /// The cache's `jobs/` directory: persistent state for evaluators whose
+    /// work outlives a run (batch-system jobs). Keep it under
+    /// `jobs_dir/<key>/`; unlike `work_dir` (in `tmp/`, wiped when the next
+    /// run takes the lock) it survives a killed run, so a resumed run can
+    /// reattach to a job instead of submitting it again. Do not write to it
+    /// while `planning`.
+    pub jobs_dir: &'a Path,
 }
 
 impl EvalContext<'_> {

@@ -428,11 +428,14 @@ fn process<E: Evaluator + ?Sized>(
             progress: p,
         })
     };
+    let jobs_dir = cache.jobs_dir();
     let ctx = EvalContext {
         node_id: &node.id,
         work_dir: work.path(),
         progress: &progress,
         planning: false,
+        key: &key,
+        jobs_dir: &jobs_dir,
     };
     let t0 = Instant::now();
     let output = match evaluator.evaluate(node, &resolved, &up, &ctx) {

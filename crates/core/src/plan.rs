@@ -309,6 +309,7 @@ pub fn plan<E: Evaluator + ?Sized>(
     let mut pos: HashMap<&str, usize> = HashMap::new();
     let mut scratch = Vec::new();
     let no_progress = |_: ProgressEvent| {};
+    let jobs_dir = cache.jobs_dir();
 
     for node in closure {
         let manifest = cache.read_manifest(namespace, &node.id)?;
@@ -417,6 +418,8 @@ pub fn plan<E: Evaluator + ?Sized>(
                         work_dir: dir.path(),
                         progress: &no_progress,
                         planning: true,
+                        key: &key,
+                        jobs_dir: &jobs_dir,
                     };
                     let output = evaluator
                         .evaluate(node, &resolved, &upstream, &ctx)

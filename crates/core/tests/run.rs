@@ -72,6 +72,11 @@ fn diamond_runs_in_parallel_once() {
         .unwrap();
     assert!(pos("b") < start_d && pos("c") < start_d);
 
+    // Evaluators are told the key their result is committed under.
+    for id in ["a", "b", "c", "d"] {
+        assert_eq!(toy.keys.lock().unwrap()[id], r.outputs[id].key, "{id}");
+    }
+
     // Second run: all cached, nothing evaluated again.
     let r = run(&diamond(), &toy, &cache, &[], &opts, &NoopObserver).unwrap();
     assert!(r.ran.is_empty());

@@ -40,6 +40,7 @@ pub struct Toy {
     pub fail: Mutex<HashSet<String>>,
     pub panic_on: Mutex<HashSet<String>>,
     pub delay: Mutex<HashMap<String, Duration>>,
+    pub keys: Mutex<HashMap<String, Key>>,
     pub current: AtomicUsize,
     pub peak: AtomicUsize,
 }
@@ -121,6 +122,10 @@ impl Evaluator for Toy {
             &self.run_counts
         };
         *counts.lock().unwrap().entry(node.id.clone()).or_default() += 1;
+        self.keys
+            .lock()
+            .unwrap()
+            .insert(node.id.clone(), ctx.key.clone());
         if self.panic_on.lock().unwrap().contains(&node.id) {
             panic!("toy panic in {}", node.id);
         }
