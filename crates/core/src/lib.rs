@@ -65,8 +65,8 @@
 //!   writer committed the same key first: its entry is kept and ours deleted
 //!   (equal keys mean equivalent results). A process killed at any moment
 //!   leaves at most a directory in `tmp/`, which the next holder of the
-//!   exclusive lock removes. Manifests are replaced the same way (temp file
-//!   + rename). An entry damaged from outside (disk error, hand edit) counts
+//!   exclusive lock removes. Manifests are replaced the same way (temp file,
+//!   then rename). An entry damaged from outside (disk error, hand edit) counts
 //!   as absent for `plan` and `run` ([`Cache::lookup`]) and is replaced by
 //!   the next commit of its key.
 //! * **One writer at a time.** [`run()`](exec::run) holds `<root>/lock`
