@@ -23,6 +23,8 @@ h3 { margin-bottom: 6px; }
 figure.plot { margin: 0; border: 1px solid #e4e4e4; border-radius: 4px; padding: 8px; background: #fff; flex: 0 1 780px; }
 figure.plot svg { max-width: 100%; height: auto; display: block; }
 figure.plot.contour { flex-basis: 1060px; }
+details.numbers { margin-top: 4px; }
+details.numbers summary { cursor: pointer; color: #23395d; }
 figure.plot.side-view { flex-basis: 840px; }
 figcaption { font-size: 0.9em; color: #333; margin-top: 6px; }
 table { border-collapse: collapse; margin: 8px 0; font-size: 0.92em; }
@@ -207,6 +209,14 @@ fn esc(s: &str) -> String {
         }
     }
     out
+}
+
+/// `name [unit]` for table headers.
+fn axis_text(q: &Quantity) -> String {
+    match q.unit.trim() {
+        "" => q.name.clone(),
+        u => format!("{} [{}]", q.name, u),
+    }
 }
 
 fn opt_num(v: Option<f64>) -> String {
@@ -530,6 +540,27 @@ impl Page<'_> {
                 );
             }
             cap.push('.');
+            let rows: Vec<Vec<String>> = s
+                .points
+                .iter()
+                .map(|p| {
+                    vec![
+                        fmt_num(p.x),
+                        p.y.map(fmt_num)
+                            .unwrap_or_else(|| "not simulated yet".into()),
+                        key_cell(p.node.as_deref()),
+                    ]
+                })
+                .collect();
+            cap.push_str(&details_table(
+                "design points and node keys",
+                &[
+                    &axis_text(&s.parameter),
+                    &axis_text(&s.response),
+                    "node key",
+                ],
+                &rows,
+            ));
             self.figure(id, "oned", plot::one_d(s), &cap);
             self.out.push_str("</div>");
         }
@@ -634,6 +665,30 @@ impl Page<'_> {
                     ))
                     .unwrap_or_default(),
             );
+            let rows: Vec<Vec<String>> = s
+                .points
+                .iter()
+                .map(|pt| {
+                    vec![
+                        fmt_num(pt.x1),
+                        fmt_num(pt.x2),
+                        pt.y.map(fmt_num)
+                            .unwrap_or_else(|| "not simulated yet".into()),
+                        key_cell(pt.node.as_deref()),
+                    ]
+                })
+                .collect();
+            let cap = cap
+                + &details_table(
+                    "CCD points and node keys",
+                    &[
+                        &axis_text(&p.x1),
+                        &axis_text(&p.x2),
+                        &axis_text(&s.response),
+                        "node key",
+                    ],
+                    &rows,
+                );
             self.figure(id, "contour", plot::contour(p, k), &cap);
         }
         self.out.push_str("</div>");
@@ -694,22 +749,21 @@ impl Page<'_> {
             r#"<table id="verification-table"><thead><tr><th>response</th><th>unit</th><th>simulated</th><th>lab</th><th>lab ±</th><th>difference</th><th>node</th></tr></thead><tbody>"#,
         );
         for r in &d.verification {
-            let _ =
-                write!(
-                    self.out,
-                    r#"<tr><td>{}</td><td>{}</td><td class="num">{}</td><td class="num">{}</td><td class="num">{}</td><td class="num">{}</td><td class="key">{}</td></tr>"#,
-                    esc(&r.response),
-                    esc(&r.unit),
-                    r.simulated.map(fmt_num).unwrap_or_else(|| {
-                        r#"<span class="status-missing">not computed</span>"#.into()
-                    }),
-                    opt_num(r.lab),
-                    opt_num(r.lab_uncertainty),
-                    r.percent_difference()
-                        .map(|p| format!("{p:+.1} %"))
-                        .unwrap_or_else(|| "–".into()),
-                    esc(r.node.as_deref().unwrap_or("–"))
-                );
+            let _ = write!(
+                self.out,
+                r#"<tr><td>{}</td><td>{}</td><td class="num">{}</td><td class="num">{}</td><td class="num">{}</td><td class="num">{}</td><td class="key">{}</td></tr>"#,
+                esc(&r.response),
+                esc(&r.unit),
+                r.simulated.map(fmt_num).unwrap_or_else(|| {
+                    r#"<span class="status-missing">not computed</span>"#.into()
+                }),
+                opt_num(r.lab),
+                opt_num(r.lab_uncertainty),
+                r.percent_difference()
+                    .map(|p| format!("{p:+.1} %"))
+                    .unwrap_or_else(|| "–".into()),
+                esc(r.node.as_deref().unwrap_or("–"))
+            );
         }
         self.out.push_str("</tbody></table>");
         let cats: Vec<String> = d
@@ -779,6 +833,25 @@ impl Page<'_> {
                     .map(|b| format!(" ({} {})", fmt_num(b), esc(&s.response.unit)))
                     .unwrap_or_default()
             );
+            let rows: Vec<Vec<String>> = s
+                .entries
+                .iter()
+                .map(|e| {
+                    vec![
+                        esc(&e.label),
+                        e.deviation_pct
+                            .map(|d| format!("{d:+.2} %"))
+                            .unwrap_or_else(|| "not computed".into()),
+                        key_cell(e.node.as_deref()),
+                    ]
+                })
+                .collect();
+            let cap = cap
+                + &details_table(
+                    "values and node keys",
+                    &["change", "deviation", "node key"],
+                    &rows,
+                );
             self.figure(
                 id,
                 "sensitivity",
@@ -900,6 +973,23 @@ impl Page<'_> {
                 }
             }
             cap.push('.');
+            let rows: Vec<Vec<String>> = v
+                .chute
+                .iter()
+                .map(|c| {
+                    vec![
+                        esc(&c.label),
+                        opt_num(c.simulated_kg),
+                        opt_num(c.lab_kg),
+                        key_cell(c.node.as_deref()),
+                    ]
+                })
+                .collect();
+            cap.push_str(&details_table(
+                "values and node keys",
+                &["case", "simulated [kg]", "lab [kg]", "node key"],
+                &rows,
+            ));
             self.figure(
                 &id,
                 "validation",
@@ -956,6 +1046,9 @@ impl Page<'_> {
             }
             for l in &v.lines {
                 let _ = write!(cap, "; {}", esc(&l.label));
+            }
+            if let Some(k) = &v.node {
+                let _ = write!(cap, r#" Node <span class="key">{}</span>"#, esc(k));
             }
             cap.push('.');
             let svg = if n == 0 {
@@ -1027,6 +1120,35 @@ impl Page<'_> {
         self.out.push_str("</tbody></table>");
         self.section_end();
     }
+}
+
+/// A collapsed table of the numbers behind a plot, with their node keys
+/// (`<details>` needs no script to open). Cells are already HTML.
+fn details_table(summary: &str, headers: &[&str], rows: &[Vec<String>]) -> String {
+    if rows.is_empty() {
+        return String::new();
+    }
+    let mut out = format!(
+        r#"<details class="numbers"><summary>{}</summary><table><thead><tr>"#,
+        esc(summary)
+    );
+    for h in headers {
+        let _ = write!(out, "<th>{}</th>", esc(h));
+    }
+    out.push_str("</tr></thead><tbody>");
+    for r in rows {
+        out.push_str("<tr>");
+        for c in r {
+            let _ = write!(out, "<td>{c}</td>");
+        }
+        out.push_str("</tr>");
+    }
+    out.push_str("</tbody></table></details>");
+    out
+}
+
+fn key_cell(k: Option<&str>) -> String {
+    format!(r#"<span class="key">{}</span>"#, esc(k.unwrap_or("–")))
 }
 
 fn plot_target() -> plotters::style::RGBColor {

@@ -333,8 +333,9 @@ pub(crate) fn one_d(stage: &OneDStage) -> Result<String, String> {
     }
     if let Some(s) = stage.solution {
         xb.add(s.x);
-        s.lo95.map(|v| xb.add(v));
-        s.hi95.map(|v| xb.add(v));
+        for v in [s.lo95, s.hi95].into_iter().flatten() {
+            xb.add(v);
+        }
     }
     let fit_range = stage
         .design_range
@@ -1092,7 +1093,15 @@ pub(crate) fn hbars(
             }
         }
     }
-    let xr = xb.padded(0.1);
+    let mut xr = xb.padded(0.1);
+    // Bars grow from zero: when all are on one side, the axis starts there.
+    if include_zero && !xb.is_empty() {
+        if xb.lo >= 0.0 {
+            xr.start = 0.0;
+        } else if xb.hi <= 0.0 {
+            xr.end = 0.0;
+        }
+    }
     let n = categories.len().max(1);
     let longest = categories
         .iter()
