@@ -27,7 +27,13 @@ struct Loaded {
 
 fn campaign_error(e: CampaignError) -> miette::Report {
     match e {
-        CampaignError::Yaml { file, line, column, message, report } => {
+        CampaignError::Yaml {
+            file,
+            line,
+            column,
+            message,
+            report,
+        } => {
             miette!("{file}:{line}:{column}: invalid campaign file: {message}\n{report}")
         }
         other => miette!("{other}"),
@@ -45,8 +51,14 @@ fn load(path: &Path, engine_override: Option<&str>) -> Result<Loaded> {
     .map_err(|e| miette!("{e}"))?;
     engine.check_available().map_err(|e| miette!("{e}"))?;
     let expanded = expand(&campaign, engine.as_ref()).map_err(campaign_error)?;
-    let graph = Graph::new(expanded.nodes.clone()).map_err(|e| miette!("{}: {e}", path.display()))?;
-    Ok(Loaded { campaign, engine, expanded, graph })
+    let graph =
+        Graph::new(expanded.nodes.clone()).map_err(|e| miette!("{}: {e}", path.display()))?;
+    Ok(Loaded {
+        campaign,
+        engine,
+        expanded,
+        graph,
+    })
 }
 
 fn open_cache(dir: &Path) -> Result<Cache> {
@@ -85,25 +97,45 @@ fn reason_text(n: &PlannedNode) -> String {
             .iter()
             .map(|c| {
                 let d = c.describe();
-                if let Some(rest) = d.strip_prefix("param:") { format!("parameter {rest}") } else if let Some(rest) = d.strip_prefix("file ") { format!("lab file {rest}") } else { d }
+                if let Some(rest) = d.strip_prefix("param:") {
+                    format!("parameter {rest}")
+                } else if let Some(rest) = d.strip_prefix("file ") {
+                    format!("lab file {rest}")
+                } else {
+                    d
+                }
             })
             .collect();
         if !parts.is_empty() {
             s = parts.join("; ");
-            if let Reason::InputsChanged { upstream_changed, .. } = &n.reason
+            if let Reason::InputsChanged {
+                upstream_changed, ..
+            } = &n.reason
                 && !upstream_changed.is_empty()
             {
-                s.push_str(&format!("; upstream output changed: {}", upstream_changed.join(", ")));
+                s.push_str(&format!(
+                    "; upstream output changed: {}",
+                    upstream_changed.join(", ")
+                ));
             }
         }
     }
     let direct = matches!(&n.reason, Reason::InputsChanged { changed, .. } if changed.iter().any(|c| c.name.starts_with("file:")));
     let new = matches!(n.reason, Reason::New);
     if n.will_run && !direct && !new && !n.root_causes.is_empty() {
-        let causes: Vec<String> = n.root_causes.iter().filter(|c| !c.starts_with("new:")).map(|c| cause_text(c)).collect();
+        let causes: Vec<String> = n
+            .root_causes
+            .iter()
+            .filter(|c| !c.starts_with("new:"))
+            .map(|c| cause_text(c))
+            .collect();
         if !causes.is_empty() {
             let shown: Vec<String> = causes.iter().take(3).cloned().collect();
-            let more = if causes.len() > 3 { format!(" (+{} more)", causes.len() - 3) } else { String::new() };
+            let more = if causes.len() > 3 {
+                format!(" (+{} more)", causes.len() - 3)
+            } else {
+                String::new()
+            };
             s.push_str(&format!(" ← {}{more}", shown.join(", ")));
         }
     }
@@ -113,13 +145,24 @@ fn reason_text(n: &PlannedNode) -> String {
     s
 }
 
-pub fn plan(path: &Path, targets: &[String], as_json: bool, engine: Option<&str>, cache_dir: &Path) -> Result<ExitCode> {
+pub fn plan(
+    path: &Path,
+    targets: &[String],
+    as_json: bool,
+    engine: Option<&str>,
+    cache_dir: &Path,
+) -> Result<ExitCode> {
     let l = load(path, engine)?;
     let cache = open_cache(cache_dir)?;
     let t = targets_of(&l, targets)?;
     let plan = do_plan(&l, &cache, &t)?;
 
-    let sims = |pred: &dyn Fn(&PlannedNode) -> bool| plan.nodes.iter().filter(|n| n.kind == "sim" && pred(n)).count();
+    let sims = |pred: &dyn Fn(&PlannedNode) -> bool| {
+        plan.nodes
+            .iter()
+            .filter(|n| n.kind == "sim" && pred(n))
+            .count()
+    };
     let stages: Vec<Value> = l
         .expanded
         .stages
@@ -185,9 +228,24 @@ pub fn plan(path: &Path, targets: &[String], as_json: bool, engine: Option<&str>
     for w in &l.expanded.warnings {
         eprintln!("warning: {w}");
     }
-    let idw = plan.nodes.iter().map(|n| n.id.len()).max().unwrap_or(4).max(4);
-    let stw = plan.nodes.iter().map(|n| n.stage.as_deref().unwrap_or("-").len()).max().unwrap_or(5).max(5);
-    println!("{:<idw$}  {:<8}  {:<stw$}  {:<9}  reason", "node", "kind", "stage", "status");
+    let idw = plan
+        .nodes
+        .iter()
+        .map(|n| n.id.len())
+        .max()
+        .unwrap_or(4)
+        .max(4);
+    let stw = plan
+        .nodes
+        .iter()
+        .map(|n| n.stage.as_deref().unwrap_or("-").len())
+        .max()
+        .unwrap_or(5)
+        .max(5);
+    println!(
+        "{:<idw$}  {:<8}  {:<stw$}  {:<9}  reason",
+        "node", "kind", "stage", "status"
+    );
     for n in &plan.nodes {
         println!(
             "{:<idw$}  {:<8}  {:<stw$}  {:<9}  {}",
@@ -199,16 +257,38 @@ pub fn plan(path: &Path, targets: &[String], as_json: bool, engine: Option<&str>
         );
     }
     println!();
-    println!("{:<16} {:>11} {:>8} {:>7}", "stage", "simulations", "minimum", "to run");
+    println!(
+        "{:<16} {:>11} {:>8} {:>7}",
+        "stage", "simulations", "minimum", "to run"
+    );
     for s in &stages {
-        let warn = if s["simulations"].as_u64() < s["minimum"].as_u64() { "  (below minimum)" } else { "" };
+        let warn = if s["simulations"].as_u64() < s["minimum"].as_u64() {
+            "  (below minimum)"
+        } else {
+            ""
+        };
         let n = |k: &str| s[k].as_u64().unwrap_or(0);
-        println!("{:<16} {:>11} {:>8} {:>7}{warn}", s["name"].as_str().unwrap_or(""), n("simulations"), n("minimum"), n("to_run"));
+        println!(
+            "{:<16} {:>11} {:>8} {:>7}{warn}",
+            s["name"].as_str().unwrap_or(""),
+            n("simulations"),
+            n("minimum"),
+            n("to_run")
+        );
     }
-    println!("{:<16} {:>11} {:>8}", "calibration", calibration_total, minimum_total);
+    println!(
+        "{:<16} {:>11} {:>8}",
+        "calibration", calibration_total, minimum_total
+    );
     for s in &sections {
         let n = |k: &str| s[k].as_u64().unwrap_or(0);
-        println!("{:<16} {:>11} {:>8} {:>7}", s["name"].as_str().unwrap_or(""), n("simulations"), "-", n("to_run"));
+        println!(
+            "{:<16} {:>11} {:>8} {:>7}",
+            s["name"].as_str().unwrap_or(""),
+            n("simulations"),
+            "-",
+            n("to_run")
+        );
     }
     let will = plan.nodes.iter().filter(|n| n.will_run).count();
     println!(
@@ -228,22 +308,43 @@ pub struct RunArgs {
     pub json: bool,
 }
 
-pub fn run(path: &Path, targets: &[String], args: RunArgs, engine: Option<&str>, cache_dir: &Path) -> Result<ExitCode> {
+pub fn run(
+    path: &Path,
+    targets: &[String],
+    args: RunArgs,
+    engine: Option<&str>,
+    cache_dir: &Path,
+) -> Result<ExitCode> {
     let l = load(path, engine)?;
     let cache = open_cache(cache_dir)?;
     let t = targets_of(&l, targets)?;
     for w in &l.expanded.warnings {
         eprintln!("warning: {w}");
     }
-    let closure = l.graph.upstream_closure(&t).map_err(|e| miette!("{e}"))?.len();
+    let closure = l
+        .graph
+        .upstream_closure(&t)
+        .map_err(|e| miette!("{e}"))?
+        .len();
     let bar = ProgressBar::new(closure as u64);
     bar.set_style(
-        ProgressStyle::with_template("{spinner} [{elapsed_precise}] {bar:30} {pos}/{len} {wide_msg}")
-            .expect("valid template"),
+        ProgressStyle::with_template(
+            "{spinner} [{elapsed_precise}] {bar:30} {pos}/{len} {wide_msg}",
+        )
+        .expect("valid template"),
     );
     let running: Mutex<BTreeMap<String, String>> = Mutex::new(BTreeMap::new());
     let show = |bar: &ProgressBar, running: &BTreeMap<String, String>| {
-        let msg: Vec<String> = running.iter().map(|(id, m)| if m.is_empty() { id.clone() } else { format!("{id} ({m})") }).collect();
+        let msg: Vec<String> = running
+            .iter()
+            .map(|(id, m)| {
+                if m.is_empty() {
+                    id.clone()
+                } else {
+                    format!("{id} ({m})")
+                }
+            })
+            .collect();
         bar.set_message(msg.join(", "));
     };
     let observer = |e: RunEvent| match e {
@@ -278,12 +379,22 @@ pub fn run(path: &Path, targets: &[String], args: RunArgs, engine: Option<&str>,
         RunEvent::NodeSkipped { .. } => bar.inc(1),
     };
     let ev = DemflowEvaluator::new(&l.campaign, l.engine.as_ref(), &l.expanded);
-    let opts = RunOptions { jobs: args.jobs.max(1), keep_going: args.keep_going, namespace: l.campaign.name.clone(), wait_for_lock: args.wait };
+    let opts = RunOptions {
+        jobs: args.jobs.max(1),
+        keep_going: args.keep_going,
+        namespace: l.campaign.name.clone(),
+        wait_for_lock: args.wait,
+    };
     let started = Instant::now();
-    let report = demflow_core::run(&l.graph, &ev, &cache, &t, &opts, &observer).map_err(|e| miette!("{e}"))?;
+    let report = demflow_core::run(&l.graph, &ev, &cache, &t, &opts, &observer)
+        .map_err(|e| miette!("{e}"))?;
     bar.finish_and_clear();
 
-    let sims_ran = report.ran.iter().filter(|id| l.graph.node(id).is_some_and(|n| n.kind == "sim")).count();
+    let sims_ran = report
+        .ran
+        .iter()
+        .filter(|id| l.graph.node(id).is_some_and(|n| n.kind == "sim"))
+        .count();
     if args.json {
         let out = json!({
             "ran": report.ran,
@@ -340,7 +451,11 @@ fn fmt_num(v: f64) -> String {
 }
 
 fn fmt_param(v: &Value) -> String {
-    let mut s = v.get("value").and_then(Value::as_f64).map(fmt_num).unwrap_or_else(|| "?".into());
+    let mut s = v
+        .get("value")
+        .and_then(Value::as_f64)
+        .map(fmt_num)
+        .unwrap_or_else(|| "?".into());
     if let Some(u) = v.get("uncertainty").and_then(Value::as_f64) {
         s.push_str(&format!(" ± {}", fmt_num(u)));
     }
@@ -353,7 +468,12 @@ fn fmt_param(v: &Value) -> String {
     s
 }
 
-pub fn params(path: &Path, as_json: bool, engine: Option<&str>, cache_dir: &Path) -> Result<ExitCode> {
+pub fn params(
+    path: &Path,
+    as_json: bool,
+    engine: Option<&str>,
+    cache_dir: &Path,
+) -> Result<ExitCode> {
     let l = load(path, engine)?;
     let cache = open_cache(cache_dir)?;
     // Plan the params node: lab nodes are cheap and evaluated even on an
@@ -361,7 +481,11 @@ pub fn params(path: &Path, as_json: bool, engine: Option<&str>, cache_dir: &Path
     let mut targets = vec!["params".to_string()];
     targets.extend(l.campaign.lab.keys().map(|k| format!("lab/{k}")));
     let plan = do_plan(&l, &cache, &targets)?;
-    let output_of = |id: &str| plan.get(id).and_then(|n| n.output.as_ref()).map(|o| &o.value);
+    let output_of = |id: &str| {
+        plan.get(id)
+            .and_then(|n| n.output.as_ref())
+            .map(|o| &o.value)
+    };
 
     let mut lab = serde_json::Map::new();
     for name in l.campaign.lab.keys() {
@@ -369,7 +493,9 @@ pub fn params(path: &Path, as_json: bool, engine: Option<&str>, cache_dir: &Path
             lab.insert(name.clone(), v.clone());
         }
     }
-    let final_params = output_of("params").and_then(|v| v.get("parameters")).cloned();
+    let final_params = output_of("params")
+        .and_then(|v| v.get("parameters"))
+        .cloned();
     let mut params = serde_json::Map::new();
     for (name, p) in &l.campaign.parameters {
         let mut entry = match final_params.as_ref().and_then(|f| f.get(name)) {
@@ -378,22 +504,34 @@ pub fn params(path: &Path, as_json: bool, engine: Option<&str>, cache_dir: &Path
                 let unit = demflow_engine_api::parameter_unit(name).unwrap_or("");
                 let value = match &p.source {
                     Source::Literature(v) | Source::Provisional(v) => Some(*v),
-                    Source::Lab { test, quantity } => {
-                        output_of(&format!("lab/{test}")).and_then(|o| o.pointer(&format!("/quantities/{quantity}/value"))).and_then(Value::as_f64)
-                    }
+                    Source::Lab { test, quantity } => output_of(&format!("lab/{test}"))
+                        .and_then(|o| o.pointer(&format!("/quantities/{quantity}/value")))
+                        .and_then(Value::as_f64),
                     Source::Stage { stage, .. } => output_of(&format!("fit/{stage}"))
                         .and_then(|o| o.pointer(&format!("/parameters/{name}/value")))
                         .and_then(Value::as_f64),
                 };
-                let mut e = json!({ "value": value, "unit": unit, "source": describe_source(&p.source) });
+                let mut e =
+                    json!({ "value": value, "unit": unit, "source": describe_source(&p.source) });
                 if let Source::Lab { test, quantity } = &p.source
-                    && let Some(u) = output_of(&format!("lab/{test}")).and_then(|o| o.pointer(&format!("/quantities/{quantity}/uncertainty")))
+                    && let Some(u) = output_of(&format!("lab/{test}"))
+                        .and_then(|o| o.pointer(&format!("/quantities/{quantity}/uncertainty")))
                 {
                     e["uncertainty"] = u.clone();
                 }
                 if let Source::Stage { stage, provisional } = &p.source {
-                    if let Some(fp) = output_of(&format!("fit/{stage}")).and_then(|o| o.pointer(&format!("/parameters/{name}"))) {
-                        for k in ["uncertainty", "lo95", "hi95", "r2", "r2_first_order", "r2_second_order", "order_used"] {
+                    if let Some(fp) = output_of(&format!("fit/{stage}"))
+                        .and_then(|o| o.pointer(&format!("/parameters/{name}")))
+                    {
+                        for k in [
+                            "uncertainty",
+                            "lo95",
+                            "hi95",
+                            "r2",
+                            "r2_first_order",
+                            "r2_second_order",
+                            "order_used",
+                        ] {
                             if let Some(v) = fp.get(k) {
                                 e[k] = v.clone();
                             }
@@ -407,7 +545,8 @@ pub fn params(path: &Path, as_json: bool, engine: Option<&str>, cache_dir: &Path
             }
         };
         if entry.get("calibrated").is_none() {
-            let calibrated = matches!(p.source, Source::Stage { .. }) && entry.get("value").is_some_and(|v| !v.is_null());
+            let calibrated = matches!(p.source, Source::Stage { .. })
+                && entry.get("value").is_some_and(|v| !v.is_null());
             entry["calibrated"] = json!(calibrated);
         }
         params.insert(name.clone(), entry);
@@ -417,7 +556,10 @@ pub fn params(path: &Path, as_json: bool, engine: Option<&str>, cache_dir: &Path
         println!("{}", serde_json::to_string_pretty(&out).into_diagnostic()?);
         return Ok(ExitCode::SUCCESS);
     }
-    println!("{:<12} {:>26} {:<6} {:<36} R² (1st / 2nd order)", "parameter", "value", "unit", "source");
+    println!(
+        "{:<12} {:>26} {:<6} {:<36} R² (1st / 2nd order)",
+        "parameter", "value", "unit", "source"
+    );
     for (name, e) in &params {
         let value = match e.get("value").and_then(Value::as_f64) {
             Some(v) => {
@@ -432,7 +574,10 @@ pub fn params(path: &Path, as_json: bool, engine: Option<&str>, cache_dir: &Path
                 None => "(not calibrated yet)".into(),
             },
         };
-        let r2 = match (e.get("r2_first_order").and_then(Value::as_f64), e.get("r2_second_order").and_then(Value::as_f64)) {
+        let r2 = match (
+            e.get("r2_first_order").and_then(Value::as_f64),
+            e.get("r2_second_order").and_then(Value::as_f64),
+        ) {
             (Some(a), Some(b)) => format!("{a:.4} / {b:.4}"),
             (Some(a), None) => format!("{a:.4} / -"),
             (None, Some(b)) => format!("- / {b:.4}"),
@@ -454,7 +599,12 @@ pub fn params(path: &Path, as_json: bool, engine: Option<&str>, cache_dir: &Path
         .flat_map(|(s, o)| {
             o.get("warnings")
                 .and_then(Value::as_array)
-                .map(|w| w.iter().filter_map(Value::as_str).map(|w| format!("{}: {w}", s.name)).collect::<Vec<_>>())
+                .map(|w| {
+                    w.iter()
+                        .filter_map(Value::as_str)
+                        .map(|w| format!("{}: {w}", s.name))
+                        .collect::<Vec<_>>()
+                })
                 .unwrap_or_default()
         })
         .collect();
@@ -474,7 +624,12 @@ pub fn graph(path: &Path, format: GraphFormat, engine: Option<&str>) -> Result<E
     Ok(ExitCode::SUCCESS)
 }
 
-pub fn gc(paths: &[PathBuf], dry_run: bool, engine: Option<&str>, cache_dir: &Path) -> Result<ExitCode> {
+pub fn gc(
+    paths: &[PathBuf],
+    dry_run: bool,
+    engine: Option<&str>,
+    cache_dir: &Path,
+) -> Result<ExitCode> {
     let cache = open_cache(cache_dir)?;
     let mut live = HashSet::new();
     for p in paths {
@@ -502,24 +657,47 @@ pub fn gc(paths: &[PathBuf], dry_run: bool, engine: Option<&str>, cache_dir: &Pa
     Ok(ExitCode::SUCCESS)
 }
 
-pub fn rig(name: &str, set: &[String], preset: Preset, moist: bool, seed: u64, as_json: bool, engine: Option<&str>) -> Result<ExitCode> {
+pub fn rig(
+    name: &str,
+    set: &[String],
+    preset: Preset,
+    moist: bool,
+    seed: u64,
+    as_json: bool,
+    engine: Option<&str>,
+) -> Result<ExitCode> {
     if !demflow_engine_api::RIGS.contains(&name) {
-        return Err(miette!("unknown rig `{name}`; canonical names: {}", demflow_engine_api::RIGS.join(", ")));
+        return Err(miette!(
+            "unknown rig `{name}`; canonical names: {}",
+            demflow_engine_api::RIGS.join(", ")
+        ));
     }
-    let engine = make_engine(engine.unwrap_or("embedded"), Path::new(".")).map_err(|e| miette!("{e}"))?;
+    let engine =
+        make_engine(engine.unwrap_or("embedded"), Path::new(".")).map_err(|e| miette!("{e}"))?;
     engine.check_available().map_err(|e| miette!("{e}"))?;
     let mut params = demflow::default_parameters();
     let mut design_point = BTreeMap::new();
     for s in set {
-        let (k, v) = s.split_once('=').ok_or_else(|| miette!("--set {s}: expected PARAM=VALUE"))?;
-        let v: f64 = v.parse().map_err(|_| miette!("--set {s}: `{v}` is not a number"))?;
+        let (k, v) = s
+            .split_once('=')
+            .ok_or_else(|| miette!("--set {s}: expected PARAM=VALUE"))?;
+        let v: f64 = v
+            .parse()
+            .map_err(|_| miette!("--set {s}: `{v}` is not a number"))?;
         campaign::check_parameter_value(k, v).map_err(|m| miette!("--set {k}: {m}"))?;
         params.insert(k.to_string(), v);
         design_point.insert(k.to_string(), v);
     }
-    let settings = json!({ "preset": match preset { Preset::Quick => "quick", Preset::Full => "full" } });
-    engine.validate_settings(name, &settings).map_err(|e| miette!("{e}"))?;
-    let state = if moist { MaterialState::Moist } else { MaterialState::Dry };
+    let settings =
+        json!({ "preset": match preset { Preset::Quick => "quick", Preset::Full => "full" } });
+    engine
+        .validate_settings(name, &settings)
+        .map_err(|e| miette!("{e}"))?;
+    let state = if moist {
+        MaterialState::Moist
+    } else {
+        MaterialState::Dry
+    };
     let request = SimRequest {
         rig: name.into(),
         settings: settings.clone(),
@@ -541,7 +719,9 @@ pub fn rig(name: &str, set: &[String], preset: Preset, moist: bool, seed: u64, a
             };
             let fd = dir.path().join("fill");
             std::fs::create_dir_all(&fd).into_diagnostic()?;
-            engine.run_fill(&req, &fd, &NoProgress).map_err(|e| miette!("{e}"))?;
+            engine
+                .run_fill(&req, &fd, &NoProgress)
+                .map_err(|e| miette!("{e}"))?;
             Some(fd)
         }
         None => None,
@@ -549,14 +729,23 @@ pub fn rig(name: &str, set: &[String], preset: Preset, moist: bool, seed: u64, a
     let out_dir = dir.path().join("out");
     std::fs::create_dir_all(&out_dir).into_diagnostic()?;
     let started = Instant::now();
-    let out = engine.run(&request, fill_dir.as_deref(), &out_dir, &NoProgress).map_err(|e| miette!("{e}"))?;
+    let out = engine
+        .run(&request, fill_dir.as_deref(), &out_dir, &NoProgress)
+        .map_err(|e| miette!("{e}"))?;
     if as_json {
         let v = json!({ "rig": name, "engine": engine.name(), "params": request.params, "responses": out.responses, "details": out.details, "wall_seconds": started.elapsed().as_secs_f64() });
         println!("{}", serde_json::to_string_pretty(&v).into_diagnostic()?);
     } else {
-        println!("rig {name} on engine {} ({:.1} s)", engine.name(), started.elapsed().as_secs_f64());
+        println!(
+            "rig {name} on engine {} ({:.1} s)",
+            engine.name(),
+            started.elapsed().as_secs_f64()
+        );
         for (k, v) in &out.responses {
-            println!("  {k:<22} {v:>12.4} {}", demflow_engine_api::response_unit(k).unwrap_or(""));
+            println!(
+                "  {k:<22} {v:>12.4} {}",
+                demflow_engine_api::response_unit(k).unwrap_or("")
+            );
         }
     }
     Ok(ExitCode::SUCCESS)
@@ -573,9 +762,20 @@ fn find_liggghts() -> Option<PathBuf> {
         .find(|p| p.is_file())
 }
 
-pub fn bench_pour(threads: usize, steps: u64, clumps: usize, as_json: bool, compare: bool) -> Result<ExitCode> {
+pub fn bench_pour(
+    threads: usize,
+    steps: u64,
+    clumps: usize,
+    as_json: bool,
+    compare: bool,
+) -> Result<ExitCode> {
     use demflow_dem::bench::{PourBenchOptions, run_pour, run_pour_liggghts};
-    let opts = PourBenchOptions { threads: threads.max(1), steps, clumps, ..PourBenchOptions::default() };
+    let opts = PourBenchOptions {
+        threads: threads.max(1),
+        steps,
+        clumps,
+        ..PourBenchOptions::default()
+    };
     let liggghts = if compare {
         Some(find_liggghts().ok_or_else(|| {
             miette!("--compare-liggghts: no LIGGGHTS binary found; set DEMFLOW_LIGGGHTS=/path/to/liggghts or put `liggghts` (or `lmp`) on PATH")
@@ -583,13 +783,19 @@ pub fn bench_pour(threads: usize, steps: u64, clumps: usize, as_json: bool, comp
     } else {
         None
     };
-    eprintln!("pour benchmark: {} clumps, {} steps, {} threads (embedded engine)...", opts.clumps, opts.steps, opts.threads);
+    eprintln!(
+        "pour benchmark: {} clumps, {} steps, {} threads (embedded engine)...",
+        opts.clumps, opts.steps, opts.threads
+    );
     let ours = run_pour(&opts).map_err(|e| miette!("embedded pour benchmark: {e}"))?;
     let theirs = match &liggghts {
         Some(bin) => {
             eprintln!("pour benchmark in LIGGGHTS ({})...", bin.display());
             let dir = tempfile::tempdir().into_diagnostic()?;
-            Some(run_pour_liggghts(&opts, bin, dir.path()).map_err(|e| miette!("LIGGGHTS pour benchmark: {e}"))?)
+            Some(
+                run_pour_liggghts(&opts, bin, dir.path())
+                    .map_err(|e| miette!("LIGGGHTS pour benchmark: {e}"))?,
+            )
         }
         None => None,
     };
@@ -602,7 +808,10 @@ pub fn bench_pour(threads: usize, steps: u64, clumps: usize, as_json: bool, comp
         println!("{}", serde_json::to_string_pretty(&v).into_diagnostic()?);
         return Ok(ExitCode::SUCCESS);
     }
-    println!("{:<14} {:>18} {:>10} {:>14} {:>10}", "engine", "sphere-steps/s", "wall s", "bed height mm", "packing");
+    println!(
+        "{:<14} {:>18} {:>10} {:>14} {:>10}",
+        "engine", "sphere-steps/s", "wall s", "bed height mm", "packing"
+    );
     for r in std::iter::once(&ours).chain(theirs.as_ref()) {
         println!(
             "{:<14} {:>18.3e} {:>10.2} {:>14.2} {:>10.4}",

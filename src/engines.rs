@@ -97,7 +97,10 @@ pub struct ImportEngine {
 impl ImportEngine {
     /// Read and check a results file.
     pub fn from_file(path: &Path) -> Result<Self, EngineError> {
-        let bytes = std::fs::read(path).map_err(|source| EngineError::Io { path: path.display().to_string(), source })?;
+        let bytes = std::fs::read(path).map_err(|source| EngineError::Io {
+            path: path.display().to_string(),
+            source,
+        })?;
         let mut engine = Self::from_bytes(&bytes, path)?;
         engine.delay = std::env::var("DEMFLOW_IMPORT_DELAY_MS")
             .ok()
@@ -111,8 +114,14 @@ impl ImportEngine {
             rig: "import".into(),
             message: format!("{}:{line}: {message}", path.display()),
         };
-        let mut reader = csv::ReaderBuilder::new().comment(Some(b'#')).trim(csv::Trim::All).from_reader(bytes);
-        let headers = reader.headers().map_err(|e| bad(1, format!("cannot read the header: {e}")))?.clone();
+        let mut reader = csv::ReaderBuilder::new()
+            .comment(Some(b'#'))
+            .trim(csv::Trim::All)
+            .from_reader(bytes);
+        let headers = reader
+            .headers()
+            .map_err(|e| bad(1, format!("cannot read the header: {e}")))?
+            .clone();
         let mut rig_col = None;
         let mut material_col = None;
         let mut columns = Vec::new();
@@ -129,7 +138,12 @@ impl ImportEngine {
             } else if RESPONSES.iter().any(|(r, _)| *r == h) {
                 columns.push((i, h.to_string(), false));
             } else {
-                return Err(bad(1, format!("unknown column `{h}`: expected `rig`, `material`, `settings.<path>`, canonical parameters or canonical responses")));
+                return Err(bad(
+                    1,
+                    format!(
+                        "unknown column `{h}`: expected `rig`, `material`, `settings.<path>`, canonical parameters or canonical responses"
+                    ),
+                ));
             }
         }
         let rig_col = rig_col.ok_or_else(|| bad(1, "no `rig` column".into()))?;
@@ -148,7 +162,12 @@ impl ImportEngine {
                 "" => None,
                 "dry" => Some(MaterialState::Dry),
                 "moist" => Some(MaterialState::Moist),
-                other => return Err(bad(line, format!("material `{other}`: expected dry or moist"))),
+                other => {
+                    return Err(bad(
+                        line,
+                        format!("material `{other}`: expected dry or moist"),
+                    ));
+                }
             };
             let mut design = BTreeMap::new();
             let mut responses = BTreeMap::new();
@@ -161,7 +180,9 @@ impl ImportEngine {
                     .parse()
                     .ok()
                     .filter(|v: &f64| v.is_finite())
-                    .ok_or_else(|| bad(line, format!("column `{name}`: `{text}` is not a number")))?;
+                    .ok_or_else(|| {
+                        bad(line, format!("column `{name}`: `{text}` is not a number"))
+                    })?;
                 if *is_param {
                     design.insert(name.clone(), v);
                 } else {
@@ -172,10 +193,22 @@ impl ImportEngine {
                 .iter()
                 .map(|(i, path)| (path.clone(), record.get(*i).unwrap_or("").to_string()))
                 .collect();
-            rows.push(Row { line, rig, material, design, responses, settings });
+            rows.push(Row {
+                line,
+                rig,
+                material,
+                design,
+                responses,
+                settings,
+            });
         }
         let version = format!("1+{}", &blake3::hash(bytes).to_hex()[..16]);
-        Ok(ImportEngine { path: path.to_path_buf(), rows, version, delay: None })
+        Ok(ImportEngine {
+            path: path.to_path_buf(),
+            rows,
+            version,
+            delay: None,
+        })
     }
 
     fn find(&self, request: &SimRequest) -> Result<&Row, EngineError> {
@@ -185,10 +218,17 @@ impl ImportEngine {
             .iter()
             .filter(|r| r.rig == request.rig)
             .filter(|r| r.material.is_none_or(|m| m == request.material_state))
-            .filter(|r| r.settings.iter().all(|(path, text)| setting_text(&request.settings, path) == *text))
+            .filter(|r| {
+                r.settings
+                    .iter()
+                    .all(|(path, text)| setting_text(&request.settings, path) == *text)
+            })
             .filter(|r| {
                 r.design.len() == request.design_point.len()
-                    && request.design_point.iter().all(|(k, v)| r.design.get(k).is_some_and(|x| close(*x, *v)))
+                    && request
+                        .design_point
+                        .iter()
+                        .all(|(k, v)| r.design.get(k).is_some_and(|x| close(*x, *v)))
             })
             .collect();
         let point = format_point(&request.design_point, request.material_state);
@@ -209,7 +249,10 @@ impl ImportEngine {
                     "{} has {} matching rows (lines {}); add a `material` column or remove duplicates",
                     self.path.display(),
                     many.len(),
-                    many.iter().map(|r| r.line.to_string()).collect::<Vec<_>>().join(", ")
+                    many.iter()
+                        .map(|r| r.line.to_string())
+                        .collect::<Vec<_>>()
+                        .join(", ")
                 ),
             }),
         }
@@ -241,7 +284,11 @@ impl Engine for ImportEngine {
         self.version.clone()
     }
 
-    fn validate_settings(&self, _rig: &str, _settings: &serde_json::Value) -> Result<(), EngineError> {
+    fn validate_settings(
+        &self,
+        _rig: &str,
+        _settings: &serde_json::Value,
+    ) -> Result<(), EngineError> {
         // Settings describe how the results were computed elsewhere; the
         // import engine cannot check them, but they stay part of every key.
         Ok(())
@@ -292,38 +339,113 @@ mod tests {
     #[test]
     fn matches_on_rig_design_and_material() {
         let e = ImportEngine::from_bytes(CSV.as_bytes(), Path::new("r.csv")).unwrap();
-        let run = |r: &SimRequest| e.run(r, None, Path::new("."), &NoProgress).map(|o| o.responses["repose_angle"]);
-        assert_eq!(run(&request("split_pipe", &[("mu_pp_s", 0.3), ("mu_pp_r", 0.9)], MaterialState::Dry)).unwrap(), 20.5);
+        let run = |r: &SimRequest| {
+            e.run(r, None, Path::new("."), &NoProgress)
+                .map(|o| o.responses["repose_angle"])
+        };
+        assert_eq!(
+            run(&request(
+                "split_pipe",
+                &[("mu_pp_s", 0.3), ("mu_pp_r", 0.9)],
+                MaterialState::Dry
+            ))
+            .unwrap(),
+            20.5
+        );
         // 1e-12 relative off still matches; 1e-6 does not.
-        assert_eq!(run(&request("split_pipe", &[("mu_pp_s", 0.3 * (1.0 + 1e-12)), ("mu_pp_r", 0.9)], MaterialState::Dry)).unwrap(), 20.5);
-        assert!(run(&request("split_pipe", &[("mu_pp_s", 0.3 * (1.0 + 1e-6)), ("mu_pp_r", 0.9)], MaterialState::Dry)).is_err());
-        assert_eq!(run(&request("split_pipe", &[("ed_c", 1e5)], MaterialState::Moist)).unwrap(), 24.0);
-        assert_eq!(run(&request("split_pipe", &[], MaterialState::Moist)).unwrap(), 25.0);
-        assert_eq!(run(&request("split_pipe", &[], MaterialState::Dry)).unwrap(), 21.0);
-        let err = run(&request("full_pipe", &[("mu_pp_s", 0.3)], MaterialState::Dry)).unwrap_err().to_string();
-        assert!(err.contains("full_pipe") && err.contains("mu_pp_s=0.3"), "{err}");
+        assert_eq!(
+            run(&request(
+                "split_pipe",
+                &[("mu_pp_s", 0.3 * (1.0 + 1e-12)), ("mu_pp_r", 0.9)],
+                MaterialState::Dry
+            ))
+            .unwrap(),
+            20.5
+        );
+        assert!(
+            run(&request(
+                "split_pipe",
+                &[("mu_pp_s", 0.3 * (1.0 + 1e-6)), ("mu_pp_r", 0.9)],
+                MaterialState::Dry
+            ))
+            .is_err()
+        );
+        assert_eq!(
+            run(&request(
+                "split_pipe",
+                &[("ed_c", 1e5)],
+                MaterialState::Moist
+            ))
+            .unwrap(),
+            24.0
+        );
+        assert_eq!(
+            run(&request("split_pipe", &[], MaterialState::Moist)).unwrap(),
+            25.0
+        );
+        assert_eq!(
+            run(&request("split_pipe", &[], MaterialState::Dry)).unwrap(),
+            21.0
+        );
+        let err = run(&request(
+            "full_pipe",
+            &[("mu_pp_s", 0.3)],
+            MaterialState::Dry,
+        ))
+        .unwrap_err()
+        .to_string();
+        assert!(
+            err.contains("full_pipe") && err.contains("mu_pp_s=0.3"),
+            "{err}"
+        );
     }
 
     #[test]
     fn settings_columns_tell_runs_apart() {
-        let csv = "rig,settings.container,bulk_density\nbulk_density,,1800\nbulk_density,large,1900\n";
+        let csv =
+            "rig,settings.container,bulk_density\nbulk_density,,1800\nbulk_density,large,1900\n";
         let e = ImportEngine::from_bytes(csv.as_bytes(), Path::new("r.csv")).unwrap();
         let mut req = request("bulk_density", &[], MaterialState::Dry);
         req.settings = serde_json::json!({"preset": "full"});
-        assert_eq!(e.run(&req, None, Path::new("."), &NoProgress).unwrap().responses["bulk_density"], 1800.0);
+        assert_eq!(
+            e.run(&req, None, Path::new("."), &NoProgress)
+                .unwrap()
+                .responses["bulk_density"],
+            1800.0
+        );
         req.settings = serde_json::json!({"preset": "full", "container": "large"});
-        assert_eq!(e.run(&req, None, Path::new("."), &NoProgress).unwrap().responses["bulk_density"], 1900.0);
+        assert_eq!(
+            e.run(&req, None, Path::new("."), &NoProgress)
+                .unwrap()
+                .responses["bulk_density"],
+            1900.0
+        );
     }
 
     #[test]
     fn ambiguous_and_malformed_rows_are_errors() {
         let csv = "rig,ed_c,repose_angle\nsplit_pipe,1,2\nsplit_pipe,1,3\n";
         let e = ImportEngine::from_bytes(csv.as_bytes(), Path::new("r.csv")).unwrap();
-        let err = e.run(&request("split_pipe", &[("ed_c", 1.0)], MaterialState::Moist), None, Path::new("."), &NoProgress).unwrap_err().to_string();
-        assert!(err.contains("2 matching rows") && err.contains("lines 2, 3"), "{err}");
-        let err = ImportEngine::from_bytes(b"rig,ed_c\nsplit_pipe,abc\n", Path::new("r.csv")).unwrap_err().to_string();
+        let err = e
+            .run(
+                &request("split_pipe", &[("ed_c", 1.0)], MaterialState::Moist),
+                None,
+                Path::new("."),
+                &NoProgress,
+            )
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("2 matching rows") && err.contains("lines 2, 3"),
+            "{err}"
+        );
+        let err = ImportEngine::from_bytes(b"rig,ed_c\nsplit_pipe,abc\n", Path::new("r.csv"))
+            .unwrap_err()
+            .to_string();
         assert!(err.contains("r.csv:2") && err.contains("`abc`"), "{err}");
-        let err = ImportEngine::from_bytes(b"rig,bogus\n", Path::new("r.csv")).unwrap_err().to_string();
+        let err = ImportEngine::from_bytes(b"rig,bogus\n", Path::new("r.csv"))
+            .unwrap_err()
+            .to_string();
         assert!(err.contains("unknown column `bogus`"), "{err}");
     }
 }

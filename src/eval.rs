@@ -30,11 +30,18 @@ pub struct DemflowEvaluator<'a> {
 impl<'a> DemflowEvaluator<'a> {
     /// An evaluator over an expanded campaign.
     pub fn new(campaign: &'a Campaign, engine: &'a dyn Engine, expanded: &'a Expanded) -> Self {
-        DemflowEvaluator { campaign, engine, info: &expanded.info }
+        DemflowEvaluator {
+            campaign,
+            engine,
+            info: &expanded.info,
+        }
     }
 }
 
-fn upstream_value<'u>(upstream: &'u BTreeMap<NodeId, &CachedOutput>, node: &str) -> Result<&'u Value, NodeError> {
+fn upstream_value<'u>(
+    upstream: &'u BTreeMap<NodeId, &CachedOutput>,
+    node: &str,
+) -> Result<&'u Value, NodeError> {
     upstream
         .get(node)
         .map(|o| &o.value)
@@ -42,70 +49,120 @@ fn upstream_value<'u>(upstream: &'u BTreeMap<NodeId, &CachedOutput>, node: &str)
 }
 
 /// The value a [`ParamRef`] points to.
-pub fn param_value(r: &ParamRef, name: &str, upstream: &BTreeMap<NodeId, &CachedOutput>) -> Result<f64, NodeError> {
+pub fn param_value(
+    r: &ParamRef,
+    name: &str,
+    upstream: &BTreeMap<NodeId, &CachedOutput>,
+) -> Result<f64, NodeError> {
     match r {
         ParamRef::Literal(v) => Ok(*v),
-        ParamRef::Lab { node, quantity } => lab_quantity(upstream_value(upstream, node)?, node, quantity).map(|(v, _)| v),
+        ParamRef::Lab { node, quantity } => {
+            lab_quantity(upstream_value(upstream, node)?, node, quantity).map(|(v, _)| v)
+        }
         ParamRef::Fit { node, name: p } => upstream_value(upstream, node)?
             .pointer(&format!("/parameters/{p}/value"))
             .and_then(Value::as_f64)
-            .ok_or_else(|| NodeError::new(format!("`{node}` did not produce a value for `{name}`"))),
+            .ok_or_else(|| {
+                NodeError::new(format!("`{node}` did not produce a value for `{name}`"))
+            }),
     }
 }
 
 /// `(value, combined uncertainty)` of a lab quantity.
 fn lab_quantity(out: &Value, node: &str, quantity: &str) -> Result<(f64, f64), NodeError> {
-    let q = out.pointer(&format!("/quantities/{quantity}")).ok_or_else(|| {
-        let known: Vec<String> = out
-            .get("quantities")
-            .and_then(Value::as_object)
-            .map(|m| m.keys().cloned().collect())
-            .unwrap_or_default();
-        NodeError::new(format!("lab test `{node}` has no quantity `{quantity}` (it has: {})", known.join(", ")))
-    })?;
-    let value = q.get("value").and_then(Value::as_f64).ok_or_else(|| NodeError::new(format!("`{node}`.{quantity} has no numeric value")))?;
+    let q = out
+        .pointer(&format!("/quantities/{quantity}"))
+        .ok_or_else(|| {
+            let known: Vec<String> = out
+                .get("quantities")
+                .and_then(Value::as_object)
+                .map(|m| m.keys().cloned().collect())
+                .unwrap_or_default();
+            NodeError::new(format!(
+                "lab test `{node}` has no quantity `{quantity}` (it has: {})",
+                known.join(", ")
+            ))
+        })?;
+    let value = q
+        .get("value")
+        .and_then(Value::as_f64)
+        .ok_or_else(|| NodeError::new(format!("`{node}`.{quantity} has no numeric value")))?;
     let u = q.get("uncertainty").and_then(Value::as_f64).unwrap_or(0.0);
     Ok((value, u))
 }
 
-fn target_value(t: &TargetRef, upstream: &BTreeMap<NodeId, &CachedOutput>) -> Result<(f64, f64), NodeError> {
+fn target_value(
+    t: &TargetRef,
+    upstream: &BTreeMap<NodeId, &CachedOutput>,
+) -> Result<(f64, f64), NodeError> {
     match t {
         TargetRef::Literal { value, uncertainty } => Ok((*value, *uncertainty)),
-        TargetRef::Lab { node, quantity, uncertainty } => {
+        TargetRef::Lab {
+            node,
+            quantity,
+            uncertainty,
+        } => {
             let (v, u) = lab_quantity(upstream_value(upstream, node)?, node, quantity)?;
             Ok((v, uncertainty.unwrap_or(u)))
         }
     }
 }
 
-fn response_of(upstream: &BTreeMap<NodeId, &CachedOutput>, node: &str, response: &str) -> Result<f64, NodeError> {
+fn response_of(
+    upstream: &BTreeMap<NodeId, &CachedOutput>,
+    node: &str,
+    response: &str,
+) -> Result<f64, NodeError> {
     let out = upstream_value(upstream, node)?;
-    out.pointer(&format!("/responses/{response}")).and_then(Value::as_f64).ok_or_else(|| {
-        let got: Vec<String> =
-            out.get("responses").and_then(Value::as_object).map(|m| m.keys().cloned().collect()).unwrap_or_default();
-        NodeError::new(format!("`{node}` did not report response `{response}` (it reported: {})", got.join(", ")))
-    })
+    out.pointer(&format!("/responses/{response}"))
+        .and_then(Value::as_f64)
+        .ok_or_else(|| {
+            let got: Vec<String> = out
+                .get("responses")
+                .and_then(Value::as_object)
+                .map(|m| m.keys().cloned().collect())
+                .unwrap_or_default();
+            NodeError::new(format!(
+                "`{node}` did not report response `{response}` (it reported: {})",
+                got.join(", ")
+            ))
+        })
 }
 
 struct Sink<'c, 'd>(&'c EvalContext<'d>);
 
 impl ProgressSink for Sink<'_, '_> {
     fn report(&self, p: Progress) {
-        let fraction = if p.target > 0.0 { Some((p.simulated / p.target).clamp(0.0, 1.0)) } else { None };
-        self.0.report(fraction, format!("{} t={:.3}s", p.phase, p.simulated));
+        let fraction = if p.target > 0.0 {
+            Some((p.simulated / p.target).clamp(0.0, 1.0))
+        } else {
+            None
+        };
+        self.0
+            .report(fraction, format!("{} t={:.3}s", p.phase, p.simulated));
     }
 }
 
 fn params_of(resolved: &BTreeMap<String, Value>) -> BTreeMap<String, f64> {
     resolved
         .iter()
-        .filter_map(|(k, v)| k.strip_prefix("param:").and_then(|p| v.as_f64().map(|v| (p.to_string(), v))))
+        .filter_map(|(k, v)| {
+            k.strip_prefix("param:")
+                .and_then(|p| v.as_f64().map(|v| (p.to_string(), v)))
+        })
         .collect()
 }
 
 impl Evaluator for DemflowEvaluator<'_> {
-    fn resolve(&self, node: &NodeSpec, upstream: &BTreeMap<NodeId, &CachedOutput>) -> Result<BTreeMap<String, Value>, NodeError> {
-        let info = self.info.get(&node.id).ok_or_else(|| NodeError::new(format!("internal: unknown node `{}`", node.id)))?;
+    fn resolve(
+        &self,
+        node: &NodeSpec,
+        upstream: &BTreeMap<NodeId, &CachedOutput>,
+    ) -> Result<BTreeMap<String, Value>, NodeError> {
+        let info = self
+            .info
+            .get(&node.id)
+            .ok_or_else(|| NodeError::new(format!("internal: unknown node `{}`", node.id)))?;
         let mut out = BTreeMap::new();
         match info {
             NodeInfo::Lab { .. } => {}
@@ -119,21 +176,35 @@ impl Evaluator for DemflowEvaluator<'_> {
                     out.insert(format!("param:{p}"), json!(param_value(r, p, upstream)?));
                 }
                 if let Some(f) = fill {
-                    let o = upstream.get(f).ok_or_else(|| NodeError::new(format!("internal: fill `{f}` missing")))?;
+                    let o = upstream
+                        .get(f)
+                        .ok_or_else(|| NodeError::new(format!("internal: fill `{f}` missing")))?;
                     out.insert(format!("upstream:{f}"), json!(o.output_hash));
                 }
             }
-            NodeInfo::Fit { runs, targets, stage } => {
+            NodeInfo::Fit {
+                runs,
+                targets,
+                stage,
+            } => {
                 let s = &self.campaign.stages[*stage];
                 for (i, (rs, t)) in runs.iter().zip(targets).enumerate() {
                     let resp = &s.responses[i];
                     let mut data = Vec::new();
                     for FitRun { node, x } in rs {
-                        data.push(json!({ "x": x, "y": response_of(upstream, node, &resp.response)? }));
+                        data.push(
+                            json!({ "x": x, "y": response_of(upstream, node, &resp.response)? }),
+                        );
                     }
                     let (tv, tu) = target_value(t, upstream)?;
-                    out.insert(format!("data:{}/{}", resp.rig, resp.response), Value::Array(data));
-                    out.insert(format!("target:{}/{}", resp.rig, resp.response), json!({ "value": tv, "uncertainty": tu }));
+                    out.insert(
+                        format!("data:{}/{}", resp.rig, resp.response),
+                        Value::Array(data),
+                    );
+                    out.insert(
+                        format!("target:{}/{}", resp.rig, resp.response),
+                        json!({ "value": tv, "uncertainty": tu }),
+                    );
                 }
             }
             NodeInfo::Summary { entries, .. } => {
@@ -154,7 +225,9 @@ impl Evaluator for DemflowEvaluator<'_> {
             }
             NodeInfo::Params { .. } => {
                 for d in &node.deps {
-                    let o = upstream.get(d).ok_or_else(|| NodeError::new(format!("internal: `{d}` missing")))?;
+                    let o = upstream
+                        .get(d)
+                        .ok_or_else(|| NodeError::new(format!("internal: `{d}` missing")))?;
                     out.insert(format!("upstream:{d}"), json!(o.output_hash));
                 }
             }
@@ -169,14 +242,25 @@ impl Evaluator for DemflowEvaluator<'_> {
         upstream: &BTreeMap<NodeId, &CachedOutput>,
         ctx: &EvalContext,
     ) -> Result<Output, NodeError> {
-        let info = self.info.get(&node.id).ok_or_else(|| NodeError::new(format!("internal: unknown node `{}`", node.id)))?;
+        let info = self
+            .info
+            .get(&node.id)
+            .ok_or_else(|| NodeError::new(format!("internal: unknown node `{}`", node.id)))?;
         match info {
             NodeInfo::Lab { test } => {
                 let entry = &self.campaign.lab[test];
-                let result = demflow_lab::process(&entry.test, &self.campaign.dir).map_err(|e| NodeError::new(e.to_string()))?;
-                Ok(Output::value(serde_json::to_value(result).map_err(|e| NodeError::new(e.to_string()))?))
+                let result = demflow_lab::process(&entry.test, &self.campaign.dir)
+                    .map_err(|e| NodeError::new(e.to_string()))?;
+                Ok(Output::value(
+                    serde_json::to_value(result).map_err(|e| NodeError::new(e.to_string()))?,
+                ))
             }
-            NodeInfo::Fill { fill, material, seed, .. } => {
+            NodeInfo::Fill {
+                fill,
+                material,
+                seed,
+                ..
+            } => {
                 let request = FillRequest {
                     fill: fill.clone(),
                     params: params_of(resolved),
@@ -184,11 +268,25 @@ impl Evaluator for DemflowEvaluator<'_> {
                     particle: self.campaign.particle.clone(),
                     seed: *seed,
                 };
-                self.engine.run_fill(&request, ctx.work_dir, &Sink(ctx)).map_err(|e| NodeError::new(e.to_string()))?;
-                let files = list_files(ctx.work_dir).map_err(|e| NodeError::new(format!("listing fill files: {e}")))?;
-                Ok(Output { value: json!({ "fill": fill.name }), files })
+                self.engine
+                    .run_fill(&request, ctx.work_dir, &Sink(ctx))
+                    .map_err(|e| NodeError::new(e.to_string()))?;
+                let files = list_files(ctx.work_dir)
+                    .map_err(|e| NodeError::new(format!("listing fill files: {e}")))?;
+                Ok(Output {
+                    value: json!({ "fill": fill.name }),
+                    files,
+                })
             }
-            NodeInfo::Sim { rig, settings, material, seed, design_point, fill, .. } => {
+            NodeInfo::Sim {
+                rig,
+                settings,
+                material,
+                seed,
+                design_point,
+                fill,
+                ..
+            } => {
                 let mut params = params_of(resolved);
                 // Dry runs keep the framework's cohesion-free values (0) so
                 // an engine can read them; they are not part of the key
@@ -206,14 +304,20 @@ impl Evaluator for DemflowEvaluator<'_> {
                     seed: *seed,
                     design_point: design_point.clone(),
                 };
-                let fill_dir = fill.as_ref().and_then(|f| upstream.get(f)).map(|o| o.dir.as_path());
-                let out: SimOutput =
-                    self.engine.run(&request, fill_dir, ctx.work_dir, &Sink(ctx)).map_err(|e| NodeError::new(e.to_string()))?;
+                let fill_dir = fill
+                    .as_ref()
+                    .and_then(|f| upstream.get(f))
+                    .map(|o| o.dir.as_path());
+                let out: SimOutput = self
+                    .engine
+                    .run(&request, fill_dir, ctx.work_dir, &Sink(ctx))
+                    .map_err(|e| NodeError::new(e.to_string()))?;
                 let mut files: Vec<String> = out.files.clone();
                 files.extend(out.series.values().cloned());
                 files.sort();
                 files.dedup();
-                let value = serde_json::to_value(&out).map_err(|e| NodeError::new(e.to_string()))?;
+                let value =
+                    serde_json::to_value(&out).map_err(|e| NodeError::new(e.to_string()))?;
                 Ok(Output { value, files })
             }
             NodeInfo::Fit { stage, .. } => {
@@ -256,7 +360,9 @@ impl Evaluator for DemflowEvaluator<'_> {
                         (Source::Provisional(_), _) => entry["source"] = json!("provisional"),
                         (Source::Lab { test, quantity }, ParamRef::Lab { node, .. }) => {
                             entry["source"] = json!(format!("lab test {test} ({quantity})"));
-                            if let Ok((_, u)) = lab_quantity(upstream_value(upstream, node)?, node, quantity) {
+                            if let Ok((_, u)) =
+                                lab_quantity(upstream_value(upstream, node)?, node, quantity)
+                            {
                                 entry["uncertainty"] = json!(u);
                             }
                         }
@@ -264,7 +370,15 @@ impl Evaluator for DemflowEvaluator<'_> {
                             entry["source"] = json!(format!("stage {stage}"));
                             let fit = upstream_value(upstream, node)?;
                             if let Some(p) = fit.pointer(&format!("/parameters/{name}")) {
-                                for k in ["uncertainty", "lo95", "hi95", "r2", "r2_first_order", "r2_second_order", "order_used"] {
+                                for k in [
+                                    "uncertainty",
+                                    "lo95",
+                                    "hi95",
+                                    "r2",
+                                    "r2_first_order",
+                                    "r2_second_order",
+                                    "order_used",
+                                ] {
                                     if let Some(v) = p.get(k) {
                                         entry[k] = v.clone();
                                     }
@@ -278,7 +392,9 @@ impl Evaluator for DemflowEvaluator<'_> {
                     }
                     out.insert(name.clone(), entry);
                 }
-                Ok(Output::value(json!({ "campaign": self.campaign.name, "parameters": out })))
+                Ok(Output::value(
+                    json!({ "campaign": self.campaign.name, "parameters": out }),
+                ))
             }
         }
     }
@@ -293,7 +409,12 @@ fn list_files(dir: &Path) -> std::io::Result<Vec<String>> {
             if e.file_type()?.is_dir() {
                 walk(base, &p, out)?;
             } else {
-                out.push(p.strip_prefix(base).expect("inside").to_string_lossy().replace('\\', "/"));
+                out.push(
+                    p.strip_prefix(base)
+                        .expect("inside")
+                        .to_string_lossy()
+                        .replace('\\', "/"),
+                );
             }
         }
         Ok(())

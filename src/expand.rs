@@ -235,12 +235,27 @@ struct Expander<'a> {
     info: BTreeMap<NodeId, NodeInfo>,
     warnings: Vec<String>,
     /// Dedup of fill nodes within a group: (group, fill name, settings, material, seed, sources) → id.
-    fills: Vec<(String, String, serde_json::Value, MaterialState, u64, BTreeMap<String, ParamRef>, NodeId)>,
+    fills: Vec<(
+        String,
+        String,
+        serde_json::Value,
+        MaterialState,
+        u64,
+        BTreeMap<String, ParamRef>,
+        NodeId,
+    )>,
 }
 
 /// Expand a validated campaign with the chosen engine.
 pub fn expand(c: &Campaign, engine: &dyn Engine) -> Result<Expanded, CampaignError> {
-    let mut x = Expander { c, engine, nodes: Vec::new(), info: BTreeMap::new(), warnings: Vec::new(), fills: Vec::new() };
+    let mut x = Expander {
+        c,
+        engine,
+        nodes: Vec::new(),
+        info: BTreeMap::new(),
+        warnings: Vec::new(),
+        fills: Vec::new(),
+    };
     x.check_stage_order()?;
     x.lab_nodes()?;
     let mut counts = Vec::new();
@@ -261,14 +276,22 @@ pub fn expand(c: &Campaign, engine: &dyn Engine) -> Result<Expanded, CampaignErr
     }
     x.checks()?;
     x.params_node();
-    Ok(Expanded { nodes: x.nodes, info: x.info, stages: counts, warnings: x.warnings })
+    Ok(Expanded {
+        nodes: x.nodes,
+        info: x.info,
+        stages: counts,
+        warnings: x.warnings,
+    })
 }
 
 impl<'a> Expander<'a> {
     fn engine_inputs(&self, inputs: &mut BTreeMap<String, serde_json::Value>) {
         inputs.insert("engine".into(), self.engine.name().into());
         inputs.insert("engine_version".into(), self.engine.version().into());
-        inputs.insert("particle".into(), serde_json::to_value(&self.c.particle).expect("particle serialises"));
+        inputs.insert(
+            "particle".into(),
+            serde_json::to_value(&self.c.particle).expect("particle serialises"),
+        );
     }
 
     /// Parameters a stage's rigs use that are calibrated by other stages
@@ -286,7 +309,10 @@ impl<'a> Expander<'a> {
                         && let Source::Stage { stage, provisional } = &param.source
                     {
                         let t = c.stage(stage).expect("validated").index;
-                        if t > s.index && provisional.is_none() && !edges.iter().any(|e| e.0 == s.index && e.1 == t) {
+                        if t > s.index
+                            && provisional.is_none()
+                            && !edges.iter().any(|e| e.0 == s.index && e.1 == t)
+                        {
                             edges.push((s.index, t, p.clone()));
                         }
                         if t < s.index && !edges.iter().any(|e| e.0 == s.index && e.1 == t) {
@@ -297,7 +323,12 @@ impl<'a> Expander<'a> {
             }
         }
         // A cycle among stage dependencies: name it.
-        fn dfs(n: usize, edges: &[(usize, usize, String)], stack: &mut Vec<(usize, String)>, done: &mut BTreeSet<usize>) -> Option<Vec<(usize, String)>> {
+        fn dfs(
+            n: usize,
+            edges: &[(usize, usize, String)],
+            stack: &mut Vec<(usize, String)>,
+            done: &mut BTreeSet<usize>,
+        ) -> Option<Vec<(usize, String)>> {
             if let Some(pos) = stack.iter().position(|(s, _)| *s == n) {
                 return Some(stack[pos..].to_vec());
             }
@@ -323,7 +354,13 @@ impl<'a> Expander<'a> {
                     text.push_str(&format!("stage {} (uses {p}) -> ", c.stages[*stage].name));
                 }
                 text.push_str(&format!("stage {}", c.stages[cycle[0].0].name));
-                return Err(invalid(c, "stages", format!("cycle: {text}; give one of these parameters a `provisional` value or reorder the stages")));
+                return Err(invalid(
+                    c,
+                    "stages",
+                    format!(
+                        "cycle: {text}; give one of these parameters a `provisional` value or reorder the stages"
+                    ),
+                ));
             }
         }
         for (s, t, p) in &edges {
@@ -346,7 +383,10 @@ impl<'a> Expander<'a> {
             let mut inputs = BTreeMap::new();
             // The test definition (kind, selectors, overrides); file
             // contents enter through the `file:` components below.
-            inputs.insert("test".into(), serde_json::to_value(&entry.test).expect("lab test serialises"));
+            inputs.insert(
+                "test".into(),
+                serde_json::to_value(&entry.test).expect("lab test serialises"),
+            );
             for f in entry.test.files() {
                 let path = self.c.resolve_path(f);
                 let hash = demflow_core::key::file_hash(&path).map_err(|e| {
@@ -366,7 +406,16 @@ impl<'a> Expander<'a> {
                 cost: Cost::Cheap,
                 deps: vec![],
                 inputs,
-                label: format!("{} ({})", entry.test.kind(), entry.test.files().first().map(|p| display_rel(p)).unwrap_or_default()),
+                label: format!(
+                    "{} ({})",
+                    entry.test.kind(),
+                    entry
+                        .test
+                        .files()
+                        .first()
+                        .map(|p| display_rel(p))
+                        .unwrap_or_default()
+                ),
             });
             self.info.insert(id, NodeInfo::Lab { test: name.clone() });
         }
@@ -380,12 +429,18 @@ impl<'a> Expander<'a> {
             return Err(invalid(
                 c,
                 "parameters",
-                format!("{who} uses parameter `{p}` (engine `{}`), which the campaign does not declare; add it under `parameters`", self.engine.name()),
+                format!(
+                    "{who} uses parameter `{p}` (engine `{}`), which the campaign does not declare; add it under `parameters`",
+                    self.engine.name()
+                ),
             ));
         };
         Ok(match &param.source {
             Source::Literature(v) | Source::Provisional(v) => ParamRef::Literal(*v),
-            Source::Lab { test, quantity } => ParamRef::Lab { node: format!("lab/{test}"), quantity: quantity.clone() },
+            Source::Lab { test, quantity } => ParamRef::Lab {
+                node: format!("lab/{test}"),
+                quantity: quantity.clone(),
+            },
             Source::Stage { stage, provisional } => {
                 let t = c.stage(stage).expect("validated").index;
                 let calibrated = match ctx {
@@ -393,11 +448,20 @@ impl<'a> Expander<'a> {
                     Context::Stage(i) => t < i,
                 };
                 if calibrated {
-                    ParamRef::Fit { node: format!("fit/{stage}"), name: p.to_string() }
+                    ParamRef::Fit {
+                        node: format!("fit/{stage}"),
+                        name: p.to_string(),
+                    }
                 } else if let Some(v) = provisional {
                     ParamRef::Literal(*v)
                 } else {
-                    return Err(invalid(c, format!("parameters.{p}"), format!("{who} needs `{p}` before stage `{stage}` calibrates it; give it a provisional value")));
+                    return Err(invalid(
+                        c,
+                        format!("parameters.{p}"),
+                        format!(
+                            "{who} needs `{p}` before stage `{stage}` calibrates it; give it a provisional value"
+                        ),
+                    ));
                 }
             }
         })
@@ -451,7 +515,12 @@ impl<'a> Expander<'a> {
             params.insert(p.clone(), r);
         }
         if let Some(found) = self.fills.iter().find(|f| {
-            f.0 == group && f.1 == fill.name && f.2 == fill.settings && f.3 == material && f.4 == seed && f.5 == params
+            f.0 == group
+                && f.1 == fill.name
+                && f.2 == fill.settings
+                && f.3 == material
+                && f.4 == seed
+                && f.5 == params
         }) {
             return Ok(Some(found.6.clone()));
         }
@@ -472,7 +541,10 @@ impl<'a> Expander<'a> {
         let mut inputs = BTreeMap::new();
         inputs.insert("fill".into(), fill.name.clone().into());
         inputs.insert("settings".into(), fill.settings.clone());
-        inputs.insert("material".into(), serde_json::to_value(material).expect("serialises"));
+        inputs.insert(
+            "material".into(),
+            serde_json::to_value(material).expect("serialises"),
+        );
         inputs.insert("seed".into(), seed.into());
         self.engine_inputs(&mut inputs);
         let deps: Vec<NodeId> = dedup(params.values().filter_map(|r| r.dep().cloned()));
@@ -485,8 +557,24 @@ impl<'a> Expander<'a> {
             inputs,
             label: format!("{} fill for {rig}", fill.name),
         });
-        self.fills.push((group.into(), fill.name.clone(), fill.settings.clone(), material, seed, params.clone(), id.clone()));
-        self.info.insert(id.clone(), NodeInfo::Fill { fill, params, material, seed });
+        self.fills.push((
+            group.into(),
+            fill.name.clone(),
+            fill.settings.clone(),
+            material,
+            seed,
+            params.clone(),
+            id.clone(),
+        ));
+        self.info.insert(
+            id.clone(),
+            NodeInfo::Fill {
+                fill,
+                params,
+                material,
+                seed,
+            },
+        );
         Ok(Some(id))
     }
 
@@ -510,44 +598,96 @@ impl<'a> Expander<'a> {
         self.engine
             .validate_settings(rig, settings)
             .map_err(|e| invalid(self.c, format!("rigs.{rig}"), format!("{e}")))?;
-        let params = self.sim_params(rig, material, ctx, overrides, &format!("rig `{rig}` ({id})"))?;
-        let fill = self.fill_node(group, stage, rig, settings, material, seed, ctx, overrides, point_label)?;
+        let params = self.sim_params(
+            rig,
+            material,
+            ctx,
+            overrides,
+            &format!("rig `{rig}` ({id})"),
+        )?;
+        let fill = self.fill_node(
+            group,
+            stage,
+            rig,
+            settings,
+            material,
+            seed,
+            ctx,
+            overrides,
+            point_label,
+        )?;
         let mut inputs = BTreeMap::new();
         inputs.insert("rig".into(), rig.into());
         inputs.insert("settings".into(), settings.clone());
-        inputs.insert("material".into(), serde_json::to_value(material).expect("serialises"));
+        inputs.insert(
+            "material".into(),
+            serde_json::to_value(material).expect("serialises"),
+        );
         inputs.insert("seed".into(), seed.into());
-        inputs.insert("design_variables".into(), serde_json::to_value(design_point.keys().collect::<Vec<_>>()).expect("serialises"));
+        inputs.insert(
+            "design_variables".into(),
+            serde_json::to_value(design_point.keys().collect::<Vec<_>>()).expect("serialises"),
+        );
         self.engine_inputs(&mut inputs);
         let mut deps: Vec<NodeId> = dedup(params.values().filter_map(|r| r.dep().cloned()));
         if let Some(f) = &fill {
             deps.push(f.clone());
         }
-        self.nodes.push(NodeSpec { id: id.clone(), kind: "sim".into(), stage: stage.map(str::to_string), cost: Cost::Expensive, deps, inputs, label });
+        self.nodes.push(NodeSpec {
+            id: id.clone(),
+            kind: "sim".into(),
+            stage: stage.map(str::to_string),
+            cost: Cost::Expensive,
+            deps,
+            inputs,
+            label,
+        });
         self.info.insert(
             id,
-            NodeInfo::Sim { rig: rig.into(), settings: settings.clone(), material, seed, design_point, params, fill, responses },
+            NodeInfo::Sim {
+                rig: rig.into(),
+                settings: settings.clone(),
+                material,
+                seed,
+                design_point,
+                params,
+                fill,
+                responses,
+            },
         );
         Ok(())
     }
 
     fn target_ref(&self, t: &crate::campaign::Target) -> TargetRef {
         match &t.source {
-            TargetSource::Value(v) => TargetRef::Literal { value: *v, uncertainty: t.uncertainty.unwrap_or(0.0) },
-            TargetSource::Lab { test, quantity } => {
-                TargetRef::Lab { node: format!("lab/{test}"), quantity: quantity.clone(), uncertainty: t.uncertainty }
-            }
+            TargetSource::Value(v) => TargetRef::Literal {
+                value: *v,
+                uncertainty: t.uncertainty.unwrap_or(0.0),
+            },
+            TargetSource::Lab { test, quantity } => TargetRef::Lab {
+                node: format!("lab/{test}"),
+                quantity: quantity.clone(),
+                uncertainty: t.uncertainty,
+            },
         }
     }
 
     fn stage(&mut self, s: &Stage) -> Result<(), CampaignError> {
         let ctx = Context::Stage(s.index);
-        let rigs: Vec<(String, serde_json::Value)> = s.rigs().into_iter().map(|(r, v)| (r.to_string(), v.clone())).collect();
+        let rigs: Vec<(String, serde_json::Value)> = s
+            .rigs()
+            .into_iter()
+            .map(|(r, v)| (r.to_string(), v.clone()))
+            .collect();
         // runs per distinct rig
         let mut rig_runs: Vec<Vec<FitRun>> = vec![Vec::new(); rigs.len()];
         for (ri, (rig, settings)) in rigs.iter().enumerate() {
             let multi_settings = rigs.iter().filter(|(r, _)| r == rig).count() > 1;
-            let rig_seg = if multi_settings { format!("{rig}.{}", ri + 1) } else { rig.clone() };
+            let rig_seg = if multi_settings {
+                format!("{rig}.{}", ri + 1)
+            } else {
+                rig.clone()
+            };
             let responses: Vec<String> = s
                 .responses
                 .iter()
@@ -555,7 +695,12 @@ impl<'a> Expander<'a> {
                 .map(|r| r.response.clone())
                 .collect();
             for (pi, point) in s.points.iter().enumerate() {
-                let design: BTreeMap<String, f64> = s.calibrates.iter().cloned().zip(point.iter().copied()).collect();
+                let design: BTreeMap<String, f64> = s
+                    .calibrates
+                    .iter()
+                    .cloned()
+                    .zip(point.iter().copied())
+                    .collect();
                 for r in 0..s.replicates {
                     let mut id = format!("sim/{}/{rig_seg}/p{}", s.name, pi + 1);
                     if s.replicates > 1 {
@@ -563,7 +708,11 @@ impl<'a> Expander<'a> {
                     }
                     let label = format!(
                         "{rig} at {}",
-                        design.iter().map(|(k, v)| format!("{k}={}", fmt_value(*v))).collect::<Vec<_>>().join(", ")
+                        design
+                            .iter()
+                            .map(|(k, v)| format!("{k}={}", fmt_value(*v)))
+                            .collect::<Vec<_>>()
+                            .join(", ")
                     );
                     self.sim_node(
                         id.clone(),
@@ -580,7 +729,10 @@ impl<'a> Expander<'a> {
                         label,
                         Some(format!("p{}", pi + 1)),
                     )?;
-                    rig_runs[ri].push(FitRun { node: id, x: point.clone() });
+                    rig_runs[ri].push(FitRun {
+                        node: id,
+                        x: point.clone(),
+                    });
                 }
             }
         }
@@ -588,7 +740,10 @@ impl<'a> Expander<'a> {
         let mut targets = Vec::new();
         let mut deps = Vec::new();
         for resp in &s.responses {
-            let ri = rigs.iter().position(|(r, set)| *r == resp.rig && *set == resp.settings).expect("listed");
+            let ri = rigs
+                .iter()
+                .position(|(r, set)| *r == resp.rig && *set == resp.settings)
+                .expect("listed");
             runs.push(rig_runs[ri].clone());
             let t = self.target_ref(&resp.target);
             if let TargetRef::Lab { node, .. } = &t {
@@ -601,7 +756,10 @@ impl<'a> Expander<'a> {
         }
         let (lo, hi) = bounds(&s.points);
         let mut inputs = BTreeMap::new();
-        inputs.insert("calibrates".into(), serde_json::to_value(&s.calibrates).expect("serialises"));
+        inputs.insert(
+            "calibrates".into(),
+            serde_json::to_value(&s.calibrates).expect("serialises"),
+        );
         inputs.insert(
             "fit".into(),
             match s.fit {
@@ -609,8 +767,20 @@ impl<'a> Expander<'a> {
                 FitModel::Surface => serde_json::json!({ "surface_order": 2 }),
             },
         );
-        inputs.insert("design_range".into(), serde_json::json!({ "lo": lo, "hi": hi }));
-        inputs.insert("responses".into(), serde_json::to_value(s.responses.iter().map(|r| format!("{}/{}", r.rig, r.response)).collect::<Vec<_>>()).expect("serialises"));
+        inputs.insert(
+            "design_range".into(),
+            serde_json::json!({ "lo": lo, "hi": hi }),
+        );
+        inputs.insert(
+            "responses".into(),
+            serde_json::to_value(
+                s.responses
+                    .iter()
+                    .map(|r| format!("{}/{}", r.rig, r.response))
+                    .collect::<Vec<_>>(),
+            )
+            .expect("serialises"),
+        );
         // Seed of the uncertainty Monte Carlo.
         inputs.insert("mc_seed".into(), self.c.seed.into());
         inputs.insert("fit_version".into(), crate::eval::FIT_NODE_VERSION.into());
@@ -622,15 +792,33 @@ impl<'a> Expander<'a> {
             cost: Cost::Cheap,
             deps: dedup(deps.into_iter()),
             inputs,
-            label: format!("fit {} → {}", s.responses.iter().map(|r| r.response.as_str()).collect::<Vec<_>>().join(", "), s.calibrates.join(", ")),
+            label: format!(
+                "fit {} → {}",
+                s.responses
+                    .iter()
+                    .map(|r| r.response.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", "),
+                s.calibrates.join(", ")
+            ),
         });
-        self.info.insert(id, NodeInfo::Fit { stage: s.index, runs, targets });
+        self.info.insert(
+            id,
+            NodeInfo::Fit {
+                stage: s.index,
+                runs,
+                targets,
+            },
+        );
         Ok(())
     }
 
     fn checks(&mut self) -> Result<(), CampaignError> {
         let c = self.c;
-        for (section, prefix, list) in [("verification", "verify", &c.verification), ("validation", "valid", &c.validation)] {
+        for (section, prefix, list) in [
+            ("verification", "verify", &c.verification),
+            ("validation", "valid", &c.validation),
+        ] {
             if list.is_empty() {
                 continue;
             }
@@ -743,7 +931,13 @@ impl<'a> Expander<'a> {
         inputs.insert("section".into(), section.into());
         inputs.insert(
             "rows".into(),
-            serde_json::to_value(entries.iter().map(|e| format!("{}/{}/{}", e.group, e.name, e.response)).collect::<Vec<_>>()).expect("serialises"),
+            serde_json::to_value(
+                entries
+                    .iter()
+                    .map(|e| format!("{}/{}/{}", e.group, e.name, e.response))
+                    .collect::<Vec<_>>(),
+            )
+            .expect("serialises"),
         );
         self.nodes.push(NodeSpec {
             id: id.clone(),
@@ -754,7 +948,13 @@ impl<'a> Expander<'a> {
             inputs,
             label: format!("{section} summary"),
         });
-        self.info.insert(id, NodeInfo::Summary { section: section.into(), entries });
+        self.info.insert(
+            id,
+            NodeInfo::Summary {
+                section: section.into(),
+                entries,
+            },
+        );
     }
 
     fn params_node(&mut self) {
@@ -762,14 +962,23 @@ impl<'a> Expander<'a> {
         for p in self.c.parameters.values() {
             let r = match &p.source {
                 Source::Literature(v) | Source::Provisional(v) => ParamRef::Literal(*v),
-                Source::Lab { test, quantity } => ParamRef::Lab { node: format!("lab/{test}"), quantity: quantity.clone() },
-                Source::Stage { stage, .. } => ParamRef::Fit { node: format!("fit/{stage}"), name: p.name.clone() },
+                Source::Lab { test, quantity } => ParamRef::Lab {
+                    node: format!("lab/{test}"),
+                    quantity: quantity.clone(),
+                },
+                Source::Stage { stage, .. } => ParamRef::Fit {
+                    node: format!("fit/{stage}"),
+                    name: p.name.clone(),
+                },
             };
             params.insert(p.name.clone(), r);
         }
         let deps = dedup(params.values().filter_map(|r| r.dep().cloned()));
         let mut inputs = BTreeMap::new();
-        inputs.insert("parameters".into(), serde_json::to_value(params.keys().collect::<Vec<_>>()).expect("serialises"));
+        inputs.insert(
+            "parameters".into(),
+            serde_json::to_value(params.keys().collect::<Vec<_>>()).expect("serialises"),
+        );
         self.nodes.push(NodeSpec {
             id: "params".into(),
             kind: "params".into(),
@@ -779,15 +988,25 @@ impl<'a> Expander<'a> {
             inputs,
             label: "calibrated parameter set".into(),
         });
-        self.info.insert("params".into(), NodeInfo::Params { params });
+        self.info
+            .insert("params".into(), NodeInfo::Params { params });
     }
 }
 
 /// Per-variable min and max of a design.
 pub fn bounds(points: &[Vec<f64>]) -> (Vec<f64>, Vec<f64>) {
     let dims = points.first().map(|p| p.len()).unwrap_or(0);
-    let lo = (0..dims).map(|d| points.iter().map(|p| p[d]).fold(f64::INFINITY, f64::min)).collect();
-    let hi = (0..dims).map(|d| points.iter().map(|p| p[d]).fold(f64::NEG_INFINITY, f64::max)).collect();
+    let lo = (0..dims)
+        .map(|d| points.iter().map(|p| p[d]).fold(f64::INFINITY, f64::min))
+        .collect();
+    let hi = (0..dims)
+        .map(|d| {
+            points
+                .iter()
+                .map(|p| p[d])
+                .fold(f64::NEG_INFINITY, f64::max)
+        })
+        .collect();
     (lo, hi)
 }
 
@@ -804,7 +1023,11 @@ pub fn display_rel(p: &std::path::Path) -> String {
 /// Node ids selected by a `run`/`plan` target: a stage name (its fit node),
 /// `verification`/`sensitivity`/`validation` (their summary), `lab` (every
 /// lab node), `params`, or a node id.
-pub fn select_targets(c: &Campaign, nodes: &[NodeSpec], targets: &[String]) -> Result<Vec<NodeId>, String> {
+pub fn select_targets(
+    c: &Campaign,
+    nodes: &[NodeSpec],
+    targets: &[String],
+) -> Result<Vec<NodeId>, String> {
     if targets.is_empty() {
         return Ok(nodes.iter().map(|n| n.id.clone()).collect());
     }
@@ -819,7 +1042,12 @@ pub fn select_targets(c: &Campaign, nodes: &[NodeSpec], targets: &[String]) -> R
             }
             out.push(id);
         } else if t == "lab" {
-            out.extend(nodes.iter().filter(|n| n.kind == "lab").map(|n| n.id.clone()));
+            out.extend(
+                nodes
+                    .iter()
+                    .filter(|n| n.kind == "lab")
+                    .map(|n| n.id.clone()),
+            );
         } else if nodes.iter().any(|n| &n.id == t) {
             out.push(t.clone());
         } else {
@@ -831,4 +1059,149 @@ pub fn select_targets(c: &Campaign, nodes: &[NodeSpec], targets: &[String]) -> R
         }
     }
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use demflow_engine_api::{EngineError, ProgressSink, SimOutput, SimRequest};
+    use std::path::{Path, PathBuf};
+
+    /// An engine whose pipe rigs start from a fill that depends on density
+    /// and restitution only, and whose bulk density rig ignores wall
+    /// friction (so we can see keys follow `parameters_used`).
+    struct FillEngine;
+
+    impl Engine for FillEngine {
+        fn name(&self) -> &str {
+            "fill-test"
+        }
+        fn version(&self) -> String {
+            "1".into()
+        }
+        fn validate_settings(&self, _: &str, _: &serde_json::Value) -> Result<(), EngineError> {
+            Ok(())
+        }
+        fn parameters_used(&self, rig: &str, state: MaterialState) -> Vec<String> {
+            let all = demflow_engine_api::PARAMETERS
+                .iter()
+                .filter(|p| state == MaterialState::Moist || !matches!(**p, "ed_a" | "ed_c"))
+                .map(|p| p.to_string());
+            if rig == "bulk_density" { all.filter(|p| p != "mu_pw_s").collect() } else { all.collect() }
+        }
+        fn fill_for(&self, rig: &str, settings: &serde_json::Value, _: MaterialState) -> Option<FillSpec> {
+            matches!(rig, "full_pipe" | "split_pipe").then(|| FillSpec {
+                name: "pipe_fill".into(),
+                settings: settings.clone(),
+                parameters_used: vec!["rho_p".into(), "e_pp".into()],
+            })
+        }
+        fn run(&self, _: &SimRequest, _: Option<&Path>, _: &Path, _: &dyn ProgressSink) -> Result<SimOutput, EngineError> {
+            Ok(SimOutput::default())
+        }
+    }
+
+    fn campaign(edit: impl Fn(String) -> String) -> Campaign {
+        let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("pipelines/iron-ore.yaml");
+        let text = edit(std::fs::read_to_string(&path).unwrap());
+        crate::campaign::parse_str(&text, &path).unwrap()
+    }
+
+    fn sim_params<'a>(x: &'a Expanded, id: &str) -> &'a BTreeMap<String, ParamRef> {
+        match &x.info[id] {
+            NodeInfo::Sim { params, .. } => params,
+            other => panic!("{id}: {other:?}"),
+        }
+    }
+
+    #[test]
+    fn ccd_runs_share_one_fill_keyed_by_its_own_parameters() {
+        let c = campaign(|t| t);
+        let x = expand(&c, &FillEngine).unwrap();
+        let fills: Vec<&NodeSpec> = x.nodes.iter().filter(|n| n.kind == "fill" && n.stage.as_deref() == Some("friction")).collect();
+        // full_pipe and split_pipe have equal settings here, so all 18 runs share it.
+        assert_eq!(fills.len(), 1, "{:?}", fills.iter().map(|n| &n.id).collect::<Vec<_>>());
+        let fill = fills[0];
+        assert_eq!(fill.id, "fill/friction/pipe_fill");
+        match &x.info[&fill.id] {
+            NodeInfo::Fill { params, .. } => {
+                assert_eq!(params.keys().cloned().collect::<Vec<_>>(), ["e_pp", "rho_p"]);
+                // Before the density stage: the provisional density.
+                assert_eq!(params["rho_p"], ParamRef::Literal(3609.0));
+            }
+            other => panic!("{other:?}"),
+        }
+        let p3 = x.nodes.iter().find(|n| n.id == "sim/friction/split_pipe/p3").unwrap();
+        assert!(p3.deps.contains(&fill.id));
+        // Fills of the cohesion stage (moist, after density) are separate nodes.
+        assert!(x.nodes.iter().any(|n| n.id == "fill/cohesion/pipe_fill"));
+    }
+
+    #[test]
+    fn simulations_depend_on_exactly_the_parameters_they_use() {
+        let c = campaign(|t| t);
+        let x = expand(&c, &FillEngine).unwrap();
+        // Stage 2 uses the calibrated wall friction and provisional density.
+        let p = sim_params(&x, "sim/friction/full_pipe/p1");
+        assert_eq!(p["mu_pw_s"], ParamRef::Fit { node: "fit/wall_friction".into(), name: "mu_pw_s".into() });
+        assert_eq!(p["mu_pp_s"], ParamRef::Literal(0.18));
+        assert_eq!(p["rho_p"], ParamRef::Literal(3609.0));
+        assert_eq!(p["e_pp"], ParamRef::Lab { node: "lab/drop_pp".into(), quantity: "e".into() });
+        assert!(!p.contains_key("ed_c"), "dry runs do not use cohesion");
+        // A sensitivity run at mu_pp_s = 0.1 takes every other calibrated value...
+        let s = sim_params(&x, "sens/silo/mu_pp_s=0.1");
+        assert_eq!(s["mu_pp_s"], ParamRef::Literal(0.1));
+        assert_eq!(s["mu_pp_r"], ParamRef::Fit { node: "fit/friction".into(), name: "mu_pp_r".into() });
+        assert_eq!(s["rho_p"], ParamRef::Fit { node: "fit/density".into(), name: "rho_p".into() });
+        // ...and one varying mu_pw_s does not depend on the wall-friction stage at all.
+        let n = x.nodes.iter().find(|n| n.id == "sens/silo/mu_pw_s=0.1").unwrap();
+        assert!(!n.deps.contains(&"fit/wall_friction".to_string()), "{:?}", n.deps);
+        // The bulk-density rig does not use mu_pw_s on this engine: not a dependency.
+        let n = x.nodes.iter().find(|n| n.id == "sim/density/bulk_density/p1").unwrap();
+        assert!(!n.deps.contains(&"fit/wall_friction".to_string()), "{:?}", n.deps);
+        assert!(x.warnings.iter().any(|w| w.contains("varies `mu_pw_s`") && w.contains("bulk_density")), "{:?}", x.warnings);
+    }
+
+    #[test]
+    fn replicates_get_their_own_nodes_and_seeds() {
+        let c = campaign(|t| t.replacen("    design: {levels: [2000, 3000, 4000, 5000]}\n", "    design: {levels: [2000, 3000, 4000, 5000]}\n    replicates: 2\n", 1));
+        let x = expand(&c, &FillEngine).unwrap();
+        let seed = |id: &str| match &x.info[id] {
+            NodeInfo::Sim { seed, .. } => *seed,
+            other => panic!("{other:?}"),
+        };
+        assert_eq!(seed("sim/density/bulk_density/p2.r1"), 10007);
+        assert_ne!(seed("sim/density/bulk_density/p2.r2"), 10007);
+        assert_eq!(seed("sim/density/bulk_density/p2.r2"), seed("sim/density/bulk_density/p4.r2"));
+        assert_eq!(x.stages.iter().find(|s| s.name == "density").unwrap().simulations, 8);
+        match &x.info["fit/density"] {
+            NodeInfo::Fit { runs, .. } => assert_eq!(runs[0].len(), 8),
+            other => panic!("{other:?}"),
+        }
+    }
+
+    #[test]
+    fn too_few_simulations_warn() {
+        let c = campaign(|t| t.replace("levels: [2000, 3000, 4000, 5000]", "levels: [2000, 5000]"));
+        let x = expand(&c, &FillEngine).unwrap();
+        assert!(
+            x.warnings.iter().any(|w| w.contains("`density` declares 2 simulations, fewer than the recommended minimum of 3")),
+            "{:?}",
+            x.warnings
+        );
+    }
+
+    #[test]
+    fn ccd_design_is_generated_and_rounded() {
+        let c = campaign(|t| {
+            let start = t.find("    design:\n      points:").unwrap();
+            let end = t[start..].find("    responses:").unwrap() + start;
+            format!("{}    design: {{ccd: {{lower: [0.3, 0.3], upper: [0.9, 0.9], round: 2}}}}\n{}", &t[..start], &t[end..])
+        });
+        let s = c.stage("friction").unwrap();
+        assert_eq!(s.points.len(), 9);
+        for v in [0.18, 0.30, 0.60, 0.90, 1.02] {
+            assert!(s.points.iter().any(|p| p.contains(&v)), "{v} missing from {:?}", s.points);
+        }
+    }
 }

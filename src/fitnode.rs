@@ -34,7 +34,12 @@ fn data(stage: &Stage, resolved: &BTreeMap<String, Value>) -> Result<Vec<Data>, 
         let mut x = Vec::new();
         let mut y = Vec::new();
         for p in d {
-            x.push(p["x"].as_array().map(|a| a.iter().filter_map(Value::as_f64).collect()).unwrap_or_default());
+            x.push(
+                p["x"]
+                    .as_array()
+                    .map(|a| a.iter().filter_map(Value::as_f64).collect())
+                    .unwrap_or_default(),
+            );
             y.push(p["y"].as_f64().unwrap_or(f64::NAN));
         }
         let t = &resolved[&format!("target:{label}")];
@@ -50,7 +55,11 @@ fn data(stage: &Stage, resolved: &BTreeMap<String, Value>) -> Result<Vec<Data>, 
 }
 
 /// Evaluate a fit node. `seed` seeds the uncertainty Monte Carlo.
-pub fn evaluate(stage: &Stage, resolved: &BTreeMap<String, Value>, seed: u64) -> Result<Value, NodeError> {
+pub fn evaluate(
+    stage: &Stage,
+    resolved: &BTreeMap<String, Value>,
+    seed: u64,
+) -> Result<Value, NodeError> {
     let data = data(stage, resolved)?;
     let (lo, hi) = bounds(&stage.points);
     match stage.fit {
@@ -59,16 +68,36 @@ pub fn evaluate(stage: &Stage, resolved: &BTreeMap<String, Value>, seed: u64) ->
     }
 }
 
-fn poly(stage: &Stage, d: &Data, order: usize, lo: f64, hi: f64, seed: u64) -> Result<Value, NodeError> {
+fn poly(
+    stage: &Stage,
+    d: &Data,
+    order: usize,
+    lo: f64,
+    hi: f64,
+    seed: u64,
+) -> Result<Value, NodeError> {
     let x: Vec<f64> = d.x.iter().map(|p| p[0]).collect();
     let name = &stage.calibrates[0];
-    let fits: Vec<(usize, Result<PolyFit, FitError>)> = (1..=2).map(|o| (o, demflow_fit::fit_polynomial(&x, &d.y, o))).collect();
+    let fits: Vec<(usize, Result<PolyFit, FitError>)> = (1..=2)
+        .map(|o| (o, demflow_fit::fit_polynomial(&x, &d.y, o)))
+        .collect();
     let chosen = match &fits[order - 1].1 {
         Ok(f) => f.clone(),
-        Err(e) => return Err(fit_err(stage, &format!("order-{order} fit of {}", d.label), e.clone())),
+        Err(e) => {
+            return Err(fit_err(
+                stage,
+                &format!("order-{order} fit of {}", d.label),
+                e.clone(),
+            ));
+        }
     };
-    let solution = demflow_fit::solve_inverse(&chosen, d.target, lo, hi)
-        .map_err(|e| fit_err(stage, &format!("solving {} = {} for {name}", d.label, d.target), e))?;
+    let solution = demflow_fit::solve_inverse(&chosen, d.target, lo, hi).map_err(|e| {
+        fit_err(
+            stage,
+            &format!("solving {} = {} for {name}", d.label, d.target),
+            e,
+        )
+    })?;
     let mut warnings = Vec::new();
     // The other order's answer, for the side-by-side report.
     let mut other = Value::Null;
@@ -99,7 +128,9 @@ fn poly(stage: &Stage, d: &Data, order: usize, lo: f64, hi: f64, seed: u64) -> R
         )),
         None => {}
     }
-    if let Some(w) = crate::uncertainty::order_warning(stage, &fits, d.target, d.target_sigma, lo, hi, seed) {
+    if let Some(w) =
+        crate::uncertainty::order_warning(stage, &fits, d.target, d.target_sigma, lo, hi, seed)
+    {
         warnings.push(w);
     }
     Ok(json!({
@@ -121,24 +152,39 @@ fn poly(stage: &Stage, d: &Data, order: usize, lo: f64, hi: f64, seed: u64) -> R
     }))
 }
 
-fn surface(stage: &Stage, d: &[Data], lo: [f64; 2], hi: [f64; 2], seed: u64) -> Result<Value, NodeError> {
+fn surface(
+    stage: &Stage,
+    d: &[Data],
+    lo: [f64; 2],
+    hi: [f64; 2],
+    seed: u64,
+) -> Result<Value, NodeError> {
     let mut surfaces: Vec<Surface2> = Vec::new();
     let mut xs = Vec::new();
     let mut ys = Vec::new();
     for di in d {
         let x: Vec<[f64; 2]> = di.x.iter().map(|p| [p[0], p[1]]).collect();
-        let s = demflow_fit::fit_surface2(&x, &di.y).map_err(|e| fit_err(stage, &format!("response surface of {}", di.label), e))?;
+        let s = demflow_fit::fit_surface2(&x, &di.y)
+            .map_err(|e| fit_err(stage, &format!("response surface of {}", di.label), e))?;
         surfaces.push(s);
         xs.push(x);
         ys.push(di.y.clone());
     }
-    let sol = demflow_fit::solve_pair(&surfaces[0], d[0].target, &surfaces[1], d[1].target, lo, hi).map_err(|e| {
-        fit_err(
-            stage,
-            &format!("solving {} = {} and {} = {} for ({})", d[0].label, d[0].target, d[1].label, d[1].target, stage.calibrates.join(", ")),
-            e,
-        )
-    })?;
+    let sol = demflow_fit::solve_pair(&surfaces[0], d[0].target, &surfaces[1], d[1].target, lo, hi)
+        .map_err(|e| {
+            fit_err(
+                stage,
+                &format!(
+                    "solving {} = {} and {} = {} for ({})",
+                    d[0].label,
+                    d[0].target,
+                    d[1].label,
+                    d[1].target,
+                    stage.calibrates.join(", ")
+                ),
+                e,
+            )
+        })?;
     let mut warnings = Vec::new();
     let mut params = serde_json::Map::new();
     for (k, name) in stage.calibrates.iter().enumerate() {
@@ -157,7 +203,17 @@ fn surface(stage: &Stage, d: &[Data], lo: [f64; 2], hi: [f64; 2], seed: u64) -> 
     }
     let mut extra = Value::Null;
     let targets: Vec<(f64, f64)> = d.iter().map(|x| (x.target, x.target_sigma)).collect();
-    if let Some(u) = crate::uncertainty::pair(stage, &surfaces, &xs, &ys, &targets, lo, hi, seed, &mut warnings) {
+    if let Some(u) = crate::uncertainty::pair(
+        stage,
+        &surfaces,
+        &xs,
+        &ys,
+        &targets,
+        lo,
+        hi,
+        seed,
+        &mut warnings,
+    ) {
         for (k, name) in stage.calibrates.iter().enumerate() {
             if let Some(p) = params.get_mut(name) {
                 for (key, v) in &u.per_param[k] {

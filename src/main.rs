@@ -181,31 +181,88 @@ pub enum BenchCommand {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     // Long messages (cycles, paths) must stay greppable on one line.
-    let _ = miette::set_hook(Box::new(|_| Box::new(miette::MietteHandlerOpts::new().wrap_lines(false).build())));
+    let _ = miette::set_hook(Box::new(|_| {
+        Box::new(miette::MietteHandlerOpts::new().wrap_lines(false).build())
+    }));
     let result = match cli.command {
-        Command::Plan { campaign, targets, json, engine, cache } => {
-            commands::plan(&campaign, &targets, json, engine.engine.as_deref(), &cache.cache)
-        }
-        Command::Run { campaign, targets, jobs, keep_going, no_wait, json, engine, cache } => commands::run(
+        Command::Plan {
+            campaign,
+            targets,
+            json,
+            engine,
+            cache,
+        } => commands::plan(
             &campaign,
             &targets,
-            commands::RunArgs { jobs, keep_going, wait: !no_wait, json },
+            json,
             engine.engine.as_deref(),
             &cache.cache,
         ),
-        Command::Params { campaign, json, engine, cache } => {
-            commands::params(&campaign, json, engine.engine.as_deref(), &cache.cache)
-        }
-        Command::Graph { campaign, format, engine } => commands::graph(&campaign, format, engine.engine.as_deref()),
-        Command::Gc { campaigns, dry_run, engine, cache } => {
-            commands::gc(&campaigns, dry_run, engine.engine.as_deref(), &cache.cache)
-        }
-        Command::Bench { bench: BenchCommand::Pour { threads, steps, clumps, json, compare_liggghts } } => {
-            commands::bench_pour(threads, steps, clumps, json, compare_liggghts)
-        }
-        Command::Rig { name, set, preset, moist, seed, json, engine } => {
-            commands::rig(&name, &set, preset, moist, seed, json, engine.engine.as_deref())
-        }
+        Command::Run {
+            campaign,
+            targets,
+            jobs,
+            keep_going,
+            no_wait,
+            json,
+            engine,
+            cache,
+        } => commands::run(
+            &campaign,
+            &targets,
+            commands::RunArgs {
+                jobs,
+                keep_going,
+                wait: !no_wait,
+                json,
+            },
+            engine.engine.as_deref(),
+            &cache.cache,
+        ),
+        Command::Params {
+            campaign,
+            json,
+            engine,
+            cache,
+        } => commands::params(&campaign, json, engine.engine.as_deref(), &cache.cache),
+        Command::Graph {
+            campaign,
+            format,
+            engine,
+        } => commands::graph(&campaign, format, engine.engine.as_deref()),
+        Command::Gc {
+            campaigns,
+            dry_run,
+            engine,
+            cache,
+        } => commands::gc(&campaigns, dry_run, engine.engine.as_deref(), &cache.cache),
+        Command::Bench {
+            bench:
+                BenchCommand::Pour {
+                    threads,
+                    steps,
+                    clumps,
+                    json,
+                    compare_liggghts,
+                },
+        } => commands::bench_pour(threads, steps, clumps, json, compare_liggghts),
+        Command::Rig {
+            name,
+            set,
+            preset,
+            moist,
+            seed,
+            json,
+            engine,
+        } => commands::rig(
+            &name,
+            &set,
+            preset,
+            moist,
+            seed,
+            json,
+            engine.engine.as_deref(),
+        ),
     };
     match result {
         Ok(code) => code,

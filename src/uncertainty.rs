@@ -29,7 +29,17 @@ pub fn interval_1d(
     seed: u64,
     warnings: &mut Vec<String>,
 ) -> Option<Vec<(&'static str, Value)>> {
-    match unc::interval_1d_with(fit, target, target_sigma, lo, hi, MonteCarloOptions { draws: DRAWS_1D, seed }) {
+    match unc::interval_1d_with(
+        fit,
+        target,
+        target_sigma,
+        lo,
+        hi,
+        MonteCarloOptions {
+            draws: DRAWS_1D,
+            seed,
+        },
+    ) {
         Ok(iv) => {
             warnings.extend(iv.warnings.iter().cloned());
             Some(vec![
@@ -61,9 +71,19 @@ pub fn order_warning(
     hi: f64,
     seed: u64,
 ) -> Option<String> {
-    let (Ok(first), Ok(second)) = (&fits[0].1, &fits[1].1) else { return None };
+    let (Ok(first), Ok(second)) = (&fits[0].1, &fits[1].1) else {
+        return None;
+    };
     let v1 = demflow_fit::solve_inverse(first, target, lo, hi).ok()?.x;
-    let iv2 = unc::interval_1d_with(second, target, target_sigma, lo, hi, MonteCarloOptions { draws: 1000, seed }).ok()?;
+    let iv2 = unc::interval_1d_with(
+        second,
+        target,
+        target_sigma,
+        lo,
+        hi,
+        MonteCarloOptions { draws: 1000, seed },
+    )
+    .ok()?;
     unc::order_sensitivity_warning(&stage.calibrates[0], v1, iv2.value, iv2.sigma)
 }
 
@@ -95,11 +115,25 @@ pub fn pair(
             format!("{} {}", stage.responses[0].rig, stage.responses[0].response),
             format!("{} {}", stage.responses[1].rig, stage.responses[1].response),
         ],
-        unit: demflow_engine_api::response_unit(&stage.responses[0].response).unwrap_or("").to_string(),
+        unit: demflow_engine_api::response_unit(&stage.responses[0].response)
+            .unwrap_or("")
+            .to_string(),
     };
     let (t1, s1) = targets[0];
     let (t2, s2) = targets[1];
-    let u = match unc::pair_monte_carlo_labeled(&surfaces[0], t1, s1, &surfaces[1], t2, s2, lo, hi, DRAWS_PAIR, seed, &labels) {
+    let u = match unc::pair_monte_carlo_labeled(
+        &surfaces[0],
+        t1,
+        s1,
+        &surfaces[1],
+        t2,
+        s2,
+        lo,
+        hi,
+        DRAWS_PAIR,
+        seed,
+        &labels,
+    ) {
         Ok(u) => u,
         Err(e) => {
             warnings.push(format!("uncertainty not computed: {e}"));
@@ -108,14 +142,20 @@ pub fn pair(
     };
     warnings.extend(u.warnings.iter().cloned());
     // First-order planes' answer, for the order comparison.
-    let planes: Option<Vec<Surface2>> =
-        (0..2).map(|i| demflow_fit::fit_surface2_first_order(&data_x[i], &data_y[i]).ok()).collect();
+    let planes: Option<Vec<Surface2>> = (0..2)
+        .map(|i| demflow_fit::fit_surface2_first_order(&data_x[i], &data_y[i]).ok())
+        .collect();
     let mut first_order = Value::Null;
     if let Some(p) = planes {
         match demflow_fit::solve_pair(&p[0], t1, &p[1], t2, lo, hi) {
             Ok(sol) => {
                 first_order = json!({ "x": sol.x });
-                warnings.extend(unc::order_sensitivity_warning_pair(&labels, sol.x, u.nominal.x, u.std));
+                warnings.extend(unc::order_sensitivity_warning_pair(
+                    &labels,
+                    sol.x,
+                    u.nominal.x,
+                    u.std,
+                ));
             }
             Err(e) => first_order = json!({ "error": e.to_string() }),
         }

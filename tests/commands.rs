@@ -11,7 +11,12 @@ fn graph_exports_dot_and_mermaid() {
     let dot = ws.demflow(&["graph", c.to_str().unwrap(), "--format", "dot"]);
     assert!(dot.status.success(), "{}", stderr(&dot));
     let dot = String::from_utf8_lossy(&dot.stdout);
-    assert!(dot.starts_with("digraph") && dot.contains("fit/cohesion") && dot.contains("sim/cohesion/split_pipe/p1"), "{dot}");
+    assert!(
+        dot.starts_with("digraph")
+            && dot.contains("fit/cohesion")
+            && dot.contains("sim/cohesion/split_pipe/p1"),
+        "{dot}"
+    );
     let mm = ws.demflow(&["graph", c.to_str().unwrap(), "--format", "mermaid"]);
     assert!(mm.status.success());
     let mm = String::from_utf8_lossy(&mm.stdout);
@@ -25,19 +30,36 @@ fn gc_removes_only_entries_no_campaign_references() {
     let engine = format!("import:{}", import.display());
     let c = ws.campaign();
     let c = c.to_str().unwrap();
-    assert_eq!(json(&ws.demflow(&["run", c, "density", "--engine", &engine, "--json"]))["success"], true);
+    assert_eq!(
+        json(&ws.demflow(&["run", c, "density", "--engine", &engine, "--json"]))["success"],
+        true
+    );
     // A changed lab file leaves the old bulk_small entry (and the density
     // fit for the old target) unreferenced.
-    edit(&ws.path("lab/iron-ore/bulk_density_small_container.csv"), "\n1,6.01715e-5,0.1099\n", "\n1,6.01715e-5,0.1100\n");
-    assert_eq!(json(&ws.demflow(&["run", c, "density", "--engine", &engine, "--json"]))["success"], true);
+    edit(
+        &ws.path("lab/iron-ore/bulk_density_small_container.csv"),
+        "\n1,6.01715e-5,0.1099\n",
+        "\n1,6.01715e-5,0.1100\n",
+    );
+    assert_eq!(
+        json(&ws.demflow(&["run", c, "density", "--engine", &engine, "--json"]))["success"],
+        true
+    );
     let dry = ws.demflow(&["gc", c, "--engine", &engine, "--dry-run"]);
     assert!(dry.status.success(), "{}", stderr(&dry));
     let listing = String::from_utf8_lossy(&dry.stdout).to_string();
-    assert!(listing.contains("would remove") && listing.contains("lab/bulk_small"), "{listing}");
+    assert!(
+        listing.contains("would remove") && listing.contains("lab/bulk_small"),
+        "{listing}"
+    );
     let gc = ws.demflow(&["gc", c, "--engine", &engine]);
     assert!(gc.status.success());
     let again = ws.demflow(&["gc", c, "--engine", &engine, "--dry-run"]);
-    assert!(String::from_utf8_lossy(&again.stdout).contains("would remove 0 entries"), "{}", String::from_utf8_lossy(&again.stdout));
+    assert!(
+        String::from_utf8_lossy(&again.stdout).contains("would remove 0 entries"),
+        "{}",
+        String::from_utf8_lossy(&again.stdout)
+    );
     // Everything the campaign needs is still there.
     let rerun = json(&ws.demflow(&["run", c, "density", "--engine", &engine, "--json"]));
     assert_eq!(rerun["ran"].as_array().unwrap().len(), 0, "{rerun}");
@@ -47,11 +69,23 @@ fn gc_removes_only_entries_no_campaign_references() {
 fn rig_runs_one_simulation_through_the_engine() {
     let ws = Workspace::new();
     let import = ws.write_import("results.csv", false);
-    let out = ws.demflow(&["rig", "split_pipe", "--moist", "--set", "ed_c=100000", "--json", "--engine", &format!("import:{}", import.display())]);
+    let out = ws.demflow(&[
+        "rig",
+        "split_pipe",
+        "--moist",
+        "--set",
+        "ed_c=100000",
+        "--json",
+        "--engine",
+        &format!("import:{}", import.display()),
+    ]);
     let v = json(&out);
     let expected = moist_split_angle(100000.0);
     // The synthetic row carries a wobble of at most 0.1°.
-    assert!((v["responses"]["repose_angle"].as_f64().unwrap() - expected).abs() <= 0.1, "{v}");
+    assert!(
+        (v["responses"]["repose_angle"].as_f64().unwrap() - expected).abs() <= 0.1,
+        "{v}"
+    );
     assert_eq!(v["params"]["ed_c"], 100000.0);
     let bad = ws.demflow(&["rig", "split_pipe", "--set", "e_pp=1.5"]);
     assert!(!bad.status.success());
@@ -61,7 +95,20 @@ fn rig_runs_one_simulation_through_the_engine() {
 #[test]
 fn bench_pour_reports_throughput_and_bed() {
     let ws = Workspace::new();
-    let v = json(&ws.demflow(&["bench", "pour", "--steps", "20", "--clumps", "50", "--threads", "1", "--json"]));
-    assert!(v["embedded"]["sphere_steps_per_second"].as_f64().unwrap() > 0.0, "{v}");
+    let v = json(&ws.demflow(&[
+        "bench",
+        "pour",
+        "--steps",
+        "20",
+        "--clumps",
+        "50",
+        "--threads",
+        "1",
+        "--json",
+    ]));
+    assert!(
+        v["embedded"]["sphere_steps_per_second"].as_f64().unwrap() > 0.0,
+        "{v}"
+    );
     assert_eq!(v["embedded"]["steps"], 20);
 }

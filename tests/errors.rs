@@ -17,11 +17,22 @@ fn malformed_yaml_names_line_and_column() {
     let (ok, err) = plan_after(&ws, "seed: 10007\n", "seed: [10007\n");
     assert!(!ok);
     // "iron-ore.yaml:<line>:<column>:" from our own message.
-    let re = err.lines().find(|l| l.contains("iron-ore.yaml:")).unwrap_or_else(|| panic!("{err}"));
+    let re = err
+        .lines()
+        .find(|l| l.contains("iron-ore.yaml:"))
+        .unwrap_or_else(|| panic!("{err}"));
     let after = re.split("iron-ore.yaml:").nth(1).unwrap();
     let mut parts = after.split(':');
-    let line: u64 = parts.next().unwrap().parse().unwrap_or_else(|_| panic!("{re}"));
-    let column: u64 = parts.next().unwrap().parse().unwrap_or_else(|_| panic!("{re}"));
+    let line: u64 = parts
+        .next()
+        .unwrap()
+        .parse()
+        .unwrap_or_else(|_| panic!("{re}"));
+    let column: u64 = parts
+        .next()
+        .unwrap()
+        .parse()
+        .unwrap_or_else(|_| panic!("{re}"));
     assert!(line >= 7 && column >= 1, "{re}");
 }
 
@@ -38,7 +49,10 @@ fn unknown_keys_are_errors() {
         "{kind: drop_test, file: lab/iron-ore/drop_test_particle_particle.csv, bogus: 1}",
     );
     assert!(!ok);
-    assert!(err.contains("lab.drop_pp") && err.contains("bogus"), "{err}");
+    assert!(
+        err.contains("lab.drop_pp") && err.contains("bogus"),
+        "{err}"
+    );
     let ws = Workspace::new();
     let (ok, err) = plan_after(&ws, "    fit: {order: 2}", "    fit: {order: 2, oder: 1}");
     assert!(!ok);
@@ -50,7 +64,11 @@ fn a_stage_cycle_is_named() {
     // Without a provisional value, wall_friction needs mu_pp_s from the
     // later friction stage, which needs mu_pw_s from wall_friction.
     let ws = Workspace::new();
-    let (ok, err) = plan_after(&ws, "mu_pp_s:     {stage: friction, provisional: 0.5}", "mu_pp_s:     {stage: friction}");
+    let (ok, err) = plan_after(
+        &ws,
+        "mu_pp_s:     {stage: friction, provisional: 0.5}",
+        "mu_pp_s:     {stage: friction}",
+    );
     assert!(!ok);
     assert!(
         err.contains("cycle: stage wall_friction (uses mu_pp_s) -> stage friction (uses mu_pw_s) -> stage wall_friction"),
@@ -61,38 +79,77 @@ fn a_stage_cycle_is_named() {
 #[test]
 fn missing_lab_file_is_named() {
     let ws = Workspace::new();
-    let (ok, err) = plan_after(&ws, "lab/iron-ore/drop_test_particle_wall.csv", "lab/iron-ore/drop_test_particle_wal.csv");
+    let (ok, err) = plan_after(
+        &ws,
+        "lab/iron-ore/drop_test_particle_wall.csv",
+        "lab/iron-ore/drop_test_particle_wal.csv",
+    );
     assert!(!ok);
-    assert!(err.contains("lab/iron-ore/drop_test_particle_wal.csv") && err.contains("relative to the campaign file"), "{err}");
+    assert!(
+        err.contains("lab/iron-ore/drop_test_particle_wal.csv")
+            && err.contains("relative to the campaign file"),
+        "{err}"
+    );
 }
 
 #[test]
 fn malformed_csv_row_names_file_and_line() {
     let ws = Workspace::new();
-    edit(&ws.path("lab/iron-ore/drop_test_particle_particle.csv"), "\n3,200,85\n", "\n3,200,8x5\n");
+    edit(
+        &ws.path("lab/iron-ore/drop_test_particle_particle.csv"),
+        "\n3,200,85\n",
+        "\n3,200,8x5\n",
+    );
     let out = ws.demflow(&["plan", ws.campaign().to_str().unwrap()]);
     let err = stderr(&out);
     assert!(!out.status.success());
     // Line 4 of the file (header is line 1), the bad text and the node.
-    assert!(err.contains("drop_test_particle_particle.csv") && err.contains('4') && err.contains("8x5") && err.contains("lab/drop_pp"), "{err}");
+    assert!(
+        err.contains("drop_test_particle_particle.csv")
+            && err.contains('4')
+            && err.contains("8x5")
+            && err.contains("lab/drop_pp"),
+        "{err}"
+    );
 }
 
 #[test]
 fn unphysical_values_are_rejected() {
     let ws = Workspace::new();
-    let (ok, err) = plan_after(&ws, "rho_p:       {stage: density, provisional: 3609}", "rho_p:       {stage: density, provisional: -3609}");
+    let (ok, err) = plan_after(
+        &ws,
+        "rho_p:       {stage: density, provisional: 3609}",
+        "rho_p:       {stage: density, provisional: -3609}",
+    );
     assert!(!ok);
-    assert!(err.contains("parameters.rho_p") && err.contains("-3609") && err.contains("density"), "{err}");
+    assert!(
+        err.contains("parameters.rho_p") && err.contains("-3609") && err.contains("density"),
+        "{err}"
+    );
 
     let ws = Workspace::new();
-    let (ok, err) = plan_after(&ws, "e_pp:        {lab: drop_pp.e}", "e_pp:        {literature: 1.2}");
+    let (ok, err) = plan_after(
+        &ws,
+        "e_pp:        {lab: drop_pp.e}",
+        "e_pp:        {literature: 1.2}",
+    );
     assert!(!ok);
-    assert!(err.contains("parameters.e_pp") && err.contains("(0, 1]"), "{err}");
+    assert!(
+        err.contains("parameters.e_pp") && err.contains("(0, 1]"),
+        "{err}"
+    );
 
     let ws = Workspace::new();
-    let (ok, err) = plan_after(&ws, "levels: [2000, 3000, 4000, 5000]", "levels: [-2000, 3000, 4000, 5000]");
+    let (ok, err) = plan_after(
+        &ws,
+        "levels: [2000, 3000, 4000, 5000]",
+        "levels: [-2000, 3000, 4000, 5000]",
+    );
     assert!(!ok);
-    assert!(err.contains("stages.density.design") && err.contains("-2000"), "{err}");
+    assert!(
+        err.contains("stages.density.design") && err.contains("-2000"),
+        "{err}"
+    );
 }
 
 #[test]
@@ -104,20 +161,37 @@ fn a_target_outside_the_response_range_says_widen_the_design() {
         "- {rig: wall_shear, response: wall_friction_angle, target: {lab: wall_shear.wall_friction_angle}}",
         "- {rig: wall_shear, response: wall_friction_angle, target: {value: 50}}",
     );
-    let out = ws.demflow(&["run", ws.campaign().to_str().unwrap(), "wall_friction", "--engine", &format!("import:{}", import.display())]);
+    let out = ws.demflow(&[
+        "run",
+        ws.campaign().to_str().unwrap(),
+        "wall_friction",
+        "--engine",
+        &format!("import:{}", import.display()),
+    ]);
     let err = stderr(&out);
     assert_eq!(out.status.code(), Some(1), "{err}");
-    assert!(err.contains("fit/wall_friction") && err.contains("widen the design"), "{err}");
+    assert!(
+        err.contains("fit/wall_friction") && err.contains("widen the design"),
+        "{err}"
+    );
 }
 
 #[test]
 fn unknown_stage_reference_and_target_are_errors() {
     let ws = Workspace::new();
-    let (ok, err) = plan_after(&ws, "ed_c:        {stage: cohesion, provisional: 0}", "ed_c:        {stage: cohesoin, provisional: 0}");
+    let (ok, err) = plan_after(
+        &ws,
+        "ed_c:        {stage: cohesion, provisional: 0}",
+        "ed_c:        {stage: cohesoin, provisional: 0}",
+    );
     assert!(!ok);
     assert!(err.contains("unknown stage `cohesoin`"), "{err}");
     let ws = Workspace::new();
     let out = ws.demflow(&["plan", ws.campaign().to_str().unwrap(), "cohesoin"]);
     assert!(!out.status.success());
-    assert!(stderr(&out).contains("unknown target `cohesoin`"), "{}", stderr(&out));
+    assert!(
+        stderr(&out).contains("unknown target `cohesoin`"),
+        "{}",
+        stderr(&out)
+    );
 }

@@ -14,15 +14,21 @@ use common::*;
 fn scan(cache: &Path) -> (usize, usize) {
     let mut sims = 0;
     let mut partial = 0;
-    let Ok(shards) = std::fs::read_dir(cache.join("objects")) else { return (0, 0) };
+    let Ok(shards) = std::fs::read_dir(cache.join("objects")) else {
+        return (0, 0);
+    };
     for shard in shards.flatten() {
         for entry in std::fs::read_dir(shard.path()).unwrap().flatten() {
-            let (out, meta) = (entry.path().join("output.json"), entry.path().join("meta.json"));
+            let (out, meta) = (
+                entry.path().join("output.json"),
+                entry.path().join("meta.json"),
+            );
             if !(out.is_file() && meta.is_file()) {
                 partial += 1;
                 continue;
             }
-            let m: serde_json::Value = serde_json::from_slice(&std::fs::read(meta).unwrap()).unwrap();
+            let m: serde_json::Value =
+                serde_json::from_slice(&std::fs::read(meta).unwrap()).unwrap();
             if m["kind"] == "sim" {
                 sims += 1;
             }
@@ -51,8 +57,14 @@ fn sigkill_midway_then_resume_reuses_finished_nodes() {
     // quarter has finished.
     let t = Instant::now();
     while scan(&ws.cache()).0 < 10 {
-        assert!(t.elapsed() < Duration::from_secs(60), "run made no progress");
-        assert!(child.try_wait().unwrap().is_none(), "run ended before it could be killed");
+        assert!(
+            t.elapsed() < Duration::from_secs(60),
+            "run made no progress"
+        );
+        assert!(
+            child.try_wait().unwrap().is_none(),
+            "run ended before it could be killed"
+        );
         std::thread::sleep(Duration::from_millis(20));
     }
     child.kill().unwrap(); // SIGKILL
@@ -63,13 +75,26 @@ fn sigkill_midway_then_resume_reuses_finished_nodes() {
 
     let rerun = json(&ws.demflow(&["run", c, "cohesion", "--engine", &engine, "--json"]));
     assert_eq!(rerun["success"], true);
-    let cached_sims = rerun["cached"].as_array().unwrap().iter().filter(|id| id.as_str().unwrap().starts_with("sim/")).count();
-    assert_eq!(cached_sims, finished, "every simulation finished before the kill is reused");
-    assert_eq!(rerun["simulations_ran"].as_u64().unwrap() as usize, 40 - finished);
+    let cached_sims = rerun["cached"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|id| id.as_str().unwrap().starts_with("sim/"))
+        .count();
+    assert_eq!(
+        cached_sims, finished,
+        "every simulation finished before the kill is reused"
+    );
+    assert_eq!(
+        rerun["simulations_ran"].as_u64().unwrap() as usize,
+        40 - finished
+    );
     let (all, partial) = scan(&ws.cache());
     assert_eq!((all, partial), (40, 0));
     // Stale tmp/ dirs of the killed run are cleaned by the next run's lock.
-    let leftovers = std::fs::read_dir(ws.cache().join("tmp")).map(|d| d.count()).unwrap_or(0);
+    let leftovers = std::fs::read_dir(ws.cache().join("tmp"))
+        .map(|d| d.count())
+        .unwrap_or(0);
     assert_eq!(leftovers, 0, "tmp/ not cleaned");
 }
 

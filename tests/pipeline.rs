@@ -10,11 +10,22 @@ use common::*;
 use serde_json::Value;
 
 fn will_run(plan: &Value) -> BTreeSet<String> {
-    plan["nodes"].as_array().unwrap().iter().filter(|n| n["will_run"] == true).map(|n| n["id"].as_str().unwrap().to_string()).collect()
+    plan["nodes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|n| n["will_run"] == true)
+        .map(|n| n["id"].as_str().unwrap().to_string())
+        .collect()
 }
 
 fn node<'a>(plan: &'a Value, id: &str) -> &'a Value {
-    plan["nodes"].as_array().unwrap().iter().find(|n| n["id"] == id).unwrap_or_else(|| panic!("no node {id}"))
+    plan["nodes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|n| n["id"] == id)
+        .unwrap_or_else(|| panic!("no node {id}"))
 }
 
 #[test]
@@ -26,11 +37,24 @@ fn plan_on_an_empty_cache_reports_table_5_1() {
     let stages = plan["stages"].as_array().unwrap();
     let got: Vec<(String, u64, u64, u64)> = stages
         .iter()
-        .map(|s| (s["name"].as_str().unwrap().to_string(), s["simulations"].as_u64().unwrap(), s["minimum"].as_u64().unwrap(), s["to_run"].as_u64().unwrap()))
+        .map(|s| {
+            (
+                s["name"].as_str().unwrap().to_string(),
+                s["simulations"].as_u64().unwrap(),
+                s["minimum"].as_u64().unwrap(),
+                s["to_run"].as_u64().unwrap(),
+            )
+        })
         .collect();
     // Declared: 4 wall-friction levels, 9 CCD points × 2 rigs, 4 densities,
     // 7 ED_a and 7 ED_c levels; minimums 4, 18, 3, 3, 3 (framework Table 5.1).
-    let expected = [("wall_friction", 4, 4), ("friction", 18, 18), ("density", 4, 3), ("adhesion", 7, 3), ("cohesion", 7, 3)];
+    let expected = [
+        ("wall_friction", 4, 4),
+        ("friction", 18, 18),
+        ("density", 4, 3),
+        ("adhesion", 7, 3),
+        ("cohesion", 7, 3),
+    ];
     assert_eq!(got.len(), expected.len());
     for ((name, sims, min, to_run), (en, es, em)) in got.iter().zip(expected) {
         assert_eq!((name.as_str(), *sims, *min), (en, es, em));
@@ -46,7 +70,12 @@ fn plan_on_an_empty_cache_reports_table_5_1() {
     let text = ws.demflow(&["plan", campaign.to_str().unwrap()]);
     assert!(text.status.success(), "{}", stderr(&text));
     let stdout = String::from_utf8_lossy(&text.stdout);
-    assert!(stdout.lines().any(|l| l.starts_with("calibration") && l.contains("40") && l.contains("31")), "{stdout}");
+    assert!(
+        stdout
+            .lines()
+            .any(|l| l.starts_with("calibration") && l.contains("40") && l.contains("31")),
+        "{stdout}"
+    );
 }
 
 /// Calibrated values from the synthetic functions: solve them here
@@ -71,16 +100,37 @@ fn import_run_calibrates_five_stages_then_nothing_reruns() {
     let campaign = ws.campaign();
     let c = campaign.to_str().unwrap();
     let engine = format!("import:{}", import.display());
-    let first = json(&ws.demflow(&["run", c, "cohesion", "--engine", &engine, "--json", "--jobs", "2"]));
+    let first = json(&ws.demflow(&[
+        "run", c, "cohesion", "--engine", &engine, "--json", "--jobs", "2",
+    ]));
     assert_eq!(first["success"], true);
-    let ran: BTreeSet<&str> = first["ran"].as_array().unwrap().iter().map(|v| v.as_str().unwrap()).collect();
-    for s in ["wall_friction", "friction", "density", "adhesion", "cohesion"] {
-        assert!(ran.contains(format!("fit/{s}").as_str()), "fit/{s} did not run: {ran:?}");
+    let ran: BTreeSet<&str> = first["ran"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_str().unwrap())
+        .collect();
+    for s in [
+        "wall_friction",
+        "friction",
+        "density",
+        "adhesion",
+        "cohesion",
+    ] {
+        assert!(
+            ran.contains(format!("fit/{s}").as_str()),
+            "fit/{s} did not run: {ran:?}"
+        );
     }
     assert_eq!(first["simulations_ran"], 40);
 
     let again = json(&ws.demflow(&["run", c, "cohesion", "--engine", &engine, "--json"]));
-    assert_eq!(again["ran"].as_array().unwrap().len(), 0, "second run ran {:?}", again["ran"]);
+    assert_eq!(
+        again["ran"].as_array().unwrap().len(),
+        0,
+        "second run ran {:?}",
+        again["ran"]
+    );
 
     let t = Instant::now();
     let plan = json(&ws.demflow(&["plan", c, "cohesion", "--engine", &engine, "--json"]));
@@ -96,35 +146,74 @@ fn import_run_calibrates_five_stages_then_nothing_reruns() {
     // 0.52), ~200 J/m³ (ED_a: 5e-4 °/(J/m³)) and ~2000 J/m³ (ED_c: 5e-5);
     // the bounds below allow about twice that.
     let params = json(&ws.demflow(&["params", c, "--engine", &engine, "--json"]));
-    let p = |n: &str| params["parameters"][n]["value"].as_f64().unwrap_or_else(|| panic!("{n}: {}", params["parameters"][n]));
+    let p = |n: &str| {
+        params["parameters"][n]["value"]
+            .as_f64()
+            .unwrap_or_else(|| panic!("{n}: {}", params["parameters"][n]))
+    };
     let lab = |t: &str, q: &str| params["lab"][t]["quantities"][q]["value"].as_f64().unwrap();
-    let mu_pw_s = bisect(wall_friction_angle, lab("wall_shear", "wall_friction_angle"), 0.2, 0.9);
-    assert!((p("mu_pw_s") - mu_pw_s).abs() < 0.006, "{} vs {mu_pw_s}", p("mu_pw_s"));
+    let mu_pw_s = bisect(
+        wall_friction_angle,
+        lab("wall_shear", "wall_friction_angle"),
+        0.2,
+        0.9,
+    );
+    assert!(
+        (p("mu_pw_s") - mu_pw_s).abs() < 0.006,
+        "{} vs {mu_pw_s}",
+        p("mu_pw_s")
+    );
     let rho = lab("bulk_small", "bulk_density") / 0.52;
     assert!((p("rho_p") - rho).abs() < 10.0, "{} vs {rho}", p("rho_p"));
-    let ed_a = bisect(sliding_angle, lab("incline_moist", "sliding_angle"), 0.0, 30000.0);
+    let ed_a = bisect(
+        sliding_angle,
+        lab("incline_moist", "sliding_angle"),
+        0.0,
+        30000.0,
+    );
     assert!((p("ed_a") - ed_a).abs() < 400.0, "{} vs {ed_a}", p("ed_a"));
-    let ed_c = bisect(moist_split_angle, lab("split_moist", "repose_angle"), 75000.0, 225000.0);
+    let ed_c = bisect(
+        moist_split_angle,
+        lab("split_moist", "repose_angle"),
+        75000.0,
+        225000.0,
+    );
     assert!((p("ed_c") - ed_c).abs() < 4000.0, "{} vs {ed_c}", p("ed_c"));
     // The pair: both known surfaces reach their targets at the solution.
     let (s, r) = (p("mu_pp_s"), p("mu_pp_r"));
-    assert!((full_pipe_angle(s, r) - lab("full_pipe", "repose_angle")).abs() < 0.15, "full pipe at ({s}, {r})");
-    assert!((split_pipe_angle(s, r) - lab("split_dry", "repose_angle")).abs() < 0.15, "split pipe at ({s}, {r})");
+    assert!(
+        (full_pipe_angle(s, r) - lab("full_pipe", "repose_angle")).abs() < 0.15,
+        "full pipe at ({s}, {r})"
+    );
+    assert!(
+        (split_pipe_angle(s, r) - lab("split_dry", "repose_angle")).abs() < 0.15,
+        "split pipe at ({s}, {r})"
+    );
     for n in ["mu_pw_s", "mu_pp_s", "rho_p", "ed_a", "ed_c"] {
         let e = &params["parameters"][n];
         assert_eq!(e["calibrated"], true, "{n}: {e}");
         assert!(e["r2_first_order"].as_f64().is_some(), "{n} lacks R²: {e}");
         // Issue 8: value ± uncertainty and a 95 % interval around the value.
-        let u = e["uncertainty"].as_f64().unwrap_or_else(|| panic!("{n} lacks an uncertainty: {e}"));
+        let u = e["uncertainty"]
+            .as_f64()
+            .unwrap_or_else(|| panic!("{n} lacks an uncertainty: {e}"));
         assert!(u > 0.0 && u.is_finite(), "{n}: {u}");
         let (lo, hi) = (e["lo95"].as_f64().unwrap(), e["hi95"].as_f64().unwrap());
-        assert!(lo <= e["value"].as_f64().unwrap() + 1e-9 && e["value"].as_f64().unwrap() <= hi + 1e-9, "{n}: [{lo}, {hi}]");
+        assert!(
+            lo <= e["value"].as_f64().unwrap() + 1e-9 && e["value"].as_f64().unwrap() <= hi + 1e-9,
+            "{n}: [{lo}, {hi}]"
+        );
     }
     // The pair's identifiability report and the warnings are in the fit output
     // and in the human table.
     let text = ws.demflow(&["params", c, "--engine", &engine]);
     let stdout = String::from_utf8_lossy(&text.stdout);
-    assert!(stdout.lines().any(|l| l.starts_with("mu_pp_s") && l.contains(" ± ")), "{stdout}");
+    assert!(
+        stdout
+            .lines()
+            .any(|l| l.starts_with("mu_pp_s") && l.contains(" ± ")),
+        "{stdout}"
+    );
 }
 
 #[test]
@@ -136,10 +225,19 @@ fn editing_the_moist_split_angle_reruns_only_what_uses_ed_c() {
     let engine = format!("import:{}", import.display());
     let run = json(&ws.demflow(&["run", c, "--engine", &engine, "--json", "--jobs", "2"]));
     assert_eq!(run["success"], true, "{run}");
-    assert!(will_run(&json(&ws.demflow(&["plan", c, "--engine", &engine, "--json"]))).is_empty());
+    assert!(
+        will_run(&json(
+            &ws.demflow(&["plan", c, "--engine", &engine, "--json"])
+        ))
+        .is_empty()
+    );
 
     // Only the moist split-pipe mean: 25 → 26.
-    edit(&ws.path("lab/iron-ore/angles_of_repose.csv"), "split_pipe,moist_1.2pct,pipe_diameter_94mm,25,", "split_pipe,moist_1.2pct,pipe_diameter_94mm,26,");
+    edit(
+        &ws.path("lab/iron-ore/angles_of_repose.csv"),
+        "split_pipe,moist_1.2pct,pipe_diameter_94mm,25,",
+        "split_pipe,moist_1.2pct,pipe_diameter_94mm,26,",
+    );
     let plan = json(&ws.demflow(&["plan", c, "--engine", &engine, "--json"]));
     let got = will_run(&plan);
     let expected: BTreeSet<String> = [
@@ -165,14 +263,21 @@ fn editing_the_moist_split_angle_reruns_only_what_uses_ed_c() {
     .collect();
     assert_eq!(got, expected);
     let reason = node(&plan, "lab/split_moist")["reason"].as_str().unwrap();
-    assert!(reason.contains("lab/iron-ore/angles_of_repose.csv"), "{reason}");
+    assert!(
+        reason.contains("lab/iron-ore/angles_of_repose.csv"),
+        "{reason}"
+    );
     let causes = node(&plan, "fit/cohesion")["root_causes"].to_string();
     assert!(causes.contains("angles_of_repose.csv"), "{causes}");
     let sim_reason = node(&plan, "valid/silo_moist")["reason"].as_str().unwrap();
     assert!(sim_reason.contains("ed_c"), "{sim_reason}");
 
     // Revert; then a YAML change of comments and key order only.
-    edit(&ws.path("lab/iron-ore/angles_of_repose.csv"), "split_pipe,moist_1.2pct,pipe_diameter_94mm,26,", "split_pipe,moist_1.2pct,pipe_diameter_94mm,25,");
+    edit(
+        &ws.path("lab/iron-ore/angles_of_repose.csv"),
+        "split_pipe,moist_1.2pct,pipe_diameter_94mm,26,",
+        "split_pipe,moist_1.2pct,pipe_diameter_94mm,25,",
+    );
     let yaml = std::fs::read_to_string(&campaign).unwrap();
     let yaml = yaml
         .replace("campaign: iron-ore\nengine: embedded\nseed: 10007\n", "# reordered\nseed: 10007   # same seed\nengine: embedded\ncampaign: iron-ore\n")
@@ -191,11 +296,27 @@ fn lab_processing_reproduces_the_published_summaries() {
     let ws = Workspace::new();
     let campaign = ws.campaign();
     let params = json(&ws.demflow(&["params", campaign.to_str().unwrap(), "--json"]));
-    let q = |t: &str, q: &str| params["lab"][t]["quantities"][q]["value"].as_f64().unwrap_or_else(|| panic!("{t}.{q}"));
+    let q = |t: &str, q: &str| {
+        params["lab"][t]["quantities"][q]["value"]
+            .as_f64()
+            .unwrap_or_else(|| panic!("{t}.{q}"))
+    };
     let round = |v: f64, d: i32| (v * 10f64.powi(d)).round() / 10f64.powi(d);
-    assert_eq!(round(params["parameters"]["e_pp"]["value"].as_f64().unwrap(), 2), 0.61);
-    assert_eq!(round(params["parameters"]["e_pw"]["value"].as_f64().unwrap(), 2), 0.56);
-    assert_eq!(round(params["parameters"]["mu_pw_r"]["value"].as_f64().unwrap(), 2), 0.10);
+    assert_eq!(
+        round(params["parameters"]["e_pp"]["value"].as_f64().unwrap(), 2),
+        0.61
+    );
+    assert_eq!(
+        round(params["parameters"]["e_pw"]["value"].as_f64().unwrap(), 2),
+        0.56
+    );
+    assert_eq!(
+        round(
+            params["parameters"]["mu_pw_r"]["value"].as_f64().unwrap(),
+            2
+        ),
+        0.10
+    );
     assert_eq!(round(q("incline_dry", "mu_s"), 2), 0.47);
     assert_eq!(round(q("bulk_small", "bulk_density"), 0), 1833.0);
     assert_eq!(round(q("bulk_large", "bulk_density"), 0), 1908.0);
@@ -206,11 +327,21 @@ fn lab_processing_reproduces_the_published_summaries() {
         let found = params["lab"]["wall_shear"]
             .pointer("/details/experiments")
             .and_then(Value::as_array)
-            .map(|a| a.iter().any(|e| e.get("wall_friction_angle_deg").or_else(|| e.get("angle_deg")).and_then(Value::as_f64).is_some_and(|v| format!("{v:.1}") == published)))
+            .map(|a| {
+                a.iter().any(|e| {
+                    e.get("wall_friction_angle_deg")
+                        .or_else(|| e.get("angle_deg"))
+                        .and_then(Value::as_f64)
+                        .is_some_and(|v| format!("{v:.1}") == published)
+                })
+            })
             .unwrap_or(false);
         assert!(found, "experiment angle {published} not in {details}");
     }
-    assert_eq!(params["parameters"]["e_pp"]["source"], "lab test drop_pp (e)");
+    assert_eq!(
+        params["parameters"]["e_pp"]["source"],
+        "lab test drop_pp (e)"
+    );
     assert_eq!(params["parameters"]["E_particle"]["source"], "literature");
 }
 
@@ -227,5 +358,9 @@ fn committed_import_file_matches_the_generator() {
         std::fs::write(&path, &generated).unwrap();
     }
     let committed = std::fs::read_to_string(&path).unwrap_or_default();
-    assert!(committed == generated, "{} is stale: rerun with DEMFLOW_BLESS=1", path.display());
+    assert!(
+        committed == generated,
+        "{} is stale: rerun with DEMFLOW_BLESS=1",
+        path.display()
+    );
 }

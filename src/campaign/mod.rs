@@ -265,7 +265,11 @@ pub enum CampaignError {
 
 /// `file:line:column`, or just `file` when the position is unknown.
 fn location(file: &str, line: u64, column: u64) -> String {
-    if line == 0 { file.to_string() } else { format!("{file}:{line}:{column}") }
+    if line == 0 {
+        file.to_string()
+    } else {
+        format!("{file}:{line}:{column}")
+    }
 }
 
 impl Campaign {

@@ -3,7 +3,9 @@
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
 
-use demflow_engine_api::{MaterialState, PARAMETERS, ParticleModel, RIGS, TemplateSphere, response_unit};
+use demflow_engine_api::{
+    MaterialState, PARAMETERS, ParticleModel, RIGS, TemplateSphere, response_unit,
+};
 use serde_saphyr::{Location, Spanned};
 
 use super::schema::*;
@@ -11,8 +13,10 @@ use super::*;
 
 /// Read and validate a campaign file.
 pub fn load(path: &Path) -> Result<Campaign, CampaignError> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|source| CampaignError::Io { path: path.display().to_string(), source })?;
+    let text = std::fs::read_to_string(path).map_err(|source| CampaignError::Io {
+        path: path.display().to_string(),
+        source,
+    })?;
     parse_str(&text, path)
 }
 
@@ -21,8 +25,10 @@ pub fn load(path: &Path) -> Result<Campaign, CampaignError> {
 pub fn parse_str(text: &str, path: &Path) -> Result<Campaign, CampaignError> {
     let file = path.display().to_string();
     let raw: RawCampaign = serde_saphyr::from_str(text).map_err(|err| {
-        let (line, column) =
-            err.location().map(|l| (l.line(), l.column())).unwrap_or((0, 0));
+        let (line, column) = err
+            .location()
+            .map(|l| (l.line(), l.column()))
+            .unwrap_or((0, 0));
         let report = serde_saphyr::miette::to_miette_report(&err, text, &file);
         CampaignError::Yaml {
             file: file.clone(),
@@ -33,7 +39,11 @@ pub fn parse_str(text: &str, path: &Path) -> Result<Campaign, CampaignError> {
         }
     })?;
     let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
-    let dir = if dir.as_os_str().is_empty() { std::path::PathBuf::from(".") } else { dir };
+    let dir = if dir.as_os_str().is_empty() {
+        std::path::PathBuf::from(".")
+    } else {
+        dir
+    };
     Validator { file }.campaign(raw, path, dir)
 }
 
@@ -52,12 +62,20 @@ pub fn check_parameter_value(name: &str, value: f64) -> Result<(), String> {
         "mu_pw_s" | "mu_pw_r" | "mu_pp_s" | "mu_pp_r" => (0.0..=10.0).contains(&value),
         "rho_p" => value > 0.0 && value < 30_000.0,
         "ed_a" | "ed_c" => value >= 0.0,
-        _ => return Err(format!("unknown parameter (known: {})", PARAMETERS.join(", "))),
+        _ => {
+            return Err(format!(
+                "unknown parameter (known: {})",
+                PARAMETERS.join(", ")
+            ));
+        }
     };
     if ok {
         Ok(())
     } else {
-        Err(format!("{value} is outside the physical range: expected {}", expected_range(name)))
+        Err(format!(
+            "{value} is outside the physical range: expected {}",
+            expected_range(name)
+        ))
     }
 }
 
@@ -74,7 +92,10 @@ fn expected_range(name: &str) -> &'static str {
 }
 
 /// Deep-merge `over` into `base` (objects merge key by key; anything else replaces).
-pub(crate) fn merge_settings(base: &serde_json::Value, over: Option<&serde_json::Value>) -> serde_json::Value {
+pub(crate) fn merge_settings(
+    base: &serde_json::Value,
+    over: Option<&serde_json::Value>,
+) -> serde_json::Value {
     match (base, over) {
         (_, None) => base.clone(),
         (serde_json::Value::Object(b), Some(serde_json::Value::Object(o))) => {
@@ -97,35 +118,76 @@ struct Validator {
 }
 
 impl Validator {
-    fn err(&self, loc: Option<&Location>, field: impl Into<String>, message: impl Into<String>) -> CampaignError {
+    fn err(
+        &self,
+        loc: Option<&Location>,
+        field: impl Into<String>,
+        message: impl Into<String>,
+    ) -> CampaignError {
         let (line, column) = loc.map(|l| (l.line(), l.column())).unwrap_or((0, 0));
-        CampaignError::Invalid { file: self.file.clone(), line, column, field: field.into(), message: message.into() }
+        CampaignError::Invalid {
+            file: self.file.clone(),
+            line,
+            column,
+            field: field.into(),
+            message: message.into(),
+        }
     }
 
-    fn campaign(&self, raw: RawCampaign, path: &Path, dir: std::path::PathBuf) -> Result<Campaign, CampaignError> {
+    fn campaign(
+        &self,
+        raw: RawCampaign,
+        path: &Path,
+        dir: std::path::PathBuf,
+    ) -> Result<Campaign, CampaignError> {
         if raw.campaign.trim().is_empty() || raw.campaign.contains(['/', '\\']) {
-            return Err(self.err(None, "campaign", "expected a non-empty name without slashes"));
+            return Err(self.err(
+                None,
+                "campaign",
+                "expected a non-empty name without slashes",
+            ));
         }
         let particle = self.particle(&raw.particle)?;
 
         // Lab tests.
         let mut lab = BTreeMap::new();
         for (name, spanned) in &raw.lab {
-            check_name(name).map_err(|m| self.err(Some(&spanned.referenced), format!("lab.{name}"), m))?;
-            let test: demflow_lab::LabTest = serde_json::from_value(spanned.value.clone()).map_err(|e| {
-                self.err(Some(&spanned.referenced), format!("lab.{name}"), format!("{e}"))
-            })?;
-            lab.insert(name.clone(), LabEntry { name: name.clone(), test });
+            check_name(name)
+                .map_err(|m| self.err(Some(&spanned.referenced), format!("lab.{name}"), m))?;
+            let test: demflow_lab::LabTest = serde_json::from_value(spanned.value.clone())
+                .map_err(|e| {
+                    self.err(
+                        Some(&spanned.referenced),
+                        format!("lab.{name}"),
+                        format!("{e}"),
+                    )
+                })?;
+            lab.insert(
+                name.clone(),
+                LabEntry {
+                    name: name.clone(),
+                    test,
+                },
+            );
         }
 
         // Stage names first: parameters refer to them.
         let mut stage_names = Vec::new();
         for s in &raw.stages {
             if stage_names.contains(&s.value.name) {
-                return Err(self.err(Some(&s.referenced), format!("stages.{}", s.value.name), "duplicate stage name"));
+                return Err(self.err(
+                    Some(&s.referenced),
+                    format!("stages.{}", s.value.name),
+                    "duplicate stage name",
+                ));
             }
-            check_name(&s.value.name)
-                .map_err(|m| self.err(Some(&s.referenced), format!("stages.{}.name", s.value.name), m))?;
+            check_name(&s.value.name).map_err(|m| {
+                self.err(
+                    Some(&s.referenced),
+                    format!("stages.{}.name", s.value.name),
+                    m,
+                )
+            })?;
             stage_names.push(s.value.name.clone());
         }
 
@@ -134,7 +196,14 @@ impl Validator {
             let loc = Some(&spanned.referenced);
             let field = format!("parameters.{name}");
             if !PARAMETERS.contains(&name.as_str()) {
-                return Err(self.err(loc, field, format!("unknown parameter; canonical names: {}", PARAMETERS.join(", "))));
+                return Err(self.err(
+                    loc,
+                    field,
+                    format!(
+                        "unknown parameter; canonical names: {}",
+                        PARAMETERS.join(", ")
+                    ),
+                ));
             }
             let p = &spanned.value;
             let source = match (&p.literature, &p.lab, &p.stage, &p.provisional) {
@@ -145,9 +214,19 @@ impl Validator {
                 }
                 (None, None, Some(stage), prov) => {
                     if !stage_names.contains(stage) {
-                        return Err(self.err(loc, format!("{field}.stage"), format!("unknown stage `{stage}` (stages: {})", stage_names.join(", "))));
+                        return Err(self.err(
+                            loc,
+                            format!("{field}.stage"),
+                            format!(
+                                "unknown stage `{stage}` (stages: {})",
+                                stage_names.join(", ")
+                            ),
+                        ));
                     }
-                    Source::Stage { stage: stage.clone(), provisional: *prov }
+                    Source::Stage {
+                        stage: stage.clone(),
+                        provisional: *prov,
+                    }
                 }
                 (None, None, None, Some(v)) => Source::Provisional(*v),
                 _ => {
@@ -157,12 +236,23 @@ impl Validator {
             for v in [p.literature, p.provisional].into_iter().flatten() {
                 check_parameter_value(name, v).map_err(|m| self.err(loc, field.clone(), m))?;
             }
-            parameters.insert(name.clone(), Parameter { name: name.clone(), source, note: p.note.clone() });
+            parameters.insert(
+                name.clone(),
+                Parameter {
+                    name: name.clone(),
+                    source,
+                    note: p.note.clone(),
+                },
+            );
         }
 
         for rig in raw.rigs.keys() {
             if !RIGS.contains(&rig.as_str()) {
-                return Err(self.err(None, format!("rigs.{rig}"), format!("unknown rig; canonical names: {}", RIGS.join(", "))));
+                return Err(self.err(
+                    None,
+                    format!("rigs.{rig}"),
+                    format!("unknown rig; canonical names: {}", RIGS.join(", ")),
+                ));
             }
         }
 
@@ -173,10 +263,21 @@ impl Validator {
         // Every stage-sourced parameter must be calibrated by that stage.
         for p in parameters.values() {
             if let Source::Stage { stage, .. } = &p.source {
-                let s = stages.iter().find(|s| &s.name == stage).expect("checked above");
+                let s = stages
+                    .iter()
+                    .find(|s| &s.name == stage)
+                    .expect("checked above");
                 if !s.calibrates.contains(&p.name) {
                     let loc = raw.parameters.get(&p.name).map(|s| &s.referenced);
-                    return Err(self.err(loc, format!("parameters.{}.stage", p.name), format!("stage `{stage}` does not calibrate `{}` (it calibrates {})", p.name, s.calibrates.join(", "))));
+                    return Err(self.err(
+                        loc,
+                        format!("parameters.{}.stage", p.name),
+                        format!(
+                            "stage `{stage}` does not calibrate `{}` (it calibrates {})",
+                            p.name,
+                            s.calibrates.join(", ")
+                        ),
+                    ));
                 }
             }
         }
@@ -203,14 +304,23 @@ impl Validator {
             }
             self.rig_response(&c.rig, &c.response, loc, &field)?;
             if c.vary.is_empty() {
-                return Err(self.err(loc, format!("{field}.vary"), "list at least one parameter with its values"));
+                return Err(self.err(
+                    loc,
+                    format!("{field}.vary"),
+                    "list at least one parameter with its values",
+                ));
             }
             for (p, values) in &c.vary {
                 for v in values {
-                    check_parameter_value(p, *v).map_err(|m| self.err(loc, format!("{field}.vary.{p}"), m))?;
+                    check_parameter_value(p, *v)
+                        .map_err(|m| self.err(loc, format!("{field}.vary.{p}"), m))?;
                 }
                 if values.is_empty() {
-                    return Err(self.err(loc, format!("{field}.vary.{p}"), "give at least one value"));
+                    return Err(self.err(
+                        loc,
+                        format!("{field}.vary.{p}"),
+                        "give at least one value",
+                    ));
                 }
             }
             sensitivity.push(Sensitivity {
@@ -218,7 +328,10 @@ impl Validator {
                 rig: c.rig.clone(),
                 response: c.response.clone(),
                 material: c.material.unwrap_or(MaterialState::Dry),
-                settings: merge_settings(raw.rigs.get(&c.rig).unwrap_or(&serde_json::Value::Null), c.settings.as_ref()),
+                settings: merge_settings(
+                    raw.rigs.get(&c.rig).unwrap_or(&serde_json::Value::Null),
+                    c.settings.as_ref(),
+                ),
                 vary: c.vary.clone(),
             });
         }
@@ -242,17 +355,32 @@ impl Validator {
 
     fn particle(&self, raw: &RawParticle) -> Result<ParticleModel, CampaignError> {
         if raw.spheres.is_empty() {
-            return Err(self.err(None, "particle.spheres", "a clump needs at least one sphere"));
+            return Err(self.err(
+                None,
+                "particle.spheres",
+                "a clump needs at least one sphere",
+            ));
         }
         let mut spheres = Vec::new();
         for (i, s) in raw.spheres.iter().enumerate() {
             if !(s.radius.is_finite() && s.radius > 0.0 && s.radius < 1.0) {
-                return Err(self.err(None, format!("particle.spheres[{i}].radius"), format!("{} m: expected a radius in (0, 1) m", s.radius)));
+                return Err(self.err(
+                    None,
+                    format!("particle.spheres[{i}].radius"),
+                    format!("{} m: expected a radius in (0, 1) m", s.radius),
+                ));
             }
             if s.center.iter().any(|c| !c.is_finite()) {
-                return Err(self.err(None, format!("particle.spheres[{i}].center"), "expected finite coordinates in metres"));
+                return Err(self.err(
+                    None,
+                    format!("particle.spheres[{i}].center"),
+                    "expected finite coordinates in metres",
+                ));
             }
-            spheres.push(TemplateSphere { center: s.center, radius: s.radius });
+            spheres.push(TemplateSphere {
+                center: s.center,
+                radius: s.radius,
+            });
         }
         Ok(ParticleModel { spheres })
     }
@@ -265,11 +393,22 @@ impl Validator {
         field: &str,
     ) -> Result<(String, String), CampaignError> {
         let Some((test, quantity)) = r.split_once('.') else {
-            return Err(self.err(loc, field, format!("`{r}`: expected TEST.QUANTITY, e.g. drop_pp.e")));
+            return Err(self.err(
+                loc,
+                field,
+                format!("`{r}`: expected TEST.QUANTITY, e.g. drop_pp.e"),
+            ));
         };
         if !lab.contains_key(test) {
             let known: Vec<_> = lab.keys().cloned().collect();
-            return Err(self.err(loc, field, format!("unknown lab test `{test}` (lab tests: {})", known.join(", "))));
+            return Err(self.err(
+                loc,
+                field,
+                format!(
+                    "unknown lab test `{test}` (lab tests: {})",
+                    known.join(", ")
+                ),
+            ));
         }
         Ok((test.to_string(), quantity.to_string()))
     }
@@ -287,23 +426,56 @@ impl Validator {
                 TargetSource::Lab { test, quantity }
             }
             (None, Some(v)) if v.is_finite() => TargetSource::Value(v),
-            _ => return Err(self.err(loc, field, "give exactly one of `lab: TEST.QUANTITY` or `value: NUMBER`")),
+            _ => {
+                return Err(self.err(
+                    loc,
+                    field,
+                    "give exactly one of `lab: TEST.QUANTITY` or `value: NUMBER`",
+                ));
+            }
         };
         if let Some(u) = t.uncertainty
             && !(u.is_finite() && u >= 0.0)
         {
-            return Err(self.err(loc, format!("{field}.uncertainty"), format!("{u}: expected a standard uncertainty >= 0")));
+            return Err(self.err(
+                loc,
+                format!("{field}.uncertainty"),
+                format!("{u}: expected a standard uncertainty >= 0"),
+            ));
         }
-        Ok(Target { source, uncertainty: t.uncertainty })
+        Ok(Target {
+            source,
+            uncertainty: t.uncertainty,
+        })
     }
 
-    fn rig_response(&self, rig: &str, response: &str, loc: Option<&Location>, field: &str) -> Result<(), CampaignError> {
+    fn rig_response(
+        &self,
+        rig: &str,
+        response: &str,
+        loc: Option<&Location>,
+        field: &str,
+    ) -> Result<(), CampaignError> {
         if !RIGS.contains(&rig) {
-            return Err(self.err(loc, format!("{field}.rig"), format!("unknown rig `{rig}`; canonical names: {}", RIGS.join(", "))));
+            return Err(self.err(
+                loc,
+                format!("{field}.rig"),
+                format!("unknown rig `{rig}`; canonical names: {}", RIGS.join(", ")),
+            ));
         }
         if response_unit(response).is_none() {
-            let known: Vec<_> = demflow_engine_api::RESPONSES.iter().map(|(n, _)| *n).collect();
-            return Err(self.err(loc, format!("{field}.response"), format!("unknown response `{response}`; canonical names: {}", known.join(", "))));
+            let known: Vec<_> = demflow_engine_api::RESPONSES
+                .iter()
+                .map(|(n, _)| *n)
+                .collect();
+            return Err(self.err(
+                loc,
+                format!("{field}.response"),
+                format!(
+                    "unknown response `{response}`; canonical names: {}",
+                    known.join(", ")
+                ),
+            ));
         }
         Ok(())
     }
@@ -320,11 +492,22 @@ impl Validator {
         let s = &spanned.value;
         let field = format!("stages.{}", s.name);
         if s.calibrates.is_empty() || s.calibrates.len() > 2 {
-            return Err(self.err(loc, format!("{field}.calibrates"), "a stage calibrates one parameter (polynomial fit) or two (response surface)"));
+            return Err(self.err(
+                loc,
+                format!("{field}.calibrates"),
+                "a stage calibrates one parameter (polynomial fit) or two (response surface)",
+            ));
         }
         for p in &s.calibrates {
             if !PARAMETERS.contains(&p.as_str()) {
-                return Err(self.err(loc, format!("{field}.calibrates"), format!("unknown parameter `{p}`; canonical names: {}", PARAMETERS.join(", "))));
+                return Err(self.err(
+                    loc,
+                    format!("{field}.calibrates"),
+                    format!(
+                        "unknown parameter `{p}`; canonical names: {}",
+                        PARAMETERS.join(", ")
+                    ),
+                ));
             }
             match parameters.get(p).map(|p| &p.source) {
                 Some(Source::Stage { stage, .. }) if *stage == s.name => {}
@@ -332,7 +515,14 @@ impl Validator {
                     return Err(self.err(loc, format!("{field}.calibrates"), format!("`{p}` is declared with source {other:?}; declare it as `{p}: {{stage: {}}}`", s.name)));
                 }
                 None => {
-                    return Err(self.err(loc, format!("{field}.calibrates"), format!("`{p}` is not declared under `parameters`; add `{p}: {{stage: {}}}`", s.name)));
+                    return Err(self.err(
+                        loc,
+                        format!("{field}.calibrates"),
+                        format!(
+                            "`{p}` is not declared under `parameters`; add `{p}: {{stage: {}}}`",
+                            s.name
+                        ),
+                    ));
                 }
             }
         }
@@ -341,42 +531,84 @@ impl Validator {
             (Some(o @ (1 | 2)), None, 1) => FitModel::Poly { order: o },
             (None, Some(2), 2) => FitModel::Surface,
             (Some(_), None, 2) | (None, Some(_), 1) => {
-                return Err(self.err(loc, format!("{field}.fit"), "one design variable takes `order: 1|2`, two take `surface: 2`"));
+                return Err(self.err(
+                    loc,
+                    format!("{field}.fit"),
+                    "one design variable takes `order: 1|2`, two take `surface: 2`",
+                ));
             }
-            _ => return Err(self.err(loc, format!("{field}.fit"), "expected `order: 1` or `order: 2` (one variable) or `surface: 2` (two variables)")),
+            _ => return Err(self.err(
+                loc,
+                format!("{field}.fit"),
+                "expected `order: 1` or `order: 2` (one variable) or `surface: 2` (two variables)",
+            )),
         };
         let d = &s.design;
         let points: Vec<Vec<f64>> = match (&d.levels, &d.points, &d.ccd) {
             (Some(levels), None, None) => {
                 if dims != 1 {
-                    return Err(self.err(loc, format!("{field}.design.levels"), "levels need exactly one design variable; use `points` or `ccd` for two"));
+                    return Err(self.err(
+                        loc,
+                        format!("{field}.design.levels"),
+                        "levels need exactly one design variable; use `points` or `ccd` for two",
+                    ));
                 }
                 levels.iter().map(|v| vec![*v]).collect()
             }
             (None, Some(points), None) => points.clone(),
             (None, None, Some(ccd)) => {
                 if dims != 2 {
-                    return Err(self.err(loc, format!("{field}.design.ccd"), "a central composite design needs two design variables"));
+                    return Err(self.err(
+                        loc,
+                        format!("{field}.design.ccd"),
+                        "a central composite design needs two design variables",
+                    ));
                 }
                 if (0..2).any(|i| !(ccd.lower[i] < ccd.upper[i])) {
-                    return Err(self.err(loc, format!("{field}.design.ccd"), "expected lower < upper for both variables"));
+                    return Err(self.err(
+                        loc,
+                        format!("{field}.design.ccd"),
+                        "expected lower < upper for both variables",
+                    ));
                 }
-                demflow_fit::central_composite(ccd.lower, ccd.upper, ccd.round).into_iter().map(|p| p.to_vec()).collect()
+                demflow_fit::central_composite(ccd.lower, ccd.upper, ccd.round)
+                    .into_iter()
+                    .map(|p| p.to_vec())
+                    .collect()
             }
-            _ => return Err(self.err(loc, format!("{field}.design"), "give exactly one of `levels`, `points`, `ccd`")),
+            _ => {
+                return Err(self.err(
+                    loc,
+                    format!("{field}.design"),
+                    "give exactly one of `levels`, `points`, `ccd`",
+                ));
+            }
         };
         for (i, p) in points.iter().enumerate() {
             if p.len() != dims {
-                return Err(self.err(loc, format!("{field}.design.points[{i}]"), format!("has {} values; expected one per design variable ({})", p.len(), s.calibrates.join(", "))));
+                return Err(self.err(
+                    loc,
+                    format!("{field}.design.points[{i}]"),
+                    format!(
+                        "has {} values; expected one per design variable ({})",
+                        p.len(),
+                        s.calibrates.join(", ")
+                    ),
+                ));
             }
             for (name, v) in s.calibrates.iter().zip(p) {
-                check_parameter_value(name, *v).map_err(|m| self.err(loc, format!("{field}.design.points[{i}].{name}"), m))?;
+                check_parameter_value(name, *v)
+                    .map_err(|m| self.err(loc, format!("{field}.design.points[{i}].{name}"), m))?;
             }
         }
         let mut seen: Vec<&Vec<f64>> = Vec::new();
         for p in &points {
             if seen.contains(&p) {
-                return Err(self.err(loc, format!("{field}.design"), format!("point {p:?} is listed twice; use `replicates: k` to repeat points")));
+                return Err(self.err(
+                    loc,
+                    format!("{field}.design"),
+                    format!("point {p:?} is listed twice; use `replicates: k` to repeat points"),
+                ));
             }
             seen.push(p);
         }
@@ -385,28 +617,56 @@ impl Validator {
             FitModel::Surface => 6,
         };
         if points.len() < needed {
-            return Err(self.err(loc, format!("{field}.design"), format!("{} design points cannot determine the fit ({} coefficients); add points", points.len(), needed)));
+            return Err(self.err(
+                loc,
+                format!("{field}.design"),
+                format!(
+                    "{} design points cannot determine the fit ({} coefficients); add points",
+                    points.len(),
+                    needed
+                ),
+            ));
         }
         let replicates = s.replicates.unwrap_or(1);
         if replicates == 0 {
             return Err(self.err(loc, format!("{field}.replicates"), "expected at least 1"));
         }
         if s.responses.is_empty() {
-            return Err(self.err(loc, format!("{field}.responses"), "a stage needs at least one response with a target"));
+            return Err(self.err(
+                loc,
+                format!("{field}.responses"),
+                "a stage needs at least one response with a target",
+            ));
         }
         if fit == FitModel::Surface && s.responses.len() != 2 {
-            return Err(self.err(loc, format!("{field}.responses"), "a two-variable stage needs exactly two responses (two equations for two unknowns)"));
+            return Err(self.err(
+                loc,
+                format!("{field}.responses"),
+                "a two-variable stage needs exactly two responses (two equations for two unknowns)",
+            ));
         }
         if matches!(fit, FitModel::Poly { .. }) && s.responses.len() != 1 {
-            return Err(self.err(loc, format!("{field}.responses"), "a one-variable stage is solved from exactly one response"));
+            return Err(self.err(
+                loc,
+                format!("{field}.responses"),
+                "a one-variable stage is solved from exactly one response",
+            ));
         }
         let mut responses = Vec::new();
         for (i, r) in s.responses.iter().enumerate() {
             let rf = format!("{field}.responses[{i}]");
             self.rig_response(&r.rig, &r.response, loc, &rf)?;
             let target = self.target(&r.target, lab, loc, &format!("{rf}.target"))?;
-            let settings = merge_settings(rigs.get(&r.rig).unwrap_or(&serde_json::Value::Null), r.settings.as_ref());
-            responses.push(Response { rig: r.rig.clone(), response: r.response.clone(), settings, target });
+            let settings = merge_settings(
+                rigs.get(&r.rig).unwrap_or(&serde_json::Value::Null),
+                r.settings.as_ref(),
+            );
+            responses.push(Response {
+                rig: r.rig.clone(),
+                response: r.response.clone(),
+                settings,
+                target,
+            });
         }
         Ok(Stage {
             name: s.name.clone(),
@@ -441,14 +701,18 @@ impl Validator {
             None => None,
         };
         for (p, v) in &c.set {
-            check_parameter_value(p, *v).map_err(|m| self.err(loc, format!("{field}.set.{p}"), m))?;
+            check_parameter_value(p, *v)
+                .map_err(|m| self.err(loc, format!("{field}.set.{p}"), m))?;
         }
         Ok(Check {
             name: c.name.clone(),
             rig: c.rig.clone(),
             response: c.response.clone(),
             material: c.material.unwrap_or(MaterialState::Dry),
-            settings: merge_settings(rigs.get(&c.rig).unwrap_or(&serde_json::Value::Null), c.settings.as_ref()),
+            settings: merge_settings(
+                rigs.get(&c.rig).unwrap_or(&serde_json::Value::Null),
+                c.settings.as_ref(),
+            ),
             target,
             set: c.set.clone(),
         })
@@ -457,9 +721,15 @@ impl Validator {
 
 /// Names become node-id segments: keep them to a safe alphabet.
 fn check_name(name: &str) -> Result<(), String> {
-    if !name.is_empty() && name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-') {
+    if !name.is_empty()
+        && name
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-')
+    {
         Ok(())
     } else {
-        Err(format!("`{name}`: names may use only letters, digits, `_` and `-`"))
+        Err(format!(
+            "`{name}`: names may use only letters, digits, `_` and `-`"
+        ))
     }
 }

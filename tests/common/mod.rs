@@ -30,7 +30,11 @@ pub struct Workspace {
 impl Workspace {
     pub fn new() -> Workspace {
         let dir = tempfile::tempdir().unwrap();
-        std::fs::copy(root().join("pipelines/iron-ore.yaml"), dir.path().join("iron-ore.yaml")).unwrap();
+        std::fs::copy(
+            root().join("pipelines/iron-ore.yaml"),
+            dir.path().join("iron-ore.yaml"),
+        )
+        .unwrap();
         let lab = dir.path().join("lab/iron-ore");
         std::fs::create_dir_all(&lab).unwrap();
         for e in std::fs::read_dir(root().join("pipelines/lab/iron-ore")).unwrap() {
@@ -59,7 +63,10 @@ impl Workspace {
 
     pub fn demflow_env(&self, args: &[&str], env: &[(&str, &str)]) -> Output {
         let mut c = Command::new(bin());
-        c.args(args).current_dir(self.dir.path()).env("DEMFLOW_CACHE", self.cache()).env_remove("DEMFLOW_IMPORT_DELAY_MS");
+        c.args(args)
+            .current_dir(self.dir.path())
+            .env("DEMFLOW_CACHE", self.cache())
+            .env_remove("DEMFLOW_IMPORT_DELAY_MS");
         for (k, v) in env {
             c.env(k, v);
         }
@@ -101,11 +108,22 @@ pub fn moist_split_angle(ed_c: f64) -> f64 {
 }
 
 pub const WALL_LEVELS: [f64; 4] = [0.2, 0.4, 0.6, 0.9];
-pub const CCD: [[f64; 2]; 9] =
-    [[0.18, 0.60], [0.30, 0.30], [0.30, 0.90], [0.60, 0.18], [0.60, 0.60], [0.60, 1.00], [0.90, 0.30], [0.90, 0.90], [1.00, 0.60]];
+pub const CCD: [[f64; 2]; 9] = [
+    [0.18, 0.60],
+    [0.30, 0.30],
+    [0.30, 0.90],
+    [0.60, 0.18],
+    [0.60, 0.60],
+    [0.60, 1.00],
+    [0.90, 0.30],
+    [0.90, 0.90],
+    [1.00, 0.60],
+];
 pub const RHO_LEVELS: [f64; 4] = [2000.0, 3000.0, 4000.0, 5000.0];
 pub const EDA_LEVELS: [f64; 7] = [0.0, 5000.0, 10000.0, 15000.0, 20000.0, 25000.0, 30000.0];
-pub const EDC_LEVELS: [f64; 7] = [75000.0, 100000.0, 125000.0, 150000.0, 175000.0, 200000.0, 225000.0];
+pub const EDC_LEVELS: [f64; 7] = [
+    75000.0, 100000.0, 125000.0, 150000.0, 175000.0, 200000.0, 225000.0,
+];
 
 /// The synthetic results CSV.
 pub fn synthetic_import(full: bool) -> String {
@@ -116,9 +134,25 @@ pub fn synthetic_import(full: bool) -> String {
          wall_friction_angle,repose_angle,bulk_density,sliding_angle,drained_angle,poured_angle,mass_flow_rate,remaining_mass\n",
     );
     let mut i = 0;
-    let mut row = |s: &mut String, rig: &str, mat: &str, cont: &str, design: &[(&str, f64)], resp: &[(&str, f64)]| {
-        let cols = ["mu_pw_s", "mu_pp_s", "mu_pp_r", "mu_pw_r", "e_pp", "e_pw", "rho_p", "ed_a", "ed_c"];
-        let rcols = ["wall_friction_angle", "repose_angle", "bulk_density", "sliding_angle", "drained_angle", "poured_angle", "mass_flow_rate", "remaining_mass"];
+    let mut row = |s: &mut String,
+                   rig: &str,
+                   mat: &str,
+                   cont: &str,
+                   design: &[(&str, f64)],
+                   resp: &[(&str, f64)]| {
+        let cols = [
+            "mu_pw_s", "mu_pp_s", "mu_pp_r", "mu_pw_r", "e_pp", "e_pw", "rho_p", "ed_a", "ed_c",
+        ];
+        let rcols = [
+            "wall_friction_angle",
+            "repose_angle",
+            "bulk_density",
+            "sliding_angle",
+            "drained_angle",
+            "poured_angle",
+            "mass_flow_rate",
+            "remaining_mass",
+        ];
         write!(s, "{rig},{mat},{cont}").unwrap();
         for c in cols {
             s.push(',');
@@ -137,42 +171,214 @@ pub fn synthetic_import(full: bool) -> String {
         i
     };
     for (k, mu) in WALL_LEVELS.iter().enumerate() {
-        row(&mut s, "wall_shear", "", "", &[("mu_pw_s", *mu)], &[("wall_friction_angle", wall_friction_angle(*mu) + 0.05 * wobble(k))]);
+        row(
+            &mut s,
+            "wall_shear",
+            "",
+            "",
+            &[("mu_pw_s", *mu)],
+            &[(
+                "wall_friction_angle",
+                wall_friction_angle(*mu) + 0.05 * wobble(k),
+            )],
+        );
     }
     for (k, [a, b]) in CCD.iter().enumerate() {
-        row(&mut s, "full_pipe", "", "", &[("mu_pp_s", *a), ("mu_pp_r", *b)], &[("repose_angle", full_pipe_angle(*a, *b) + 0.05 * wobble(10 + k))]);
-        row(&mut s, "split_pipe", "", "", &[("mu_pp_s", *a), ("mu_pp_r", *b)], &[("repose_angle", split_pipe_angle(*a, *b) + 0.05 * wobble(20 + k))]);
+        row(
+            &mut s,
+            "full_pipe",
+            "",
+            "",
+            &[("mu_pp_s", *a), ("mu_pp_r", *b)],
+            &[(
+                "repose_angle",
+                full_pipe_angle(*a, *b) + 0.05 * wobble(10 + k),
+            )],
+        );
+        row(
+            &mut s,
+            "split_pipe",
+            "",
+            "",
+            &[("mu_pp_s", *a), ("mu_pp_r", *b)],
+            &[(
+                "repose_angle",
+                split_pipe_angle(*a, *b) + 0.05 * wobble(20 + k),
+            )],
+        );
     }
     for (k, rho) in RHO_LEVELS.iter().enumerate() {
-        row(&mut s, "bulk_density", "", "", &[("rho_p", *rho)], &[("bulk_density", bulk_density(*rho) + 2.0 * wobble(30 + k))]);
+        row(
+            &mut s,
+            "bulk_density",
+            "",
+            "",
+            &[("rho_p", *rho)],
+            &[("bulk_density", bulk_density(*rho) + 2.0 * wobble(30 + k))],
+        );
     }
     for (k, e) in EDA_LEVELS.iter().enumerate() {
-        row(&mut s, "inclined_plane", "moist", "", &[("ed_a", *e)], &[("sliding_angle", sliding_angle(*e) + 0.1 * wobble(40 + k))]);
+        row(
+            &mut s,
+            "inclined_plane",
+            "moist",
+            "",
+            &[("ed_a", *e)],
+            &[("sliding_angle", sliding_angle(*e) + 0.1 * wobble(40 + k))],
+        );
     }
     for (k, e) in EDC_LEVELS.iter().enumerate() {
-        row(&mut s, "split_pipe", "moist", "", &[("ed_c", *e)], &[("repose_angle", moist_split_angle(*e) + 0.1 * wobble(50 + k))]);
+        row(
+            &mut s,
+            "split_pipe",
+            "moist",
+            "",
+            &[("ed_c", *e)],
+            &[("repose_angle", moist_split_angle(*e) + 0.1 * wobble(50 + k))],
+        );
     }
     if full {
         // Verification / sensitivity baselines / validation: no design columns.
-        row(&mut s, "bulk_density", "dry", "", &[], &[("bulk_density", 1830.0)]);
-        row(&mut s, "bulk_density", "dry", "large", &[], &[("bulk_density", 1902.0)]);
-        row(&mut s, "wall_shear", "dry", "", &[], &[("wall_friction_angle", 23.6)]);
-        row(&mut s, "full_pipe", "dry", "", &[], &[("repose_angle", 35.8)]);
-        row(&mut s, "split_pipe", "dry", "", &[], &[("repose_angle", 21.1)]);
-        row(&mut s, "split_pipe", "moist", "", &[], &[("repose_angle", 25.2)]);
-        row(&mut s, "double_cell", "dry", "", &[], &[("drained_angle", 40.0), ("poured_angle", 28.5)]);
+        row(
+            &mut s,
+            "bulk_density",
+            "dry",
+            "",
+            &[],
+            &[("bulk_density", 1830.0)],
+        );
+        row(
+            &mut s,
+            "bulk_density",
+            "dry",
+            "large",
+            &[],
+            &[("bulk_density", 1902.0)],
+        );
+        row(
+            &mut s,
+            "wall_shear",
+            "dry",
+            "",
+            &[],
+            &[("wall_friction_angle", 23.6)],
+        );
+        row(
+            &mut s,
+            "full_pipe",
+            "dry",
+            "",
+            &[],
+            &[("repose_angle", 35.8)],
+        );
+        row(
+            &mut s,
+            "split_pipe",
+            "dry",
+            "",
+            &[],
+            &[("repose_angle", 21.1)],
+        );
+        row(
+            &mut s,
+            "split_pipe",
+            "moist",
+            "",
+            &[],
+            &[("repose_angle", 25.2)],
+        );
+        row(
+            &mut s,
+            "double_cell",
+            "dry",
+            "",
+            &[],
+            &[("drained_angle", 40.0), ("poured_angle", 28.5)],
+        );
         row(&mut s, "silo", "dry", "", &[], &[("mass_flow_rate", 1.12)]);
-        row(&mut s, "silo", "moist", "", &[], &[("mass_flow_rate", 0.95)]);
+        row(
+            &mut s,
+            "silo",
+            "moist",
+            "",
+            &[],
+            &[("mass_flow_rate", 0.95)],
+        );
         row(&mut s, "chute", "dry", "", &[], &[("remaining_mass", 0.74)]);
-        row(&mut s, "chute", "moist", "", &[], &[("remaining_mass", 1.02)]);
+        row(
+            &mut s,
+            "chute",
+            "moist",
+            "",
+            &[],
+            &[("remaining_mass", 1.02)],
+        );
         // One-at-a-time runs: a few percent off the baseline per parameter.
         let sens: [(&str, &str, f64, &[(&str, &[f64])]); 6] = [
-            ("bulk_density", "bulk_density", 1830.0, &[("mu_pp_s", &[0.1, 1.0]), ("mu_pp_r", &[0.1, 1.0]), ("mu_pw_s", &[0.1, 1.0]), ("mu_pw_r", &[0.1, 1.0]), ("e_pp", &[0.1, 1.0]), ("e_pw", &[0.1, 1.0])]),
-            ("wall_shear", "wall_friction_angle", 23.6, &[("mu_pw_r", &[0.2, 0.4, 0.6, 0.9])]),
-            ("full_pipe", "repose_angle", 35.8, &[("e_pp", &[0.1, 1.0]), ("mu_pw_s", &[0.1]), ("rho_p", &[2000.0, 5000.0])]),
-            ("split_pipe", "repose_angle", 21.1, &[("e_pp", &[0.1, 1.0]), ("mu_pw_s", &[0.1]), ("rho_p", &[2000.0, 5000.0])]),
-            ("silo", "mass_flow_rate", 1.12, &[("mu_pp_s", &[0.1]), ("mu_pp_r", &[0.1]), ("mu_pw_s", &[0.1]), ("e_pp", &[0.1]), ("e_pw", &[0.1])]),
-            ("chute", "remaining_mass", 0.74, &[("mu_pp_s", &[0.1]), ("mu_pp_r", &[0.1]), ("mu_pw_s", &[0.1]), ("mu_pw_r", &[0.05]), ("e_pp", &[0.1]), ("e_pw", &[0.1])]),
+            (
+                "bulk_density",
+                "bulk_density",
+                1830.0,
+                &[
+                    ("mu_pp_s", &[0.1, 1.0]),
+                    ("mu_pp_r", &[0.1, 1.0]),
+                    ("mu_pw_s", &[0.1, 1.0]),
+                    ("mu_pw_r", &[0.1, 1.0]),
+                    ("e_pp", &[0.1, 1.0]),
+                    ("e_pw", &[0.1, 1.0]),
+                ],
+            ),
+            (
+                "wall_shear",
+                "wall_friction_angle",
+                23.6,
+                &[("mu_pw_r", &[0.2, 0.4, 0.6, 0.9])],
+            ),
+            (
+                "full_pipe",
+                "repose_angle",
+                35.8,
+                &[
+                    ("e_pp", &[0.1, 1.0]),
+                    ("mu_pw_s", &[0.1]),
+                    ("rho_p", &[2000.0, 5000.0]),
+                ],
+            ),
+            (
+                "split_pipe",
+                "repose_angle",
+                21.1,
+                &[
+                    ("e_pp", &[0.1, 1.0]),
+                    ("mu_pw_s", &[0.1]),
+                    ("rho_p", &[2000.0, 5000.0]),
+                ],
+            ),
+            (
+                "silo",
+                "mass_flow_rate",
+                1.12,
+                &[
+                    ("mu_pp_s", &[0.1]),
+                    ("mu_pp_r", &[0.1]),
+                    ("mu_pw_s", &[0.1]),
+                    ("e_pp", &[0.1]),
+                    ("e_pw", &[0.1]),
+                ],
+            ),
+            (
+                "chute",
+                "remaining_mass",
+                0.74,
+                &[
+                    ("mu_pp_s", &[0.1]),
+                    ("mu_pp_r", &[0.1]),
+                    ("mu_pw_s", &[0.1]),
+                    ("mu_pw_r", &[0.05]),
+                    ("e_pp", &[0.1]),
+                    ("e_pw", &[0.1]),
+                ],
+            ),
         ];
         for (rig, resp, base, vary) in sens {
             for (p, values) in vary {
@@ -195,7 +401,8 @@ pub fn json(out: &Output) -> serde_json::Value {
         String::from_utf8_lossy(&out.stdout),
         String::from_utf8_lossy(&out.stderr)
     );
-    serde_json::from_slice(&out.stdout).unwrap_or_else(|e| panic!("not JSON ({e}): {}", String::from_utf8_lossy(&out.stdout)))
+    serde_json::from_slice(&out.stdout)
+        .unwrap_or_else(|e| panic!("not JSON ({e}): {}", String::from_utf8_lossy(&out.stdout)))
 }
 
 pub fn stderr(out: &Output) -> String {
@@ -205,6 +412,11 @@ pub fn stderr(out: &Output) -> String {
 /// Replace `from` by `to` in a file (exactly once).
 pub fn edit(path: &Path, from: &str, to: &str) {
     let text = std::fs::read_to_string(path).unwrap();
-    assert_eq!(text.matches(from).count(), 1, "`{from}` must occur once in {}", path.display());
+    assert_eq!(
+        text.matches(from).count(),
+        1,
+        "`{from}` must occur once in {}",
+        path.display()
+    );
     std::fs::write(path, text.replace(from, to)).unwrap();
 }
