@@ -236,6 +236,72 @@ pub fn erfc(x: f64) -> f64 {
     (-x * x).exp() / (std::f64::consts::PI.sqrt() * f)
 }
 
+/// Coverage factor k of a difference D whose variance is `var_known` (known
+/// exactly) plus `var_fit` (estimated with `nu` degrees of freedom), such
+/// that |D| ≤ k·√(var_known + var_fit) holds with probability `p`, where the
+/// estimated part is integrated over its posterior: the true fit variance
+/// is var_fit·ν/W with W ~ χ²_ν (the same model the Monte Carlo draws from).
+///
+/// Why not Welch–Satterthwaite: with ν = 1 or 2 (a quadratic through 4 or 5
+/// points) its effective-dof t quantile under-covers by up to 9 points when
+/// the fit variance dominates; integrating over σ² reaches nominal coverage
+/// (see the coverage tests). With `var_fit = 0` this is the normal quantile;
+/// with `var_known = 0` it is exactly the Student-t quantile t_{(1+p)/2, ν}.
+pub fn predictive_coverage_factor(var_known: f64, var_fit: f64, nu: f64, p: f64) -> f64 {
+    let total = var_known + var_fit;
+    if var_fit <= 0.0 || total <= 0.0 {
+        return normal_quantile(0.5 + 0.5 * p);
+    }
+    // Trapezoid rule in u = ln W, where the integrand f_W(w)·w is smooth,
+    // decays like w^(ν/2) as w → 0 and like e^(−w/2) as w → ∞. The grid
+    // covers w from 1e-30 (where w^(ν/2) ≤ 1e-15 for ν ≥ 1) to far past the
+    // bulk (ν + 60 + 20√ν); the trapezoid rule on a smooth, decaying
+    // integrand converges geometrically, so 800 nodes give ~1e-12.
+    let half = 0.5 * nu;
+    let ln_norm = -half * 2f64.ln() - ln_gamma(half);
+    let (u_lo, u_hi) = (1e-30f64.ln(), (nu + 60.0 + 20.0 * nu.sqrt()).ln());
+    let m = 800;
+    let du = (u_hi - u_lo) / m as f64;
+    let mut weights = Vec::with_capacity(m + 1);
+    let mut scale = Vec::with_capacity(m + 1);
+    for i in 0..=m {
+        let u = u_lo + du * i as f64;
+        let w = u.exp();
+        // f_W(w)·w = exp(ln_norm + (ν/2) ln w − w/2)
+        let trap = if i == 0 || i == m { 0.5 } else { 1.0 };
+        weights.push(trap * (ln_norm + half * u - 0.5 * w).exp());
+        // √(true variance of D) for this W.
+        scale.push((var_known + var_fit * nu / w).sqrt());
+    }
+    let norm: f64 = weights.iter().sum();
+    let prob = |a: f64| {
+        weights.iter().zip(&scale).map(|(wt, sd)| wt * (1.0 - erfc(a / (sd * std::f64::consts::SQRT_2)))).sum::<f64>()
+            / norm
+    };
+    // P(|D| ≤ a) rises monotonically in a: bisect, bracketing by doubling.
+    let sd0 = total.sqrt();
+    let (mut lo, mut hi) = (0.0, 2.0 * sd0);
+    while prob(hi) < p {
+        lo = hi;
+        hi *= 2.0;
+        if hi > 1e12 * sd0 {
+            break;
+        }
+    }
+    for _ in 0..100 {
+        let mid = 0.5 * (lo + hi);
+        if prob(mid) < p {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+        if hi - lo <= 1e-12 * hi {
+            break;
+        }
+    }
+    0.5 * (lo + hi) / sd0
+}
+
 /// Standard normal CDF.
 pub fn normal_cdf(x: f64) -> f64 {
     0.5 * erfc(-x / std::f64::consts::SQRT_2)
@@ -264,6 +330,21 @@ mod tests {
         assert!((normal_quantile(0.975) - 1.959_963_985).abs() < 1e-7);
         assert!((normal_quantile(0.5)).abs() < 1e-9);
         assert!((normal_quantile(0.001) + 3.090_232_306).abs() < 1e-6);
+    }
+
+    #[test]
+    fn predictive_factor_limits() {
+        // Fit variance only: exactly Student t.
+        for nu in [1.0, 2.0, 5.0] {
+            let k = predictive_coverage_factor(0.0, 1.0, nu, 0.95);
+            let t = t_quantile(0.975, nu);
+            assert!((k - t).abs() < 1e-6 * t, "ν={nu}: {k} vs {t}");
+        }
+        // Known variance only: normal.
+        assert!((predictive_coverage_factor(1.0, 0.0, 3.0, 0.95) - 1.959_964).abs() < 1e-5);
+        // Mixed: between the two.
+        let k = predictive_coverage_factor(1.0, 1.0, 3.0, 0.95);
+        assert!(k > 1.96 && k < t_quantile(0.975, 3.0));
     }
 
     #[test]

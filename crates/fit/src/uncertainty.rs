@@ -16,10 +16,27 @@
 //! relative standard error is ~40 %), and intervals built as if σ̂ were σ
 //! under-cover badly. So:
 //!
-//! - [`interval_1d`] uses a Student-t coverage factor with the
-//!   Welch–Satterthwaite effective dof of (target variance + fit variance),
-//!   where the target variance is treated as known and the fit variance has
-//!   the fit's residual dof;
+//! - [`interval_1d`] uses a coverage factor for (target variance + fit
+//!   variance) in which the target variance is known and the fit variance
+//!   is integrated over the posterior of σ² (ν = residual dof): exactly the
+//!   Student-t quantile when the fit dominates, 1.96 when the target does.
+//!   The Welch–Satterthwaite effective-dof t quantile was tried first; the
+//!   coverage of |f̂(x_true) − t| ≤ k·s over 2000 synthetic replications
+//!   (x_true = 0.5 on [0.2, 0.9]) was:
+//!
+//!   | design | ν | σ_sim / σ_t | posterior k | Welch–Satterthwaite |
+//!   | --- | --- | --- | --- | --- |
+//!   | 4 points, quadratic | 1 | 0.4 / 0.5 | 98.5 % | 94.1 % |
+//!   | 4 points, quadratic | 1 | 1.0 / 0.3 | 96.2 % | 86.0 % |
+//!   | 4 points, quadratic | 1 | 0.3 / 1.0 | 98.4 % | 94.8 % |
+//!   | 5 points, quadratic | 2 | 1.0 / 0.3 | 96.2 % | 92.5 % |
+//!   | 7 points, line | 5 | 1.0 / 0.3 | 96.0 % | 94.8 % |
+//!   | 4 points, line | 2 | 1.0 / 0.3 | 96.7 % | 93.0 % |
+//!
+//!   The posterior factor never under-covers and is at most ~3.5 points
+//!   conservative at ν = 1; Welch–Satterthwaite is up to 9 points liberal.
+//!   No exact answer exists (this is the Behrens–Fisher problem); erring
+//!   wide is the safe side for a calibrated value.
 //! - both Monte Carlo procedures draw σ² from its posterior σ̂²ν/χ²_ν before
 //!   drawing coefficients from N(b̂, σ²(XᵀX)⁻¹). Under a flat prior this is
 //!   the exact posterior of the coefficients (a multivariate t), so the
@@ -234,11 +251,10 @@ pub struct Interval1D {
     /// `clipped_lo || clipped_hi`: the design range does not contain the
     /// whole interval; widen the design.
     pub clipped: bool,
-    /// Coverage factor k (Student-t 97.5 % quantile at `effective_dof`).
+    /// Coverage factor k: the 95 % point of |f̂ − t|/√(σ_t² + se_fit²) with
+    /// σ_t known and the fit's σ² integrated over its posterior (ν = the
+    /// fit's residual dof); between the normal 1.96 and Student t_{0.975,ν}.
     pub coverage_factor: f64,
-    /// Welch–Satterthwaite dof of σ_t² + se_fit²; `None` means infinite
-    /// (normal quantile), e.g. when the fit variance is zero.
-    pub effective_dof: Option<f64>,
     /// Mean of the Monte Carlo solutions (successful draws).
     pub mc_mean: f64,
     /// Standard deviation of the Monte Carlo solutions: the check on `sigma`.
@@ -322,16 +338,9 @@ pub fn interval_1d_with(
     let var_f = se0 * se0;
     let sigma = (var_t + var_f).sqrt() / sol.slope.abs();
 
-    // Welch–Satterthwaite: ν_eff = (v_t + v_f)² / (v_t²/∞ + v_f²/ν).
-    let effective_dof = if var_f > 0.0 {
-        Some((var_t + var_f).powi(2) * fit.dof as f64 / (var_f * var_f))
-    } else {
-        None
-    };
-    let k = match effective_dof {
-        Some(nu) => stats::t_quantile(0.975, nu),
-        None => stats::normal_quantile(0.975),
-    };
+    // Coverage factor with the fit variance integrated over the posterior of
+    // σ² (see stats::predictive_coverage_factor for why not Welch–Satterthwaite).
+    let k = stats::predictive_coverage_factor(var_t, var_f, fit.dof as f64, 0.95);
     // The coverage factor is fixed at its value at the solution: across the
     // interval se_fit changes little, and one t quantile instead of one per
     // bisection step keeps the coverage tests fast.
@@ -417,7 +426,6 @@ pub fn interval_1d_with(
         clipped_hi,
         clipped,
         coverage_factor: k,
-        effective_dof,
         mc_mean,
         mc_sigma,
         mc_lo95,

@@ -71,7 +71,7 @@ fn delta_method_and_interval_match_hand_computation() {
         assert!((lhs - iv.coverage_factor * (0.25 + s * s).sqrt()).abs() < 1e-9);
     }
     assert!(iv.lo95 < iv.value && iv.value < iv.hi95 && !iv.clipped);
-    // ν_eff lies between the fit's 5 dof and ∞, so k between z and t_{0.975,5} = 2.571.
+    // k lies between the normal 1.96 and Student t_{0.975,5} = 2.571.
     assert!(iv.coverage_factor > 1.96 && iv.coverage_factor < 2.5706);
     // The MC check agrees with the delta method for a line (no curvature;
     // the σ draw widens it slightly: E[ν/χ²_ν] = ν/(ν−2) = 5/3 on the fit part).
@@ -201,6 +201,19 @@ fn coverage_1d_second_order_stage() {
         in_band(mc_hits),
         "Monte Carlo coverage {mc_hits}/{REPLICATIONS}"
     );
+}
+
+#[test]
+fn coverage_1d_dissertation_stage_1_design() {
+    // The dissertation's stage 1: μ_pw,s ∈ {0.2, 0.4, 0.6, 0.9}, quadratic,
+    // 1 residual dof. Wall-friction target 23.7° from two experiments
+    // (23.5°, 23.8°: SEM 0.15°); simulation scatter 0.5° dominates.
+    let x = [0.2, 0.4, 0.6, 0.9];
+    let truth = |m: f64| 8.0 + 40.0 * m - 18.0 * m * m;
+    let (hits, mc_hits, _, errors) = coverage_1d(&x, 2, truth, 0.5, 0.5, 0.15, 83);
+    eprintln!("1-D stage 1 (ν = 1): set {hits}, MC {mc_hits}, errors {errors} of {REPLICATIONS}");
+    assert!(in_band(hits), "consistent-set coverage {hits}/{REPLICATIONS}");
+    assert!(in_band(mc_hits), "Monte Carlo coverage {mc_hits}/{REPLICATIONS}");
 }
 
 fn quad(b: [f64; 6], x: [f64; 2]) -> f64 {
