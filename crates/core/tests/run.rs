@@ -282,3 +282,124 @@ fn running_nodes_finish_and_commit_after_a_failure() {
     assert_eq!(ids(&r.ran), ["b", "d", "e"]);
     assert_eq!(toy.runs("c"), 1);
 }
+
+/// Random DAGs with random failures: every node lands in exactly one list,
+/// nothing starts before its dependencies finished, nothing downstream of a
+/// failure runs, and a rerun without failures runs exactly the rest.
+#[test]
+fn random_dags_keep_scheduling_invariants() {
+    let mut state: u64 = 0x2545_F491_4F6C_DD1D;
+    let mut rnd = move |n: u64| {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        state % n
+    };
+    for round in 0..8 {
+        let n = 20;
+        let mut nodes = Vec::new();
+        for i in 0..n {
+            let deps: Vec<String> = (0..i)
+                .filter(|_| rnd(6) == 0)
+                .map(|j| format!("n{j}"))
+                .collect();
+            let deps: Vec<&str> = deps.iter().map(String::as_str).collect();
+            let cost = if rnd(2) == 0 {
+                Cost::Cheap
+            } else {
+                Cost::Expensive
+            };
+            nodes.push(node(&format!("n{i}"), "cat", cost, &deps, json!(i)));
+        }
+        let g = Graph::new(nodes).unwrap();
+        let dir = tempfile::tempdir().unwrap();
+        let cache = Cache::open(dir.path()).unwrap();
+        let toy = Toy::new();
+        let failing: Vec<String> = (0..n)
+            .filter(|_| rnd(8) == 0)
+            .map(|i| format!("n{i}"))
+            .collect();
+        for f in &failing {
+            toy.set_fail(f, true);
+        }
+        let keep_going = round % 2 == 0;
+        let events = Mutex::new(Vec::new());
+        let obs = |e: RunEvent| events.lock().unwrap().push(e);
+        let opts = RunOptions {
+            jobs: 1 + round % 3,
+            keep_going,
+            namespace: "t".into(),
+            wait_for_lock: false,
+        };
+        let r = run(&g, &toy, &cache, &[], &opts, &obs).unwrap();
+
+        let mut all: Vec<&str> = r
+            .ran
+            .iter()
+            .chain(&r.cached)
+            .chain(r.failed.iter().map(|f| &f.0))
+            .chain(&r.skipped)
+            .chain(&r.not_started)
+            .map(String::as_str)
+            .collect();
+        all.sort();
+        all.dedup();
+        assert_eq!(
+            all.len(),
+            n,
+            "round {round}: every node in exactly one list"
+        );
+        assert_eq!(
+            r.ran.len() + r.cached.len() + r.failed.len() + r.skipped.len() + r.not_started.len(),
+            n
+        );
+        let events = events.into_inner().unwrap();
+        let done_at = |id: &str| {
+            events
+                .iter()
+                .position(|e| matches!(e, RunEvent::NodeFinished { id: x, .. } if x == id))
+        };
+        for (i, e) in events.iter().enumerate() {
+            if let RunEvent::NodeStarted { id, .. } = e {
+                for d in &g.node(id).unwrap().deps {
+                    assert!(
+                        done_at(d).is_some_and(|j| j < i),
+                        "round {round}: {id} started before {d}"
+                    );
+                }
+            }
+        }
+        for (f, _) in &r.failed {
+            assert!(failing.contains(f));
+        }
+        for s in &r.skipped {
+            // Some transitive dependency failed.
+            let mut stack = g.node(s).unwrap().deps.clone();
+            let mut hit = false;
+            while let Some(d) = stack.pop() {
+                hit |= r.failed.iter().any(|f| f.0 == d);
+                stack.extend(g.node(&d).unwrap().deps.iter().cloned());
+            }
+            assert!(hit, "round {round}: {s} skipped without a failed ancestor");
+        }
+        if keep_going {
+            assert!(r.not_started.is_empty());
+        }
+
+        for f in &failing {
+            toy.set_fail(f, false);
+        }
+        let before: usize = toy.total_runs();
+        let r2 = run(&g, &toy, &cache, &[], &opts, &NoopObserver).unwrap();
+        assert!(r2.success());
+        let mut cached2 = r2.cached.clone();
+        cached2.sort();
+        let mut ran1 = r.ran.clone();
+        ran1.sort();
+        assert_eq!(
+            cached2, ran1,
+            "round {round}: exactly the finished nodes are reused"
+        );
+        assert_eq!(toy.total_runs() - before, r2.ran.len());
+    }
+}
