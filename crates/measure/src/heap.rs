@@ -78,18 +78,9 @@ impl Default for HeapConfig {
     }
 }
 
-/// The flank fit of one azimuthal sector.
+/// The flank line of one sector: z = intercept + slope · r.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct SectorAngle {
-    /// Sector index, counted anticlockwise from +x.
-    pub index: usize,
-    /// Sector start azimuth [deg].
-    pub from_deg: f64,
-    /// Sector end azimuth [deg].
-    pub to_deg: f64,
-    /// Angle of repose atan(−slope) [deg]; `None` when no flank was found
-    /// (see `failure`).
-    pub angle_deg: Option<f64>,
+pub struct SectorFit {
     /// Standard error of the angle from the line fit [deg] (a scale of the
     /// fit noise: neighbouring cells are correlated).
     pub angle_se_deg: f64,
@@ -105,6 +96,22 @@ pub struct SectorAngle {
     pub radius_window: [f64; 2],
     /// Radius where the fitted line meets the base [m].
     pub toe_radius: f64,
+}
+
+/// The measurement of one azimuthal sector.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SectorAngle {
+    /// Sector index, counted anticlockwise from +x.
+    pub index: usize,
+    /// Sector start azimuth [deg].
+    pub from_deg: f64,
+    /// Sector end azimuth [deg].
+    pub to_deg: f64,
+    /// Angle of repose atan(−slope) [deg]; `None` when no flank was found
+    /// (see `failure`).
+    pub angle_deg: Option<f64>,
+    /// The flank line, when one was found.
+    pub fit: Option<SectorFit>,
     /// Outermost surface point of the sector (the heap's extent) [m].
     pub extent: f64,
     /// Surface points of the sector dropped as median-profile outliers.
@@ -354,13 +361,7 @@ pub fn repose_angle(
             from_deg: k as f64 * 360.0 / n_sec as f64,
             to_deg: (k + 1) as f64 * 360.0 / n_sec as f64,
             angle_deg: None,
-            angle_se_deg: f64::NAN,
-            slope: f64::NAN,
-            intercept: f64::NAN,
-            r2: f64::NAN,
-            n_points: 0,
-            radius_window: [f64::NAN; 2],
-            toe_radius: f64::NAN,
+            fit: None,
             extent,
             n_outliers: *outl,
             failure: None,
@@ -375,13 +376,15 @@ pub fn repose_angle(
         ) {
             Ok(f) => {
                 s.angle_deg = Some(f.angle_deg());
-                s.angle_se_deg = f.angle_se_deg();
-                s.slope = f.slope;
-                s.intercept = f.intercept;
-                s.r2 = f.r2;
-                s.n_points = f.n_points;
-                s.radius_window = [f.u_from, f.u_to];
-                s.toe_radius = f.toe_u;
+                s.fit = Some(SectorFit {
+                    angle_se_deg: f.angle_se_deg(),
+                    slope: f.slope,
+                    intercept: f.intercept,
+                    r2: f.r2,
+                    n_points: f.n_points,
+                    radius_window: [f.u_from, f.u_to],
+                    toe_radius: f.toe_u,
+                });
             }
             Err(reason) => {
                 warnings.push(Warning::FlankFailed {

@@ -40,7 +40,7 @@ pub mod view;
 pub mod warning;
 
 pub use error::MeasureError;
-pub use heap::{HeapAngle, HeapCentre, HeapConfig, Pedestal, SectorAngle, repose_angle};
+pub use heap::{HeapAngle, HeapCentre, HeapConfig, Pedestal, SectorAngle, SectorFit, repose_angle};
 pub use planar::{
     Descends, DoubleCellAngles, DoubleCellLayout, PlanarAngle, PlanarConfig, PlanarFlank,
     PlanarRegion, double_cell_angles, planar_flank_angle,

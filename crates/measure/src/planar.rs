@@ -337,10 +337,10 @@ pub struct DoubleCellAngles {
     pub drained_mean_deg: f64,
     /// Mean of the poured sides found [deg] (the `poured_angle` response).
     pub poured_mean_deg: f64,
-    /// Left–right difference of the drained angle [deg] (NaN with one side).
-    pub drained_difference_deg: f64,
-    /// Left–right difference of the poured angle [deg] (NaN with one side).
-    pub poured_difference_deg: f64,
+    /// Left − right drained angle [deg] (`None` unless both sides were found).
+    pub drained_difference_deg: Option<f64>,
+    /// Left − right poured angle [deg] (`None` unless both sides were found).
+    pub poured_difference_deg: Option<f64>,
     /// x of the lower heap's summit (where its two flanks are split) [m].
     pub poured_peak_x: f64,
     /// Reasons to distrust the result (side failures included).
@@ -456,8 +456,8 @@ pub fn double_cell_angles(
             });
         }
         let diff = match (a, b) {
-            (Some(a), Some(b)) => a.angle_deg - b.angle_deg,
-            _ => f64::NAN,
+            (Some(a), Some(b)) => Some(a.angle_deg - b.angle_deg),
+            _ => None,
         };
         Ok((spread(&v).0, diff))
     };

@@ -115,7 +115,7 @@ pub fn mass_flow_rate(
     let initial_mass = series[0].1;
     let final_mass = series.iter().map(|s| s.1).fold(f64::INFINITY, f64::min);
     let discharged = initial_mass - final_mass;
-    if !(discharged > 0.0) {
+    if discharged <= 0.0 {
         return Err(MeasureError::Empty {
             what: WHAT,
             detail: format!(

@@ -220,7 +220,7 @@ mod tests {
                 v = (v + a * dt).max(0.0);
                 x += v * dt;
             }
-            if step % 100 == 0 {
+            if step.is_multiple_of(100) {
                 // Deterministic jitter standing in for contact noise.
                 let jitter = noise * ((step / 100) as f64 * 1.7).sin();
                 out.push(TiltSample {

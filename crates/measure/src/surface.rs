@@ -508,7 +508,7 @@ pub(crate) fn fit_flank(
     // against a selection that oscillates between two sets.
     for _ in 0..20 {
         let (a, b, _, _) = line(&sel)?;
-        if !(b < 0.0) {
+        if b >= 0.0 || b.is_nan() {
             return Err(format!(
                 "the surface does not descend in the expected direction (fitted slope {b:.3})"
             ));
@@ -526,7 +526,7 @@ pub(crate) fn fit_flank(
         sel = next;
     }
     let (a, b, r2, slope_se) = line(&sel)?;
-    if !(b < 0.0) {
+    if b >= 0.0 || b.is_nan() {
         return Err(format!(
             "the surface does not descend in the expected direction (fitted slope {b:.3})"
         ));

@@ -177,7 +177,7 @@ fn drained_and_poured_angles_of_a_known_cell_each_side() {
     assert!(dl.slope < 0.0 && dr.slope > 0.0 && pl.slope > 0.0 && pr.slope < 0.0);
     assert!((m.drained_mean_deg - 39.5).abs() < TOL);
     assert!((m.poured_mean_deg - 29.0).abs() < TOL);
-    assert!((m.drained_difference_deg - 3.0).abs() < 2.0 * TOL);
+    assert!((m.drained_difference_deg.unwrap() - 3.0).abs() < 2.0 * TOL);
     // The summit is found within a few bins of x = 5 mm.
     assert!(
         (m.poured_peak_x - 0.005).abs() < 0.004,

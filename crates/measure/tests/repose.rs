@@ -147,6 +147,7 @@ fn cones_of_known_angle_are_measured_within_half_a_degree() {
         assert_eq!(m.n_valid_sectors, 8, "{angle}°: {:?}", m.warnings);
         for s in &m.sectors {
             let a = s.angle_deg.unwrap();
+            let f = s.fit.as_ref().unwrap();
             assert!(
                 (a - angle).abs() < SECTOR_TOL,
                 "{angle}°: sector {} gave {a}",
@@ -154,14 +155,15 @@ fn cones_of_known_angle_are_measured_within_half_a_degree() {
             );
             // R² = 1 − σ²/var(z): the shallowest flank (15°) spans only
             // ~8 mm of height (var 5.3 mm²) against a roughness σ ≈ 0.7 mm.
-            assert!(s.r2 > 0.8, "{angle}°: sector {} R² {}", s.index, s.r2);
+            assert!(f.r2 > 0.8, "{angle}°: sector {} R² {}", s.index, f.r2);
             assert!(
-                s.n_points >= 30,
+                f.n_points >= 30,
                 "{angle}°: sector {} {} points",
                 s.index,
-                s.n_points
+                f.n_points
             );
-            assert!(s.angle_se_deg > 0.0 && s.angle_se_deg < 1.0);
+            assert!(f.angle_se_deg > 0.0 && f.angle_se_deg < 1.0);
+            assert!(f.radius_window[0] < f.radius_window[1] && f.radius_window[1] < f.toe_radius);
         }
         assert!(
             m.std_deg > 0.0 && m.std_deg < 1.0,
@@ -515,4 +517,26 @@ fn results_round_trip_through_json() {
         serde_json::from_str(r#"{"sectors": 12, "centre": {"given": [0.0, 0.0]}}"#).unwrap();
     assert_eq!(cfg.sectors, 12);
     assert_eq!(cfg.lo_frac, 0.2);
+}
+
+#[test]
+fn a_half_heap_reports_its_empty_sectors_and_round_trips() {
+    // Only the x > 0 half of a 30° cone, axis given at the origin: the four
+    // sectors in x < 0 hold at most the cut face and give no flank.
+    let pos: Vec<[f64; 3]> = cone(30.0, 0.05, [0.0, 0.0], 2).into_iter().filter(|p| p[0] > 0.0).collect();
+    let cfg = HeapConfig { centre: HeapCentre::Given([0.0, 0.0]), ..Default::default() };
+    let m = repose_angle(&pos, &vec![R; pos.len()], &cfg).unwrap();
+    assert_eq!(m.n_valid_sectors, 4, "{:?}", m.warnings);
+    for s in &m.sectors {
+        let in_half = [0, 1, 6, 7].contains(&s.index);
+        assert_eq!(s.angle_deg.is_some(), in_half, "sector {}", s.index);
+        assert_eq!(s.failure.is_some(), !in_half);
+    }
+    let failed = m.warnings.iter().filter(|w| matches!(w, Warning::FlankFailed { .. })).count();
+    assert_eq!(failed, 4);
+    assert!((m.mean_deg - 30.0).abs() < MEAN_TOL, "{}", m.mean_deg);
+    // Failed sectors carry no numbers, so the JSON has no NaN and reads back.
+    let json = serde_json::to_string(&m).unwrap();
+    let back: demflow_measure::HeapAngle = serde_json::from_str(&json).unwrap();
+    assert_eq!(back, m);
 }
