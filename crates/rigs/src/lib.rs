@@ -4,12 +4,85 @@
 //! measurements (`demflow-measure`) behind the engine API
 //! (`demflow-engine-api`); they know nothing about campaigns, graphs or caches.
 //!
-//! Work in progress: [`EmbeddedEngine`] is wired into the CLI but refuses
-//! every rig until the rig procedures land (GitHub issue 4).
+//! Each rig is the numerical twin of a physical test of
+//! `shared/spec/rigs.md`, following the procedure of the dissertation's
+//! LIGGGHTS input files (appendix B) so that a LIGGGHTS backend can run the
+//! same rig. Its geometry, procedure settings, their defaults, units and
+//! presets live in a rig file `rigs/<rig>.yaml` (see [`settings`]), embedded
+//! at compile time and hashed into [`EmbeddedEngine::version`].
+//!
+//! | rig | module | fill (shared, cached state) | responses |
+//! | --- | --- | --- | --- |
+//! | `bulk_density` | [`bulk_density`] | – | `bulk_density` |
+//! | `wall_shear` | [`wall_shear`] | `ring_fill` | `wall_friction_angle` |
+//! | `full_pipe` | [`pipe`] | `pipe_fill` | `repose_angle` |
+//! | `split_pipe` | [`pipe`] | `pipe_fill` | `repose_angle` |
+//! | `double_cell` | [`double_cell`] | `double_cell_fill` | `drained_angle`, `poured_angle` |
+//! | `inclined_plane` | [`inclined_plane`] | – | `sliding_angle` |
+//! | `silo` | [`silo`] | `silo_fill` | `mass_flow_rate` |
+//! | `chute` | [`silo`] | `silo_fill` | `remaining_mass`, `mass_flow_rate` |
+//!
+//! **Fills and their parameters.** A fill is keyed by exactly the
+//! parameters its [`FillSpec`] lists. The fill settings name the parameter
+//! values the fill uses instead of the run's (`fill_params`, default: the
+//! framework's provisional μ_pp,s = μ_pp,r = 0.5 and dry material), as the
+//! dissertation did when it saved one pipe fill and started every full-pipe
+//! and split-pipe run from it; those parameters are then *not* in the
+//! fill's `parameters_used`, so the nine CCD points share one fill, while a
+//! change to any other parameter (density, restitution, wall friction,
+//! elasticity) refills. After restoring a fill, the run replaces the pair
+//! table by its own parameters. Set `fill_params: {}` to fill with each
+//! run's own values instead (then every design point refills).
+//!
+//! **Timestep and stop criteria.** Δt = `dt_factor` × the Rayleigh time of
+//! the smallest (scaled) sphere unless `dt` fixes it; settling phases stop
+//! when the mean kinetic energy per clump falls below a threshold, or at a
+//! maximum simulated time, which the details report as a warning.
+
+pub mod bulk_density;
+pub mod common;
+pub mod double_cell;
+pub mod inclined_plane;
+pub mod pipe;
+pub mod settings;
+pub mod silo;
+pub mod wall_shear;
 
 use std::path::Path;
 
-use demflow_engine_api::{Engine, EngineError, ProgressSink, SimOutput, SimRequest};
+use demflow_engine_api::{
+    Engine, EngineError, FillRequest, FillSpec, MaterialState, ParticleModel, ProgressSink, SimOutput, SimRequest,
+};
+
+pub use common::Params;
+pub use settings::{RigFile, Settings};
+
+/// Everything a rig run needs.
+pub struct RunCtx<'a> {
+    /// Canonical rig name.
+    pub rig: &'a str,
+    /// Resolved settings.
+    pub settings: Settings,
+    /// The run's parameters (dry: energy densities zero).
+    pub params: Params,
+    /// Dry or moist.
+    pub state: MaterialState,
+    /// The DEM particle.
+    pub particle: &'a ParticleModel,
+    /// Random seed.
+    pub seed: u64,
+    /// The fill state, for rigs that start from one.
+    pub fill_dir: Option<&'a Path>,
+    /// Where files go.
+    pub out_dir: &'a Path,
+    /// Progress reports.
+    pub progress: &'a dyn ProgressSink,
+}
+
+/// A rig failure with a message.
+pub fn failed(rig: &str, message: impl Into<String>) -> EngineError {
+    EngineError::Failed { rig: rig.into(), message: message.into() }
+}
 
 /// The `embedded` engine: runs rigs on demflow's own DEM engine.
 #[derive(Debug, Default, Clone)]
@@ -22,29 +95,133 @@ impl EmbeddedEngine {
     }
 }
 
+/// Fill name and the settings that determine it, for rigs that start from a fill.
+fn fill_of(rig: &str) -> Option<(&'static str, &'static [&'static str])> {
+    match rig {
+        "full_pipe" | "split_pipe" => Some(("pipe_fill", pipe::FILL_SETTINGS)),
+        "wall_shear" => Some(("ring_fill", wall_shear::FILL_SETTINGS)),
+        "double_cell" => Some(("double_cell_fill", double_cell::FILL_SETTINGS)),
+        "silo" | "chute" => Some(("silo_fill", silo::FILL_SETTINGS)),
+        _ => None,
+    }
+}
+
+fn check_rig(rig: &str) -> Result<(), EngineError> {
+    if demflow_engine_api::RIGS.contains(&rig) {
+        Ok(())
+    } else {
+        Err(EngineError::UnknownRig { engine: "embedded".into(), rig: rig.into(), known: demflow_engine_api::RIGS.join(", ") })
+    }
+}
+
+/// Parameters a fill with `fill_params` depends on: every particle-rig
+/// parameter except those the fill fixes.
+fn fill_parameters(fixed: &std::collections::BTreeMap<String, f64>, state: MaterialState) -> Vec<String> {
+    common::all_parameters(state).into_iter().filter(|p| !fixed.contains_key(p)).collect()
+}
+
 impl Engine for EmbeddedEngine {
     fn name(&self) -> &str {
         "embedded"
     }
 
+    /// Crate version + a hash of every rig file: a changed default or preset
+    /// must not be answered from results cached with the old one.
     fn version(&self) -> String {
-        env!("CARGO_PKG_VERSION").to_string()
+        format!("{}+rigs.{}", env!("CARGO_PKG_VERSION"), settings::rig_files_hash())
     }
 
-    fn validate_settings(&self, _rig: &str, _settings: &serde_json::Value) -> Result<(), EngineError> {
-        Ok(())
+    fn validate_settings(&self, rig: &str, settings: &serde_json::Value) -> Result<(), EngineError> {
+        check_rig(rig)?;
+        Settings::resolve(rig, settings).map(|_| ())
+    }
+
+    fn parameters_used(&self, rig: &str, state: MaterialState) -> Vec<String> {
+        match rig {
+            "inclined_plane" => inclined_plane::parameters_used(state),
+            _ => common::all_parameters(state),
+        }
+    }
+
+    fn fill_for(&self, rig: &str, settings: &serde_json::Value, state: MaterialState) -> Option<FillSpec> {
+        let (name, keys) = fill_of(rig)?;
+        let s = Settings::resolve(rig, settings).ok()?;
+        let fixed = s.params("fill_params");
+        Some(FillSpec { name: name.into(), settings: s.subset(keys), parameters_used: fill_parameters(&fixed, state) })
+    }
+
+    fn run_fill(&self, request: &FillRequest, out_dir: &Path, progress: &dyn ProgressSink) -> Result<(), EngineError> {
+        let name = request.fill.name.as_str();
+        // The fill's settings are a subset of a rig's; resolve them as that rig's.
+        let rig = match name {
+            "pipe_fill" => "split_pipe",
+            "ring_fill" => "wall_shear",
+            "double_cell_fill" => "double_cell",
+            "silo_fill" => "silo",
+            other => return Err(failed(other, "unknown fill")),
+        };
+        let settings = Settings::resolve(rig, &request.fill.settings)?;
+        let fixed = settings.params("fill_params");
+        let used = fill_parameters(&fixed, request.material_state);
+        let params = Params::from_set(&request.params, &used, request.material_state)?.with(&fixed)?;
+        let ctx = RunCtx {
+            rig: name,
+            settings,
+            params,
+            state: request.material_state,
+            particle: &request.particle,
+            seed: request.seed,
+            fill_dir: None,
+            out_dir,
+            progress,
+        };
+        match name {
+            "pipe_fill" => pipe::fill(&ctx),
+            "ring_fill" => wall_shear::fill(&ctx),
+            "double_cell_fill" => double_cell::fill(&ctx),
+            _ => silo::fill(&ctx),
+        }
     }
 
     fn run(
         &self,
         request: &SimRequest,
-        _fill_dir: Option<&Path>,
-        _out_dir: &Path,
-        _progress: &dyn ProgressSink,
+        fill_dir: Option<&Path>,
+        out_dir: &Path,
+        progress: &dyn ProgressSink,
     ) -> Result<SimOutput, EngineError> {
-        Err(EngineError::Unavailable {
-            engine: "embedded".into(),
-            reason: format!("rig `{}` is not implemented on the embedded engine yet", request.rig),
-        })
+        let rig = request.rig.as_str();
+        check_rig(rig)?;
+        let settings = Settings::resolve(rig, &request.settings)?;
+        let used = self.parameters_used(rig, request.material_state);
+        let params = Params::from_set(&request.params, &used, request.material_state)?;
+        if fill_of(rig).is_some() && fill_dir.is_none() {
+            return Err(failed(rig, "this rig starts from a fill state (fill_for) but none was given"));
+        }
+        std::fs::create_dir_all(out_dir).map_err(common::io_err(out_dir))?;
+        let ctx = RunCtx {
+            rig,
+            settings,
+            params,
+            state: request.material_state,
+            particle: &request.particle,
+            seed: request.seed,
+            fill_dir,
+            out_dir,
+            progress,
+        };
+        let mut out = match rig {
+            "inclined_plane" => inclined_plane::run(&ctx)?,
+            "bulk_density" => bulk_density::run(&ctx)?,
+            "wall_shear" => wall_shear::run(&ctx)?,
+            "full_pipe" => pipe::run(&ctx, pipe::Removal::Lift)?,
+            "split_pipe" => pipe::run(&ctx, pipe::Removal::Split)?,
+            "double_cell" => double_cell::run(&ctx)?,
+            "silo" => silo::run(&ctx, false)?,
+            _ => silo::run(&ctx, true)?,
+        };
+        out.details["engine_version"] = serde_json::Value::String(self.version());
+        out.details["material_state"] = serde_json::to_value(request.material_state).expect("serialises");
+        Ok(out)
     }
 }

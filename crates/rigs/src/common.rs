@@ -1,0 +1,563 @@
+//! What every rig shares: the DEM parameter set, the scene (materials,
+//! pair table, scaled clump template, timestep), run phases with a
+//! kinetic-energy stop criterion and progress reports, and the output files.
+
+use std::collections::BTreeMap;
+use std::io::Write;
+use std::ops::ControlFlow;
+use std::path::Path;
+
+use demflow_dem::{
+    Region, ClumpTemplate, DemError, Interaction, Material, MaterialId, SimConfig, StopCondition, StopReason, TemplateId,
+    Vec3, World,
+};
+use demflow_engine_api::{EngineError, MaterialState, ParamSet, Progress, ProgressSink};
+use serde_json::{Value, json};
+
+use crate::settings::Settings;
+
+/// Every canonical parameter the rigs read, by value.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Params {
+    /// Young's modulus of the particle [Pa].
+    pub e_particle: f64,
+    /// Young's modulus of the walls [Pa].
+    pub e_wall: f64,
+    /// Poisson's ratio of the particle.
+    pub nu_particle: f64,
+    /// Poisson's ratio of the walls.
+    pub nu_wall: f64,
+    /// Restitution particle–particle.
+    pub e_pp: f64,
+    /// Restitution particle–wall.
+    pub e_pw: f64,
+    /// Sliding friction particle–wall.
+    pub mu_pw_s: f64,
+    /// Rolling friction particle–wall.
+    pub mu_pw_r: f64,
+    /// Sliding friction particle–particle.
+    pub mu_pp_s: f64,
+    /// Rolling friction particle–particle.
+    pub mu_pp_r: f64,
+    /// Particle density [kg/m³].
+    pub rho_p: f64,
+    /// Adhesion energy density particle–wall [J/m³] (0 when dry).
+    pub ed_a: f64,
+    /// Cohesion energy density particle–particle [J/m³] (0 when dry).
+    pub ed_c: f64,
+}
+
+impl Params {
+    /// Reads the parameters `used` from `set`; the others take neutral
+    /// placeholders that the rig does not read (so a missing unused
+    /// parameter is no error, a missing used one is). Dry material zeroes
+    /// the energy densities whatever the set says.
+    pub fn from_set(set: &ParamSet, used: &[String], state: MaterialState) -> Result<Params, EngineError> {
+        let get = |name: &str, placeholder: f64| -> Result<f64, EngineError> {
+            match set.get(name) {
+                Some(v) if v.is_finite() => Ok(*v),
+                Some(v) => Err(EngineError::InvalidParameter { name: name.into(), value: *v, message: "must be finite".into() }),
+                None if used.iter().any(|u| u == name) => Err(EngineError::InvalidParameter {
+                    name: name.into(),
+                    value: f64::NAN,
+                    message: "missing from the request but used by this rig".into(),
+                }),
+                None => Ok(placeholder),
+            }
+        };
+        let moist = state == MaterialState::Moist;
+        let p = Params {
+            e_particle: get("E_particle", 1e7)?,
+            e_wall: get("E_wall", 1e7)?,
+            nu_particle: get("nu_particle", 0.25)?,
+            nu_wall: get("nu_wall", 0.37)?,
+            e_pp: get("e_pp", 0.5)?,
+            e_pw: get("e_pw", 0.5)?,
+            mu_pw_s: get("mu_pw_s", 0.5)?,
+            mu_pw_r: get("mu_pw_r", 0.1)?,
+            mu_pp_s: get("mu_pp_s", 0.5)?,
+            mu_pp_r: get("mu_pp_r", 0.5)?,
+            rho_p: get("rho_p", 3609.0)?,
+            ed_a: if moist { get("ed_a", 0.0)? } else { 0.0 },
+            ed_c: if moist { get("ed_c", 0.0)? } else { 0.0 },
+        };
+        p.check()?;
+        Ok(p)
+    }
+
+    /// Returns a copy with the named values replaced (e.g. a fill's `fill_params`).
+    pub fn with(mut self, values: &BTreeMap<String, f64>) -> Result<Params, EngineError> {
+        for (k, v) in values {
+            let slot = match k.as_str() {
+                "E_particle" => &mut self.e_particle,
+                "E_wall" => &mut self.e_wall,
+                "nu_particle" => &mut self.nu_particle,
+                "nu_wall" => &mut self.nu_wall,
+                "e_pp" => &mut self.e_pp,
+                "e_pw" => &mut self.e_pw,
+                "mu_pw_s" => &mut self.mu_pw_s,
+                "mu_pw_r" => &mut self.mu_pw_r,
+                "mu_pp_s" => &mut self.mu_pp_s,
+                "mu_pp_r" => &mut self.mu_pp_r,
+                "rho_p" => &mut self.rho_p,
+                "ed_a" => &mut self.ed_a,
+                "ed_c" => &mut self.ed_c,
+                other => {
+                    return Err(EngineError::InvalidParameter {
+                        name: other.into(),
+                        value: *v,
+                        message: "not a canonical parameter".into(),
+                    });
+                }
+            };
+            *slot = *v;
+        }
+        self.check()?;
+        Ok(self)
+    }
+
+    fn check(&self) -> Result<(), EngineError> {
+        let bad = |name: &str, value: f64, message: &str| {
+            Err(EngineError::InvalidParameter { name: name.into(), value, message: message.into() })
+        };
+        for (n, e) in [("e_pp", self.e_pp), ("e_pw", self.e_pw)] {
+            if !(e > 0.05 && e <= 1.0) {
+                return bad(n, e, "a coefficient of restitution must lie in (0.05, 1] (LIGGGHTS's range)");
+            }
+        }
+        for (n, v) in [("E_particle", self.e_particle), ("E_wall", self.e_wall)] {
+            if !(5e6..=1e9).contains(&v) {
+                return bad(n, v, "Young's modulus must lie in [5e6, 1e9] Pa (LIGGGHTS's range)");
+            }
+        }
+        for (n, v) in [("nu_particle", self.nu_particle), ("nu_wall", self.nu_wall)] {
+            if !(v > -1.0 && v < 0.5) {
+                return bad(n, v, "Poisson's ratio must lie in (-1, 0.5)");
+            }
+        }
+        for (n, v) in [("mu_pw_s", self.mu_pw_s), ("mu_pw_r", self.mu_pw_r), ("mu_pp_s", self.mu_pp_s), ("mu_pp_r", self.mu_pp_r)] {
+            if !(v >= 0.0) {
+                return bad(n, v, "a friction coefficient must be ≥ 0");
+            }
+        }
+        if !(self.rho_p > 0.0) {
+            return bad("rho_p", self.rho_p, "the particle density must be > 0 kg/m³");
+        }
+        for (n, v) in [("ed_a", self.ed_a), ("ed_c", self.ed_c)] {
+            if !(v >= 0.0) {
+                return bad(n, v, "an energy density must be ≥ 0 J/m³");
+            }
+        }
+        Ok(())
+    }
+
+    /// Particle–particle interaction.
+    pub fn pp(&self) -> Interaction {
+        Interaction { restitution: self.e_pp, friction: self.mu_pp_s, rolling_friction: self.mu_pp_r, cohesion_energy_density: self.ed_c }
+    }
+
+    /// Particle–wall interaction.
+    pub fn pw(&self) -> Interaction {
+        Interaction { restitution: self.e_pw, friction: self.mu_pw_s, rolling_friction: self.mu_pw_r, cohesion_energy_density: self.ed_a }
+    }
+}
+
+/// Parameters every particle rig can depend on.
+pub fn all_parameters(state: MaterialState) -> Vec<String> {
+    demflow_engine_api::PARAMETERS
+        .iter()
+        .filter(|p| state == MaterialState::Moist || !matches!(**p, "ed_a" | "ed_c"))
+        .map(|p| p.to_string())
+        .collect()
+}
+
+/// Maps a DEM error to an engine error of `rig`.
+pub fn dem_err(rig: &str) -> impl Fn(DemError) -> EngineError + '_ {
+    move |e| EngineError::Failed { rig: rig.into(), message: e.to_string() }
+}
+
+/// Maps an I/O error on `path`.
+pub fn io_err(path: &Path) -> impl Fn(std::io::Error) -> EngineError + '_ {
+    move |source| EngineError::Io { path: path.display().to_string(), source }
+}
+
+/// Rayleigh time of the smallest sphere (contact-model.md, "Timestep check").
+pub fn rayleigh_time(r_min: f64, rho: f64, young: f64, nu: f64) -> f64 {
+    let g = young / (2.0 * (1.0 + nu));
+    std::f64::consts::PI * r_min * (rho / g).sqrt() / (0.1631 * nu + 0.8766)
+}
+
+/// Worker threads for the DEM engine: `DEMFLOW_DEM_THREADS` or 1. Results
+/// do not depend on it (the engine is bitwise deterministic across thread
+/// counts), so it is not part of any cache key; the pipeline runs several
+/// simulations in parallel instead.
+pub fn threads() -> usize {
+    std::env::var("DEMFLOW_DEM_THREADS").ok().and_then(|v| v.parse().ok()).filter(|&n| n > 0).unwrap_or(1)
+}
+
+/// The materials, template and timestep of one rig run.
+pub struct Scene {
+    /// The world.
+    pub world: World,
+    /// Particle material (also the wall-shear lid's).
+    pub particle: MaterialId,
+    /// Wall material (perspex).
+    pub wall: MaterialId,
+    /// The (scaled) clump template.
+    pub template: TemplateId,
+    /// Clump mass [kg].
+    pub clump_mass: f64,
+    /// Clump volume [m³].
+    pub clump_volume: f64,
+    /// Clump bounding length [m] (the particle size of the measurements).
+    pub clump_length: f64,
+    /// Largest sphere radius [m].
+    pub r_max: f64,
+    /// Rayleigh time [s].
+    pub rayleigh: f64,
+    /// Timestep used [s].
+    pub dt: f64,
+}
+
+impl Scene {
+    /// A world with the particle and wall materials, the pair table from
+    /// `params`, and the campaign's clump scaled by `particle_scale`.
+    /// Δt = `dt_factor` × Rayleigh time unless `dt_fixed` > 0.
+    pub fn new(
+        rig: &str,
+        params: &Params,
+        particle: &demflow_engine_api::ParticleModel,
+        settings: &Settings,
+    ) -> Result<Scene, EngineError> {
+        let ps = settings.f64("particle_scale");
+        let spheres: Vec<demflow_dem::TemplateSphere> = particle
+            .spheres
+            .iter()
+            .map(|s| demflow_dem::TemplateSphere {
+                center: Vec3::new(s.center[0], s.center[1], s.center[2]) * ps,
+                radius: s.radius * ps,
+            })
+            .collect();
+        if spheres.is_empty() {
+            return Err(EngineError::Failed { rig: rig.into(), message: "the particle model has no spheres".into() });
+        }
+        let r_min = spheres.iter().map(|s| s.radius).fold(f64::INFINITY, f64::min);
+        let r_max = spheres.iter().map(|s| s.radius).fold(0.0, f64::max);
+        // Bounding length: the largest extent of the clump along any sphere-pair axis.
+        let mut length: f64 = 2.0 * r_max;
+        for a in &spheres {
+            for b in &spheres {
+                length = length.max((a.center - b.center).norm() + a.radius + b.radius);
+            }
+        }
+        let rayleigh = rayleigh_time(r_min, params.rho_p, params.e_particle, params.nu_particle);
+        let dt_fixed = settings.f64("dt");
+        let dt = if dt_fixed > 0.0 { dt_fixed } else { settings.f64("dt_factor") * rayleigh };
+        let config = SimConfig {
+            dt,
+            gravity: Vec3::new(0.0, 0.0, -9.81),
+            // Half the large radius: rebuilds stay rare at settling speeds
+            // while the neighbour lists stay short.
+            skin: 0.5 * r_max,
+            threads: threads(),
+            check_timestep: true,
+        };
+        let e = dem_err(rig);
+        let mut world = World::new(config).map_err(&e)?;
+        let pm = world
+            .add_material(Material { name: "particle".into(), young: params.e_particle, poisson: params.nu_particle })
+            .map_err(&e)?;
+        let wm = world
+            .add_material(Material { name: "perspex".into(), young: params.e_wall, poisson: params.nu_wall })
+            .map_err(&e)?;
+        let template = world
+            .add_template(ClumpTemplate { name: "clump".into(), spheres }, params.rho_p, pm)
+            .map_err(&e)?;
+        let clump_mass = world.template_mass_properties(template).map(|m| m.mass).unwrap_or(0.0);
+        let clump_volume = clump_mass / params.rho_p;
+        let mut scene = Scene { world, particle: pm, wall: wm, template, clump_mass, clump_volume, clump_length: length, r_max, rayleigh, dt };
+        scene.set_params(rig, params)?;
+        Ok(scene)
+    }
+
+    /// Sets the pair table from `params` (particle–particle, particle–wall,
+    /// and wall–wall, which no contact uses but the table wants complete).
+    pub fn set_params(&mut self, rig: &str, params: &Params) -> Result<(), EngineError> {
+        let e = dem_err(rig);
+        self.world.set_interaction(self.particle, self.particle, params.pp()).map_err(&e)?;
+        self.world.set_interaction(self.particle, self.wall, params.pw()).map_err(&e)?;
+        self.world.set_interaction(self.wall, self.wall, params.pw()).map_err(&e)?;
+        Ok(())
+    }
+
+    /// The scene of a saved fill, with the pair table replaced by `params`
+    /// (the parameters the fill did not depend on may differ from the
+    /// fill's; those it depends on are equal by construction of its key).
+    pub fn restore(rig: &str, fill_dir: &Path, params: &Params) -> Result<(Scene, Value), EngineError> {
+        let meta_path = fill_dir.join("fill.json");
+        let meta: Value = serde_json::from_slice(&std::fs::read(&meta_path).map_err(io_err(&meta_path))?)
+            .map_err(|e| EngineError::Failed { rig: rig.into(), message: format!("{}: {e}", meta_path.display()) })?;
+        let state_path = fill_dir.join("state.json");
+        let state = demflow_dem::WorldState::load(&state_path).map_err(dem_err(rig))?;
+        let mut world = World::from_state(state).map_err(dem_err(rig))?;
+        world.set_threads(threads()).map_err(dem_err(rig))?;
+        let f = |k: &str| meta["scene"][k].as_f64().unwrap_or(f64::NAN);
+        let mut scene = Scene {
+            world,
+            particle: MaterialId(0),
+            wall: MaterialId(1),
+            template: TemplateId(0),
+            clump_mass: f("clump_mass"),
+            clump_volume: f("clump_volume"),
+            clump_length: f("clump_length"),
+            r_max: f("r_max"),
+            rayleigh: f("rayleigh"),
+            dt: f("dt"),
+        };
+        scene.set_params(rig, params)?;
+        Ok((scene, meta))
+    }
+
+    /// Saves the state and `meta` (rig geometry the run needs) into `dir`.
+    pub fn save(&self, rig: &str, dir: &Path, mut meta: Value) -> Result<(), EngineError> {
+        meta["scene"] = json!({
+            "clump_mass": self.clump_mass, "clump_volume": self.clump_volume, "clump_length": self.clump_length, "r_max": self.r_max,
+            "rayleigh": self.rayleigh, "dt": self.dt,
+        });
+        let state_path = dir.join("state.json");
+        self.world.save_state().save(&state_path).map_err(dem_err(rig))?;
+        let meta_path = dir.join("fill.json");
+        std::fs::write(&meta_path, serde_json::to_vec_pretty(&meta).expect("serialises")).map_err(io_err(&meta_path))
+    }
+
+    /// Sphere positions as arrays (for the measurements).
+    pub fn sphere_arrays(&self) -> (Vec<[f64; 3]>, Vec<f64>) {
+        let pos = self.world.sphere_positions().iter().map(|p| [p.x, p.y, p.z]).collect();
+        (pos, self.world.sphere_radii().to_vec())
+    }
+
+    /// Clump centres of mass and masses.
+    pub fn body_arrays(&self) -> (Vec<[f64; 3]>, Vec<f64>) {
+        self.world.bodies().map(|b| ([b.position.x, b.position.y, b.position.z], b.mass)).unzip()
+    }
+
+    /// Removes clumps whose centre is below `z` (fallen off the rig).
+    pub fn remove_below(&mut self, z: f64) -> usize {
+        self.world.remove_bodies_where(|b| b.position.z < z)
+    }
+}
+
+/// Tracks the run's phases: progress reports, simulated-time budget and
+/// whether each settling phase settled or hit its maximum time.
+pub struct Runner<'a> {
+    rig: &'a str,
+    progress: &'a dyn ProgressSink,
+    /// Simulated time the whole run aims for at most (for progress).
+    pub target: f64,
+    /// Per-phase records for the details.
+    pub phases: Vec<Value>,
+    /// Warnings for the details (e.g. a phase that hit its maximum time).
+    pub warnings: Vec<String>,
+    /// Clumps whose centre falls below this z are removed between chunks.
+    pub kill_below: Option<f64>,
+}
+
+/// A settling criterion: mean kinetic energy per clump below `ke_per_clump`.
+#[derive(Debug, Clone, Copy)]
+pub struct Settle {
+    /// Threshold of the mean kinetic energy per clump [J].
+    pub ke_per_clump: f64,
+    /// Earliest stop, as simulated time from the phase start [s].
+    pub min_duration: f64,
+}
+
+impl<'a> Runner<'a> {
+    /// A runner reporting to `progress`.
+    pub fn new(rig: &'a str, progress: &'a dyn ProgressSink, target: f64) -> Runner<'a> {
+        Runner { rig, progress, target, phases: Vec::new(), warnings: Vec::new(), kill_below: None }
+    }
+
+    /// Runs `phase` until `duration` more simulated seconds have passed, or
+    /// earlier when `settle` holds; `every` steps `observe` is called (it may
+    /// stop the phase by returning `Break`). Returns true when the phase
+    /// ended by settling or by `observe` (not by the time limit).
+    pub fn phase(
+        &mut self,
+        world: &mut World,
+        phase: &'static str,
+        duration: f64,
+        settle: Option<Settle>,
+        every: u64,
+        mut observe: impl FnMut(&World) -> ControlFlow<()>,
+    ) -> Result<bool, EngineError> {
+        let t0 = world.time();
+        let t_end = t0 + duration;
+        let dt = world.config().dt;
+        let every = if every == 0 { ((0.01 / dt).round() as u64).max(1) } else { every };
+        let target = self.target;
+        let progress = self.progress;
+        let mut last_report = f64::NEG_INFINITY;
+        let mut steps = 0u64;
+        let mut removed = 0usize;
+        // Chunks of at most `chunk` s, between which fallen clumps are
+        // removed: a clump in free fall would otherwise speed up without
+        // bound and force neighbour rebuilds every few steps.
+        let chunk = if self.kill_below.is_some() { 0.05 } else { f64::INFINITY };
+        let reason = loop {
+            let t_stop = (world.time() + chunk).min(t_end);
+            let mut stop = vec![StopCondition::Time(t_stop)];
+            if let Some(s) = settle
+                && s.ke_per_clump > 0.0
+            {
+                // The threshold is per clump, so the total follows the count.
+                let n = world.body_count().max(1) as f64;
+                stop.push(StopCondition::KineticEnergyBelow {
+                    threshold: s.ke_per_clump * n,
+                    check_every: ((0.01 / dt).round() as u64).max(1),
+                    min_time: t0 + s.min_duration,
+                });
+            }
+            let outcome = world
+                .run(&stop, every, |w| {
+                    // Progress about every 0.02 s of simulated time.
+                    if w.time() - last_report >= 0.02 {
+                        progress.report(Progress { simulated: w.time(), target, phase });
+                        last_report = w.time();
+                    }
+                    observe(w)
+                })
+                .map_err(dem_err(self.rig))?;
+            steps += outcome.steps;
+            if let Some(z) = self.kill_below {
+                removed += world.remove_bodies_where(|b| b.position.z < z);
+            }
+            if outcome.reason != StopReason::Time || world.time() >= t_end - 0.5 * dt {
+                break outcome.reason;
+            }
+        };
+        let settled = reason != StopReason::Time;
+        self.phases.push(json!({
+            "phase": phase, "from": t0, "to": world.time(), "steps": steps,
+            "stopped_by": format!("{reason:?}"), "removed_fallen": removed,
+            "kinetic_energy": world.kinetic_energy(), "clumps": world.body_count(),
+        }));
+        if settle.is_some_and(|s| s.ke_per_clump > 0.0) && !settled {
+            self.warnings.push(format!(
+                "phase `{phase}` did not settle: it hit its maximum of {duration} s with a mean kinetic energy of {:.3e} J per clump",
+                world.kinetic_energy() / world.body_count().max(1) as f64
+            ));
+        }
+        Ok(settled)
+    }
+}
+
+/// Writes a CSV with a header and rows.
+pub fn write_csv(path: &Path, header: &[&str], rows: &[Vec<f64>]) -> Result<(), EngineError> {
+    let mut f = std::io::BufWriter::new(std::fs::File::create(path).map_err(io_err(path))?);
+    writeln!(f, "{}", header.join(",")).map_err(io_err(path))?;
+    for r in rows {
+        let line: Vec<String> = r.iter().map(|x| format!("{x:e}")).collect();
+        writeln!(f, "{}", line.join(",")).map_err(io_err(path))?;
+    }
+    f.flush().map_err(io_err(path))
+}
+
+/// The final particle snapshot and the rig meshes; returns the file names.
+pub fn write_final(rig: &str, scene: &Scene, out_dir: &Path, extra_meshes: &[(&str, demflow_dem::TriMesh)]) -> Result<Vec<String>, EngineError> {
+    let mut files = Vec::new();
+    let vtk = out_dir.join("particles_final.vtk");
+    demflow_dem::write_vtk_particles(&vtk, &scene.world).map_err(dem_err(rig))?;
+    files.push("particles_final.vtk".to_string());
+    for p in demflow_dem::output::write_wall_meshes(out_dir, "mesh", &scene.world).map_err(dem_err(rig))? {
+        if let Some(n) = p.file_name().and_then(|n| n.to_str()) {
+            files.push(n.to_string());
+        }
+    }
+    for (name, m) in extra_meshes {
+        let file = format!("mesh_{name}.stl");
+        demflow_dem::mesh::write_stl(&out_dir.join(&file), m, name).map_err(dem_err(rig))?;
+        files.push(file);
+    }
+    Ok(files)
+}
+
+/// Details every rig reports: timestep, counts, phases, warnings.
+pub fn base_details(scene: &Scene, runner: &Runner, settings: &Settings) -> Value {
+    json!({
+        "dt": scene.dt,
+        "rayleigh_time": scene.rayleigh,
+        "dt_over_rayleigh": scene.dt / scene.rayleigh,
+        "clump_mass": scene.clump_mass,
+        "clump_length": scene.clump_length,
+        "clumps": scene.world.body_count(),
+        "simulated_time": scene.world.time(),
+        "steps": scene.world.step_count(),
+        "phases": runner.phases,
+        "warnings": runner.warnings,
+        "settled": runner.warnings.is_empty(),
+        "settings": settings.to_json(),
+    })
+}
+
+/// A random-looking but deterministic sub-seed for one use of the run seed.
+pub fn sub_seed(seed: u64, salt: u64) -> u64 {
+    // SplitMix64 finaliser: distinct salts give unrelated streams.
+    let mut z = seed.wrapping_add(salt.wrapping_mul(0x9e37_79b9_7f4a_7c15));
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    z ^ (z >> 31)
+}
+
+/// The horizontal footprint of a column of clumps to insert.
+#[derive(Debug, Clone, Copy)]
+pub enum Footprint {
+    /// A circle of `radius` about (x, y).
+    Circle {
+        /// Centre (x, y) [m].
+        center: [f64; 2],
+        /// Radius [m].
+        radius: f64,
+    },
+    /// An axis-aligned rectangle.
+    Rect {
+        /// Lower corner (x, y) [m].
+        min: [f64; 2],
+        /// Upper corner (x, y) [m].
+        max: [f64; 2],
+    },
+}
+
+/// Inserts `count` clumps at once, at rest, in a column on `footprint`
+/// from `z0` up, as loosely as random placement allows (a fifth of the
+/// column's volume, far below where random placement of clumps jams), and
+/// returns the column's top. The caller walls the column in (a sleeve above
+/// the container) so that the loose column settles into the container, the
+/// numerical twin of filling "from 5 mm above until overflowing".
+pub fn insert_column(rig: &str, scene: &mut Scene, footprint: Footprint, z0: f64, count: usize, seed: u64) -> Result<f64, EngineError> {
+    let vc = scene.clump_volume;
+    let l = scene.clump_length;
+    let (area, region_of): (f64, Box<dyn Fn(f64) -> Region>) = match footprint {
+        Footprint::Circle { center, radius } => {
+            let r = radius - 0.3 * l;
+            (
+                std::f64::consts::PI * r * r,
+                Box::new(move |top| Region::Cylinder { center: Vec3::new(center[0], center[1], 0.0), radius: r, z_min: z0, z_max: top }),
+            )
+        }
+        Footprint::Rect { min, max } => {
+            let (a, b) = ([min[0] + 0.3 * l, min[1] + 0.3 * l], [max[0] - 0.3 * l, max[1] - 0.3 * l]);
+            (
+                (b[0] - a[0]) * (b[1] - a[1]),
+                Box::new(move |top| Region::Box { min: Vec3::new(a[0], a[1], z0), max: Vec3::new(b[0], b[1], top) }),
+            )
+        }
+    };
+    if !(area > 0.0) {
+        return Err(EngineError::Failed { rig: rig.into(), message: "the fill column is narrower than a clump".into() });
+    }
+    let top = z0 + count as f64 * vc / (0.2 * area) + l;
+    let mut spec = demflow_dem::InsertionSpec::all_at_once(scene.template, region_of(top), count, seed);
+    spec.max_attempts = 20_000;
+    scene.world.insert_now(spec).map_err(dem_err(rig))?;
+    Ok(top)
+}
