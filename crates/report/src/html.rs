@@ -24,6 +24,8 @@ figure.plot { margin: 0; border: 1px solid #e4e4e4; border-radius: 4px; padding:
 figure.plot svg { max-width: 100%; height: auto; display: block; }
 figure.plot.contour { flex-basis: 1060px; }
 details.numbers { margin-top: 4px; }
+.stage-block { flex: 0 1 800px; min-width: 0; }
+.stage-block figure.plot { flex: none; }
 details.numbers summary { cursor: pointer; color: #23395d; }
 figure.plot.side-view { flex-basis: 840px; }
 figcaption { font-size: 0.9em; color: #333; margin-top: 6px; }
@@ -479,7 +481,7 @@ impl Page<'_> {
         let ids = self.figs.one_d.clone();
         self.out.push_str(r#"<div class="figures">"#);
         for (s, id) in d.one_d.iter().zip(&ids) {
-            self.out.push_str("<div>");
+            self.out.push_str(r#"<div class="stage-block">"#);
             let _ = write!(self.out, "<h3>{}</h3>", esc(&s.name));
             self.warnings(&s.warnings);
             let have_data = s.points.iter().any(|p| p.y.is_some()) || !s.fits.is_empty();

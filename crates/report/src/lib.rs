@@ -13,6 +13,43 @@
 //! Every figure is a `<figure class="plot KIND" id="fig-…">`; the ids are
 //! listed in [`FigureIds`] so that tests (and the CLI's) can check that a
 //! report has every plot it should.
+//!
+//! For the caller:
+//! - fill what the cache has and leave the rest `None`/empty; list the
+//!   stages that have not run in [`ReportData::missing`], and set
+//!   [`ReportData::run_command`] to the command that computes them;
+//! - a design point that is planned but not simulated is a
+//!   [`DesignPoint`] with `y: None` (drawn hollow, never as a value);
+//! - units: parameters and responses carry their unit strings (printed
+//!   verbatim on the axes); wall shear is in mm and Pa, validation in s and
+//!   kg; a side view's lengths are in its `length_unit`;
+//! - side views draw circles in the order given: sort far-to-near for a
+//!   true side view. More than [`MAX_SIDE_VIEW_CIRCLES`] are thinned.
+//!
+//! ```
+//! use demflow_report::*;
+//!
+//! let data = ReportData {
+//!     campaign: "iron-ore".into(),
+//!     run_command: Some("demflow run iron-ore.yaml".into()),
+//!     one_d: vec![OneDStage {
+//!         id: "stage1".into(),
+//!         name: "Stage 1: wall friction".into(),
+//!         parameter: Quantity { name: "μ_pw,s".into(), unit: "-".into() },
+//!         response: Quantity { name: "φw".into(), unit: "deg".into() },
+//!         points: vec![
+//!             DesignPoint { x: 0.2, y: Some(13.8), node: None },
+//!             DesignPoint { x: 0.9, y: None, node: None },
+//!         ],
+//!         ..Default::default()
+//!     }],
+//!     missing: vec![MissingStage { stage: "stage 1".into(), reason: "1 of 2 runs".into() }],
+//!     ..Default::default()
+//! };
+//! let html = render_html(&data);
+//! assert!(html.contains(r#"id="fig-oned-stage1""#));
+//! assert!(html.contains("design point not simulated yet"));
+//! ```
 
 mod contour;
 mod data;

@@ -540,6 +540,8 @@ pub(crate) fn one_d(stage: &OneDStage) -> Result<String, String> {
             )))?;
         }
         let mut occupied: Vec<(f64, f64)> = simulated.clone();
+        let missing_y = yr.start + 0.04 * (yr.end - yr.start);
+        occupied.extend(missing.iter().map(|&x| (x, missing_y)));
         for f in &fits {
             occupied.extend(poly_points(f, fit_range.0, fit_range.1));
         }

@@ -311,7 +311,11 @@ fn text_is_escaped() {
     let mut data = common::partial_report();
     data.campaign = "<script>alert(1)</script>".into();
     data.one_d[0].name = "a & b <i>".into();
+    // Text inside the SVG plots is escaped too.
+    data.one_d[0].response.unit = "<u>".into();
     let html = render_html(&data);
+    assert!(!html.contains("<u>"));
+    assert!(figure(&html, "fig-oned-stage1").contains("[&lt;u&gt;]"));
     assert!(!html.contains("<script"));
     assert!(html.contains("&lt;script&gt;"));
     assert!(html.contains("a &amp; b &lt;i&gt;"));
