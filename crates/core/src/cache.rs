@@ -142,9 +142,17 @@ pub struct NewEntry<'a> {
 
 /// A fresh directory under the cache's `tmp/` in which an entry is built.
 /// Deleted on drop unless committed by [`Cache::put`].
+///
+/// While it exists its holder keeps an OS lock on the directory, so
+/// [`Cache::clean_tmp`] (run when a `run` takes the cache lock) leaves it
+/// alone: a batch worker building an entry while a restarted driver takes
+/// the lock keeps its directory. The OS drops the lock when the holder dies,
+/// which is what makes a killed run's directory removable.
 #[derive(Debug)]
 pub struct WorkDir {
     path: PathBuf,
+    // Declared after `path`; dropped after `Drop::drop` removed the directory.
+    _lock: Option<File>,
 }
 
 impl WorkDir {
@@ -422,9 +430,32 @@ impl Cache {
 
     /// A fresh, empty directory under `tmp/` to evaluate a node into.
     pub fn new_work_dir(&self) -> Result<WorkDir, CacheError> {
-        let path = self.root.join("tmp").join(unique_name());
-        fs::create_dir_all(&path).map_err(io_err(&path))?;
-        Ok(WorkDir { path })
+        for _ in 0..5 {
+            let path = self.root.join("tmp").join(unique_name());
+            fs::create_dir_all(&path).map_err(io_err(&path))?;
+            let Ok(dir) = File::open(&path) else {
+                // A platform that cannot open directories: no protection
+                // from cleaning, which then relies on the cache lock alone.
+                return Ok(WorkDir { path, _lock: None });
+            };
+            dir.lock().map_err(io_err(&path))?;
+            // A cleaner may have removed the directory between its creation
+            // and our lock (it holds the lock while removing, so once we
+            // have it, the directory either still exists or is gone for
+            // good). Retry with a new name in that case.
+            if path.is_dir() {
+                return Ok(WorkDir {
+                    path,
+                    _lock: Some(dir),
+                });
+            }
+        }
+        Err(CacheError::Io {
+            path: self.root.join("tmp"),
+            source: io::Error::other(
+                "work directories keep disappearing (another process cleaning tmp/?)",
+            ),
+        })
     }
 
     /// Commits `output` (whose files lie in `work`) as the entry for `key`.
@@ -565,8 +596,11 @@ impl Cache {
         Ok(lock)
     }
 
-    /// Removes everything in `tmp/` (left by killed runs). Requires the
-    /// exclusive lock, since a live writer builds its entries there.
+    /// Removes what killed processes left in `tmp/`; directories still
+    /// locked by a live [`WorkDir`] (e.g. a batch worker's) are kept.
+    /// Returns the number of entries removed. Requires the exclusive lock,
+    /// since manifests being written by the lock holder also pass through
+    /// `tmp/`.
     pub fn clean_tmp(&self, _lock: &CacheLock) -> Result<usize, CacheError> {
         let tmp = self.root.join("tmp");
         let mut n = 0;
@@ -574,12 +608,25 @@ impl Cache {
             let e = e.map_err(io_err(&tmp))?;
             let p = e.path();
             let r = if e.file_type().map(|t| t.is_dir()).unwrap_or(false) {
-                fs::remove_dir_all(&p)
+                match File::open(&p) {
+                    Ok(dir) => match dir.try_lock() {
+                        // Hold the lock while removing, see `new_work_dir`.
+                        Ok(()) => fs::remove_dir_all(&p),
+                        Err(fs::TryLockError::WouldBlock) => continue,
+                        Err(fs::TryLockError::Error(e)) => Err(e),
+                    },
+                    Err(e) if e.kind() == io::ErrorKind::NotFound => continue,
+                    Err(_) => fs::remove_dir_all(&p),
+                }
             } else {
                 fs::remove_file(&p)
             };
-            r.map_err(io_err(&p))?;
-            n += 1;
+            match r {
+                Ok(()) => n += 1,
+                // Gone meanwhile (its owner committed or dropped it).
+                Err(e) if e.kind() == io::ErrorKind::NotFound => {}
+                Err(e) => return Err(io_err(&p)(e)),
+            }
         }
         Ok(n)
     }

@@ -143,6 +143,12 @@ pub trait Evaluator: Sync {
     }
 
     /// Computes the node. Files go into `ctx.work_dir`; return their names.
+    ///
+    /// An evaluator that hands the work to another process (a batch job)
+    /// may instead let that process commit the entry under `ctx.key` itself
+    /// ([`crate::Cache::new_work_dir`] + [`crate::Cache::put`]); if an entry
+    /// for `ctx.key` exists when `evaluate` returns, the executor uses it and
+    /// ignores the returned [`Output`].
     fn evaluate(
         &self,
         node: &NodeSpec,

@@ -450,9 +450,17 @@ fn process<E: Evaluator + ?Sized>(
         resolved: &resolved,
         wall_seconds,
     };
-    let committed = match cache.put(&key, work, &output, entry) {
-        Ok(c) => c,
-        Err(e) => return fail(Some(&resolved), format!("committing the result: {e}")),
+    // An evaluator that delegates to another process (a batch worker) may
+    // have committed the entry itself; then that entry is the result.
+    let committed = match cache.lookup(&key) {
+        Ok(Some(theirs)) => {
+            drop(work);
+            theirs
+        }
+        _ => match cache.put(&key, work, &output, entry) {
+            Ok(c) => c,
+            Err(e) => return fail(Some(&resolved), format!("committing the result: {e}")),
+        },
     };
     match record(&committed) {
         Ok(()) => Outcome::Ran(committed),

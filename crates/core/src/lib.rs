@@ -65,7 +65,11 @@
 //!   writer committed the same key first: its entry is kept and ours deleted
 //!   (equal keys mean equivalent results). A process killed at any moment
 //!   leaves at most a directory in `tmp/`, which the next holder of the
-//!   exclusive lock removes. Manifests are replaced the same way (temp file,
+//!   exclusive lock removes. A live work directory is protected from that
+//!   cleaning by an OS lock its [`WorkDir`] holds (released by the OS when
+//!   its process dies), so a batch worker that builds and commits an entry
+//!   in its own process while a restarted driver takes the cache lock is
+//!   safe; [`Cache::put`] needs no cache lock. Manifests are replaced the same way (temp file,
 //!   then rename). An entry damaged from outside (disk error, hand edit) counts
 //!   as absent for `plan` and `run` ([`Cache::lookup`]) and is replaced by
 //!   the next commit of its key.
@@ -94,6 +98,8 @@
 //!   resumes where it stopped. A failure skips everything downstream of it;
 //!   without `keep_going` no new node starts (running ones finish and are
 //!   committed). Error messages name the node, its inputs and the cause.
+//!   If an entry for the node's key exists when [`Evaluator::evaluate`]
+//!   returns (a batch worker committed it), that entry is the result.
 //! * **Manifests are per namespace** (normally one per campaign), so two
 //!   campaigns sharing a cache explain their changes independently while
 //!   sharing entries with equal keys.

@@ -75,10 +75,12 @@ fn put_get_and_crash_leftovers() {
     std::fs::create_dir_all(&half).unwrap();
     std::fs::write(half.join("f.txt"), "partial").unwrap();
     std::fs::write(half.join("meta.json"), "{\"trunc").unwrap();
-    let whole = cache.new_work_dir().unwrap();
-    std::fs::write(whole.path().join("f.txt"), "x").unwrap();
-    std::fs::write(whole.path().join("output.json"), "{}").unwrap();
-    std::mem::forget(whole); // as if the process died: no drop guard ran
+    // (A dead process's work dir is a plain directory: the OS released its
+    // lock, and no drop guard ran.)
+    let whole = dir.path().join("tmp").join("12345-2-0");
+    std::fs::create_dir_all(&whole).unwrap();
+    std::fs::write(whole.join("f.txt"), "x").unwrap();
+    std::fs::write(whole.join("output.json"), "{}").unwrap();
 
     let reopened = Cache::open(dir.path()).unwrap();
     assert!(
@@ -280,6 +282,34 @@ fn child_process_entry() {
                 std::thread::sleep(Duration::from_millis(10));
             }
         }
+        "hold_workdir" => {
+            let work = cache.new_work_dir().unwrap();
+            std::fs::write(work.path().join("f.txt"), "child").unwrap();
+            std::fs::write(root.join("holding"), "").unwrap();
+            let t0 = Instant::now();
+            while !root.join("release").exists() && t0.elapsed() < Duration::from_secs(30) {
+                std::thread::sleep(Duration::from_millis(10));
+            }
+            let inputs = BTreeMap::new();
+            let entry = NewEntry {
+                node_id: "c",
+                kind: "k",
+                inputs: &inputs,
+                resolved: &inputs,
+                wall_seconds: 0.0,
+            };
+            cache
+                .put(
+                    &key_of("child"),
+                    work,
+                    &Output {
+                        value: json!(2),
+                        files: vec!["f.txt".into()],
+                    },
+                    entry,
+                )
+                .unwrap();
+        }
         "slow_run" => {
             let toy = Toy::new();
             for i in 0..CHAIN {
@@ -475,5 +505,109 @@ fn damaged_entry_is_recomputed_and_replaced() {
     assert_eq!(ids(&r2.ran), ["a"]);
     let fixed = cache.get(&r.outputs["a"].key).unwrap().unwrap();
     assert_eq!(fixed.output_hash, r.outputs["a"].output_hash);
+    assert_eq!(tmp_count(dir.path()), 0);
+}
+
+#[test]
+fn live_work_dirs_survive_tmp_cleaning() {
+    let dir = tempfile::tempdir().unwrap();
+    let root = dir.path().join("cache");
+    let cache = Cache::open(&root).unwrap();
+    // Held in this process (a different open file than the cleaner's, so
+    // the OS lock conflicts just as between processes).
+    let live = cache.new_work_dir().unwrap();
+    std::fs::write(live.path().join("f.txt"), "building").unwrap();
+    // And one held by another, live process.
+    let mut child = spawn_child("hold_workdir", &root);
+    wait_for("the child's work dir", || root.join("holding").exists());
+    let lock = cache.lock_exclusive(false, |_| {}).unwrap();
+    assert_eq!(tmp_count(&root), 2, "both live work dirs kept");
+    drop(lock);
+    let inputs = BTreeMap::new();
+    let entry = NewEntry {
+        node_id: "n",
+        kind: "k",
+        inputs: &inputs,
+        resolved: &inputs,
+        wall_seconds: 0.0,
+    };
+    let o = cache
+        .put(
+            &key_of("live"),
+            live,
+            &Output {
+                value: json!(1),
+                files: vec!["f.txt".into()],
+            },
+            entry,
+        )
+        .unwrap();
+    assert_eq!(
+        std::fs::read_to_string(o.file("f.txt")).unwrap(),
+        "building"
+    );
+    std::fs::write(root.join("release"), "").unwrap();
+    assert!(
+        child.wait().unwrap().success(),
+        "the child committed its entry"
+    );
+    assert!(cache.get(&key_of("child")).unwrap().is_some());
+    assert_eq!(tmp_count(&root), 0);
+}
+
+/// An evaluator that, like a batch worker in another process, commits the
+/// entry itself and returns a placeholder.
+struct SelfCommitting {
+    root: PathBuf,
+}
+
+impl Evaluator for SelfCommitting {
+    fn evaluate(
+        &self,
+        node: &NodeSpec,
+        resolved: &BTreeMap<String, serde_json::Value>,
+        _upstream: &BTreeMap<NodeId, &CachedOutput>,
+        ctx: &EvalContext,
+    ) -> Result<Output, NodeError> {
+        let worker_cache = Cache::open(&self.root).map_err(|e| e.to_string())?;
+        let work = worker_cache.new_work_dir().map_err(|e| e.to_string())?;
+        std::fs::write(work.path().join("w.txt"), "from worker").unwrap();
+        let entry = NewEntry {
+            node_id: &node.id,
+            kind: &node.kind,
+            inputs: &node.inputs,
+            resolved,
+            wall_seconds: 2.5,
+        };
+        worker_cache
+            .put(
+                ctx.key,
+                work,
+                &Output {
+                    value: json!("worker"),
+                    files: vec!["w.txt".into()],
+                },
+                entry,
+            )
+            .map_err(|e| e.to_string())?;
+        Ok(Output::value(json!("placeholder")))
+    }
+}
+
+#[test]
+fn entry_committed_by_the_evaluator_is_used() {
+    let dir = tempfile::tempdir().unwrap();
+    let cache = Cache::open(dir.path()).unwrap();
+    let g = Graph::new(vec![node("a", "sim", Cost::Expensive, &[], json!(1))]).unwrap();
+    let ev = SelfCommitting {
+        root: dir.path().to_path_buf(),
+    };
+    let r = run(&g, &ev, &cache, &[], &RunOptions::default(), &NoopObserver).unwrap();
+    assert_eq!(ids(&r.ran), ["a"]);
+    let a = &r.outputs["a"];
+    assert_eq!(a.value, json!("worker"));
+    assert_eq!(a.files, ["w.txt"]);
+    assert_eq!(a.meta.wall_seconds, 2.5);
+    assert_eq!(cache.keys().unwrap().len(), 1);
     assert_eq!(tmp_count(dir.path()), 0);
 }
