@@ -682,6 +682,10 @@ fn failure(v: &Watch, t: Option<&TaskState>) -> Waited {
             "COMPLETED without a completion marker (the worker did not finish its job; see the log)".to_string()
         }
         Some(t) => t.state.to_string(),
+        // Without accounting, a task cancelled while pending leaves no
+        // record at all (not even in scontrol): that is the one way a
+        // pending task vanishes.
+        None if v.live == Some(JobState::Pending) => "CANCELLED (while pending; the scheduler kept no record)".into(),
         None => "UNKNOWN (gone from the queue without a completion marker; the scheduler no longer knows it)".into(),
     };
     Waited::Failed(JobFailure {
