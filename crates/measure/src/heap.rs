@@ -34,7 +34,7 @@ pub struct Pedestal {
 
 /// Settings of the heap angle measurement.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct HeapConfig {
     /// Heap axis. Default: the summit region's centroid, `TopBand(0.2)`.
     pub centre: HeapCentre,

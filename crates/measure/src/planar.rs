@@ -78,7 +78,7 @@ pub struct PlanarFlank {
 
 /// Settings of the planar measurement.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct PlanarConfig {
     /// Lower end of the flank window as a fraction of the flank height. Default 0.2.
     pub lo_frac: f64,

@@ -18,6 +18,7 @@ pub struct ShearSample {
 
 /// Displacement window over which the shear is steady, [from, to] [m].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct ShearWindow {
     /// Start of the steady window [m].
     pub from: f64,

@@ -42,6 +42,7 @@ pub struct TiltSample {
 
 /// Settings of the sliding-onset detection.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct SlidingConfig {
     /// Displacement along the plate that counts as motion [m]. Default
     /// 0.4 mm, a tenth of the 4 mm clump.

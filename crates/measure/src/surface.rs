@@ -55,7 +55,7 @@ use crate::error::MeasureError;
 
 /// Settings of the surface detection (see the module docs for each step).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct SurfaceConfig {
     /// Height-map cell (bin) size [m]; `None`: one sphere diameter (the
     /// volume-weighted mean D[4,3], so that a clump's small sphere does not

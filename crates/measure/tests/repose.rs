@@ -517,14 +517,23 @@ fn results_round_trip_through_json() {
         serde_json::from_str(r#"{"sectors": 12, "centre": {"given": [0.0, 0.0]}}"#).unwrap();
     assert_eq!(cfg.sectors, 12);
     assert_eq!(cfg.lo_frac, 0.2);
+    // A misspelt setting is an error, not a silently ignored default.
+    let e = serde_json::from_str::<HeapConfig>(r#"{"sector": 12}"#).unwrap_err();
+    assert!(e.to_string().contains("unknown field"), "{e}");
 }
 
 #[test]
 fn a_half_heap_reports_its_empty_sectors_and_round_trips() {
     // Only the x > 0 half of a 30° cone, axis given at the origin: the four
     // sectors in x < 0 hold at most the cut face and give no flank.
-    let pos: Vec<[f64; 3]> = cone(30.0, 0.05, [0.0, 0.0], 2).into_iter().filter(|p| p[0] > 0.0).collect();
-    let cfg = HeapConfig { centre: HeapCentre::Given([0.0, 0.0]), ..Default::default() };
+    let pos: Vec<[f64; 3]> = cone(30.0, 0.05, [0.0, 0.0], 2)
+        .into_iter()
+        .filter(|p| p[0] > 0.0)
+        .collect();
+    let cfg = HeapConfig {
+        centre: HeapCentre::Given([0.0, 0.0]),
+        ..Default::default()
+    };
     let m = repose_angle(&pos, &vec![R; pos.len()], &cfg).unwrap();
     assert_eq!(m.n_valid_sectors, 4, "{:?}", m.warnings);
     for s in &m.sectors {
@@ -532,7 +541,11 @@ fn a_half_heap_reports_its_empty_sectors_and_round_trips() {
         assert_eq!(s.angle_deg.is_some(), in_half, "sector {}", s.index);
         assert_eq!(s.failure.is_some(), !in_half);
     }
-    let failed = m.warnings.iter().filter(|w| matches!(w, Warning::FlankFailed { .. })).count();
+    let failed = m
+        .warnings
+        .iter()
+        .filter(|w| matches!(w, Warning::FlankFailed { .. }))
+        .count();
     assert_eq!(failed, 4);
     assert!((m.mean_deg - 30.0).abs() < MEAN_TOL, "{}", m.mean_deg);
     // Failed sectors carry no numbers, so the JSON has no NaN and reads back.
