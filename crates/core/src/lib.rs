@@ -152,6 +152,8 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
+#![warn(missing_docs)]
+
 pub mod cache;
 pub mod eval;
 pub mod exec;
