@@ -275,7 +275,11 @@ pub fn predictive_coverage_factor(var_known: f64, var_fit: f64, nu: f64, p: f64)
     }
     let norm: f64 = weights.iter().sum();
     let prob = |a: f64| {
-        weights.iter().zip(&scale).map(|(wt, sd)| wt * (1.0 - erfc(a / (sd * std::f64::consts::SQRT_2)))).sum::<f64>()
+        weights
+            .iter()
+            .zip(&scale)
+            .map(|(wt, sd)| wt * (1.0 - erfc(a / (sd * std::f64::consts::SQRT_2))))
+            .sum::<f64>()
             / norm
     };
     // P(|D| ≤ a) rises monotonically in a: bisect, bracketing by doubling.

@@ -236,7 +236,10 @@ fn mean_std(v: &[f64]) -> (f64, f64) {
 pub struct Interval1D {
     /// The calibrated value: the x where the fit equals the target.
     pub value: f64,
-    /// Delta-method standard uncertainty, σ_x² = (σ_t² + se_fit(x)²)/f'(x)².
+    /// Delta-method standard uncertainty, σ_x² = (σ_t² + se_fit(x)²)/f'(x)²,
+    /// with se_fit from the fitted σ̂. With few residual dof the 95 %
+    /// interval is wider than `value ± 1.96 sigma` (it accounts for the
+    /// uncertainty of σ̂); report `lo95`/`hi95` as the interval.
     pub sigma: f64,
     /// Lower end of the 95 % interval: the connected set of x around `value`
     /// whose predicted response is consistent with the target,
@@ -258,6 +261,8 @@ pub struct Interval1D {
     /// Mean of the Monte Carlo solutions (successful draws).
     pub mc_mean: f64,
     /// Standard deviation of the Monte Carlo solutions: the check on `sigma`.
+    /// With 1 or 2 residual dof the drawn σ² has no finite mean (ν/χ²_ν), so
+    /// this is inflated and unstable: compare the percentiles instead.
     pub mc_sigma: f64,
     /// 2.5 % percentile of the successful Monte Carlo draws.
     pub mc_lo95: f64,
@@ -342,8 +347,8 @@ pub fn interval_1d_with(
     // σ² (see stats::predictive_coverage_factor for why not Welch–Satterthwaite).
     let k = stats::predictive_coverage_factor(var_t, var_f, fit.dof as f64, 0.95);
     // The coverage factor is fixed at its value at the solution: across the
-    // interval se_fit changes little, and one t quantile instead of one per
-    // bisection step keeps the coverage tests fast.
+    // interval se_fit changes little, and one quadrature instead of one per
+    // bisection step keeps the computation (and the coverage tests) fast.
     let h = |x: f64| {
         let se = fit.prediction_se(x);
         (fit.predict(x) - target).abs() - k * (var_t + se * se).sqrt()
@@ -1023,9 +1028,9 @@ mod tests {
 
     #[test]
     fn ellipse_of_a_known_rotated_cloud() {
-        // Points on a regular grid of an ellipse-shaped cloud: covariance
-        // R diag(4, 1) Rᵀ with R a rotation by 30°. Build the exact sample
-        // covariance and check the eigen-geometry.
+        // Shape covariance R diag(4, 1) Rᵀ, R a rotation by 30°, given
+        // directly; the points lie on its contours (u = 2r cos a, v = r sin a
+        // rotated by R has Mahalanobis distance r).
         let th = 30f64.to_radians();
         let (c, s) = (th.cos(), th.sin());
         let cov = [

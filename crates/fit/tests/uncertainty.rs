@@ -212,8 +212,14 @@ fn coverage_1d_dissertation_stage_1_design() {
     let truth = |m: f64| 8.0 + 40.0 * m - 18.0 * m * m;
     let (hits, mc_hits, _, errors) = coverage_1d(&x, 2, truth, 0.5, 0.5, 0.15, 83);
     eprintln!("1-D stage 1 (ν = 1): set {hits}, MC {mc_hits}, errors {errors} of {REPLICATIONS}");
-    assert!(in_band(hits), "consistent-set coverage {hits}/{REPLICATIONS}");
-    assert!(in_band(mc_hits), "Monte Carlo coverage {mc_hits}/{REPLICATIONS}");
+    assert!(
+        in_band(hits),
+        "consistent-set coverage {hits}/{REPLICATIONS}"
+    );
+    assert!(
+        in_band(mc_hits),
+        "Monte Carlo coverage {mc_hits}/{REPLICATIONS}"
+    );
 }
 
 fn quad(b: [f64; 6], x: [f64; 2]) -> f64 {
