@@ -448,3 +448,56 @@ fn pair_errors() {
         ));
     }
 }
+
+#[test]
+fn pair_monte_carlo_is_deterministic_and_reports_geometry() {
+    let pts = central_composite([0.3, 0.3], [0.9, 0.9], None);
+    let sim = Normal::new(0.0, 0.3).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(7);
+    let s1 = noisy_surface(WELL1, &pts, &sim, &mut rng);
+    let s2 = noisy_surface(WELL2, &pts, &sim, &mut rng);
+    let (t1, t2) = (quad(WELL1, X_TRUE), quad(WELL2, X_TRUE));
+    let a = pair_monte_carlo(&s1, t1, 0.5, &s2, t2, 0.5, LO, HI, 500, 11).unwrap();
+    let b = pair_monte_carlo(&s1, t1, 0.5, &s2, t2, 0.5, LO, HI, 500, 11).unwrap();
+    assert_eq!(a, b, "same seed, same result");
+    let c = pair_monte_carlo(&s1, t1, 0.5, &s2, t2, 0.5, LO, HI, 500, 12).unwrap();
+    assert_ne!(a.mean, c.mean, "another seed draws other numbers");
+    // Internal consistency of the reported statistics.
+    assert!((a.std[0] - a.covariance[0][0].sqrt()).abs() < 1e-15);
+    assert!((a.correlation - a.covariance[0][1] / (a.std[0] * a.std[1])).abs() < 1e-12);
+    assert!(a.region95.semi_axes[0] >= a.region95.semi_axes[1]);
+    assert_eq!(a.region95.centre, a.nominal.x);
+    assert!(a.lo95[0] < a.nominal.x[0] && a.nominal.x[0] < a.hi95[0]);
+    // The MC spread agrees in size with the linearised target-only spread
+    // plus the fit's share: at least the former, and not wildly more.
+    let lin = a.identifiability.linearized_std;
+    assert!(
+        a.std[0] > 0.9 * lin[0] && a.std[0] < 4.0 * lin[0],
+        "{:?} vs {:?}",
+        a.std,
+        lin
+    );
+}
+
+#[test]
+fn lack_of_fit_from_replicates_is_warned() {
+    // A parabola sampled in duplicate and fitted by a line: the replicates
+    // agree to ±0.05 while the line misses by ~1, so lack of fit is plain.
+    let x = [0.0, 0.0, 10.0, 10.0, 20.0, 20.0, 30.0, 30.0];
+    let y: Vec<f64> = x
+        .iter()
+        .enumerate()
+        .map(|(i, &v)| {
+            20.0 + 0.5 * v - 0.01 * (v - 15.0) * (v - 15.0) + if i % 2 == 0 { 0.05 } else { -0.05 }
+        })
+        .collect();
+    let fit = fit_polynomial(&x, &y, 1).unwrap();
+    let pe = fit.pure_error.as_ref().unwrap();
+    assert!(pe.lack_of_fit_p.unwrap() < 0.01, "{pe:?}");
+    let iv = interval_1d(&fit, 28.0, 0.3, 0.0, 30.0).unwrap();
+    assert!(
+        iv.warnings.iter().any(|w| w.contains("lack of fit")),
+        "{:?}",
+        iv.warnings
+    );
+}
