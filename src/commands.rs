@@ -97,7 +97,10 @@ fn reason_text(n: &PlannedNode) -> String {
             .iter()
             .map(|c| {
                 let d = c.describe();
-                if let Some(rest) = d.strip_prefix("param:") {
+                if let Some(id) = c.name.strip_prefix("upstream:") {
+                    // Output hashes say nothing to a reader; the id does.
+                    format!("output of {id} changed")
+                } else if let Some(rest) = d.strip_prefix("param:") {
                     format!("parameter {rest}")
                 } else if let Some(rest) = d.strip_prefix("file ") {
                     format!("lab file {rest}")
@@ -433,10 +436,48 @@ pub fn run(
                     }
                 }
             }
+            for section in ["verification", "sensitivity", "validation"] {
+                if let Some(out) = report.outputs.get(&format!("summary/{section}")) {
+                    print_summary(section, &out.value);
+                }
+            }
         }
         Ok(ExitCode::SUCCESS)
     } else {
         Ok(ExitCode::from(1))
+    }
+}
+
+/// A summary node's rows: value vs target (or baseline) and the % deviation.
+fn print_summary(section: &str, v: &Value) {
+    let Some(rows) = v.get("rows").and_then(Value::as_array) else {
+        return;
+    };
+    eprintln!("{section}:");
+    for r in rows {
+        let num = |k: &str| r.get(k).and_then(Value::as_f64);
+        let reference = match (num("target"), num("baseline")) {
+            (Some(t), _) => format!("lab {}", fmt_num(t)),
+            (None, Some(b)) => format!("baseline {}", fmt_num(b)),
+            _ => String::new(),
+        };
+        let dev = num("deviation_percent")
+            .map(|d| format!("{d:+.1} %"))
+            .unwrap_or_default();
+        eprintln!(
+            "  {:<22} {:<24} {:<20} {:>12} {:>18} {:>9}",
+            r["group"].as_str().unwrap_or(""),
+            // Verification and validation rows are their own group.
+            if r["name"] == r["group"] {
+                ""
+            } else {
+                r["name"].as_str().unwrap_or("")
+            },
+            r["response"].as_str().unwrap_or(""),
+            num("value").map(fmt_num).unwrap_or_default(),
+            reference,
+            dev
+        );
     }
 }
 

@@ -564,7 +564,11 @@ impl Validator {
                         "a central composite design needs two design variables",
                     ));
                 }
-                if (0..2).any(|i| !(ccd.lower[i] < ccd.upper[i])) {
+                if (0..2).any(|i| {
+                    ccd.lower[i] >= ccd.upper[i]
+                        || !ccd.lower[i].is_finite()
+                        || !ccd.upper[i].is_finite()
+                }) {
                     return Err(self.err(
                         loc,
                         format!("{field}.design.ccd"),

@@ -314,7 +314,8 @@ pub fn synthetic_import(full: bool) -> String {
             &[("remaining_mass", 1.02)],
         );
         // One-at-a-time runs: a few percent off the baseline per parameter.
-        let sens: [(&str, &str, f64, &[(&str, &[f64])]); 6] = [
+        type Sweep<'a> = (&'a str, &'a str, f64, &'a [(&'a str, &'a [f64])]);
+        let sens: [Sweep; 6] = [
             (
                 "bulk_density",
                 "bulk_density",
@@ -381,9 +382,13 @@ pub fn synthetic_import(full: bool) -> String {
             ),
         ];
         for (rig, resp, base, vary) in sens {
+            let mut j = 0;
             for (p, values) in vary {
                 for v in *values {
-                    let y = base * (1.0 + 0.05 * (v - 0.5));
+                    // ±1 %, ±2 %, ... alternating: distinct, plausible deviations.
+                    j += 1;
+                    let sign = if j % 2 == 0 { 1.0 } else { -1.0 };
+                    let y = base * (1.0 + sign * 0.01 * j as f64);
                     row(&mut s, rig, "dry", "", &[(p, *v)], &[(resp, y)]);
                 }
             }
