@@ -201,11 +201,6 @@ fn emptiest_corner(
     best.1
 }
 
-/// A horizontal line sampled across the plot, for [`emptiest_corner`].
-fn hline(xr: &std::ops::Range<f64>, y: f64) -> impl Iterator<Item = (f64, f64)> + '_ {
-    (0..=40).map(move |k| (xr.start + (xr.end - xr.start) * k as f64 / 40.0, y))
-}
-
 /// A straight segment sampled, for [`emptiest_corner`].
 fn segment(a: (f64, f64), b: (f64, f64)) -> impl Iterator<Item = (f64, f64)> {
     (0..=40).map(move |k| {
@@ -224,63 +219,100 @@ enum Mark {
     Cross,
 }
 
-/// A legend drawn in its own panel beside the plot (for plots whose every
-/// corner holds data).
-fn panel_legend(area: &Area, entries: &[(Mark, String)]) -> DynResult<()> {
-    let x0 = 8;
-    let mut y = 24;
-    for (mark, label) in entries {
-        match *mark {
-            Mark::Line(c, w) => area.draw(&PathElement::new(
-                vec![(x0, y), (x0 + 26, y)],
-                c.stroke_width(w),
-            ))?,
-            Mark::Dashed(c, w) => {
-                for k in 0..3 {
-                    area.draw(&PathElement::new(
-                        vec![(x0 + 10 * k, y), (x0 + 10 * k + 6, y)],
-                        c.stroke_width(w),
-                    ))?;
-                }
+/// A legend drawn in its own panel beside or below the plot (for plots
+/// whose every corner holds data), `columns` entries a row, labels wrapped
+/// at `wrap` characters.
+fn panel_legend(
+    area: &Area,
+    entries: &[(Mark, String)],
+    columns: usize,
+    wrap: usize,
+) -> DynResult<()> {
+    let columns = columns.max(1);
+    let col_w = area.dim_in_pixel().0 as i32 / columns as i32;
+    let mut y = 20;
+    for row in entries.chunks(columns) {
+        let mut row_lines = 1;
+        for (c, (mark, label)) in row.iter().enumerate() {
+            let x0 = 8 + c as i32 * col_w;
+            draw_mark(area, *mark, x0, y)?;
+            let lines = wrap_words(label, wrap);
+            for (k, line) in lines.iter().enumerate() {
+                area.draw(&Text::new(
+                    line.clone(),
+                    (x0 + 34, y + 17 * k as i32),
+                    text_style(SMALL_PX + 1, BLACK, HPos::Left, VPos::Center),
+                ))?;
             }
-            Mark::Patch(c) => {
-                area.draw(&Rectangle::new([(x0, y - 7), (x0 + 26, y + 7)], c.filled()))?
+            row_lines = row_lines.max(lines.len());
+        }
+        y += 17 * row_lines as i32 + 7;
+    }
+    Ok(())
+}
+
+/// The height in pixels [`panel_legend`] needs.
+fn panel_legend_height(entries: &[(Mark, String)], columns: usize, wrap: usize) -> u32 {
+    let rows: u32 = entries
+        .chunks(columns.max(1))
+        .map(|row| {
+            let lines = row
+                .iter()
+                .map(|(_, l)| wrap_words(l, wrap).len())
+                .max()
+                .unwrap_or(1);
+            17 * lines as u32 + 7
+        })
+        .sum();
+    rows + 16
+}
+
+/// Splits `label` into lines of at most about `wrap` characters at spaces.
+fn wrap_words(label: &str, wrap: usize) -> Vec<String> {
+    let mut lines: Vec<String> = vec![String::new()];
+    for word in label.split(' ') {
+        let cur = lines.last_mut().expect("never empty");
+        if !cur.is_empty() && cur.chars().count() + word.chars().count() > wrap {
+            lines.push(word.to_string());
+        } else {
+            if !cur.is_empty() {
+                cur.push(' ');
             }
-            Mark::Dot(c, filled) => {
-                let style = if filled {
-                    c.filled()
-                } else {
-                    c.stroke_width(2)
-                };
-                area.draw(&Circle::new((x0 + 13, y), 5, style))?
-            }
-            Mark::Cross => {
-                area.draw(&Cross::new((x0 + 13, y), 7, BLACK.stroke_width(4)))?;
-                area.draw(&Cross::new((x0 + 13, y), 6, WHITE.stroke_width(1)))?;
+            cur.push_str(word);
+        }
+    }
+    lines
+}
+
+fn draw_mark(area: &Area, mark: Mark, x0: i32, y: i32) -> DynResult<()> {
+    match mark {
+        Mark::Line(c, w) => area.draw(&PathElement::new(
+            vec![(x0, y), (x0 + 26, y)],
+            c.stroke_width(w),
+        ))?,
+        Mark::Dashed(c, w) => {
+            for k in 0..3 {
+                area.draw(&PathElement::new(
+                    vec![(x0 + 10 * k, y), (x0 + 10 * k + 6, y)],
+                    c.stroke_width(w),
+                ))?;
             }
         }
-        // Wrap long labels at a word boundary to fit the panel.
-        let mut lines: Vec<String> = vec![String::new()];
-        for word in label.split(' ') {
-            let cur = lines.last_mut().expect("never empty");
-            if !cur.is_empty() && cur.chars().count() + word.chars().count() > 30 {
-                lines.push(word.to_string());
+        Mark::Patch(c) => {
+            area.draw(&Rectangle::new([(x0, y - 7), (x0 + 26, y + 7)], c.filled()))?
+        }
+        Mark::Dot(c, filled) => {
+            let style = if filled {
+                c.filled()
             } else {
-                if !cur.is_empty() {
-                    cur.push(' ');
-                }
-                cur.push_str(word);
-            }
+                c.stroke_width(2)
+            };
+            area.draw(&Circle::new((x0 + 13, y), 5, style))?
         }
-        for line in &lines {
-            area.draw(&Text::new(
-                line.clone(),
-                (x0 + 34, y),
-                text_style(SMALL_PX + 1, BLACK, HPos::Left, VPos::Center),
-            ))?;
-            y += 17;
+        Mark::Cross => {
+            area.draw(&Cross::new((x0 + 13, y), 7, BLACK.stroke_width(4)))?;
+            area.draw(&Cross::new((x0 + 13, y), 6, WHITE.stroke_width(1)))?;
         }
-        y += 6;
     }
     Ok(())
 }
@@ -360,8 +392,98 @@ pub(crate) fn one_d(stage: &OneDStage) -> Result<String, String> {
     let xr = xb.padded(0.08);
     let yr = yb.padded(0.12);
 
-    svg(760, 470, |root| {
-        let mut chart = ChartBuilder::on(root)
+    let simulated: Vec<(f64, f64)> = stage
+        .points
+        .iter()
+        .filter_map(|p| p.y.map(|y| (p.x, y)))
+        .filter(|(x, y)| x.is_finite() && y.is_finite())
+        .collect();
+    let missing: Vec<f64> = stage
+        .points
+        .iter()
+        .filter(|p| p.y.is_none() && p.x.is_finite())
+        .map(|p| p.x)
+        .collect();
+
+    // The legend goes below the plot, two entries a row: a 1-D plot has
+    // data in every corner (points, target line, fit ends).
+    let mut legend: Vec<(Mark, String)> = Vec::new();
+    let shade = RGBColor(120, 120, 120).mix(0.13);
+    if let Some(r) = stage.design_range {
+        legend.push((
+            Mark::Patch(shade),
+            format!(
+                "outside design range [{}, {}]",
+                fmt_num(r.lo),
+                fmt_num(r.hi)
+            ),
+        ));
+    }
+    let interval = stage.solution.and_then(|s| Some((s.lo95?, s.hi95?)));
+    if let Some((lo, hi)) = interval {
+        legend.push((
+            Mark::Patch(SOLUTION.mix(0.16)),
+            format!(
+                "95 % interval of the calibrated value: [{}, {}]",
+                fmt_num(lo),
+                fmt_num(hi)
+            ),
+        ));
+    }
+    if let Some(t) = &stage.target {
+        legend.push((
+            Mark::Line(TARGET, 2),
+            format!("lab target {} {}", fmt_num(t.value), stage.response.unit),
+        ));
+        if let Some(u) = t.uncertainty {
+            let what = t
+                .uncertainty_label
+                .clone()
+                .unwrap_or_else(|| format!("± {}", fmt_num(u)));
+            legend.push((
+                Mark::Patch(TARGET.mix(0.14)),
+                format!("target uncertainty ({what})"),
+            ));
+        }
+    }
+    for (k, f) in fits.iter().enumerate() {
+        let chosen = stage.chosen_order == Some(f.order);
+        let label = format!(
+            "{} fit, {}{}",
+            ordinal(f.order),
+            fmt_r2(f.r2),
+            if chosen { " (used)" } else { "" }
+        );
+        let mark = if chosen {
+            Mark::Line(colour(k), 3)
+        } else {
+            Mark::Dashed(colour(k), 2)
+        };
+        legend.push((mark, label));
+    }
+    if !simulated.is_empty() {
+        legend.push((Mark::Dot(BLACK, true), "simulated design points".into()));
+    }
+    if !missing.is_empty() {
+        legend.push((
+            Mark::Dot(MISSING, false),
+            "design point not simulated yet".into(),
+        ));
+    }
+    if let Some(s) = stage.solution
+        && s.x.is_finite()
+    {
+        legend.push((
+            Mark::Dot(SOLUTION, true),
+            format!("solution {} = {}", stage.parameter.name, fmt_num(s.x)),
+        ));
+    }
+    const PLOT_H: u32 = 450;
+    let legend_h = panel_legend_height(&legend, 2, 46);
+
+    svg(760, PLOT_H + legend_h, |root| {
+        let (top, bottom) = root.split_vertically(PLOT_H);
+        let mut chart = ChartBuilder::on(&top)
             .margin(14)
             .x_label_area_size(52)
             .y_label_area_size(74)
@@ -380,125 +502,49 @@ pub(crate) fn one_d(stage: &OneDStage) -> Result<String, String> {
 
         // Outside the design range the fit is not valid: grey it out.
         if let Some(r) = stage.design_range {
-            let shade = RGBColor(120, 120, 120).mix(0.13);
-            let mut first = true;
             for (a, b) in [(xr.start, r.lo), (r.hi, xr.end)] {
                 if b > a {
-                    let anno = chart.draw_series(std::iter::once(Rectangle::new(
+                    chart.draw_series(std::iter::once(Rectangle::new(
                         [(a, yr.start), (b, yr.end)],
                         shade.filled(),
                     )))?;
-                    if first {
-                        anno.label(format!(
-                            "outside design range [{}, {}]",
-                            fmt_num(r.lo),
-                            fmt_num(r.hi)
-                        ))
-                        .legend(legend_box(shade));
-                        first = false;
-                    }
                 }
             }
         }
-
-        if let Some(s) = stage.solution
-            && let (Some(lo), Some(hi)) = (s.lo95, s.hi95)
-        {
-            let c = SOLUTION.mix(0.16);
-            chart
-                .draw_series(std::iter::once(Rectangle::new(
-                    [(lo, yr.start), (hi, yr.end)],
-                    c.filled(),
-                )))?
-                .label(format!(
-                    "95 % interval of x: [{}, {}]",
-                    fmt_num(lo),
-                    fmt_num(hi)
-                ))
-                .legend(legend_box(c));
+        if let Some((lo, hi)) = interval {
+            chart.draw_series(std::iter::once(Rectangle::new(
+                [(lo, yr.start), (hi, yr.end)],
+                SOLUTION.mix(0.16).filled(),
+            )))?;
         }
-
         if let Some(t) = &stage.target {
             if let Some(u) = t.uncertainty {
-                let c = TARGET.mix(0.14);
-                let what = t
-                    .uncertainty_label
-                    .clone()
-                    .unwrap_or_else(|| format!("± {}", fmt_num(u)));
-                chart
-                    .draw_series(std::iter::once(Rectangle::new(
-                        [(xr.start, t.value - u), (xr.end, t.value + u)],
-                        c.filled(),
-                    )))?
-                    .label(format!("target uncertainty ({what})"))
-                    .legend(legend_box(c));
+                chart.draw_series(std::iter::once(Rectangle::new(
+                    [(xr.start, t.value - u), (xr.end, t.value + u)],
+                    TARGET.mix(0.14).filled(),
+                )))?;
             }
-            chart
-                .draw_series(LineSeries::new(
-                    [(xr.start, t.value), (xr.end, t.value)],
-                    TARGET.stroke_width(2),
-                ))?
-                .label(format!(
-                    "lab target {} {}",
-                    fmt_num(t.value),
-                    stage.response.unit
-                ))
-                .legend(legend_line(TARGET, 2));
+            chart.draw_series(LineSeries::new(
+                [(xr.start, t.value), (xr.end, t.value)],
+                TARGET.stroke_width(2),
+            ))?;
         }
-
         for (k, f) in fits.iter().enumerate() {
             let chosen = stage.chosen_order == Some(f.order);
-            let c = colour(k);
-            let w = if chosen { 3 } else { 2 };
             let pts = poly_points(f, fit_range.0, fit_range.1);
-            let label = format!(
-                "{} fit, {}{}",
-                ordinal(f.order),
-                fmt_r2(f.r2),
-                if chosen { " (used)" } else { "" }
-            );
             if chosen {
-                chart
-                    .draw_series(LineSeries::new(pts, c.stroke_width(w)))?
-                    .label(label)
-                    .legend(legend_line(c, w));
+                chart.draw_series(LineSeries::new(pts, colour(k).stroke_width(3)))?;
             } else {
-                chart
-                    .draw_series(DashedLineSeries::new(pts, 10, 6, c.stroke_width(w)))?
-                    .label(label)
-                    .legend(legend_line(c, w));
+                chart.draw_series(DashedLineSeries::new(pts, 10, 6, colour(k).stroke_width(2)))?;
             }
         }
-
-        let simulated: Vec<(f64, f64)> = stage
-            .points
-            .iter()
-            .filter_map(|p| p.y.map(|y| (p.x, y)))
-            .filter(|(x, y)| x.is_finite() && y.is_finite())
-            .collect();
-        if !simulated.is_empty() {
-            chart
-                .draw_series(simulated.iter().map(|&p| Circle::new(p, 5, BLACK.filled())))?
-                .label("simulated design points")
-                .legend(legend_dot(BLACK, true));
-        }
-        let missing: Vec<f64> = stage
-            .points
-            .iter()
-            .filter(|p| p.y.is_none() && p.x.is_finite())
-            .map(|p| p.x)
-            .collect();
-        if !missing.is_empty() {
-            let y = yr.start + 0.04 * (yr.end - yr.start);
-            chart
-                .draw_series(
-                    missing
-                        .iter()
-                        .map(|&x| Circle::new((x, y), 6, MISSING.stroke_width(2))),
-                )?
-                .label("design point not simulated yet")
-                .legend(legend_dot(MISSING, false));
-        }
+        chart.draw_series(simulated.iter().map(|&p| Circle::new(p, 5, BLACK.filled())))?;
+        let missing_y = yr.start + 0.04 * (yr.end - yr.start);
+        chart.draw_series(
+            missing
+                .iter()
+                .map(|&x| Circle::new((x, missing_y), 6, MISSING.stroke_width(2))),
+        )?;
 
         if let Some(s) = stage.solution
             && s.x.is_finite()
@@ -521,38 +567,21 @@ pub(crate) fn one_d(stage: &OneDStage) -> Result<String, String> {
                 5,
                 SOLUTION.stroke_width(2),
             ))?;
-            chart
-                .draw_series(std::iter::once(
-                    EmptyElement::at((s.x, y_at))
-                        + Circle::new((0, 0), 8, SOLUTION.filled())
-                        + Circle::new((0, 0), 8, BLACK.stroke_width(1)),
-                ))?
-                .label(format!(
-                    "solution {} = {}",
-                    stage.parameter.name,
-                    fmt_num(s.x)
-                ))
-                .legend(legend_dot(SOLUTION, true));
-            chart.draw_series(std::iter::once(Text::new(
-                fmt_num(s.x),
-                (s.x, yr.start),
-                text_style(SMALL_PX, SOLUTION, HPos::Left, VPos::Bottom),
-            )))?;
+            chart.draw_series(std::iter::once(
+                EmptyElement::at((s.x, y_at))
+                    + Circle::new((0, 0), 8, SOLUTION.filled())
+                    + Circle::new((0, 0), 8, BLACK.stroke_width(1)),
+            ))?;
+            chart.draw_series(std::iter::once(
+                EmptyElement::at((s.x, yr.start))
+                    + Text::new(
+                        fmt_num(s.x),
+                        (4, -4),
+                        text_style(SMALL_PX, SOLUTION, HPos::Left, VPos::Bottom),
+                    ),
+            ))?;
         }
-        let mut occupied: Vec<(f64, f64)> = simulated.clone();
-        let missing_y = yr.start + 0.04 * (yr.end - yr.start);
-        occupied.extend(missing.iter().map(|&x| (x, missing_y)));
-        for f in &fits {
-            occupied.extend(poly_points(f, fit_range.0, fit_range.1));
-        }
-        if let Some(t) = &stage.target {
-            occupied.extend(hline(&xr, t.value));
-        }
-        let entries = 2 + fits.len() + 4;
-        draw_legend(
-            &mut chart,
-            emptiest_corner(&xr, &yr, &occupied, entries, 400.0),
-        )?;
+        panel_legend(&bottom, &legend, 2, 46)?;
         Ok(())
     })
 }
@@ -868,7 +897,7 @@ pub(crate) fn contour(stage: &PairStage, k: usize) -> Result<String, String> {
                 ),
             ));
         }
-        panel_legend(&side, &legend)?;
+        panel_legend(&side, &legend, 1, 30)?;
         Ok(())
     })
 }

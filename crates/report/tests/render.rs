@@ -103,7 +103,7 @@ fn one_d_plot_shows_fits_target_solution_and_design_range() {
     assert!(fig.contains(&format!("2nd order fit, R² = {r2_2:.4}")));
     assert!(fig.contains("lab target 23.7 deg"));
     assert!(fig.contains("target uncertainty"));
-    assert!(fig.contains("95 % interval of x"));
+    assert!(fig.contains("95 % interval of the calibrated value"));
     assert!(fig.contains("outside design range [0.2, 0.9]"));
     let x = s1.solution.unwrap().x;
     assert!(fig.contains(&format!("solution μ_pw,s = {}", fmt4(x))));
