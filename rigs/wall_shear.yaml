@@ -26,6 +26,7 @@ settings:
   load_2_N: {default: 34.34, unit: N, min: 0.01, doc: "second hanger load, 3.5 kg"}
   load_3_N: {default: 53.96, unit: N, min: 0.01, doc: "third hanger load, 5.5 kg"}
   load_4_N: {default: 73.58, unit: N, min: 0.01, doc: "fourth hanger load, 7.5 kg"}
+  load_count: {default: 4, unit: "-", min: 2, max: 4, doc: "how many of the four loads are run: 4 (the dissertation), 3 (the first three) or 2 (the lightest and the heaviest)"}
   lid_gap_mm: {default: 1.0, unit: mm, min: 0.0, doc: "gap between the top of the sample and the lid when it is placed"}
   servo_v_max: {default: 10.0, unit: m/s, min: 0.001, doc: "servo maximum speed (B.2: vel_max 10); capped below skin/(2Δt)"}
   compress_time: {default: 0.2, unit: s, min: 0.001, doc: "time the lid presses before the liner starts to move"}
@@ -37,15 +38,19 @@ settings:
 presets:
   full: {}
   quick:
-    particle_scale: 2.0
+    # At ×2 particles the 15 mm ring holds two layers and the sample shears
+    # internally (φ_w ≈ 15° at μ_pw,s = 0.6): keep the particles and the
+    # ring depth, halve the diameter.
+    scale: 0.5
+    ring_depth_mm: 30.0
     dt_factor: 0.19
     fill_max_time: 0.5
-    fill_settle_ke_per_clump: 3.0e-10
-    compress_time: 0.06
-    # ×50 the simulated 25 mm/min: inside the ×100–×1000 the dissertation
-    # cites as changing the angle insignificantly.
-    shear_speed: 0.02
-    window_from_mm: 1.5
-    window_to_mm: 2.5
+    fill_settle_ke_per_clump: 3.0e-11
+    compress_time: 0.05
+    # ×70 the simulated 25 mm/min: inside the ×100–×1000 the dissertation
+    # cites as changing the angle insignificantly. The shear force still
+    # builds up until 3 mm, so the window stays at 3–4 mm.
+    shear_speed: 0.03
+    load_count: 2
     sample_every_mm: 0.02
     ring_segments: 64

@@ -92,7 +92,7 @@ pub fn fill(ctx: &RunCtx) -> Result<(), EngineError> {
     let max_time = s.f64("fill_max_time");
     let settle = Settle { ke_per_clump: s.f64("fill_settle_ke_per_clump"), min_duration: 0.05 };
     let mut runner = Runner::new(rig, ctx.progress, 1.2 * max_time);
-    runner.kill_below = Some(-0.05);
+    runner.kill_below = Some(-2.0 * scene.clump_length);
     runner.phase(&mut scene.world, "fill", max_time, Some(settle), 0, |_| ControlFlow::Continue(()))?;
     scene.world.remove_wall(sleeve_id).map_err(&e)?;
     let scraped = scene.world.remove_bodies_where(|b| b.position.z > g.height);
@@ -119,7 +119,7 @@ pub fn run(ctx: &RunCtx, removal: Removal) -> Result<SimOutput, EngineError> {
         Removal::Lift => Runner::new(rig, ctx.progress, t0 + (g.height / s.f64("lift_speed")).min(s.f64("lift_max_time")) + settle_time),
         Removal::Split => Runner::new(rig, ctx.progress, t0 + s.f64("split_delay") + settle_time),
     };
-    runner.kill_below = Some(-0.05);
+    runner.kill_below = Some(-2.0 * scene.clump_length);
     let mut pipe_mesh = scene.world.wall_mesh(PIPE);
     match removal {
         Removal::Split => {

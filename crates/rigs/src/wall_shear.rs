@@ -95,8 +95,15 @@ pub fn run(ctx: &RunCtx) -> Result<SimOutput, EngineError> {
     let shear_to = window.to + s.f64("shear_extra_mm") * 1e-3;
     let speed = s.f64("shear_speed");
     let compress = s.f64("compress_time");
-    let loads: Vec<f64> = (1..=4).map(|k| s.f64(&format!("load_{k}_N")) * scale * scale).collect();
-    let mut runner = Runner::new(rig, ctx.progress, scene0.world.time() + 4.0 * (compress + shear_to / speed));
+    // Two loads: the lightest and the heaviest (a straight wall yield locus
+    // is fixed by its ends); three: the first three.
+    let picks: &[usize] = match s.f64("load_count") as usize {
+        2 => &[1, 4],
+        3 => &[1, 2, 3],
+        _ => &[1, 2, 3, 4],
+    };
+    let loads: Vec<f64> = picks.iter().map(|k| s.f64(&format!("load_{k}_N")) * scale * scale).collect();
+    let mut runner = Runner::new(rig, ctx.progress, scene0.world.time() + loads.len() as f64 * (compress + shear_to / speed));
     let mut per_load = Vec::new();
     let mut rows: Vec<Vec<f64>> = Vec::new();
     let mut scene = scene0;
