@@ -14,7 +14,7 @@ use crate::warning::Warning;
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum HeapCentre {
-    /// A known axis (x, y) [m], e.g. the lifted pipe's axis.
+    /// A known axis (x, y) \[m\], e.g. the lifted pipe's axis.
     Given([f64; 2]),
     /// The centroid of the surface points in the highest `fraction` of the
     /// heap height (the summit region), robust to a lopsided base.
@@ -26,9 +26,9 @@ pub enum HeapCentre {
 /// A circular pedestal the heap stands on.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Pedestal {
-    /// Pedestal centre (x, y) [m].
+    /// Pedestal centre (x, y) \[m\].
     pub centre: [f64; 2],
-    /// Pedestal radius [m] (115 mm for the 230 mm pedestal of rig 3).
+    /// Pedestal radius \[m\] (115 mm for the 230 mm pedestal of rig 3).
     pub radius: f64,
 }
 
@@ -38,7 +38,7 @@ pub struct Pedestal {
 pub struct HeapConfig {
     /// Heap axis. Default: the summit region's centroid, `TopBand(0.2)`.
     pub centre: HeapCentre,
-    /// Base (pedestal top) z [m]; spheres with their centre below it have
+    /// Base (pedestal top) z \[m\]; spheres with their centre below it have
     /// fallen off and are ignored. `None`: the lowest sphere bottom of the heap.
     pub base_z: Option<f64>,
     /// The pedestal, for the "reaches the edge" warning.
@@ -50,12 +50,12 @@ pub struct HeapConfig {
     pub lo_frac: f64,
     /// Upper end of the flank window as a fraction of the heap height. Default 0.8.
     pub hi_frac: f64,
-    /// Particle size for the height check [m]; `None`: the spheres' D[4,3].
+    /// Particle size for the height check \[m\]; `None`: the spheres' D\[4,3\].
     /// For clumps pass the clump length (4 mm for the iron-ore clump).
     pub particle_size: Option<f64>,
     /// Warn below this heap height in particle sizes. Default 10 (rigs.md).
     pub min_height_particles: f64,
-    /// Warn above this standard deviation of the sector angles [deg]. Default 2.5.
+    /// Warn above this standard deviation of the sector angles \[deg\]. Default 2.5.
     pub max_sector_std_deg: f64,
     /// Surface detection settings.
     pub surface: SurfaceConfig,
@@ -81,20 +81,20 @@ impl Default for HeapConfig {
 /// The flank line of one sector: z = intercept + slope · r.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SectorFit {
-    /// Standard error of the angle from the line fit [deg] (a scale of the
+    /// Standard error of the angle from the line fit \[deg\] (a scale of the
     /// fit noise: neighbouring cells are correlated).
     pub angle_se_deg: f64,
     /// Fitted dz/dr [-].
     pub slope: f64,
-    /// Fitted height at r = 0 [m].
+    /// Fitted height at r = 0 \[m\].
     pub intercept: f64,
     /// R² of the flank line.
     pub r2: f64,
     /// Surface points fitted.
     pub n_points: usize,
-    /// Radial window fitted, [from, to] [m].
+    /// Radial window fitted, [from, to] \[m\].
     pub radius_window: [f64; 2],
-    /// Radius where the fitted line meets the base [m].
+    /// Radius where the fitted line meets the base \[m\].
     pub toe_radius: f64,
 }
 
@@ -103,16 +103,16 @@ pub struct SectorFit {
 pub struct SectorAngle {
     /// Sector index, counted anticlockwise from +x.
     pub index: usize,
-    /// Sector start azimuth [deg].
+    /// Sector start azimuth \[deg\].
     pub from_deg: f64,
-    /// Sector end azimuth [deg].
+    /// Sector end azimuth \[deg\].
     pub to_deg: f64,
-    /// Angle of repose atan(−slope) [deg]; `None` when no flank was found
+    /// Angle of repose atan(−slope) \[deg\]; `None` when no flank was found
     /// (see `failure`).
     pub angle_deg: Option<f64>,
     /// The flank line, when one was found.
     pub fit: Option<SectorFit>,
-    /// Outermost surface point of the sector (the heap's extent) [m].
+    /// Outermost surface point of the sector (the heap's extent) \[m\].
     pub extent: f64,
     /// Surface points of the sector dropped as median-profile outliers.
     pub n_outliers: usize,
@@ -123,29 +123,29 @@ pub struct SectorAngle {
 /// The measured angle of repose of a heap.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct HeapAngle {
-    /// Mean of the sector angles [deg] (the response).
+    /// Mean of the sector angles \[deg\] (the response).
     pub mean_deg: f64,
-    /// Sample standard deviation of the sector angles [deg] (0 for one sector).
+    /// Sample standard deviation of the sector angles \[deg\] (0 for one sector).
     pub std_deg: f64,
-    /// Smallest sector angle [deg].
+    /// Smallest sector angle \[deg\].
     pub min_deg: f64,
-    /// Largest sector angle [deg].
+    /// Largest sector angle \[deg\].
     pub max_deg: f64,
     /// Per-sector fits, failed sectors included.
     pub sectors: Vec<SectorAngle>,
     /// Sectors that gave an angle.
     pub n_valid_sectors: usize,
-    /// Heap axis used (x, y) [m].
+    /// Heap axis used (x, y) \[m\].
     pub centre: [f64; 2],
-    /// Base level [m].
+    /// Base level \[m\].
     pub base_z: f64,
-    /// Heap height: highest surface top above the base [m].
+    /// Heap height: highest surface top above the base \[m\].
     pub heap_height: f64,
-    /// Median sector extent (heap base radius) [m].
+    /// Median sector extent (heap base radius) \[m\].
     pub base_radius: f64,
-    /// Particle size used for the height check [m].
+    /// Particle size used for the height check \[m\].
     pub particle_size: f64,
-    /// Height-map cell size used [m].
+    /// Height-map cell size used \[m\].
     pub cell_size: f64,
     /// Heap height in particle sizes.
     pub height_in_particles: f64,

@@ -5,6 +5,11 @@
 //! The surface detection is the one of [`crate::surface`], with line bins
 //! along x instead of square cells: every bin spans the same slab depth, so
 //! every bin's maximum is taken over the same number of candidates.
+//!
+//! With the whole depth (`y_range: None`) the profile is the silhouette a
+//! side view through the front wall shows, as in the lab photographs; the
+//! walls hold material up, so set a `y_range` away from them to measure the
+//! slope of the bulk instead.
 
 use serde::{Deserialize, Serialize};
 
@@ -28,15 +33,15 @@ pub enum Descends {
 /// A box of material in the slab: one chamber of the double cell.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct PlanarRegion {
-    /// Left wall x [m].
+    /// Left wall x \[m\].
     pub x_min: f64,
-    /// Right wall x [m].
+    /// Right wall x \[m\].
     pub x_max: f64,
-    /// Lowest sphere-centre z that belongs to the region (the floor) [m].
+    /// Lowest sphere-centre z that belongs to the region (the floor) \[m\].
     pub z_min: f64,
-    /// Highest sphere-centre z that belongs to the region [m].
+    /// Highest sphere-centre z that belongs to the region \[m\].
     pub z_max: f64,
-    /// Slab in y [m] (e.g. away from the front and back walls); `None`: all y.
+    /// Slab in y \[m\] (e.g. away from the front and back walls); `None`: all y.
     pub y_range: Option<[f64; 2]>,
 }
 
@@ -68,9 +73,9 @@ impl PlanarRegion {
 /// One flank: the x range it lies in and the way it descends.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct PlanarFlank {
-    /// One end of the flank's x range [m].
+    /// One end of the flank's x range \[m\].
     pub x_from: f64,
-    /// The other end [m].
+    /// The other end \[m\].
     pub x_to: f64,
     /// Which way the surface falls.
     pub descends: Descends,
@@ -84,7 +89,7 @@ pub struct PlanarConfig {
     pub lo_frac: f64,
     /// Upper end of the flank window as a fraction of the flank height. Default 0.8.
     pub hi_frac: f64,
-    /// Particle size for the height check [m]; `None`: the spheres' D[4,3].
+    /// Particle size for the height check \[m\]; `None`: the spheres' D\[4,3\].
     pub particle_size: Option<f64>,
     /// Warn below this flank height in particle sizes. Default 10.
     pub min_height_particles: f64,
@@ -107,9 +112,9 @@ impl Default for PlanarConfig {
 /// The angle of one planar flank.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PlanarAngle {
-    /// Angle atan(|dz/dx|) [deg].
+    /// Angle atan(|dz/dx|) \[deg\].
     pub angle_deg: f64,
-    /// Standard error of the angle from the line fit [deg] (a scale of the
+    /// Standard error of the angle from the line fit \[deg\] (a scale of the
     /// fit noise: neighbouring bins are correlated).
     pub angle_se_deg: f64,
     /// Fitted dz/dx [-] (its sign follows the flank's direction).
@@ -118,13 +123,13 @@ pub struct PlanarAngle {
     pub r2: f64,
     /// Surface points fitted.
     pub n_points: usize,
-    /// x window fitted, ascending [m].
+    /// x window fitted, ascending \[m\].
     pub x_window: [f64; 2],
-    /// x where the fitted line meets the base [m].
+    /// x where the fitted line meets the base \[m\].
     pub toe_x: f64,
-    /// Flank height: highest surface top in the flank's range above the base [m].
+    /// Flank height: highest surface top in the flank's range above the base \[m\].
     pub height: f64,
-    /// Base (floor) level [m].
+    /// Base (floor) level \[m\].
     pub base_z: f64,
     /// Surface points (bins) of the flank's range after outlier rejection.
     pub n_surface_points: usize,
@@ -308,17 +313,17 @@ pub fn planar_flank_angle(
 /// Geometry of the double cell for the measurement.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct DoubleCellLayout {
-    /// Gate centre x [m].
+    /// Gate centre x \[m\].
     pub gate_x: f64,
-    /// Gate width along x [m].
+    /// Gate width along x \[m\].
     pub gate_width: f64,
     /// Upper chamber (z_min at its floor).
     pub upper: PlanarRegion,
-    /// Upper chamber floor level [m].
+    /// Upper chamber floor level \[m\].
     pub upper_floor_z: f64,
     /// Lower chamber (z_min at its floor, z_max below the upper floor).
     pub lower: PlanarRegion,
-    /// Lower chamber floor level [m].
+    /// Lower chamber floor level \[m\].
     pub lower_floor_z: f64,
 }
 
@@ -333,15 +338,15 @@ pub struct DoubleCellAngles {
     pub poured_left: Option<PlanarAngle>,
     /// Heap in the lower cell, right flank (falls towards +x).
     pub poured_right: Option<PlanarAngle>,
-    /// Mean of the drained sides found [deg] (the `drained_angle` response).
+    /// Mean of the drained sides found \[deg\] (the `drained_angle` response).
     pub drained_mean_deg: f64,
-    /// Mean of the poured sides found [deg] (the `poured_angle` response).
+    /// Mean of the poured sides found \[deg\] (the `poured_angle` response).
     pub poured_mean_deg: f64,
-    /// Left − right drained angle [deg] (`None` unless both sides were found).
+    /// Left − right drained angle \[deg\] (`None` unless both sides were found).
     pub drained_difference_deg: Option<f64>,
-    /// Left − right poured angle [deg] (`None` unless both sides were found).
+    /// Left − right poured angle \[deg\] (`None` unless both sides were found).
     pub poured_difference_deg: Option<f64>,
-    /// x of the lower heap's summit (where its two flanks are split) [m].
+    /// x of the lower heap's summit (where its two flanks are split) \[m\].
     pub poured_peak_x: f64,
     /// Reasons to distrust the result (side failures included).
     pub warnings: Vec<Warning>,

@@ -12,18 +12,18 @@ use crate::error::{MeasureError, check_len, check_points, check_positive, check_
 /// A vertical (axis ∥ z) cylinder, e.g. the bulk-density cup's inside.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Cylinder {
-    /// Axis position in the horizontal plane, (x, y) [m].
+    /// Axis position in the horizontal plane, (x, y) \[m\].
     pub centre: [f64; 2],
-    /// Inner radius [m].
+    /// Inner radius \[m\].
     pub radius: f64,
-    /// Lower end (the cup floor) [m].
+    /// Lower end (the cup floor) \[m\].
     pub z_min: f64,
-    /// Upper end (the rim) [m].
+    /// Upper end (the rim) \[m\].
     pub z_max: f64,
 }
 
 impl Cylinder {
-    /// Enclosed volume π r² (z_max − z_min) [m³].
+    /// Enclosed volume π r² (z_max − z_min) \[m³\].
     pub fn volume(&self) -> f64 {
         std::f64::consts::PI * self.radius * self.radius * (self.z_max - self.z_min)
     }
@@ -64,11 +64,11 @@ impl Cylinder {
 /// A box of any orientation, e.g. around an inclined chute.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct OrientedBox {
-    /// Box centre [m].
+    /// Box centre \[m\].
     pub centre: [f64; 3],
     /// The box's three local axes, orthonormal, in world coordinates.
     pub axes: [[f64; 3]; 3],
-    /// Half lengths along each local axis [m].
+    /// Half lengths along each local axis \[m\].
     pub half_extents: [f64; 3],
 }
 
@@ -104,7 +104,7 @@ impl OrientedBox {
         })
     }
 
-    /// Enclosed volume [m³].
+    /// Enclosed volume \[m³\].
     pub fn volume(&self) -> f64 {
         8.0 * self.half_extents.iter().product::<f64>()
     }
@@ -148,7 +148,7 @@ impl OrientedBox {
 /// Mass of the clumps whose centre of mass lies in a region.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RegionMass {
-    /// Total mass of the clumps inside [kg].
+    /// Total mass of the clumps inside \[kg\].
     pub mass: f64,
     /// Number of clumps inside.
     pub count: usize,
@@ -159,13 +159,13 @@ pub struct RegionMass {
 /// Bulk density of the material in a container (rig 1's response).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct BulkDensity {
-    /// mass / volume [kg/m³].
+    /// mass / volume \[kg/m³\].
     pub value: f64,
     /// Number of clumps whose centre of mass lies in the container.
     pub count: usize,
-    /// Their total mass [kg].
+    /// Their total mass \[kg\].
     pub mass: f64,
-    /// Container volume [m³].
+    /// Container volume \[m³\].
     pub volume: f64,
 }
 

@@ -8,21 +8,21 @@ use crate::error::{MeasureError, check_setting_positive};
 /// One recorded sample of a wall shear run, SI units.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct ShearSample {
-    /// Liner displacement since the start of shearing [m].
+    /// Liner displacement since the start of shearing \[m\].
     pub displacement: f64,
-    /// Normal force on the liner [N] (sign ignored).
+    /// Normal force on the liner \[N\] (sign ignored).
     pub normal_force: f64,
-    /// Shear (horizontal) force on the liner [N] (sign ignored).
+    /// Shear (horizontal) force on the liner \[N\] (sign ignored).
     pub shear_force: f64,
 }
 
-/// Displacement window over which the shear is steady, [from, to] [m].
+/// Displacement window over which the shear is steady, [from, to] \[m\].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct ShearWindow {
-    /// Start of the steady window [m].
+    /// Start of the steady window \[m\].
     pub from: f64,
-    /// End of the steady window [m].
+    /// End of the steady window \[m\].
     pub to: f64,
 }
 
@@ -36,7 +36,7 @@ impl Default for ShearWindow {
     }
 }
 
-/// Cross-section of a shear ring of internal diameter `diameter` [m²].
+/// Cross-section of a shear ring of internal diameter `diameter` \[m²\].
 pub fn ring_area(diameter: f64) -> f64 {
     std::f64::consts::PI * diameter * diameter / 4.0
 }
@@ -44,16 +44,16 @@ pub fn ring_area(diameter: f64) -> f64 {
 /// Mean stresses of one normal load over the steady window.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct LoadStress {
-    /// Mean normal stress σ = mean |normal force| / ring area [Pa]. It
+    /// Mean normal stress σ = mean |normal force| / ring area \[Pa\]. It
     /// exceeds the applied stress by the sample's weight, as in the lab.
     pub normal_stress: f64,
-    /// Mean shear stress τ = mean |shear force| / ring area [Pa].
+    /// Mean shear stress τ = mean |shear force| / ring area \[Pa\].
     pub shear_stress: f64,
-    /// Mean |normal force| in the window [N].
+    /// Mean |normal force| in the window \[N\].
     pub normal_force: f64,
-    /// Mean |shear force| in the window [N].
+    /// Mean |shear force| in the window \[N\].
     pub shear_force: f64,
-    /// Standard deviation of the shear stress in the window [Pa] (how steady
+    /// Standard deviation of the shear stress in the window \[Pa\] (how steady
     /// the "steady" shear was).
     pub shear_stress_std: f64,
     /// Samples in the window.
@@ -65,11 +65,11 @@ pub struct LoadStress {
 /// Wall friction from several normal loads: τ = a + b σ, φ_w = atan(b).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct WallFriction {
-    /// Angle of wall friction φ_w = atan(b) [deg].
+    /// Angle of wall friction φ_w = atan(b) \[deg\].
     pub angle_deg: f64,
     /// Slope b of the τ–σ line (the wall yield locus) [-].
     pub slope: f64,
-    /// Intercept a (wall adhesion) [Pa].
+    /// Intercept a (wall adhesion) \[Pa\].
     pub intercept: f64,
     /// R² of the τ–σ line.
     pub r2: f64,

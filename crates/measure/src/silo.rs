@@ -14,23 +14,23 @@ pub const DEFAULT_SNAPSHOT_FRACTIONS: [f64; 5] = [1.0, 0.75, 0.5, 0.25, 0.125];
 /// Mass flow rate fitted to the middle of a discharge.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct MassFlowRate {
-    /// |slope| of the mass–time line [kg/s].
+    /// |slope| of the mass–time line \[kg/s\].
     pub rate: f64,
-    /// Fitted slope dm/dt (negative for a discharge) [kg/s].
+    /// Fitted slope dm/dt (negative for a discharge) \[kg/s\].
     pub slope: f64,
-    /// Fitted intercept, mass at t = 0 [kg].
+    /// Fitted intercept, mass at t = 0 \[kg\].
     pub intercept: f64,
     /// R² of the line (low values flag stick–slip or an unsteady flow).
     pub r2: f64,
-    /// Start of the fitted time window [s].
+    /// Start of the fitted time window \[s\].
     pub t_from: f64,
-    /// End of the fitted time window [s].
+    /// End of the fitted time window \[s\].
     pub t_to: f64,
     /// Samples fitted.
     pub n_points: usize,
-    /// Mass at the first sample [kg].
+    /// Mass at the first sample \[kg\].
     pub initial_mass: f64,
-    /// Smallest mass in the series [kg].
+    /// Smallest mass in the series \[kg\].
     pub final_mass: f64,
     /// Lower discharged-mass fraction of the window.
     pub lo_frac: f64,
@@ -43,9 +43,9 @@ pub struct MassFlowRate {
 pub struct SnapshotTime {
     /// Fraction of the initial mass.
     pub fraction: f64,
-    /// The corresponding mass [kg].
+    /// The corresponding mass \[kg\].
     pub mass: f64,
-    /// Time [s], linearly interpolated between the bracketing samples; `None`
+    /// Time \[s\], linearly interpolated between the bracketing samples; `None`
     /// when the silo never got that empty (e.g. an arch formed).
     pub time: Option<f64>,
 }
@@ -99,7 +99,7 @@ fn first_fall_to(series: &[(f64, f64)], level: f64) -> Option<f64> {
 /// Mass flow rate = |slope| of a line fitted to the mass remaining between
 /// the times when `lo_frac` and `hi_frac` of the discharged mass had left.
 ///
-/// `series` is (time [s], mass remaining [kg]) in time order. The discharged
+/// `series` is (time \[s\], mass remaining \[kg\]) in time order. The discharged
 /// mass is the first sample's mass minus the smallest mass. The window is
 /// found in mass but applied in time, so the fit selects samples by the
 /// independent variable: selecting by mass (the fitted variable) would bias

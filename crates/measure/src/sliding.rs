@@ -32,11 +32,11 @@ use crate::error::{MeasureError, check_setting_positive};
 /// One sample of an inclined-plane run.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct TiltSample {
-    /// Plate tilt [deg].
+    /// Plate tilt \[deg\].
     pub tilt_deg: f64,
-    /// Particle position along the plate (either sign convention) [m].
+    /// Particle position along the plate (either sign convention) \[m\].
     pub position: f64,
-    /// Particle kinetic energy [J].
+    /// Particle kinetic energy \[J\].
     pub kinetic_energy: f64,
 }
 
@@ -44,13 +44,13 @@ pub struct TiltSample {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct SlidingConfig {
-    /// Displacement along the plate that counts as motion [m]. Default
+    /// Displacement along the plate that counts as motion \[m\]. Default
     /// 0.4 mm, a tenth of the 4 mm clump.
     pub threshold: f64,
     /// Displacement, as a multiple of `threshold`, that confirms the motion
     /// as sustained. Default 3.
     pub confirm_factor: f64,
-    /// Further tilt within which the confirmation must happen [deg]. Default 1°.
+    /// Further tilt within which the confirmation must happen \[deg\]. Default 1°.
     pub confirm_within_deg: f64,
     /// Displacement, as a fraction of `threshold`, below which the particle
     /// still counts as at rest when back-tracking to the onset. Default
@@ -75,19 +75,19 @@ impl Default for SlidingConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SlidingOnset {
     /// Tilt at the onset: the last sample still at rest before the sustained
-    /// motion [deg]. The sliding angle response.
+    /// motion \[deg\]. The sliding angle response.
     pub onset_tilt_deg: f64,
     /// Index of that sample in the series.
     pub onset_index: usize,
-    /// Tilt at which the displacement first exceeded the threshold [deg].
+    /// Tilt at which the displacement first exceeded the threshold \[deg\].
     pub detected_tilt_deg: f64,
     /// Index of the detection sample.
     pub detected_index: usize,
-    /// Position the displacement was measured from [m].
+    /// Position the displacement was measured from \[m\].
     pub rest_position: f64,
-    /// Kinetic energy at the onset sample [J].
+    /// Kinetic energy at the onset sample \[J\].
     pub onset_kinetic_energy: f64,
-    /// Kinetic energy at the detection sample [J].
+    /// Kinetic energy at the detection sample \[J\].
     pub detected_kinetic_energy: f64,
 }
 

@@ -19,7 +19,7 @@
 //!    are all kept (the two bodies left either side of a double-cell gate).
 //! 2. **Height map** (highest sphere top per bin). The horizontal plane is
 //!    cut into square cells of size `cell_size` (default: one sphere
-//!    diameter, D[4,3] of the spheres) — line bins along x for the planar
+//!    diameter, D\[4,3\] of the spheres) — line bins along x for the planar
 //!    case — and each cell keeps the sphere with the highest top z + r, at
 //!    that sphere's own horizontal position. Equal-area cells matter: the
 //!    top of a cell is the maximum over the spheres in it, and a maximum
@@ -57,8 +57,8 @@ use crate::error::MeasureError;
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct SurfaceConfig {
-    /// Height-map cell (bin) size [m]; `None`: one sphere diameter (the
-    /// volume-weighted mean D[4,3], so that a clump's small sphere does not
+    /// Height-map cell (bin) size \[m\]; `None`: one sphere diameter (the
+    /// volume-weighted mean D\[4,3\], so that a clump's small sphere does not
     /// halve it).
     pub cell_size: Option<f64>,
     /// Contact tolerance as a fraction of the pair's mean radius: spheres
@@ -161,7 +161,7 @@ impl SurfaceConfig {
     }
 }
 
-/// Volume-weighted mean diameter D[4,3] = Σd⁴/Σd³ of the given spheres.
+/// Volume-weighted mean diameter D\[4,3\] = Σd⁴/Σd³ of the given spheres.
 pub(crate) fn d43(radii: &[f64], idx: &[usize]) -> f64 {
     let (n4, n3) = idx.iter().fold((0.0, 0.0), |(a, b), &i| {
         let d = 2.0 * radii[i];
@@ -269,11 +269,11 @@ pub(crate) fn connected_body(
 /// One height-map cell: the sphere with the highest top in it.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct SurfacePoint {
-    /// Horizontal position of that sphere's centre [m].
+    /// Horizontal position of that sphere's centre \[m\].
     pub x: f64,
-    /// Second horizontal coordinate (0 for planar maps) [m].
+    /// Second horizontal coordinate (0 for planar maps) \[m\].
     pub y: f64,
-    /// Its top z + r [m].
+    /// Its top z + r \[m\].
     pub top: f64,
 }
 
@@ -450,13 +450,13 @@ pub(crate) struct Flank {
 }
 
 impl Flank {
-    /// Angle of repose atan(−slope) [deg].
+    /// Angle of repose atan(−slope) \[deg\].
     pub fn angle_deg(&self) -> f64 {
         (-self.slope).atan().to_degrees()
     }
 
     /// Standard error of the angle from the slope's, d(atan b)/db = 1/(1+b²)
-    /// [deg]. Neighbouring surface cells are not independent, so read it as
+    /// \[deg\]. Neighbouring surface cells are not independent, so read it as
     /// a scale of the fit noise rather than an exact confidence.
     pub fn angle_se_deg(&self) -> f64 {
         (self.slope_se / (1.0 + self.slope * self.slope)).to_degrees()

@@ -12,9 +12,9 @@ pub enum Warning {
     /// The heap is lower than the recommended number of particle sizes
     /// (rigs.md: keep a heap at least ~10 particle sizes tall).
     HeapTooLow {
-        /// Heap height [m].
+        /// Heap height \[m\].
         height: f64,
-        /// Particle size used for the comparison [m].
+        /// Particle size used for the comparison \[m\].
         particle_size: f64,
         /// Recommended minimum in particle sizes.
         min_particles: f64,
@@ -24,7 +24,7 @@ pub enum Warning {
     ReachesPedestalEdge {
         /// Spheres within half a diameter of the edge.
         n_spheres: usize,
-        /// Pedestal radius [m].
+        /// Pedestal radius \[m\].
         pedestal_radius: f64,
     },
     /// A flank's far end touches the end of its region (a cell wall): the
@@ -32,18 +32,18 @@ pub enum Warning {
     ReachesBoundary {
         /// Which flank.
         flank: String,
-        /// The boundary coordinate [m].
+        /// The boundary coordinate \[m\].
         at: f64,
     },
     /// The angle varies between sectors more than the limit.
     LargeSectorSpread {
-        /// Standard deviation over the sectors [deg].
+        /// Standard deviation over the sectors \[deg\].
         std_deg: f64,
-        /// Smallest sector angle [deg].
+        /// Smallest sector angle \[deg\].
         min_deg: f64,
-        /// Largest sector angle [deg].
+        /// Largest sector angle \[deg\].
         max_deg: f64,
-        /// The configured limit on the standard deviation [deg].
+        /// The configured limit on the standard deviation \[deg\].
         limit_deg: f64,
     },
     /// One sector or flank gave no angle.
