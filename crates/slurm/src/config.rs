@@ -21,7 +21,9 @@ impl std::str::FromStr for ExecutorKind {
         match s {
             "local" => Ok(ExecutorKind::Local),
             "slurm" => Ok(ExecutorKind::Slurm),
-            other => Err(format!("unknown executor `{other}` (expected `local` or `slurm`)")),
+            other => Err(format!(
+                "unknown executor `{other}` (expected `local` or `slurm`)"
+            )),
         }
     }
 }
@@ -170,7 +172,9 @@ impl ExecutorConfig {
             {
                 return Err(bad(
                     "memory",
-                    format!("`{m}` is not a Slurm memory size (a number with an optional K, M, G or T suffix)"),
+                    format!(
+                        "`{m}` is not a Slurm memory size (a number with an optional K, M, G or T suffix)"
+                    ),
                 ));
             }
         }
@@ -187,7 +191,10 @@ impl ExecutorConfig {
                 ));
             }
             for managed in ["--array", "--job-name", "--output", "-o", "-J", "-a"] {
-                if opt == managed || opt.starts_with(&format!("{managed}=")) || opt.starts_with(&format!("{managed} ")) {
+                if opt == managed
+                    || opt.starts_with(&format!("{managed}="))
+                    || opt.starts_with(&format!("{managed} "))
+                {
                     return Err(bad(
                         &format!("sbatch[{i}]"),
                         format!("`{managed}` is set by demflow (it identifies and logs the jobs)"),
@@ -202,13 +209,19 @@ impl ExecutorConfig {
             if v.is_finite() && v > 0.0 {
                 Ok(())
             } else {
-                Err(bad(field, format!("must be a positive number of seconds, got {v}")))
+                Err(bad(
+                    field,
+                    format!("must be a positive number of seconds, got {v}"),
+                ))
             }
         };
         positive("poll_interval", self.poll_interval)?;
         positive("marker_grace", self.marker_grace)?;
         if !(self.submit_window.is_finite() && self.submit_window >= 0.0) {
-            return Err(bad("submit_window", "must be zero or a positive number of seconds"));
+            return Err(bad(
+                "submit_window",
+                "must be zero or a positive number of seconds",
+            ));
         }
         if self.max_array_size == 0 {
             return Err(bad("max_array_size", "must be at least 1"));
@@ -266,15 +279,71 @@ mod tests {
             let e = c.validate().unwrap_err().to_string();
             assert!(e.contains(field), "{e}");
         };
-        check(ExecutorConfig { time: Some("2h".into()), ..Default::default() }, "time");
-        check(ExecutorConfig { time: Some("1:2:3:4".into()), ..Default::default() }, "time");
-        check(ExecutorConfig { memory: Some("8GB".into()), ..Default::default() }, "memory");
-        check(ExecutorConfig { cpus: Some(0), ..Default::default() }, "cpus");
-        check(ExecutorConfig { sbatch: vec!["account=x".into()], ..Default::default() }, "sbatch[0]");
-        check(ExecutorConfig { sbatch: vec!["--array=0-3".into()], ..Default::default() }, "sbatch[0]");
-        check(ExecutorConfig { poll_interval: 0.0, ..Default::default() }, "poll_interval");
-        check(ExecutorConfig { partition: Some("a b".into()), ..Default::default() }, "partition");
-        for ok in ["30", "30:00", "02:00:00", "1-00", "1-02:30", "1-02:30:00", "UNLIMITED"] {
+        check(
+            ExecutorConfig {
+                time: Some("2h".into()),
+                ..Default::default()
+            },
+            "time",
+        );
+        check(
+            ExecutorConfig {
+                time: Some("1:2:3:4".into()),
+                ..Default::default()
+            },
+            "time",
+        );
+        check(
+            ExecutorConfig {
+                memory: Some("8GB".into()),
+                ..Default::default()
+            },
+            "memory",
+        );
+        check(
+            ExecutorConfig {
+                cpus: Some(0),
+                ..Default::default()
+            },
+            "cpus",
+        );
+        check(
+            ExecutorConfig {
+                sbatch: vec!["account=x".into()],
+                ..Default::default()
+            },
+            "sbatch[0]",
+        );
+        check(
+            ExecutorConfig {
+                sbatch: vec!["--array=0-3".into()],
+                ..Default::default()
+            },
+            "sbatch[0]",
+        );
+        check(
+            ExecutorConfig {
+                poll_interval: 0.0,
+                ..Default::default()
+            },
+            "poll_interval",
+        );
+        check(
+            ExecutorConfig {
+                partition: Some("a b".into()),
+                ..Default::default()
+            },
+            "partition",
+        );
+        for ok in [
+            "30",
+            "30:00",
+            "02:00:00",
+            "1-00",
+            "1-02:30",
+            "1-02:30:00",
+            "UNLIMITED",
+        ] {
             assert!(valid_time(ok), "{ok}");
         }
     }

@@ -25,12 +25,16 @@ use std::sync::{Arc, Condvar, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
-use demflow_core::{CachedOutput, Cost, EvalContext, Evaluator, NodeError, NodeId, NodeSpec, Output};
+use demflow_core::{
+    CachedOutput, Cost, EvalContext, Evaluator, NodeError, NodeId, NodeSpec, Output,
+};
 use serde_json::Value;
 
 use crate::SlurmError;
 use crate::config::ExecutorConfig;
-use crate::records::{CompletionMarker, JobDir, JobSpec, RECORD_FORMAT, SubmissionRecord, io_err, now_unix};
+use crate::records::{
+    CompletionMarker, JobDir, JobSpec, RECORD_FORMAT, SubmissionRecord, io_err, now_unix,
+};
 use crate::script::{BatchScript, render};
 use crate::slurm::{JobState, SlurmCli, TaskState};
 use crate::worker::link_files;
@@ -71,7 +75,10 @@ pub struct JobFailure {
 
 impl JobFailure {
     fn to_node_error(&self, retries: u32) -> NodeError {
-        let exit = self.exit_code.map(|c| format!(" (exit code {c})")).unwrap_or_default();
+        let exit = self
+            .exit_code
+            .map(|c| format!(" (exit code {c})"))
+            .unwrap_or_default();
         let mut msg = format!("Slurm job {} ended {}{exit}", self.task, self.state);
         if let Some(e) = &self.error {
             msg.push_str(&format!(": {e}"));
@@ -92,9 +99,14 @@ impl JobFailure {
 }
 
 fn log_tail(path: &Path, n: usize) -> Vec<String> {
-    let Ok(text) = std::fs::read_to_string(path) else { return Vec::new() };
+    let Ok(text) = std::fs::read_to_string(path) else {
+        return Vec::new();
+    };
     let lines: Vec<&str> = text.lines().filter(|l| !l.trim().is_empty()).collect();
-    lines[lines.len().saturating_sub(n)..].iter().map(|s| s.to_string()).collect()
+    lines[lines.len().saturating_sub(n)..]
+        .iter()
+        .map(|s| s.to_string())
+        .collect()
 }
 
 /// What waiting on a submission ended with.
@@ -163,7 +175,11 @@ fn run_id() -> String {
 
 impl<E: Evaluator> SlurmEvaluator<E> {
     /// Starts the submitter and poller threads.
-    pub fn new(inner: E, cfg: ExecutorConfig, opts: SlurmOptions) -> Result<SlurmEvaluator<E>, SlurmError> {
+    pub fn new(
+        inner: E,
+        cfg: ExecutorConfig,
+        opts: SlurmOptions,
+    ) -> Result<SlurmEvaluator<E>, SlurmError> {
         cfg.validate()?;
         if opts.worker_command.is_empty() {
             return Err(SlurmError::Config {
@@ -271,10 +287,12 @@ impl<E: Evaluator> SlurmEvaluator<E> {
         let s = &self.shared;
         let ne = |e: SlurmError| NodeError::new(e.to_string());
         let jobs_dir = ctx.jobs_dir.to_path_buf();
-        let cache_dir = jobs_dir
-            .parent()
-            .map(Path::to_path_buf)
-            .ok_or_else(|| NodeError::new(format!("jobs dir {} has no parent (the cache root)", jobs_dir.display())))?;
+        let cache_dir = jobs_dir.parent().map(Path::to_path_buf).ok_or_else(|| {
+            NodeError::new(format!(
+                "jobs dir {} has no parent (the cache root)",
+                jobs_dir.display()
+            ))
+        })?;
         let cache_dir = std::fs::canonicalize(&cache_dir).unwrap_or(cache_dir);
         let jd = JobDir::new(&cache_dir.join("jobs"), ctx.key);
         let spec = JobSpec {
@@ -282,10 +300,19 @@ impl<E: Evaluator> SlurmEvaluator<E> {
             node: node.clone(),
             key: ctx.key.clone(),
             resolved: resolved.clone(),
-            upstream: upstream.iter().map(|(id, o)| (id.clone(), o.key.clone())).collect(),
+            upstream: upstream
+                .iter()
+                .map(|(id, o)| (id.clone(), o.key.clone()))
+                .collect(),
             cache_dir: cache_dir.clone(),
             app: s.opts.app.clone(),
         };
+        let cache =
+            demflow_core::Cache::open(&cache_dir).map_err(|e| NodeError::new(e.to_string()))?;
+        if jd.marker().map_err(ne)?.is_some_and(|m| m.success) && !cache.contains(ctx.key) {
+            // Committed once, then removed from the cache (gc): compute anew.
+            jd.archive_attempt().map_err(ne)?;
+        }
         let mut attempt = 0;
         // What an earlier driver left: a marker decides; else a record to
         // re-attach to; else nothing, and we submit.
@@ -322,7 +349,13 @@ impl<E: Evaluator> SlurmEvaluator<E> {
                         return Err(f.to_node_error(used));
                     }
                     attempt += 1;
-                    ctx.report(None, format!("job {} ended {}; resubmitting (retry {attempt})", f.task, f.state));
+                    ctx.report(
+                        None,
+                        format!(
+                            "job {} ended {}; resubmitting (retry {attempt})",
+                            f.task, f.state
+                        ),
+                    );
                     jd.archive_attempt().map_err(ne)?;
                     jd.write_spec(&spec).map_err(ne)?;
                     let rec = self.submit(&jd, &jobs_dir, attempt, ctx)?;
@@ -332,7 +365,6 @@ impl<E: Evaluator> SlurmEvaluator<E> {
         }
         // The worker committed the entry; hand the core the same output
         // (its own commit then finds the entry and keeps it).
-        let cache = demflow_core::Cache::open(&cache_dir).map_err(|e| NodeError::new(e.to_string()))?;
         let hit = cache
             .lookup(ctx.key)
             .map_err(|e| NodeError::new(e.to_string()))?
@@ -350,7 +382,13 @@ impl<E: Evaluator> SlurmEvaluator<E> {
         })
     }
 
-    fn submit(&self, jd: &JobDir, jobs_dir: &Path, attempt: u32, ctx: &EvalContext) -> Result<SubmissionRecord, NodeError> {
+    fn submit(
+        &self,
+        jd: &JobDir,
+        jobs_dir: &Path,
+        attempt: u32,
+        ctx: &EvalContext,
+    ) -> Result<SubmissionRecord, NodeError> {
         let s = &self.shared;
         let (tx, rx) = mpsc::channel();
         s.queue.lock().expect("not poisoned").push(SubmitRequest {
@@ -368,7 +406,13 @@ impl<E: Evaluator> SlurmEvaluator<E> {
         Ok(rec)
     }
 
-    fn wait(&self, jd: &JobDir, rec: SubmissionRecord, earlier_run: bool, ctx: &EvalContext) -> Waited {
+    fn wait(
+        &self,
+        jd: &JobDir,
+        rec: SubmissionRecord,
+        earlier_run: bool,
+        ctx: &EvalContext,
+    ) -> Waited {
         let s = &self.shared;
         let key = jd.path().to_string_lossy().into_owned();
         let mut w = s.watches.lock().expect("not poisoned");
@@ -423,16 +467,26 @@ impl<E: Evaluator> SlurmEvaluator<E> {
     }
 }
 
-fn from_marker(m: &CompletionMarker, rec: Option<&SubmissionRecord>, jd: &JobDir, earlier_run: bool) -> Waited {
+fn from_marker(
+    m: &CompletionMarker,
+    rec: Option<&SubmissionRecord>,
+    jd: &JobDir,
+    earlier_run: bool,
+) -> Waited {
     if m.success {
         return Waited::Success;
     }
     Waited::Failed(JobFailure {
-        task: rec.map(|r| r.task_id()).or_else(|| m.slurm_task.clone()).unwrap_or_else(|| "?".into()),
+        task: rec
+            .map(|r| r.task_id())
+            .or_else(|| m.slurm_task.clone())
+            .unwrap_or_else(|| "?".into()),
         state: "FAILED".into(),
         exit_code: Some(m.exit_status),
         error: m.error.clone(),
-        log: rec.map(|r| r.log.clone()).unwrap_or_else(|| jd.path().to_path_buf()),
+        log: rec
+            .map(|r| r.log.clone())
+            .unwrap_or_else(|| jd.path().to_path_buf()),
         earlier_run,
     })
 }
@@ -454,7 +508,9 @@ fn submitter(s: &Shared) {
         // Let the other nodes that became ready with this one arrive.
         let deadline = Instant::now() + Duration::from_secs_f64(s.cfg.submit_window);
         while Instant::now() < deadline && !s.stop.load(Ordering::SeqCst) {
-            std::thread::sleep(Duration::from_millis(20).min(deadline.saturating_duration_since(Instant::now())));
+            std::thread::sleep(
+                Duration::from_millis(20).min(deadline.saturating_duration_since(Instant::now())),
+            );
         }
         let batch: Vec<SubmitRequest> = {
             let mut q = s.queue.lock().expect("not poisoned");
@@ -559,7 +615,9 @@ fn poller(s: &Shared) {
         while Instant::now() < until && !s.stop.load(Ordering::SeqCst) {
             // Markers are cheap to check: a finished job is noticed within
             // a fraction of the interval even while the query waits.
-            std::thread::sleep(Duration::from_millis(100).min(until.saturating_duration_since(Instant::now())));
+            std::thread::sleep(
+                Duration::from_millis(100).min(until.saturating_duration_since(Instant::now())),
+            );
             if check_markers(s) {
                 s.changed.notify_all();
             }
@@ -571,7 +629,10 @@ fn poller(s: &Shared) {
 fn check_markers(s: &Shared) -> bool {
     let pending: Vec<(String, JobDir)> = {
         let w = s.watches.lock().expect("not poisoned");
-        w.iter().filter(|(_, v)| v.done.is_none()).map(|(k, v)| (k.clone(), v.dir.clone())).collect()
+        w.iter()
+            .filter(|(_, v)| v.done.is_none())
+            .map(|(k, v)| (k.clone(), v.dir.clone()))
+            .collect()
     };
     let mut any = false;
     for (k, dir) in pending {
@@ -612,10 +673,14 @@ fn poll_once(s: &Shared, grace: Duration) {
             return;
         }
     };
-    let by_name: HashMap<(String, Option<u32>), &TaskState> =
-        tasks.iter().map(|t| ((t.name.clone(), t.index), t)).collect();
-    let by_id: HashMap<(String, Option<u32>), &TaskState> =
-        tasks.iter().map(|t| ((t.job_id.clone(), t.index), t)).collect();
+    let by_name: HashMap<(String, Option<u32>), &TaskState> = tasks
+        .iter()
+        .map(|t| ((t.name.clone(), t.index), t))
+        .collect();
+    let by_id: HashMap<(String, Option<u32>), &TaskState> = tasks
+        .iter()
+        .map(|t| ((t.job_id.clone(), t.index), t))
+        .collect();
     // A job that left the queue: recheck its marker (it may have finished
     // between the marker check and the query) and give the filesystem a
     // grace period before calling it failed.
@@ -663,11 +728,18 @@ fn poll_once(s: &Shared, grace: Duration) {
         return;
     }
     let finals = s.opts.cli.final_states(&need_final);
-    let finals: HashMap<(String, Option<u32>), &TaskState> =
-        finals.iter().map(|t| ((t.job_id.clone(), t.index), t)).collect();
+    let finals: HashMap<(String, Option<u32>), &TaskState> = finals
+        .iter()
+        .map(|t| ((t.job_id.clone(), t.index), t))
+        .collect();
     let mut w = s.watches.lock().expect("not poisoned");
-    for v in w.values_mut().filter(|v| v.done.is_none() && v.gone_since.is_some_and(|g| g.elapsed() >= grace)) {
-        let Some(id) = v.rec.job_id.clone() else { continue };
+    for v in w
+        .values_mut()
+        .filter(|v| v.done.is_none() && v.gone_since.is_some_and(|g| g.elapsed() >= grace))
+    {
+        let Some(id) = v.rec.job_id.clone() else {
+            continue;
+        };
         if !need_final.contains(&id) {
             continue;
         }

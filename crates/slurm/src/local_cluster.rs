@@ -47,24 +47,35 @@ fn read_pid(path: &Path) -> Option<u32> {
 fn alive(pid: u32) -> bool {
     // A zombie still has /proc/<pid>; its state letter is Z.
     match std::fs::read_to_string(format!("/proc/{pid}/stat")) {
-        Ok(s) => s.rsplit_once(')').map(|(_, r)| !r.trim_start().starts_with('Z')).unwrap_or(true),
+        Ok(s) => s
+            .rsplit_once(')')
+            .map(|(_, r)| !r.trim_start().starts_with('Z'))
+            .unwrap_or(true),
         Err(_) => false,
     }
 }
 
 fn stop_pid(pid: u32) {
-    let _ = Command::new("kill").arg("-TERM").arg(pid.to_string()).status();
+    let _ = Command::new("kill")
+        .arg("-TERM")
+        .arg(pid.to_string())
+        .status();
     let t = Instant::now();
     while alive(pid) && t.elapsed() < Duration::from_secs(10) {
         std::thread::sleep(Duration::from_millis(50));
     }
     if alive(pid) {
-        let _ = Command::new("kill").arg("-KILL").arg(pid.to_string()).status();
+        let _ = Command::new("kill")
+            .arg("-KILL")
+            .arg(pid.to_string())
+            .status();
     }
 }
 
 fn which(program: &str) -> bool {
-    let Some(path) = std::env::var_os("PATH") else { return false };
+    let Some(path) = std::env::var_os("PATH") else {
+        return false;
+    };
     std::env::split_paths(&path)
         .chain([PathBuf::from("/usr/sbin"), PathBuf::from("/sbin")])
         .any(|d| d.join(program).is_file())
@@ -109,12 +120,22 @@ impl LocalCluster {
     /// lacking Slurm, munge or root is an error naming the packages, so
     /// that a test never passes silently.
     pub fn start_or_skip() -> Result<Option<LocalCluster>, String> {
-        let missing: Vec<&str> = ["munged", "slurmctld", "slurmd", "sbatch", "squeue", "scontrol"]
-            .into_iter()
-            .filter(|p| !which(p))
-            .collect();
+        let missing: Vec<&str> = [
+            "munged",
+            "slurmctld",
+            "slurmd",
+            "sbatch",
+            "squeue",
+            "scontrol",
+        ]
+        .into_iter()
+        .filter(|p| !which(p))
+        .collect();
         let problem = if !missing.is_empty() {
-            Some(format!("missing {} (install with `{APT_LINE}`)", missing.join(", ")))
+            Some(format!(
+                "missing {} (install with `{APT_LINE}`)",
+                missing.join(", ")
+            ))
         } else if !is_root() {
             Some("the test cluster's daemons must run as root".to_string())
         } else {
@@ -142,9 +163,12 @@ impl LocalCluster {
             .map_err(|e| format!("temp dir: {e}"))?;
         let d = dir.path().to_path_buf();
         for sub in ["state", "spool", "log", "munge", "msock"] {
-            std::fs::create_dir_all(d.join(sub)).map_err(|e| format!("{}: {e}", d.join(sub).display()))?;
+            std::fs::create_dir_all(d.join(sub))
+                .map_err(|e| format!("{}: {e}", d.join(sub).display()))?;
         }
-        let cpus = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
+        let cpus = std::thread::available_parallelism()
+            .map(|n| n.get())
+            .unwrap_or(1);
         let mut cluster = LocalCluster {
             dir,
             conf: d.join("slurm.conf"),
@@ -161,7 +185,12 @@ impl LocalCluster {
             .map_err(|e| format!("/dev/urandom: {e}"))?;
         std::fs::write(&key, &bytes).map_err(|e| format!("{}: {e}", key.display()))?;
         let chmod = |mode: &str, p: &Path| {
-            Command::new("chmod").arg(mode).arg(p).status().map(|_| ()).map_err(|e| format!("chmod: {e}"))
+            Command::new("chmod")
+                .arg(mode)
+                .arg(p)
+                .status()
+                .map(|_| ())
+                .map_err(|e| format!("chmod: {e}"))
         };
         chmod("400", &key)?;
         chmod("700", &d.join("munge"))?;
@@ -172,16 +201,25 @@ impl LocalCluster {
             .arg("--force")
             .arg(format!("--socket={}", sock.display()))
             .arg(format!("--key-file={}", key.display()))
-            .arg(format!("--pid-file={}", d.join("munge/munged.pid").display()))
+            .arg(format!(
+                "--pid-file={}",
+                d.join("munge/munged.pid").display()
+            ))
             .arg(format!("--log-file={}", d.join("log/munged.log").display()))
             .arg(format!("--seed-file={}", d.join("munge/seed").display()))
             .status()
             .map_err(|e| format!("starting munged: {e}"))?;
         if !status.success() {
-            return Err(format!("munged failed ({status}); see {}", d.join("log/munged.log").display()));
+            return Err(format!(
+                "munged failed ({status}); see {}",
+                d.join("log/munged.log").display()
+            ));
         }
 
-        let (ctld_port, d_port) = (free_port().map_err(|e| e.to_string())?, free_port().map_err(|e| e.to_string())?);
+        let (ctld_port, d_port) = (
+            free_port().map_err(|e| e.to_string())?,
+            free_port().map_err(|e| e.to_string())?,
+        );
         let host = std::fs::read_to_string("/proc/sys/kernel/hostname")
             .map(|h| h.trim().to_owned())
             .unwrap_or_else(|_| "localhost".into());
@@ -214,19 +252,33 @@ impl LocalCluster {
             "NodeName={} NodeHostname={host} NodeAddr=127.0.0.1 CPUs={cpus} RealMemory={mem} State=UNKNOWN",
             cluster.node
         );
-        let _ = writeln!(conf, "PartitionName=debug Nodes={} Default=YES MaxTime=INFINITE State=UP", cluster.node);
-        std::fs::write(&cluster.conf, conf).map_err(|e| format!("{}: {e}", cluster.conf.display()))?;
+        let _ = writeln!(
+            conf,
+            "PartitionName=debug Nodes={} Default=YES MaxTime=INFINITE State=UP",
+            cluster.node
+        );
+        std::fs::write(&cluster.conf, conf)
+            .map_err(|e| format!("{}: {e}", cluster.conf.display()))?;
 
         let run = |cmd: &mut Command, what: &str| -> Result<(), String> {
-            let out = cmd.env("SLURM_CONF", &cluster.conf).output().map_err(|e| format!("{what}: {e}"))?;
+            let out = cmd
+                .env("SLURM_CONF", &cluster.conf)
+                .output()
+                .map_err(|e| format!("{what}: {e}"))?;
             if out.status.success() {
                 Ok(())
             } else {
-                Err(format!("{what} failed: {}", String::from_utf8_lossy(&out.stderr).trim()))
+                Err(format!(
+                    "{what} failed: {}",
+                    String::from_utf8_lossy(&out.stderr).trim()
+                ))
             }
         };
         run(&mut Command::new(sbin("slurmctld")), "slurmctld")?;
-        run(Command::new(sbin("slurmd")).arg("-N").arg(&cluster.node), "slurmd")?;
+        run(
+            Command::new(sbin("slurmd")).arg("-N").arg(&cluster.node),
+            "slurmd",
+        )?;
         // Wait for the node to report idle.
         let t = Instant::now();
         loop {
@@ -243,7 +295,10 @@ impl LocalCluster {
                 let log = std::fs::read_to_string(d.join("log/slurmctld.log")).unwrap_or_default();
                 let tail: Vec<&str> = log.lines().rev().take(10).collect();
                 cluster.stop();
-                return Err(format!("the test cluster's node did not become idle within 30 s; slurmctld log ends:\n{}", tail.join("\n")));
+                return Err(format!(
+                    "the test cluster's node did not become idle within 30 s; slurmctld log ends:\n{}",
+                    tail.join("\n")
+                ));
             }
             std::thread::sleep(Duration::from_millis(100));
         }
@@ -296,12 +351,21 @@ impl LocalCluster {
             .env("SLURM_CONF", &self.conf)
             .output();
         if let Ok(o) = out {
-            let ids: Vec<String> = String::from_utf8_lossy(&o.stdout).split_whitespace().map(str::to_owned).collect();
+            let ids: Vec<String> = String::from_utf8_lossy(&o.stdout)
+                .split_whitespace()
+                .map(str::to_owned)
+                .collect();
             if !ids.is_empty() {
-                let _ = Command::new("scancel").args(&ids).env("SLURM_CONF", &self.conf).status();
+                let _ = Command::new("scancel")
+                    .args(&ids)
+                    .env("SLURM_CONF", &self.conf)
+                    .status();
                 let t = Instant::now();
                 while t.elapsed() < Duration::from_secs(5) {
-                    let o = Command::new("squeue").args(["--noheader"]).env("SLURM_CONF", &self.conf).output();
+                    let o = Command::new("squeue")
+                        .args(["--noheader"])
+                        .env("SLURM_CONF", &self.conf)
+                        .output();
                     if o.map(|o| o.stdout.is_empty()).unwrap_or(true) {
                         break;
                     }

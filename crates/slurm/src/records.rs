@@ -64,7 +64,10 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), SlurmError> {
 }
 
 fn write_json<T: Serialize>(path: &Path, v: &T) -> Result<(), SlurmError> {
-    write_atomic(path, &serde_json::to_vec_pretty(v).expect("records serialise"))
+    write_atomic(
+        path,
+        &serde_json::to_vec_pretty(v).expect("records serialise"),
+    )
 }
 
 fn read_json<T: for<'de> Deserialize<'de>>(path: &Path) -> Result<Option<T>, SlurmError> {
@@ -111,7 +114,10 @@ impl JobSpec {
         if spec.format != RECORD_FORMAT {
             return Err(SlurmError::Corrupt {
                 path: path.to_path_buf(),
-                message: format!("record format {} (this demflow reads {RECORD_FORMAT})", spec.format),
+                message: format!(
+                    "record format {} (this demflow reads {RECORD_FORMAT})",
+                    spec.format
+                ),
             });
         }
         Ok(spec)
@@ -258,7 +264,10 @@ impl JobDir {
     /// so that the node can be submitted again.
     pub fn archive_attempt(&self) -> Result<(), SlurmError> {
         let n = self.submitted()?.map(|r| r.attempt).unwrap_or(0);
-        for (p, name) in [(self.submitted_path(), "submitted"), (self.marker_path(), "done")] {
+        for (p, name) in [
+            (self.submitted_path(), "submitted"),
+            (self.marker_path(), "done"),
+        ] {
             if p.exists() {
                 let to = self.dir.join(format!("attempt-{n}-{name}.json"));
                 fs::rename(&p, &to).map_err(io_err(&p))?;

@@ -95,7 +95,10 @@ pub fn render(cfg: &ExecutorConfig, b: &BatchScript<'_>) -> String {
     for a in b.worker {
         if a.contains(SPEC_PLACEHOLDER) {
             placed = true;
-            let parts: Vec<String> = a.split(SPEC_PLACEHOLDER).map(shell_quote_or_empty).collect();
+            let parts: Vec<String> = a
+                .split(SPEC_PLACEHOLDER)
+                .map(shell_quote_or_empty)
+                .collect();
             cmd.push(parts.join("\"$SPEC\""));
         } else {
             cmd.push(shell_quote(a));
@@ -111,7 +114,11 @@ pub fn render(cfg: &ExecutorConfig, b: &BatchScript<'_>) -> String {
 }
 
 fn shell_quote_or_empty(s: &str) -> String {
-    if s.is_empty() { String::new() } else { shell_quote(s) }
+    if s.is_empty() {
+        String::new()
+    } else {
+        shell_quote(s)
+    }
 }
 
 #[cfg(test)]
@@ -131,8 +138,16 @@ mod tests {
             prologue: Some("export A=1\n".into()),
             ..Default::default()
         };
-        let specs = vec![PathBuf::from("/c/jobs/k1/spec.json"), PathBuf::from("/c/it's/spec.json")];
-        let worker = vec!["/bin/demflow".to_string(), "worker".into(), "--job".into(), "{spec}".into()];
+        let specs = vec![
+            PathBuf::from("/c/jobs/k1/spec.json"),
+            PathBuf::from("/c/it's/spec.json"),
+        ];
+        let worker = vec![
+            "/bin/demflow".to_string(),
+            "worker".into(),
+            "--job".into(),
+            "{spec}".into(),
+        ];
         let s = render(
             &cfg,
             &BatchScript {

@@ -49,7 +49,11 @@ pub enum JobState {
 impl JobState {
     /// Parses Slurm's spelling (`CANCELLED by 0` → `Cancelled`).
     pub fn parse(s: &str) -> JobState {
-        let word = s.split_whitespace().next().unwrap_or("").to_ascii_uppercase();
+        let word = s
+            .split_whitespace()
+            .next()
+            .unwrap_or("")
+            .to_ascii_uppercase();
         match word.trim_end_matches('+') {
             "PENDING" | "PD" | "REQUEUED" | "REQUEUE_HOLD" | "REQUEUE_FED" | "RESV_DEL_HOLD" => {
                 JobState::Pending
@@ -121,12 +125,16 @@ pub struct TaskState {
 pub fn parse_task_id(s: &str) -> Option<(String, Vec<u32>)> {
     let s = s.trim();
     let Some((job, rest)) = s.split_once('_') else {
-        return (!s.is_empty() && s.bytes().all(|b| b.is_ascii_digit())).then(|| (s.to_owned(), Vec::new()));
+        return (!s.is_empty() && s.bytes().all(|b| b.is_ascii_digit()))
+            .then(|| (s.to_owned(), Vec::new()));
     };
     if job.is_empty() || !job.bytes().all(|b| b.is_ascii_digit()) {
         return None;
     }
-    let inner = rest.strip_prefix('[').map(|r| r.trim_end_matches(']')).unwrap_or(rest);
+    let inner = rest
+        .strip_prefix('[')
+        .map(|r| r.trim_end_matches(']'))
+        .unwrap_or(rest);
     // `%N` is an array's concurrency limit, not part of the indices.
     let inner = inner.split('%').next().unwrap_or("");
     let mut out = Vec::new();
@@ -160,7 +168,9 @@ pub fn parse_squeue(out: &str) -> Vec<TaskState> {
         let (Some(id), Some(state), Some(name)) = (f.next(), f.next(), f.next()) else {
             continue;
         };
-        let Some((job, idx)) = parse_task_id(id) else { continue };
+        let Some((job, idx)) = parse_task_id(id) else {
+            continue;
+        };
         let state = JobState::parse(state);
         let mk = |index| TaskState {
             job_id: job.clone(),
@@ -188,7 +198,9 @@ pub fn parse_sacct(out: &str) -> Vec<TaskState> {
         if f.len() < 4 {
             continue;
         }
-        let Some((job, idx)) = parse_task_id(f[0]) else { continue };
+        let Some((job, idx)) = parse_task_id(f[0]) else {
+            continue;
+        };
         let state = JobState::parse(f[2]);
         let (exit_code, signal) = parse_exit(f[3]);
         let mk = |index| TaskState {
@@ -216,7 +228,9 @@ pub fn parse_scontrol(out: &str) -> Vec<TaskState> {
             line.split_whitespace()
                 .find_map(|t| t.strip_prefix(k).and_then(|r| r.strip_prefix('=')))
         };
-        let Some(state) = field("JobState") else { continue };
+        let Some(state) = field("JobState") else {
+            continue;
+        };
         let (job, index) = match (field("ArrayJobId"), field("ArrayTaskId")) {
             (Some(a), Some(t)) => match t.parse::<u32>() {
                 Ok(i) => (a.to_owned(), Some(i)),
@@ -290,7 +304,15 @@ impl SlurmCli {
             let stderr = String::from_utf8_lossy(&out.stderr).trim().to_owned();
             return Err(SlurmError::Command {
                 command: shown(),
-                message: format!("{} ({})", if stderr.is_empty() { "no message" } else { &stderr }, out.status),
+                message: format!(
+                    "{} ({})",
+                    if stderr.is_empty() {
+                        "no message"
+                    } else {
+                        &stderr
+                    },
+                    out.status
+                ),
             });
         }
         Ok(String::from_utf8_lossy(&out.stdout).into_owned())
@@ -298,7 +320,10 @@ impl SlurmCli {
 
     /// `sbatch --parsable SCRIPT`; returns the job id.
     pub fn submit(&self, script: &Path) -> Result<String, SlurmError> {
-        let out = self.run("sbatch", &["--parsable".into(), script.display().to_string()])?;
+        let out = self.run(
+            "sbatch",
+            &["--parsable".into(), script.display().to_string()],
+        )?;
         // `--parsable` prints `id` or `id;cluster`.
         let id = out.trim().split(';').next().unwrap_or("").trim().to_owned();
         if id.is_empty() || !id.bytes().all(|b| b.is_ascii_digit()) {
@@ -318,7 +343,11 @@ impl SlurmCli {
     /// One query for every task of the jobs named `names`: through `sacct`
     /// (active and finished tasks) where accounting works, else `squeue`
     /// (active tasks only). `since_unix` bounds the `sacct` search.
-    pub fn query(&self, names: &BTreeSet<String>, since_unix: u64) -> Result<Vec<TaskState>, SlurmError> {
+    pub fn query(
+        &self,
+        names: &BTreeSet<String>,
+        since_unix: u64,
+    ) -> Result<Vec<TaskState>, SlurmError> {
         if names.is_empty() {
             return Ok(Vec::new());
         }
@@ -341,7 +370,9 @@ impl SlurmCli {
                     return Ok(parse_sacct(&out));
                 }
                 Err(SlurmError::Command { message, .. })
-                    if message.to_ascii_lowercase().contains("accounting storage is disabled")
+                    if message
+                        .to_ascii_lowercase()
+                        .contains("accounting storage is disabled")
                         || message.contains("not found on PATH") =>
                 {
                     *self.accounting.lock().expect("not poisoned") = Some(false);
@@ -368,7 +399,10 @@ impl SlurmCli {
     pub fn final_states(&self, job_ids: &BTreeSet<String>) -> Vec<TaskState> {
         let mut v = Vec::new();
         for id in job_ids {
-            if let Ok(out) = self.run("scontrol", &["--oneliner".into(), "show".into(), "job".into(), id.clone()]) {
+            if let Ok(out) = self.run(
+                "scontrol",
+                &["--oneliner".into(), "show".into(), "job".into(), id.clone()],
+            ) {
                 v.extend(parse_scontrol(&out));
             }
         }
@@ -391,7 +425,10 @@ mod tests {
     #[test]
     fn task_ids() {
         assert_eq!(parse_task_id("12_3"), Some(("12".into(), vec![3])));
-        assert_eq!(parse_task_id("12_[0-2,7%2]"), Some(("12".into(), vec![0, 1, 2, 7])));
+        assert_eq!(
+            parse_task_id("12_[0-2,7%2]"),
+            Some(("12".into(), vec![0, 1, 2, 7]))
+        );
         assert_eq!(parse_task_id("12"), Some(("12".into(), vec![])));
         assert_eq!(parse_task_id("12_[x]"), None);
         assert_eq!(parse_task_id("ab_1"), None);
@@ -404,7 +441,10 @@ mod tests {
         assert_eq!(v.len(), 4);
         assert_eq!((v[0].index, &v[0].state), (Some(0), &JobState::Running));
         assert_eq!((v[2].index, &v[2].state), (Some(2), &JobState::Pending));
-        assert_eq!((v[3].job_id.as_str(), v[3].index, &v[3].state), ("9", None, &JobState::Running));
+        assert_eq!(
+            (v[3].job_id.as_str(), v[3].index, &v[3].state),
+            ("9", None, &JobState::Running)
+        );
     }
 
     #[test]
@@ -414,7 +454,15 @@ mod tests {
         let states: Vec<&str> = v.iter().map(|t| t.state.name()).collect();
         assert_eq!(
             states,
-            ["COMPLETED", "FAILED", "CANCELLED", "TIMEOUT", "OUT_OF_MEMORY", "PENDING", "PENDING"]
+            [
+                "COMPLETED",
+                "FAILED",
+                "CANCELLED",
+                "TIMEOUT",
+                "OUT_OF_MEMORY",
+                "PENDING",
+                "PENDING"
+            ]
         );
         assert_eq!((v[1].exit_code, v[1].signal), (Some(3), Some(0)));
         assert_eq!(v[2].signal, Some(15));
@@ -428,9 +476,15 @@ mod tests {
                    JobId=7 JobName=x JobState=NODE_FAIL ExitCode=0:0\n";
         let v = parse_scontrol(out);
         assert_eq!(v.len(), 2);
-        assert_eq!((v[0].job_id.as_str(), v[0].index, v[0].exit_code), ("2", Some(2), Some(3)));
+        assert_eq!(
+            (v[0].job_id.as_str(), v[0].index, v[0].exit_code),
+            ("2", Some(2), Some(3))
+        );
         assert_eq!(v[0].state, JobState::Failed);
-        assert_eq!((v[1].job_id.as_str(), &v[1].state), ("7", &JobState::NodeFail));
+        assert_eq!(
+            (v[1].job_id.as_str(), &v[1].state),
+            ("7", &JobState::NodeFail)
+        );
     }
 
     #[test]

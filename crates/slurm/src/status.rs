@@ -72,7 +72,11 @@ pub struct NodeStatus {
 
 /// The status of `nodes` (id, key if known) in `cache`. Makes at most one
 /// `sacct`/`squeue` query, for the jobs whose records have no marker.
-pub fn status(cache: &Cache, nodes: &[(NodeId, Option<Key>)], cli: &SlurmCli) -> Result<Vec<NodeStatus>, SlurmError> {
+pub fn status(
+    cache: &Cache,
+    nodes: &[(NodeId, Option<Key>)],
+    cli: &SlurmCli,
+) -> Result<Vec<NodeStatus>, SlurmError> {
     let jobs = cache.jobs_dir();
     let mut open: Vec<(usize, SubmissionRecord)> = Vec::new();
     let mut out = Vec::with_capacity(nodes.len());
@@ -84,7 +88,10 @@ pub fn status(cache: &Cache, nodes: &[(NodeId, Option<Key>)], cli: &SlurmCli) ->
                 let jd = JobDir::new(&jobs, k);
                 match (jd.marker()?, jd.submitted()?) {
                     (Some(m), rec) if !m.success => NodeState::Failed {
-                        task: rec.as_ref().map(|r| r.task_id()).unwrap_or_else(|| "?".into()),
+                        task: rec
+                            .as_ref()
+                            .map(|r| r.task_id())
+                            .unwrap_or_else(|| "?".into()),
                         slurm_state: "FAILED".into(),
                         error: m.error,
                         log: rec.map(|r| r.log).unwrap_or_default(),
@@ -93,7 +100,9 @@ pub fn status(cache: &Cache, nodes: &[(NodeId, Option<Key>)], cli: &SlurmCli) ->
                     (Some(_), _) | (None, None) => NodeState::NotSubmitted,
                     (None, Some(rec)) => {
                         open.push((i, rec));
-                        NodeState::Queued { task: String::new() }
+                        NodeState::Queued {
+                            task: String::new(),
+                        }
                     }
                 }
             }
@@ -108,12 +117,20 @@ pub fn status(cache: &Cache, nodes: &[(NodeId, Option<Key>)], cli: &SlurmCli) ->
         return Ok(out);
     }
     let names: BTreeSet<String> = open.iter().map(|(_, r)| r.job_name.clone()).collect();
-    let since = open.iter().map(|(_, r)| r.submitted_unix).min().unwrap_or(0);
+    let since = open
+        .iter()
+        .map(|(_, r)| r.submitted_unix)
+        .min()
+        .unwrap_or(0);
     let tasks = cli.query(&names, since)?;
-    let by_name: HashMap<(String, Option<u32>), &TaskState> =
-        tasks.iter().map(|t| ((t.name.clone(), t.index), t)).collect();
+    let by_name: HashMap<(String, Option<u32>), &TaskState> = tasks
+        .iter()
+        .map(|t| ((t.name.clone(), t.index), t))
+        .collect();
     for (i, rec) in open {
-        let t = by_name.get(&(rec.job_name.clone(), Some(rec.array_index))).copied();
+        let t = by_name
+            .get(&(rec.job_name.clone(), Some(rec.array_index)))
+            .copied();
         let task = match (&rec.job_id, t) {
             (Some(_), _) => rec.task_id(),
             (None, Some(t)) => format!("{}_{}", t.job_id, rec.array_index),

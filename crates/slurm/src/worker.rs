@@ -10,7 +10,9 @@ use std::fs;
 use std::path::Path;
 use std::time::Instant;
 
-use demflow_core::{Cache, CachedOutput, EvalContext, Evaluator, NewEntry, NodeSpec, ProgressEvent, node_key};
+use demflow_core::{
+    Cache, CachedOutput, EvalContext, Evaluator, NewEntry, NodeSpec, ProgressEvent, node_key,
+};
 
 use crate::SlurmError;
 use crate::records::{CompletionMarker, JobSpec, RECORD_FORMAT, io_err, now_unix};
@@ -24,13 +26,21 @@ fn host() -> String {
 }
 
 fn slurm_task() -> Option<String> {
-    match (std::env::var("SLURM_ARRAY_JOB_ID"), std::env::var("SLURM_ARRAY_TASK_ID")) {
+    match (
+        std::env::var("SLURM_ARRAY_JOB_ID"),
+        std::env::var("SLURM_ARRAY_TASK_ID"),
+    ) {
         (Ok(j), Ok(t)) => Some(format!("{j}_{t}")),
         _ => std::env::var("SLURM_JOB_ID").ok(),
     }
 }
 
-fn marker(success: bool, error: Option<String>, output_hash: Option<String>, wall: f64) -> CompletionMarker {
+fn marker(
+    success: bool,
+    error: Option<String>,
+    output_hash: Option<String>,
+    wall: f64,
+) -> CompletionMarker {
     CompletionMarker {
         format: RECORD_FORMAT,
         success,
@@ -47,7 +57,8 @@ fn marker(success: bool, error: Option<String>, output_hash: Option<String>, wal
 /// Records that the job failed before it could evaluate (e.g. the campaign
 /// no longer loads): writes a failure marker with `message`.
 pub fn fail_job(spec: &JobSpec, message: &str) -> Result<(), SlurmError> {
-    spec.job_dir().write_marker(&marker(false, Some(message.to_owned()), None, 0.0))
+    spec.job_dir()
+        .write_marker(&marker(false, Some(message.to_owned()), None, 0.0))
 }
 
 /// Hard-links (or, across filesystems, copies) `files` from `from` to `to`.
@@ -121,10 +132,17 @@ fn execute_inner<E: Evaluator + ?Sized>(
         let o = cache
             .get(key)
             .map_err(|e| failed(format!("reading upstream `{id}`: {e}")))?
-            .ok_or_else(|| failed(format!("upstream `{id}` (key {}) is not in the cache {}", key.short(), spec.cache_dir.display())))?;
+            .ok_or_else(|| {
+                failed(format!(
+                    "upstream `{id}` (key {}) is not in the cache {}",
+                    key.short(),
+                    spec.cache_dir.display()
+                ))
+            })?;
         upstream_owned.insert(id.clone(), o);
     }
-    let upstream: BTreeMap<String, &CachedOutput> = upstream_owned.iter().map(|(k, v)| (k.clone(), v)).collect();
+    let upstream: BTreeMap<String, &CachedOutput> =
+        upstream_owned.iter().map(|(k, v)| (k.clone(), v)).collect();
     let resolved = evaluator
         .resolve(node, &upstream)
         .map_err(|e| failed(format!("resolving inputs: {e}")))?;
@@ -139,10 +157,18 @@ fn execute_inner<E: Evaluator + ?Sized>(
 
     // The work directory lives in the job dir, not in the cache's tmp/:
     // a driver that restarts meanwhile cleans tmp/ when it takes the lock.
-    let work = jd.path().join(format!("work-{}-{}", std::process::id(), now_unix()));
-    if work.exists() {
-        fs::remove_dir_all(&work).map_err(io_err(&work))?;
+    // Work dirs of killed attempts (TIMEOUT, OUT_OF_MEMORY) are debris:
+    // holding the worker lock, nobody else uses them.
+    if let Ok(rd) = fs::read_dir(jd.path()) {
+        for e in rd.flatten() {
+            if e.file_name().to_string_lossy().starts_with("work-") {
+                let _ = fs::remove_dir_all(e.path());
+            }
+        }
     }
+    let work = jd
+        .path()
+        .join(format!("work-{}-{}", std::process::id(), now_unix()));
     fs::create_dir_all(&work).map_err(io_err(&work))?;
     let jobs_dir = spec.cache_dir.join("jobs");
     let ctx = EvalContext {
@@ -154,7 +180,9 @@ fn execute_inner<E: Evaluator + ?Sized>(
         jobs_dir: &jobs_dir,
     };
     let t0 = Instant::now();
-    let output = evaluator.evaluate(node, &resolved, &upstream, &ctx).map_err(|e| failed(e.to_string()));
+    let output = evaluator
+        .evaluate(node, &resolved, &upstream, &ctx)
+        .map_err(|e| failed(e.to_string()));
     let wall_seconds = t0.elapsed().as_secs_f64();
     let output = match output {
         Ok(o) => o,
@@ -189,5 +217,8 @@ fn execute_inner<E: Evaluator + ?Sized>(
         }
     }
     let _ = fs::remove_dir_all(&work);
-    Err(failed(format!("committing the result: {}", last.unwrap_or_default())))
+    Err(failed(format!(
+        "committing the result: {}",
+        last.unwrap_or_default()
+    )))
 }

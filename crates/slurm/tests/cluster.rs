@@ -16,10 +16,12 @@ use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
 use demflow_core::{
-    Cache, CachedOutput, Cost, EvalContext, Evaluator, Graph, NodeError, NodeId, NodeSpec, NoopObserver, Output,
-    RunOptions, RunReport, run,
+    Cache, CachedOutput, Cost, EvalContext, Evaluator, Graph, NodeError, NodeId, NodeSpec,
+    NoopObserver, Output, RunOptions, RunReport, run,
 };
-use demflow_slurm::{ExecutorConfig, ExecutorKind, JobDir, JobSpec, LocalCluster, SlurmEvaluator, SlurmOptions};
+use demflow_slurm::{
+    ExecutorConfig, ExecutorKind, JobDir, JobSpec, LocalCluster, SlurmEvaluator, SlurmOptions,
+};
 use serde_json::{Value, json};
 
 /// Squares `x` (writing `y.txt`), optionally after a sleep, failing, or
@@ -50,15 +52,24 @@ impl Evaluator for Toy {
                     }
                 }
                 let y = num("x") * num("x");
-                std::fs::write(ctx.work_dir.join("y.txt"), y.to_string()).map_err(|e| NodeError::new(e.to_string()))?;
-                Ok(Output { value: json!({ "y": y }), files: vec!["y.txt".into()] })
+                std::fs::write(ctx.work_dir.join("y.txt"), y.to_string())
+                    .map_err(|e| NodeError::new(e.to_string()))?;
+                Ok(Output {
+                    value: json!({ "y": y }),
+                    files: vec!["y.txt".into()],
+                })
             }
             "double" => {
                 let (_, up) = upstream.iter().next().ok_or("double needs a dependency")?;
-                let y: f64 = std::fs::read_to_string(up.file("y.txt")).map_err(|e| NodeError::new(e.to_string()))?.parse().unwrap();
+                let y: f64 = std::fs::read_to_string(up.file("y.txt"))
+                    .map_err(|e| NodeError::new(e.to_string()))?
+                    .parse()
+                    .unwrap();
                 Ok(Output::value(json!({ "y": 2.0 * y })))
             }
-            "sum" => Ok(Output::value(json!({ "y": upstream.values().filter_map(|o| o.value["y"].as_f64()).sum::<f64>() }))),
+            "sum" => Ok(Output::value(
+                json!({ "y": upstream.values().filter_map(|o| o.value["y"].as_f64()).sum::<f64>() }),
+            )),
             k => Err(NodeError::new(format!("unknown kind {k}"))),
         }
     }
@@ -69,7 +80,15 @@ fn leaf(id: &str, x: f64, extra: &[(&str, Value)]) -> NodeSpec {
     for (k, v) in extra {
         inputs.insert(k.to_string(), v.clone());
     }
-    NodeSpec { id: id.into(), kind: "sq".into(), stage: None, cost: Cost::Expensive, deps: vec![], inputs, label: String::new() }
+    NodeSpec {
+        id: id.into(),
+        kind: "sq".into(),
+        stage: None,
+        cost: Cost::Expensive,
+        deps: vec![],
+        inputs,
+        label: String::new(),
+    }
 }
 
 fn node(id: &str, kind: &str, cost: Cost, deps: &[&str]) -> NodeSpec {
@@ -86,7 +105,9 @@ fn node(id: &str, kind: &str, cost: Cost, deps: &[&str]) -> NodeSpec {
 
 /// `n` sleeping leaves plus a cheap sum (the SIGKILL test's graph).
 fn sleepy_graph(n: usize, sleep_ms: u64) -> Graph {
-    let mut nodes: Vec<NodeSpec> = (0..n).map(|i| leaf(&format!("s{i}"), i as f64, &[("sleep_ms", json!(sleep_ms))])).collect();
+    let mut nodes: Vec<NodeSpec> = (0..n)
+        .map(|i| leaf(&format!("s{i}"), i as f64, &[("sleep_ms", json!(sleep_ms))]))
+        .collect();
     let ids: Vec<String> = nodes.iter().map(|n| n.id.clone()).collect();
     let refs: Vec<&str> = ids.iter().map(String::as_str).collect();
     nodes.push(node("sum", "sum", Cost::Cheap, &refs));
@@ -97,9 +118,18 @@ fn worker_command() -> Vec<String> {
     let exe = std::env::current_exe().unwrap().display().to_string();
     // `--skip {spec}` only keeps libtest from reading the appended spec
     // path as a test-name filter; the worker reads DEMFLOW_JOB_SPEC.
-    [exe.as_str(), "worker_entry", "--exact", "--ignored", "--nocapture", "--test-threads=1", "--skip", "{spec}"]
-        .map(String::from)
-        .to_vec()
+    [
+        exe.as_str(),
+        "worker_entry",
+        "--exact",
+        "--ignored",
+        "--nocapture",
+        "--test-threads=1",
+        "--skip",
+        "{spec}",
+    ]
+    .map(String::from)
+    .to_vec()
 }
 
 fn fast_config() -> ExecutorConfig {
@@ -126,7 +156,12 @@ fn slurm_eval(cluster_conf: &Path, retry: u32) -> SlurmEvaluator<Toy> {
 }
 
 fn run_graph<E: Evaluator>(g: &Graph, ev: &E, cache: &Cache, keep_going: bool) -> RunReport {
-    let opts = RunOptions { jobs: 64, keep_going, namespace: "toy".into(), wait_for_lock: true };
+    let opts = RunOptions {
+        jobs: 64,
+        keep_going,
+        namespace: "toy".into(),
+        wait_for_lock: true,
+    };
     run(g, ev, cache, &[], &opts, &NoopObserver).unwrap()
 }
 
@@ -148,7 +183,10 @@ fn cluster() -> Option<(std::sync::MutexGuard<'static, ()>, LocalCluster)> {
 fn wait_until(what: &str, timeout: Duration, mut f: impl FnMut() -> bool) {
     let t = Instant::now();
     while !f() {
-        assert!(t.elapsed() < timeout, "timed out after {timeout:?} waiting for {what}");
+        assert!(
+            t.elapsed() < timeout,
+            "timed out after {timeout:?} waiting for {what}"
+        );
         std::thread::sleep(Duration::from_millis(50));
     }
 }
@@ -158,7 +196,9 @@ fn wait_until(what: &str, timeout: Duration, mut f: impl FnMut() -> bool) {
 #[test]
 #[ignore]
 fn worker_entry() {
-    let Ok(spec_path) = std::env::var("DEMFLOW_JOB_SPEC") else { return };
+    let Ok(spec_path) = std::env::var("DEMFLOW_JOB_SPEC") else {
+        return;
+    };
     let spec = JobSpec::load(Path::new(&spec_path)).unwrap();
     let code = match demflow_slurm::execute_job(&spec, &spec.node, &Toy, &|_| {}) {
         Ok(_) => 0,
@@ -174,7 +214,10 @@ fn worker_entry() {
 #[test]
 #[ignore]
 fn driver_entry() {
-    let (Ok(cache), Ok(conf)) = (std::env::var("TOY_CACHE"), std::env::var("TOY_SLURM_CONF")) else { return };
+    let (Ok(cache), Ok(conf)) = (std::env::var("TOY_CACHE"), std::env::var("TOY_SLURM_CONF"))
+    else {
+        return;
+    };
     let g = sleepy_graph(6, 2500);
     let ev = slurm_eval(Path::new(&conf), 0);
     let report = run_graph(&g, &ev, &Cache::open(cache).unwrap(), false);
@@ -184,33 +227,66 @@ fn driver_entry() {
 fn values(r: &RunReport) -> BTreeMap<String, (String, Value, String)> {
     r.outputs
         .iter()
-        .map(|(id, o)| (id.clone(), (o.key.as_str().to_owned(), o.value.clone(), o.output_hash.clone())))
+        .map(|(id, o)| {
+            (
+                id.clone(),
+                (
+                    o.key.as_str().to_owned(),
+                    o.value.clone(),
+                    o.output_hash.clone(),
+                ),
+            )
+        })
         .collect()
 }
 
 #[test]
 fn slurm_gives_the_local_results_in_one_array() {
-    let Some((_g, cluster)) = cluster() else { return };
-    let mut nodes: Vec<NodeSpec> = (1..=4).map(|i| leaf(&format!("x{i}"), i as f64, &[("sleep_ms", json!(200))])).collect();
+    let Some((_g, cluster)) = cluster() else {
+        return;
+    };
+    let mut nodes: Vec<NodeSpec> = (1..=4)
+        .map(|i| leaf(&format!("x{i}"), i as f64, &[("sleep_ms", json!(200))]))
+        .collect();
     nodes.push(node("d1", "double", Cost::Expensive, &["x1"]));
-    nodes.push(node("sum", "sum", Cost::Cheap, &["x1", "x2", "x3", "x4", "d1"]));
+    nodes.push(node(
+        "sum",
+        "sum",
+        Cost::Cheap,
+        &["x1", "x2", "x3", "x4", "d1"],
+    ));
     let g = Graph::new(nodes).unwrap();
     let tmp = tempfile::tempdir().unwrap();
-    let local = run_graph(&g, &Toy, &Cache::open(tmp.path().join("local")).unwrap(), false);
+    let local = run_graph(
+        &g,
+        &Toy,
+        &Cache::open(tmp.path().join("local")).unwrap(),
+        false,
+    );
     assert!(local.success());
 
     let cache = Cache::open(tmp.path().join("slurm")).unwrap();
     let ev = slurm_eval(cluster.conf(), 0);
     let remote = run_graph(&g, &ev, &cache, false);
     assert!(remote.success(), "{:?}", remote.failed);
-    assert_eq!(values(&remote), values(&local), "Slurm and local results differ");
-    assert_eq!(remote.outputs["sum"].value["y"], json!(1.0 + 4.0 + 9.0 + 16.0 + 2.0));
+    assert_eq!(
+        values(&remote),
+        values(&local),
+        "Slurm and local results differ"
+    );
+    assert_eq!(
+        remote.outputs["sum"].value["y"],
+        json!(1.0 + 4.0 + 9.0 + 16.0 + 2.0)
+    );
 
     // One line per simulation; the four leaves, ready together, went into
     // one array; d1 (ready later) into another.
     let lines = cluster.jobcomp();
     assert_eq!(lines.len(), 5, "{lines:?}");
-    assert!(lines.iter().all(|l| l["JobState"] == "COMPLETED"), "{lines:?}");
+    assert!(
+        lines.iter().all(|l| l["JobState"] == "COMPLETED"),
+        "{lines:?}"
+    );
     let arrays: BTreeSet<&String> = lines.iter().map(|l| &l["ArrayJobId"]).collect();
     assert_eq!(arrays.len(), 2, "{lines:?}");
     // Each node's record names its task, and its log exists.
@@ -230,7 +306,9 @@ fn slurm_gives_the_local_results_in_one_array() {
 
 #[test]
 fn failed_and_cancelled_jobs_are_reported_and_keep_going_finishes_the_rest() {
-    let Some((_g, cluster)) = cluster() else { return };
+    let Some((_g, cluster)) = cluster() else {
+        return;
+    };
     let g = Graph::new(vec![
         leaf("ok", 1.0, &[]),
         leaf("bad", 2.0, &[("fail", json!(true))]),
@@ -241,7 +319,8 @@ fn failed_and_cancelled_jobs_are_reported_and_keep_going_finishes_the_rest() {
     .unwrap();
     let tmp = tempfile::tempdir().unwrap();
     let cache = Cache::open(tmp.path()).unwrap();
-    let long_key = demflow_core::node_key("sq", &g.node("long").unwrap().inputs, &BTreeMap::new()).unwrap();
+    let long_key =
+        demflow_core::node_key("sq", &g.node("long").unwrap().inputs, &BTreeMap::new()).unwrap();
     let jd = JobDir::new(&cache.jobs_dir(), &long_key);
     let cli = cluster.cli();
     let report = std::thread::scope(|s| {
@@ -249,77 +328,136 @@ fn failed_and_cancelled_jobs_are_reported_and_keep_going_finishes_the_rest() {
         // Cancel `long` once it runs.
         let mut task = String::new();
         wait_until("`long` to run", Duration::from_secs(30), || {
-            let Some(r) = jd.submitted().ok().flatten().filter(|r| r.job_id.is_some()) else { return false };
+            let Some(r) = jd.submitted().ok().flatten().filter(|r| r.job_id.is_some()) else {
+                return false;
+            };
             task = r.task_id();
             let out = Command::new("squeue")
                 .args(["--noheader", "--array", "--states=RUNNING", "--format=%i"])
                 .env("SLURM_CONF", cluster.conf())
                 .output()
                 .unwrap();
-            String::from_utf8_lossy(&out.stdout).lines().any(|l| l.trim() == task)
+            String::from_utf8_lossy(&out.stdout)
+                .lines()
+                .any(|l| l.trim() == task)
         });
         cli.cancel(std::slice::from_ref(&task)).unwrap();
         h.join().unwrap()
     });
-    let failed: BTreeMap<&str, &str> = report.failed.iter().map(|(id, e)| (id.as_str(), e.as_str())).collect();
+    let failed: BTreeMap<&str, &str> = report
+        .failed
+        .iter()
+        .map(|(id, e)| (id.as_str(), e.as_str()))
+        .collect();
     assert_eq!(failed.len(), 2, "{:?}", report.failed);
     let bad = failed["bad"];
-    let bad_rec = JobDir::new(&cache.jobs_dir(), &demflow_core::node_key("sq", &g.node("bad").unwrap().inputs, &BTreeMap::new()).unwrap())
-        .submitted()
-        .unwrap()
-        .unwrap();
-    for want in [format!("Slurm job {}", bad_rec.task_id()), "FAILED".into(), "exit code 1".into(), "x = 2 is unphysical".into(), bad_rec.log.display().to_string()] {
+    let bad_rec = JobDir::new(
+        &cache.jobs_dir(),
+        &demflow_core::node_key("sq", &g.node("bad").unwrap().inputs, &BTreeMap::new()).unwrap(),
+    )
+    .submitted()
+    .unwrap()
+    .unwrap();
+    for want in [
+        format!("Slurm job {}", bad_rec.task_id()),
+        "FAILED".into(),
+        "exit code 1".into(),
+        "x = 2 is unphysical".into(),
+        bad_rec.log.display().to_string(),
+    ] {
         assert!(bad.contains(&want), "missing {want:?} in {bad}");
     }
     let long = failed["long"];
     let long_rec = jd.submitted().unwrap().unwrap();
-    for want in [format!("Slurm job {}", long_rec.task_id()), "CANCELLED".into(), long_rec.log.display().to_string()] {
+    for want in [
+        format!("Slurm job {}", long_rec.task_id()),
+        "CANCELLED".into(),
+        long_rec.log.display().to_string(),
+    ] {
         assert!(long.contains(&want), "missing {want:?} in {long}");
     }
     // --keep-going: the healthy simulations finished, the sum was skipped.
-    assert!(report.ran.contains(&"ok".to_string()) && report.ran.contains(&"ok2".to_string()), "{report:?}");
+    assert!(
+        report.ran.contains(&"ok".to_string()) && report.ran.contains(&"ok2".to_string()),
+        "{report:?}"
+    );
     assert_eq!(report.skipped, vec!["sum".to_string()]);
 }
 
 #[test]
 fn an_earlier_failure_is_collected_and_retry_resubmits_it() {
-    let Some((_g, cluster)) = cluster() else { return };
+    let Some((_g, cluster)) = cluster() else {
+        return;
+    };
     let tmp = tempfile::tempdir().unwrap();
     let flaky_dir = tmp.path().join("flaky");
     std::fs::create_dir_all(&flaky_dir).unwrap();
-    let g = Graph::new(vec![leaf("f", 5.0, &[("flaky", json!(flaky_dir.display().to_string()))])]).unwrap();
+    let g = Graph::new(vec![leaf(
+        "f",
+        5.0,
+        &[("flaky", json!(flaky_dir.display().to_string()))],
+    )])
+    .unwrap();
     let cache = Cache::open(tmp.path().join("cache")).unwrap();
 
     let first = run_graph(&g, &slurm_eval(cluster.conf(), 0), &cache, false);
     assert_eq!(first.failed.len(), 1, "{first:?}");
-    assert!(first.failed[0].1.contains("flaky: first attempt fails"), "{}", first.failed[0].1);
+    assert!(
+        first.failed[0].1.contains("flaky: first attempt fails"),
+        "{}",
+        first.failed[0].1
+    );
     assert_eq!(cluster.jobcomp().len(), 1);
 
     // Without --retry the recorded failure is reported, nothing submitted.
     let second = run_graph(&g, &slurm_eval(cluster.conf(), 0), &cache, false);
     assert_eq!(second.failed.len(), 1, "{second:?}");
-    assert!(second.failed[0].1.contains("--retry"), "{}", second.failed[0].1);
-    assert_eq!(cluster.jobcomp().len(), 1, "a recorded failure was resubmitted without --retry");
+    assert!(
+        second.failed[0].1.contains("--retry"),
+        "{}",
+        second.failed[0].1
+    );
+    assert_eq!(
+        cluster.jobcomp().len(),
+        1,
+        "a recorded failure was resubmitted without --retry"
+    );
 
     // --retry 1 resubmits it once; the second attempt succeeds.
     let third = run_graph(&g, &slurm_eval(cluster.conf(), 1), &cache, false);
     assert!(third.success(), "{:?}", third.failed);
     assert_eq!(third.outputs["f"].value["y"], json!(25.0));
-    let states: Vec<String> = cluster.jobcomp().iter().map(|l| l["JobState"].clone()).collect();
+    let states: Vec<String> = cluster
+        .jobcomp()
+        .iter()
+        .map(|l| l["JobState"].clone())
+        .collect();
     assert_eq!(states, ["FAILED", "COMPLETED"]);
 }
 
 #[test]
 fn a_killed_driver_restarts_without_resubmitting_anything() {
-    let Some((_g, cluster)) = cluster() else { return };
+    let Some((_g, cluster)) = cluster() else {
+        return;
+    };
     let tmp = tempfile::tempdir().unwrap();
     let cache_dir = tmp.path().join("cache");
     let cache = Cache::open(&cache_dir).unwrap();
     let g = sleepy_graph(6, 2500);
     let keys: Vec<demflow_core::Key> = (0..6)
-        .map(|i| demflow_core::node_key("sq", &g.node(&format!("s{i}")).unwrap().inputs, &BTreeMap::new()).unwrap())
+        .map(|i| {
+            demflow_core::node_key(
+                "sq",
+                &g.node(&format!("s{i}")).unwrap().inputs,
+                &BTreeMap::new(),
+            )
+            .unwrap()
+        })
         .collect();
-    let dirs: Vec<JobDir> = keys.iter().map(|k| JobDir::new(&cache.jobs_dir(), k)).collect();
+    let dirs: Vec<JobDir> = keys
+        .iter()
+        .map(|k| JobDir::new(&cache.jobs_dir(), k))
+        .collect();
 
     let mut driver = Command::new(std::env::current_exe().unwrap())
         .args(["driver_entry", "--exact", "--ignored", "--nocapture"])
@@ -332,38 +470,58 @@ fn a_killed_driver_restarts_without_resubmitting_anything() {
     // Kill it once every simulation is submitted and some are running
     // (6 jobs of 2.5 s on this node's CPUs take several waves).
     let cli = cluster.cli();
-    wait_until("all six submissions and a running job", Duration::from_secs(60), || {
-        let submitted = dirs.iter().all(|d| d.submitted().ok().flatten().is_some_and(|r| r.job_id.is_some()));
-        let running = Command::new("squeue")
-            .args(["--noheader", "--states=RUNNING", "--format=%i"])
-            .env("SLURM_CONF", cluster.conf())
-            .output()
-            .map(|o| !o.stdout.is_empty())
-            .unwrap_or(false);
-        submitted && running
-    });
+    wait_until(
+        "all six submissions and a running job",
+        Duration::from_secs(60),
+        || {
+            let submitted = dirs.iter().all(|d| {
+                d.submitted()
+                    .ok()
+                    .flatten()
+                    .is_some_and(|r| r.job_id.is_some())
+            });
+            let running = Command::new("squeue")
+                .args(["--noheader", "--states=RUNNING", "--format=%i"])
+                .env("SLURM_CONF", cluster.conf())
+                .output()
+                .map(|o| !o.stdout.is_empty())
+                .unwrap_or(false);
+            submitted && running
+        },
+    );
     driver.kill().unwrap(); // SIGKILL
     driver.wait().unwrap();
-    let before: Vec<_> = dirs.iter().map(|d| d.submitted().unwrap().unwrap()).collect();
+    let before: Vec<_> = dirs
+        .iter()
+        .map(|d| d.submitted().unwrap().unwrap())
+        .collect();
     let queued = cli
         .query(&before.iter().map(|r| r.job_name.clone()).collect(), 0)
         .unwrap()
         .into_iter()
         .filter(|t| t.state.is_active())
         .count();
-    assert!(queued > 0, "every job finished before the driver was restarted; the test proves nothing");
+    assert!(
+        queued > 0,
+        "every job finished before the driver was restarted; the test proves nothing"
+    );
 
     let report = run_graph(&g, &slurm_eval(cluster.conf(), 0), &cache, false);
     assert!(report.success(), "{:?}", report.failed);
-    assert_eq!(report.outputs["sum"].value["y"], json!((0..6).map(|i| (i * i) as f64).sum::<f64>()));
+    assert_eq!(
+        report.outputs["sum"].value["y"],
+        json!((0..6).map(|i| (i * i) as f64).sum::<f64>())
+    );
     // The restarted driver re-attached: every record is the one written
     // before the kill, and the scheduler ran each simulation exactly once.
     for (d, b) in dirs.iter().zip(&before) {
         assert_eq!(&d.submitted().unwrap().unwrap(), b);
     }
     let lines = cluster.jobcomp();
-    let tasks: BTreeSet<(String, String)> =
-        lines.iter().map(|l| (l["ArrayJobId"].clone(), l["ArrayTaskId"].clone())).collect();
+    let tasks: BTreeSet<(String, String)> = lines
+        .iter()
+        .map(|l| (l["ArrayJobId"].clone(), l["ArrayTaskId"].clone()))
+        .collect();
     assert_eq!(lines.len(), 6, "{lines:?}");
     assert_eq!(tasks.len(), 6, "a task ran twice: {lines:?}");
 }
