@@ -5,7 +5,7 @@
 //! | id | kind | cost | what |
 //! | --- | --- | --- | --- |
 //! | `lab/<test>` | `lab` | cheap | one lab test entry processed by demflow-lab |
-//! | `fill/<group>/<fill>[/p<i>]` | `fill` | expensive | a shared fill state (engine `fill_for`) |
+//! | `fill/<group>/<fill>[-moist][/<point>]` | `fill` | expensive | a shared fill state (engine `fill_for`); group = stage name, or `final` for every run at the calibrated values; `/<point>` only when the fill depends on the run's design point or override |
 //! | `sim/<stage>/<rig>/p<i>[.r<k>]` | `sim` | expensive | one rig run at design point i (1-based), replicate k |
 //! | `fit/<stage>` | `fit` | cheap | both fit orders, the solve and its uncertainty |
 //! | `verify/<name>`, `valid/<name>` | `sim` | expensive | a rig run at the calibrated values |
@@ -218,6 +218,10 @@ fn invalid(c: &Campaign, field: impl Into<String>, message: impl Into<String>) -
         message: message.into(),
     }
 }
+
+/// Fill group of every run at the calibrated values (verification,
+/// sensitivity, validation): equal fills are one node across sections.
+const FINAL_GROUP: &str = "final";
 
 /// Where a context takes stage-calibrated values from.
 #[derive(Clone, Copy)]
@@ -530,7 +534,8 @@ impl<'a> Expander<'a> {
         // A fill that does not depend on the design point is one node per
         // group; otherwise one per point.
         let depends_on_point = params.iter().any(|(p, _)| overrides.contains_key(p));
-        let mut id = format!("fill/{group}/{}", fill.name);
+        let moist = if material == MaterialState::Moist { "-moist" } else { "" };
+        let mut id = format!("fill/{group}/{}{moist}", fill.name);
         if depends_on_point && let Some(pl) = &point_label {
             id.push('/');
             id.push_str(pl);
@@ -832,7 +837,8 @@ impl<'a> Expander<'a> {
                 self.sim_node(
                     id.clone(),
                     Some(section),
-                    &format!("{prefix}-{}", check.name),
+                    // Every run at the calibrated values shares fills.
+                    FINAL_GROUP,
                     &check.rig,
                     &check.settings,
                     check.material,
@@ -842,7 +848,7 @@ impl<'a> Expander<'a> {
                     &check.set,
                     vec![check.response.clone()],
                     format!("{} {} at calibrated values", check.rig, check.response),
-                    None,
+                    Some(check.name.clone()),
                 )?;
                 entries.push(SummaryEntry {
                     name: check.name.clone(),
@@ -859,11 +865,11 @@ impl<'a> Expander<'a> {
             let mut entries = Vec::new();
             for sens in &c.sensitivity {
                 let base_id = format!("sens/{}/baseline", sens.name);
-                let group = format!("sens-{}", sens.name);
+                let group = FINAL_GROUP;
                 self.sim_node(
                     base_id.clone(),
                     Some("sensitivity"),
-                    &group,
+                    group,
                     &sens.rig,
                     &sens.settings,
                     sens.material,
@@ -890,7 +896,7 @@ impl<'a> Expander<'a> {
                         self.sim_node(
                             id.clone(),
                             Some("sensitivity"),
-                            &group,
+                            group,
                             &sens.rig,
                             &sens.settings,
                             sens.material,
@@ -1168,7 +1174,7 @@ mod tests {
             .unwrap();
         assert!(p3.deps.contains(&fill.id));
         // Fills of the cohesion stage (moist, after density) are separate nodes.
-        assert!(x.nodes.iter().any(|n| n.id == "fill/cohesion/pipe_fill"));
+        assert!(x.nodes.iter().any(|n| n.id == "fill/cohesion/pipe_fill-moist"));
     }
 
     #[test]
