@@ -614,8 +614,11 @@ pub struct SideView {
     /// The particles. Drawn in the given order, so later circles cover
     /// earlier ones (sort by depth, far first, for a true side view).
     pub circles: Vec<Circle>,
-    /// Fitted lines, e.g. repose flanks.
+    /// Fitted lines, e.g. repose flanks (drawn red, with a legend entry).
     pub lines: Vec<ViewLine>,
+    /// Rig outline as polylines of `[x, z]` points (pipe, pedestal, silo
+    /// walls, chute), drawn thin and dark, without a legend entry.
+    pub walls: Vec<Vec<[f64; 2]>>,
     /// Key of the simulation node.
     pub node: Option<String>,
 }

@@ -1050,7 +1050,7 @@ impl Page<'_> {
                 let _ = write!(cap, "; {}", esc(&l.label));
             }
             if let Some(k) = &v.node {
-                let _ = write!(cap, r#" Node <span class="key">{}</span>"#, esc(k));
+                let _ = write!(cap, r#"; node <span class="key">{}</span>"#, esc(k));
             }
             cap.push('.');
             let svg = if n == 0 {

@@ -62,3 +62,45 @@ pub use html::{FigureIds, figure_ids, render_html};
 /// The most particles a side view draws; larger states are thinned to every
 /// k-th circle (and the caption says so), to keep the file small.
 pub const MAX_SIDE_VIEW_CIRCLES: usize = plot::MAX_CIRCLES;
+
+use std::path::{Path, PathBuf};
+
+/// Writing the report to disk failed.
+#[derive(Debug, thiserror::Error)]
+pub enum WriteError {
+    /// The output directory could not be created.
+    #[error("cannot create report directory {dir}: {source}")]
+    CreateDir {
+        /// The directory asked for.
+        dir: PathBuf,
+        /// The I/O error.
+        source: std::io::Error,
+    },
+    /// The HTML file could not be written.
+    #[error("cannot write report file {file}: {source}")]
+    Write {
+        /// The file being written.
+        file: PathBuf,
+        /// The I/O error.
+        source: std::io::Error,
+    },
+}
+
+/// Renders `data` and writes it to `dir/index.html` (creating `dir`),
+/// returning the file's path. The file is written whole to a temporary
+/// name first and then renamed, so a reader never sees half a report.
+pub fn write_html(dir: &Path, data: &ReportData) -> Result<PathBuf, WriteError> {
+    std::fs::create_dir_all(dir).map_err(|source| WriteError::CreateDir {
+        dir: dir.to_path_buf(),
+        source,
+    })?;
+    let file = dir.join("index.html");
+    let tmp = dir.join(".index.html.tmp");
+    std::fs::write(&tmp, render_html(data))
+        .and_then(|_| std::fs::rename(&tmp, &file))
+        .map_err(|source| WriteError::Write {
+            file: file.clone(),
+            source,
+        })?;
+    Ok(file)
+}

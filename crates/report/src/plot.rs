@@ -1391,11 +1391,14 @@ pub(crate) fn side_view(view: &SideView) -> Result<String, String> {
         zb.add(c.z + c.r);
         vb.add(c.value);
     }
-    for l in &view.lines {
-        for p in [l.from, l.to] {
-            xb.add(p[0]);
-            zb.add(p[1]);
-        }
+    for p in view
+        .lines
+        .iter()
+        .flat_map(|l| [l.from, l.to])
+        .chain(view.walls.iter().flatten().copied())
+    {
+        xb.add(p[0]);
+        zb.add(p[1]);
     }
     let mut xr = xb.padded(0.04);
     let mut zr = zb.padded(0.06);
@@ -1463,6 +1466,12 @@ pub(crate) fn side_view(view: &SideView) -> Result<String, String> {
                 viridis((c.value - vlo) / (vhi - vlo)).filled(),
             )
         }))?;
+        for wall in &view.walls {
+            chart.draw_series(LineSeries::new(
+                wall.iter().map(|p| (p[0], p[1])),
+                RGBColor(60, 60, 60).stroke_width(2),
+            ))?;
+        }
         for (k, l) in view.lines.iter().enumerate() {
             let c = [TARGET, BLACK, RGBColor(213, 94, 0)][k % 3];
             chart

@@ -21,7 +21,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
-use demflow_report::{figure_ids, render_html};
+use demflow_report::{figure_ids, write_html};
 
 /// Chromium's path: `$DEMFLOW_CHROMIUM`, else `chromium` or
 /// `chromium-browser` in the usual places.
@@ -170,10 +170,8 @@ fn headless_chromium_renders_the_report_offline_without_requests() {
         ("full", common::full_report()),
         ("partial", common::partial_report()),
     ] {
-        let out_dir = dir.path().join(name);
-        std::fs::create_dir_all(&out_dir).unwrap();
-        let page = out_dir.join("index.html");
-        std::fs::write(&page, render_html(&data)).unwrap();
+        // As `demflow report ... -o DIR` writes it.
+        let page = write_html(&dir.path().join(name), &data).unwrap();
 
         let netlog = dir.path().join(format!("{name}.netlog.json"));
         let out = run_chromium(

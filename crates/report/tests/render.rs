@@ -395,3 +395,20 @@ fn large_side_views_are_thinned_and_say_so() {
     assert_eq!(drawn, (MAX_SIDE_VIEW_CIRCLES * 2 + 10).div_ceil(3));
     assert!(fig.contains("(1 in 3 drawn)"));
 }
+
+#[test]
+fn write_html_creates_the_directory_and_index_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out").join("nested");
+    let data = common::partial_report();
+    let file = write_html(&out, &data).unwrap();
+    assert_eq!(file, out.join("index.html"));
+    assert_eq!(std::fs::read_to_string(&file).unwrap(), render_html(&data));
+    assert!(!out.join(".index.html.tmp").exists());
+    // A directory that cannot be created is named in the error.
+    let blocker = dir.path().join("file");
+    std::fs::write(&blocker, "x").unwrap();
+    let err = write_html(&blocker.join("sub"), &data).unwrap_err();
+    assert!(matches!(err, WriteError::CreateDir { .. }));
+    assert!(err.to_string().contains("sub"), "{err}");
+}

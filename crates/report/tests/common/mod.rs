@@ -394,6 +394,8 @@ pub fn heap_view(id: &str, title: &str, angle_deg: f64, n: usize, seed: u64) -> 
                 to: [at(0.2 * h), 0.2 * h],
             },
         ],
+        // The pedestal top.
+        walls: vec![vec![[-base, 0.0], [base, 0.0]]],
         node: Some(key(id)),
     }
 }
@@ -429,6 +431,10 @@ fn silo_view() -> SideView {
         colour_by: q("speed", "m/s"),
         circles,
         lines: Vec::new(),
+        walls: vec![
+            vec![[-92.0, 215.0], [-92.0, 130.0], [-10.0, 0.0]],
+            vec![[92.0, 215.0], [92.0, 130.0], [10.0, 0.0]],
+        ],
         node: Some(key("silo")),
     }
 }
