@@ -8,7 +8,8 @@ use crate::error::{MeasureError, check_setting_positive};
 /// One recorded sample of a wall shear run, SI units.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct ShearSample {
-    /// Liner displacement since the start of shearing \[m\].
+    /// Liner displacement since the start of shearing \[m\] (sign ignored:
+    /// the window is a distance travelled).
     pub displacement: f64,
     /// Normal force on the liner \[N\] (sign ignored).
     pub normal_force: f64,
@@ -80,8 +81,8 @@ pub struct WallFriction {
 /// Mean stresses over the steady window of one load's series.
 ///
 /// Samples are selected by displacement, so a series need not be sorted or
-/// uniformly sampled; forces are taken as magnitudes because the engines'
-/// sign conventions for the force on the liner differ.
+/// uniformly sampled; displacements and forces are taken as magnitudes
+/// because the engines' sign conventions for the liner differ.
 pub fn steady_stress(
     series: &[ShearSample],
     ring_area: f64,
@@ -112,7 +113,7 @@ pub fn steady_stress(
     }
     let inside: Vec<&ShearSample> = series
         .iter()
-        .filter(|s| s.displacement >= window.from && s.displacement <= window.to)
+        .filter(|s| s.displacement.abs() >= window.from && s.displacement.abs() <= window.to)
         .collect();
     // Two samples are the least that give a mean and a spread; fewer means
     // the run stopped before the window or recorded too rarely.
@@ -313,5 +314,19 @@ mod tests {
         .unwrap();
         assert!(early.shear_stress < 0.6 * steady.shear_stress);
         assert!((steady.shear_stress - 0.5 * 34.34 / area).abs() < 1e-3 * steady.shear_stress);
+        // The liner moving towards −x (negative displacements, forces of
+        // either sign) gives the same stresses.
+        let mirrored: Vec<ShearSample> = s
+            .iter()
+            .map(|p| ShearSample {
+                displacement: -p.displacement,
+                normal_force: p.normal_force.abs(),
+                shear_force: -p.shear_force,
+            })
+            .collect();
+        assert_eq!(
+            steady_stress(&mirrored, area, ShearWindow::default()).unwrap(),
+            steady
+        );
     }
 }

@@ -114,3 +114,41 @@ impl fmt::Display for Warning {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn messages_state_the_numbers_and_the_remedy() {
+        let w = Warning::HeapTooLow {
+            height: 0.019,
+            particle_size: 0.004,
+            min_particles: 10.0,
+        };
+        let m = w.to_string();
+        assert!(
+            m.contains("4.8 particle sizes") && m.contains("19.0 mm") && m.contains("enlarge"),
+            "{m}"
+        );
+        let m = Warning::ReachesPedestalEdge {
+            n_spheres: 12,
+            pedestal_radius: 0.115,
+        }
+        .to_string();
+        assert!(
+            m.contains("12 heap spheres") && m.contains("230.0 mm"),
+            "{m}"
+        );
+        let w = Warning::LargeSectorSpread {
+            std_deg: 4.0,
+            min_deg: 5.0,
+            max_deg: 17.0,
+            limit_deg: 2.5,
+        };
+        assert!(w.to_string().contains("from 5.0° to 17.0°"));
+        let json = serde_json::to_string(&w).unwrap();
+        assert!(json.contains(r#""kind":"large_sector_spread""#), "{json}");
+        assert_eq!(serde_json::from_str::<Warning>(&json).unwrap(), w);
+    }
+}
