@@ -6,6 +6,14 @@ fn main() {
     let mut o = PourBenchOptions::default();
     let mut lig = false;
     let args: Vec<String> = std::env::args().skip(1).collect();
+    if args.first().map(String::as_str) == Some("--dump") {
+        // Bed metrics of an existing LIGGGHTS dump.
+        let s =
+            demflow_dem::bench::read_liggghts_dump(std::path::Path::new(&args[1])).expect("dump");
+        let (h, phi) = demflow_dem::bench::bed_metrics(&s);
+        println!("spheres {} bed_height {h} packing_fraction {phi}", s.len());
+        return;
+    }
     let mut k = 0;
     while k < args.len() {
         let v = || args[k + 1].clone();

@@ -223,7 +223,6 @@ pub fn liggghts_input(opts: &PourBenchOptions) -> String {
     s += "fix integr all multisphere\n";
     s += "fix grav all gravity 9.81 vector 0.0 0.0 -1.0\n";
     s += "thermo 5000\nthermo_style custom step atoms ke cpu\nthermo_modify lost ignore norm no\n";
-    s += "run 1\n";
     s += &format!(
         "dump dfinal all custom {} final_*.dump id type x y z radius\n",
         opts.steps

@@ -56,7 +56,7 @@ pub struct ContactOutput {
 /// part of the Coulomb limit; tangential spring with history projected on the
 /// tangent plane (length not restored), Coulomb slip without damping; CDT
 /// rolling torque from the elastic normal force.
-#[inline]
+#[inline(always)]
 pub fn contact_force(c: &ContactInput, k: &PairCoeffs, s: &mut Vec3, dt: f64) -> ContactOutput {
     let n = c.n;
     let delta = c.delta;
@@ -159,7 +159,11 @@ pub fn pair_contact(
     let r2 = d.norm_squared();
     let rs = ri + rj;
     if r2 >= rs * rs {
-        *s = Vec3::zeros();
+        // Reset the history only when set: most listed pairs never touch, and
+        // not writing keeps their cache lines clean.
+        if *s != Vec3::zeros() {
+            *s = Vec3::zeros();
+        }
         return None;
     }
     let r = r2.sqrt();

@@ -127,7 +127,12 @@ fn vecquat(a: &Vec3, b: &Quat) -> Quat {
 /// A zero moment gives zero angular velocity about that axis.
 #[inline]
 pub fn mq_to_omega(m: &Vec3, q: &Quat, moments: &Vec3) -> Vec3 {
-    let rot = quat_to_mat(q);
+    mq_to_omega_rot(m, &quat_to_mat(q), moments)
+}
+
+/// [`mq_to_omega`] with the rotation matrix of `q` already computed.
+#[inline]
+pub fn mq_to_omega_rot(m: &Vec3, rot: &Mat3, moments: &Vec3) -> Vec3 {
     let mut wbody = rot.transpose() * m;
     for k in 0..3 {
         wbody[k] = if moments[k] == 0.0 {

@@ -25,7 +25,8 @@ use crate::error::DemError;
 use crate::insert::{InsertionSpec, InsertionState};
 use crate::material::{Interaction, Material, MaterialId, MaterialTable};
 use crate::math::{
-    Mat3, QUAT_IDENTITY, Quat, Vec3, mq_to_omega, qmul, qnormalize, quat_to_mat, richardson,
+    Mat3, QUAT_IDENTITY, Quat, Vec3, mq_to_omega, mq_to_omega_rot, qmul, qnormalize, quat_to_mat,
+    richardson,
 };
 use crate::mesh::{Feature, TriMesh, closest_point_on_triangle};
 use crate::wall::{Wall, WallGeometry, WallId, WallLoad, WallMotion, WallState};
@@ -79,7 +80,7 @@ pub struct StepCounters {
     pub wall_contacts: u64,
     /// Listed neighbour pairs after the last rebuild.
     pub neighbour_pairs: u64,
-    /// Integration (both half steps and sphere update).
+    /// First half step: kick, drift, rotation, sphere update, displacement.
     pub ns_integrate: u64,
     /// Wall motion, removal and insertion.
     pub ns_walls: u64,
@@ -87,10 +88,11 @@ pub struct StepCounters {
     pub ns_neighbour: u64,
     /// Sphere–sphere contact forces.
     pub ns_pair_forces: u64,
-    /// Sphere–wall contact forces.
-    pub ns_wall_forces: u64,
-    /// Per-body gather and wall-load sums.
-    pub ns_gather: u64,
+    /// Body pass: wall contacts of each body's spheres, per-body gather of
+    /// pair forces, second half kick.
+    pub ns_body_pass: u64,
+    /// Wall-load sums and servo update.
+    pub ns_wall_loads: u64,
 }
 
 /// Result of the timestep check (contact-model.md, "Timestep check").
@@ -249,6 +251,11 @@ pub(crate) struct Core {
     pub cand_start: Vec<u32>,
     pub cand: Vec<(u32, u32)>,
     pub wall_slots: Vec<WallSlots>,
+    /// Copy of each sphere's `wall_slots[s].n`, packed so that the many
+    /// spheres without wall contacts are checked without touching their slots.
+    /// Derived: not saved, rebuilt on load.
+    #[serde(skip)]
+    pub wall_n: Vec<u8>,
     pub insertions: Vec<InsertionState>,
     pub forces_valid: bool,
     pub timestep_checked: bool,
@@ -259,21 +266,51 @@ struct PairOut {
     f: Vec3,
     ti: Vec3,
     tj: Vec3,
-    active: bool,
 }
 
 /// Reusable buffers (not part of the state).
 #[derive(Default)]
 struct Workspace {
     pair_out: Vec<PairOut>,
+    /// Where in `pair_out` a touching pair's output lies (u32::MAX: not
+    /// touching); the gather reads this small array for every listed pair and
+    /// `pair_out` only for the ~¼ that touch.
+    pair_slot: Vec<u32>,
     gather_start: Vec<u32>,
     gather: Vec<u32>,
-    s_wf: Vec<Vec3>,
-    s_wt: Vec<Vec3>,
     b_rot: Vec<Mat3>,
     cell_start: Vec<u32>,
     cell_items: Vec<u32>,
     s_cell: Vec<u32>,
+    rot_valid: bool,
+    planes: Vec<(u32, Vec3, Vec3)>,
+    /// Body index of each body id (u32::MAX when removed).
+    id_index: Vec<u32>,
+}
+
+/// Pairs per parallel chunk in the pair pass.
+const PCH: usize = 512;
+
+/// Bodies per parallel chunk in the body passes.
+const BCH: usize = 64;
+
+/// A raw pointer that parallel chunks use to write disjoint elements.
+#[derive(Clone, Copy)]
+struct SyncPtr<T>(*mut T, usize);
+// SAFETY: used only where every index is written by exactly one chunk.
+unsafe impl<T> Send for SyncPtr<T> {}
+unsafe impl<T> Sync for SyncPtr<T> {}
+impl<T> SyncPtr<T> {
+    fn new(v: &mut [T]) -> SyncPtr<T> {
+        SyncPtr(v.as_mut_ptr(), v.len())
+    }
+    /// # Safety
+    /// No other reference to element `i` may exist while the result lives.
+    #[allow(clippy::mut_from_ref)]
+    unsafe fn at(&self, i: usize) -> &mut T {
+        assert!(i < self.1);
+        unsafe { &mut *self.0.add(i) }
+    }
 }
 
 /// A DEM world: materials, clump templates, bodies, walls and insertions.
@@ -355,6 +392,7 @@ impl World {
             cand_start: vec![0],
             cand: Vec::new(),
             wall_slots: Vec::new(),
+            wall_n: Vec::new(),
             insertions: Vec::new(),
             forces_valid: false,
             timestep_checked: false,
@@ -473,8 +511,12 @@ impl World {
             c.s_w.push(omega);
             c.x_ref.push(x);
             c.wall_slots.push(WallSlots::default());
+            c.wall_n.push(0);
         }
         c.b_sph.push(c.s_body.len() as u32);
+        self.ws.id_index.resize(c.next_body_id as usize, u32::MAX);
+        self.ws.id_index[id as usize] = b;
+        self.ws.rot_valid = false;
         c.nb_valid = false;
         c.forces_valid = false;
         c.timestep_checked = false;
@@ -695,6 +737,7 @@ impl World {
         filt(&mut c.s_w, ks);
         filt(&mut c.x_ref, ks);
         filt(&mut c.wall_slots, ks);
+        filt(&mut c.wall_n, ks);
         // Candidate lists per sphere.
         let mut cs = vec![0u32];
         let mut cand = Vec::with_capacity(c.cand.len());
@@ -727,6 +770,8 @@ impl World {
         c.pair_j.truncate(k);
         c.pair_hist.truncate(k);
         self.build_gather();
+        self.rebuild_id_index();
+        self.ws.rot_valid = false;
         self.core.forces_valid = false;
     }
 
@@ -781,27 +826,42 @@ impl World {
         }
     }
 
-    /// All bodies, in creation order.
+    /// All bodies, in the engine's internal order (bodies are re-sorted
+    /// spatially at neighbour rebuilds for cache locality; identify them by
+    /// [`BodyView::id`]).
     pub fn bodies(&self) -> impl Iterator<Item = BodyView> + '_ {
         (0..self.body_count()).map(|b| self.body_view(b))
     }
 
+    fn index_of(&self, id: BodyId) -> Option<usize> {
+        match self.ws.id_index.get(id.0 as usize) {
+            Some(&b) if b != u32::MAX => Some(b as usize),
+            _ => None,
+        }
+    }
+
+    fn rebuild_id_index(&mut self) {
+        self.ws.id_index.clear();
+        self.ws
+            .id_index
+            .resize(self.core.next_body_id as usize, u32::MAX);
+        for (b, &id) in self.core.b_id.iter().enumerate() {
+            self.ws.id_index[id as usize] = b as u32;
+        }
+    }
+
     /// The body with id `id`, if it still exists.
     pub fn body(&self, id: BodyId) -> Option<BodyView> {
-        self.core
-            .b_id
-            .binary_search(&id.0)
-            .ok()
-            .map(|b| self.body_view(b))
+        self.index_of(id).map(|b| self.body_view(b))
     }
 
     /// The spheres of body `id`.
     pub fn body_spheres(&self, id: BodyId) -> Vec<SphereView> {
-        match self.core.b_id.binary_search(&id.0) {
-            Ok(b) => (self.core.b_sph[b]..self.core.b_sph[b + 1])
+        match self.index_of(id) {
+            Some(b) => (self.core.b_sph[b]..self.core.b_sph[b + 1])
                 .map(|s| self.sphere_view(s as usize))
                 .collect(),
-            Err(_) => Vec::new(),
+            None => Vec::new(),
         }
     }
 
@@ -810,7 +870,10 @@ impl World {
         SphereView {
             body: BodyId(c.b_id[c.s_body[s] as usize]),
             position: c.s_x[s],
-            velocity: c.s_v[s],
+            velocity: {
+                let b = c.s_body[s] as usize;
+                c.b_v[b] + c.b_w[b].cross(&(c.s_x[s] - c.b_x[b]))
+            },
             radius: c.s_r[s],
         }
     }
@@ -838,10 +901,8 @@ impl World {
         omega: Vec3,
     ) -> Result<(), DemError> {
         let b = self
-            .core
-            .b_id
-            .binary_search(&id.0)
-            .map_err(|_| DemError::State(format!("no body {}", id.0)))?;
+            .index_of(id)
+            .ok_or_else(|| DemError::State(format!("no body {}", id.0)))?;
         let c = &mut self.core;
         let rot = quat_to_mat(&c.b_q[b]);
         let m = c.b_moments[b];
@@ -957,8 +1018,8 @@ impl World {
     pub fn timestep_report(&self) -> Result<TimestepReport, DemError> {
         let c = &self.core;
         let mut v_max: f64 = 0.0;
-        for s in 0..c.s_v.len() {
-            v_max = v_max.max(c.s_v[s].norm());
+        for s in self.spheres() {
+            v_max = v_max.max(s.velocity.norm());
         }
         for ins in &c.insertions {
             v_max = v_max.max(ins.spec.velocity.norm());
@@ -1063,8 +1124,11 @@ impl World {
         self.check_interactions()?;
         let pool = self.pool.clone();
         pool.install(|| {
+            self.update_spheres();
             self.neighbour_stage(true);
-            self.force_stages();
+            self.pair_pass();
+            self.body_pass(false);
+            self.wall_loads();
         });
         self.core.forces_valid = true;
         Ok(())
@@ -1072,15 +1136,18 @@ impl World {
 
     fn step_inner(&mut self) -> Result<(), DemError> {
         if !self.core.forces_valid {
-            self.neighbour_stage(false);
-            self.force_stages();
+            self.update_spheres();
+            self.neighbour_stage(true);
+            self.pair_pass();
+            self.body_pass(false);
+            self.wall_loads();
             self.core.forces_valid = true;
         }
         let dt = self.core.config.dt;
 
         // 1. First half kick and drift of the bodies; spheres follow.
         let t0 = Instant::now();
-        self.integrate_first_half();
+        let max_disp = self.integrate_first_half();
         self.counters.ns_integrate += t0.elapsed().as_nanos() as u64;
 
         // 2. Wall motion, removal; insertion.
@@ -1104,21 +1171,32 @@ impl World {
         }
         self.counters.ns_walls += t0.elapsed().as_nanos() as u64;
 
-        // 3. Neighbour maintenance.
-        self.neighbour_stage(false);
-
-        // 4-5. Contact forces, gather.
-        self.force_stages();
-
-        // 6. Second half kick, servo update.
+        // 3. Neighbour maintenance (rebuild when a sphere moved more than skin/2).
         let t0 = Instant::now();
-        self.integrate_second_half();
+        if self.needs_rebuild(max_disp) {
+            self.rebuild();
+        }
+        self.counters.ns_neighbour += t0.elapsed().as_nanos() as u64;
+
+        // 4. Sphere–sphere contact forces, once per pair.
+        let t0 = Instant::now();
+        self.pair_pass();
+        self.counters.ns_pair_forces += t0.elapsed().as_nanos() as u64;
+
+        // 5. Per body: wall contacts of its spheres, gather, second half kick.
+        let t0 = Instant::now();
+        self.body_pass(true);
+        self.counters.ns_body_pass += t0.elapsed().as_nanos() as u64;
+
+        // 6. Wall loads (fixed order), servo update.
+        let t0 = Instant::now();
+        self.wall_loads();
         for w in self.core.walls.iter_mut().filter(|w| w.alive) {
             w.update_servo(dt);
         }
         self.core.step += 1;
         self.counters.steps += 1;
-        self.counters.ns_integrate += t0.elapsed().as_nanos() as u64;
+        self.counters.ns_wall_loads += t0.elapsed().as_nanos() as u64;
         if self.core.step % 1000 == 0 {
             self.check_finite()?;
         }
@@ -1143,35 +1221,83 @@ impl World {
         Ok(())
     }
 
-    fn integrate_first_half(&mut self) {
+    fn ensure_rot(&mut self) {
+        let nb = self.core.b_id.len();
+        if self.ws.b_rot.len() != nb || !self.ws.rot_valid {
+            self.ws.b_rot.clear();
+            self.ws.b_rot.extend(self.core.b_q.iter().map(quat_to_mat));
+            self.ws.rot_valid = true;
+        }
+    }
+
+    /// First half kick, drift and Richardson rotation of every body, then its
+    /// spheres' positions and velocities (LIGGGHTS `fix multisphere`
+    /// initial_integrate). Returns the largest sphere displacement since the
+    /// last rebuild.
+    fn integrate_first_half(&mut self) -> f64 {
+        self.ensure_rot();
         let c = &mut self.core;
         let dt = c.config.dt;
         let dtf = 0.5 * dt;
         let nb = c.b_id.len();
-        self.ws.b_rot.resize(nb, Mat3::identity());
-        (
-            &mut c.b_x[..],
-            &mut c.b_v[..],
-            &mut c.b_q[..],
-            &mut c.b_l[..],
-            &mut c.b_w[..],
-            &mut self.ws.b_rot[..],
-        )
+        let (px, pv, pq, pl, pw, prot) = (
+            SyncPtr::new(&mut c.b_x),
+            SyncPtr::new(&mut c.b_v),
+            SyncPtr::new(&mut c.b_q),
+            SyncPtr::new(&mut c.b_l),
+            SyncPtr::new(&mut c.b_w),
+            SyncPtr::new(&mut self.ws.b_rot),
+        );
+        let (psx, psv, psw) = (
+            SyncPtr::new(&mut c.s_x),
+            SyncPtr::new(&mut c.s_v),
+            SyncPtr::new(&mut c.s_w),
+        );
+        let (b_f, b_t, b_mass, b_mom, b_sph, s_local, x_ref) = (
+            &c.b_f,
+            &c.b_t,
+            &c.b_mass,
+            &c.b_moments,
+            &c.b_sph,
+            &c.s_local,
+            &c.x_ref,
+        );
+        let d2 = (0..nb.div_ceil(BCH))
             .into_par_iter()
-            .zip((&c.b_f[..], &c.b_t[..], &c.b_mass[..], &c.b_moments[..]).into_par_iter())
-            .with_min_len(MIN_LEN)
-            .for_each(|((x, v, q, l, w, rot), (f, t, m, mom))| {
-                *v += f * (dtf / m);
-                *x += *v * dt;
-                *l += t * dtf;
-                let w0 = mq_to_omega(l, q, mom);
-                *w = richardson(q, l, &w0, mom, 0.5 * dt);
-                *rot = quat_to_mat(q);
-            });
-        self.update_spheres();
+            .map(|k| {
+                let mut d2: f64 = 0.0;
+                for b in k * BCH..((k + 1) * BCH).min(nb) {
+                    // SAFETY: chunk k owns bodies [k·BCH, (k+1)·BCH) and their
+                    // spheres, a range no other chunk touches.
+                    let (x, v, q, l, w, rot) =
+                        unsafe { (px.at(b), pv.at(b), pq.at(b), pl.at(b), pw.at(b), prot.at(b)) };
+                    let mom = &b_mom[b];
+                    *v += b_f[b] * (dtf / b_mass[b]);
+                    *x += *v * dt;
+                    *l += b_t[b] * dtf;
+                    let w0 = mq_to_omega_rot(l, rot, mom);
+                    *w = richardson(q, l, &w0, mom, 0.5 * dt);
+                    *rot = quat_to_mat(q);
+                    for s in b_sph[b] as usize..b_sph[b + 1] as usize {
+                        let d = *rot * s_local[s];
+                        let (sx, sv, sw) = unsafe { (psx.at(s), psv.at(s), psw.at(s)) };
+                        *sx = *x + d;
+                        *sv = *v + w.cross(&d);
+                        *sw = *w;
+                        if let Some(r) = x_ref.get(s) {
+                            d2 = d2.max((*sx - r).norm_squared());
+                        }
+                    }
+                }
+                d2
+            })
+            .reduce(|| 0.0, f64::max);
+        d2.sqrt()
     }
 
+    /// Sphere positions and velocities from the bodies (without moving them).
     fn update_spheres(&mut self) {
+        self.ensure_rot();
         let c = &mut self.core;
         let (b_x, b_v, b_w, rot) = (&c.b_x, &c.b_v, &c.b_w, &self.ws.b_rot);
         (&mut c.s_x[..], &mut c.s_v[..], &mut c.s_w[..])
@@ -1187,71 +1313,158 @@ impl World {
             });
     }
 
-    fn integrate_second_half(&mut self) {
-        let c = &mut self.core;
-        let dtf = 0.5 * c.config.dt;
-        (&mut c.b_v[..], &mut c.b_l[..], &mut c.b_w[..])
-            .into_par_iter()
-            .zip(
-                (
-                    &c.b_f[..],
-                    &c.b_t[..],
-                    &c.b_mass[..],
-                    &c.b_moments[..],
-                    &c.b_q[..],
-                )
-                    .into_par_iter(),
-            )
-            .with_min_len(MIN_LEN)
-            .for_each(|((v, l, w), (f, t, m, mom, q))| {
-                *v += f * (dtf / m);
-                *l += t * dtf;
-                *w = mq_to_omega(l, q, mom);
-            });
-        // Sphere velocities at the end of the step (positions are unchanged).
-        let (b_v, b_w, b_x) = (&c.b_v, &c.b_w, &c.b_x);
-        (&mut c.s_v[..], &mut c.s_w[..])
-            .into_par_iter()
-            .zip((&c.s_body[..], &c.s_x[..]).into_par_iter())
-            .with_min_len(MIN_LEN)
-            .for_each(|((v, w), (b, x))| {
-                let b = *b as usize;
-                *v = b_v[b] + b_w[b].cross(&(x - b_x[b]));
-                *w = b_w[b];
-            });
+    fn needs_rebuild(&self, ds: f64) -> bool {
+        let c = &self.core;
+        if !c.nb_valid
+            || c.cand_start.len() != c.s_body.len() + 1
+            || c.x_ref.len() != c.s_body.len()
+        {
+            return true;
+        }
+        let mut dw: f64 = 0.0;
+        for (w, (r0, t0)) in c.walls.iter().zip(&c.wall_ref) {
+            if w.alive && w.is_mesh() {
+                // Vertex displacement bound: |Δt| + ‖ΔR‖_F · extent.
+                let d = (w.trans - t0).norm() + (w.rot_m - r0).norm() * w.extent;
+                dw = dw.max(d);
+            }
+        }
+        2.0 * ds > c.config.skin || ds + dw > c.config.skin
     }
 
-    /// Largest displacement since the last rebuild; rebuilds when needed.
+    /// Rebuilds unless the lists are valid and nothing moved (for refresh_forces).
     fn neighbour_stage(&mut self, force: bool) {
         let t0 = Instant::now();
         let c = &self.core;
-        let mut need = force || !c.nb_valid || c.cand_start.len() != c.s_body.len() + 1;
-        if !need {
-            let d2 = (&c.s_x[..], &c.x_ref[..])
-                .into_par_iter()
-                .with_min_len(1024)
+        let ds = if c.x_ref.len() == c.s_x.len() {
+            c.s_x
+                .iter()
+                .zip(&c.x_ref)
                 .map(|(x, r)| (x - r).norm_squared())
-                .reduce(|| 0.0, f64::max);
-            let ds = d2.sqrt();
-            let mut dw: f64 = 0.0;
-            for (w, (r0, t0)) in c.walls.iter().zip(&c.wall_ref) {
-                if w.alive && w.is_mesh() {
-                    // Vertex displacement bound: |Δt| + ‖ΔR‖·extent.
-                    let d = (w.trans - t0).norm() + (w.rot_m - r0).norm() * w.extent;
-                    dw = dw.max(d);
-                }
-            }
-            need = 2.0 * ds > c.config.skin || ds + dw > c.config.skin;
-        }
-        if need {
+                .fold(0.0, f64::max)
+                .sqrt()
+        } else {
+            f64::INFINITY
+        };
+        if force || self.needs_rebuild(ds) {
             self.rebuild();
         }
         self.counters.ns_neighbour += t0.elapsed().as_nanos() as u64;
     }
 
+    /// Reorders bodies (and their spheres) by the cell of their centre of
+    /// mass so that neighbours are close in memory. Deterministic (stable sort
+    /// of the current state); pair histories are remapped, with i < j kept by
+    /// swapping a pair and negating its spring (s_ji = −s_ij).
+    fn sort_bodies_spatially(&mut self) {
+        let c = &self.core;
+        let nb = c.b_id.len();
+        if nb < 2 {
+            return;
+        }
+        let mut lo = Vec3::repeat(f64::INFINITY);
+        let mut hi = Vec3::repeat(f64::NEG_INFINITY);
+        for x in &c.b_x {
+            lo = lo.inf(x);
+            hi = hi.sup(x);
+        }
+        let rmax = c.s_r.iter().copied().fold(0.0, f64::max);
+        let mut cell = 2.0 * rmax + c.config.skin;
+        let mut dims;
+        loop {
+            dims = [0usize; 3];
+            for k in 0..3 {
+                dims[k] = (((hi[k] - lo[k]) / cell).floor() as usize + 1).max(1);
+            }
+            if dims[0] * dims[1] * dims[2] <= 4 * nb + 64 {
+                break;
+            }
+            cell *= 1.5;
+        }
+        let key = |x: &Vec3| {
+            let ix = (((x.x - lo.x) / cell) as usize).min(dims[0] - 1);
+            let iy = (((x.y - lo.y) / cell) as usize).min(dims[1] - 1);
+            let iz = (((x.z - lo.z) / cell) as usize).min(dims[2] - 1);
+            (iz * dims[1] + iy) * dims[0] + ix
+        };
+        let keys: Vec<usize> = c.b_x.iter().map(key).collect();
+        if keys.windows(2).all(|w| w[0] <= w[1]) {
+            return;
+        }
+        let mut order: Vec<u32> = (0..nb as u32).collect();
+        order.sort_by_key(|&b| keys[b as usize]);
+        let c = &mut self.core;
+        // Sphere permutation in the new body order.
+        let ns = c.s_body.len();
+        let mut sorder: Vec<u32> = Vec::with_capacity(ns);
+        let mut sph = Vec::with_capacity(nb + 1);
+        sph.push(0u32);
+        for &b in &order {
+            let b = b as usize;
+            sorder.extend(c.b_sph[b]..c.b_sph[b + 1]);
+            sph.push(sorder.len() as u32);
+        }
+        let mut smap = vec![0u32; ns];
+        for (new, &old) in sorder.iter().enumerate() {
+            smap[old as usize] = new as u32;
+        }
+        fn perm<T: Clone>(v: &mut Vec<T>, order: &[u32]) {
+            let p: Vec<T> = order.iter().map(|&k| v[k as usize].clone()).collect();
+            *v = p;
+        }
+        perm(&mut c.b_id, &order);
+        perm(&mut c.b_template, &order);
+        perm(&mut c.b_x, &order);
+        perm(&mut c.b_v, &order);
+        perm(&mut c.b_q, &order);
+        perm(&mut c.b_l, &order);
+        perm(&mut c.b_w, &order);
+        perm(&mut c.b_f, &order);
+        perm(&mut c.b_t, &order);
+        perm(&mut c.b_mass, &order);
+        perm(&mut c.b_moments, &order);
+        c.b_sph = sph;
+        perm(&mut c.s_local, &sorder);
+        perm(&mut c.s_r, &sorder);
+        perm(&mut c.s_mat, &sorder);
+        perm(&mut c.s_mass, &sorder);
+        perm(&mut c.s_x, &sorder);
+        perm(&mut c.s_v, &sorder);
+        perm(&mut c.s_w, &sorder);
+        perm(&mut c.wall_slots, &sorder);
+        perm(&mut c.wall_n, &sorder);
+        if c.x_ref.len() == ns {
+            perm(&mut c.x_ref, &sorder);
+        }
+        // The body index of each sphere.
+        for b in 0..nb {
+            for s in c.b_sph[b]..c.b_sph[b + 1] {
+                c.s_body[s as usize] = b as u32;
+            }
+        }
+        // Pair histories: remap, keep i < j, re-sort for the merge in rebuild.
+        let mut pairs: Vec<(u32, u32, Vec3)> = (0..c.pair_i.len())
+            .map(|p| {
+                let (a, b) = (smap[c.pair_i[p] as usize], smap[c.pair_j[p] as usize]);
+                if a < b {
+                    (a, b, c.pair_hist[p])
+                } else {
+                    (b, a, -c.pair_hist[p])
+                }
+            })
+            .collect();
+        pairs.sort_unstable_by_key(|&(a, b, _)| (a, b));
+        c.pair_i = pairs.iter().map(|p| p.0).collect();
+        c.pair_j = pairs.iter().map(|p| p.1).collect();
+        c.pair_hist = pairs.iter().map(|p| p.2).collect();
+        self.rebuild_id_index();
+        self.ws.rot_valid = false;
+    }
+
     /// Rebuilds cell list, pair list (carrying histories) and wall candidates.
     fn rebuild(&mut self) {
         self.counters.rebuilds += 1;
+        self.sort_bodies_spatially();
         let skin = self.core.config.skin;
         let ns = self.core.s_body.len();
         for w in &mut self.core.walls {
@@ -1473,137 +1686,176 @@ impl World {
         }
     }
 
-    fn force_stages(&mut self) {
+    /// Sphere–sphere forces, once per listed pair, into the pair buffer.
+    fn pair_pass(&mut self) {
         let dt = self.core.config.dt;
-        // Pair forces: once per pair into the pair buffer.
-        let t0 = Instant::now();
         let c = &mut self.core;
         let np = c.pair_i.len();
         self.ws.pair_out.resize(np, PairOut::default());
+        self.ws.pair_slot.resize(np, u32::MAX);
         let mats = &c.materials;
         let (s_x, s_v, s_w, s_r, s_mass, s_mat) =
             (&c.s_x, &c.s_v, &c.s_w, &c.s_r, &c.s_mass, &c.s_mat);
+        // Each chunk of PCH pairs packs the outputs of its touching pairs at
+        // the start of its own region of `pair_out` (dense, cache friendly)
+        // and records where in `pair_slot`.
+        let pout = SyncPtr::new(&mut self.ws.pair_out);
+        let (pi, pj) = (&c.pair_i, &c.pair_j);
         let pair_contacts: usize = (
-            &mut self.ws.pair_out[..],
-            &mut c.pair_hist[..],
-            &c.pair_i[..],
-            &c.pair_j[..],
+            self.ws.pair_slot.par_chunks_mut(PCH),
+            c.pair_hist.par_chunks_mut(PCH),
         )
             .into_par_iter()
-            .with_min_len(1024)
-            .map(|(out, hist, &i, &j)| {
-                let (i, j) = (i as usize, j as usize);
-                let k = mats.coeffs(s_mat[i], s_mat[j]);
-                match pair_contact(
-                    &s_x[i], &s_x[j], &s_v[i], &s_v[j], &s_w[i], &s_w[j], s_r[i], s_r[j],
-                    s_mass[i], s_mass[j], k, hist, dt,
-                ) {
-                    Some(o) => {
-                        *out = PairOut {
-                            f: o.force,
-                            ti: o.torque_i,
-                            tj: o.torque_j,
-                            active: true,
-                        };
-                        1
+            .enumerate()
+            .map(|(k, (slot, hist))| {
+                let base = k * PCH;
+                let mut n = 0;
+                for (q, (sl, h)) in slot.iter_mut().zip(hist.iter_mut()).enumerate() {
+                    let (i, j) = (pi[base + q] as usize, pj[base + q] as usize);
+                    // Cheap rejection first: ~¾ of the listed pairs do not touch.
+                    let rs = s_r[i] + s_r[j];
+                    if (s_x[i] - s_x[j]).norm_squared() >= rs * rs {
+                        if *h != Vec3::zeros() {
+                            *h = Vec3::zeros();
+                        }
+                        *sl = u32::MAX;
+                        continue;
                     }
-                    None => {
-                        out.active = false;
-                        0
+                    let kc = mats.coeffs(s_mat[i], s_mat[j]);
+                    match pair_contact(
+                        &s_x[i], &s_x[j], &s_v[i], &s_v[j], &s_w[i], &s_w[j], s_r[i], s_r[j],
+                        s_mass[i], s_mass[j], kc, h, dt,
+                    ) {
+                        Some(o) => {
+                            // SAFETY: chunk k alone writes pair_out[base..base + PCH).
+                            unsafe {
+                                *pout.at(base + n) = PairOut {
+                                    f: o.force,
+                                    ti: o.torque_i,
+                                    tj: o.torque_j,
+                                }
+                            };
+                            *sl = (base + n) as u32;
+                            n += 1;
+                        }
+                        None => *sl = u32::MAX,
                     }
                 }
+                n
             })
             .sum();
         self.counters.pair_contacts = pair_contacts as u64;
-        self.counters.ns_pair_forces += t0.elapsed().as_nanos() as u64;
+    }
 
-        // Wall forces: each sphere handles its own wall contacts.
-        let t0 = Instant::now();
-        let ns = c.s_body.len();
-        self.ws.s_wf.resize(ns, Vec3::zeros());
-        self.ws.s_wt.resize(ns, Vec3::zeros());
+    /// Per body, in parallel over chunks of bodies: the wall contacts of its
+    /// spheres, the sum of its spheres' pair contributions in pair-list order
+    /// (deterministic), gravity, and (with `kick`) the second half kick
+    /// (LIGGGHTS `fix multisphere` final_integrate).
+    fn body_pass(&mut self, kick: bool) {
+        self.ensure_rot();
+        let dt = self.core.config.dt;
+        let dtf = 0.5 * dt;
+        let c = &mut self.core;
+        let nb = c.b_id.len();
+        let g = c.config.gravity;
         let walls = &c.walls;
-        let planes: Vec<(u32, Vec3, Vec3)> = (0..walls.len() as u32)
-            .filter(|&w| walls[w as usize].alive)
-            .filter_map(|w| walls[w as usize].plane_world().map(|(p, n)| (w, p, n)))
-            .collect();
-        let (cand_start, cand) = (&c.cand_start, &c.cand);
-        let wall_contacts: usize = (
-            &mut c.wall_slots[..],
-            &mut self.ws.s_wf[..],
-            &mut self.ws.s_wt[..],
-        )
+        self.ws.planes.clear();
+        for (w, ws) in walls.iter().enumerate() {
+            if ws.alive
+                && let Some((p, n)) = ws.plane_world()
+            {
+                self.ws.planes.push((w as u32, p, n));
+            }
+        }
+        let planes = &self.ws.planes;
+        let (pf, pt, pv, pl, pw) = (
+            SyncPtr::new(&mut c.b_f),
+            SyncPtr::new(&mut c.b_t),
+            SyncPtr::new(&mut c.b_v),
+            SyncPtr::new(&mut c.b_l),
+            SyncPtr::new(&mut c.b_w),
+        );
+        let pslots = SyncPtr::new(&mut c.wall_slots);
+        let pwn = SyncPtr::new(&mut c.wall_n);
+        let (pair_out, pair_slot, gather, gather_start) = (
+            &self.ws.pair_out,
+            &self.ws.pair_slot,
+            &self.ws.gather,
+            &self.ws.gather_start,
+        );
+        let (s_x, s_v, s_w, s_r, s_mass, s_mat) =
+            (&c.s_x, &c.s_v, &c.s_w, &c.s_r, &c.s_mass, &c.s_mat);
+        let (b_sph, b_x, b_mass, b_mom, rot) =
+            (&c.b_sph, &c.b_x, &c.b_mass, &c.b_moments, &self.ws.b_rot);
+        let (cand_start, cand, mats) = (&c.cand_start, &c.cand, &c.materials);
+        let wall_contacts: usize = (0..nb.div_ceil(BCH))
             .into_par_iter()
-            .enumerate()
-            .with_min_len(MIN_LEN)
-            .map(|(s, (slots, wf, wt))| {
-                let cands = &cand[cand_start[s] as usize..cand_start[s + 1] as usize];
-                sphere_wall_forces(
-                    s, s_x, s_v, s_w, s_r, s_mass, s_mat, walls, &planes, cands, mats, slots, wf,
-                    wt, dt,
-                )
+            .map(|k| {
+                let mut nwc = 0;
+                for b in k * BCH..((k + 1) * BCH).min(nb) {
+                    let mut fb = g * b_mass[b];
+                    let mut tb = Vec3::zeros();
+                    for s in b_sph[b] as usize..b_sph[b + 1] as usize {
+                        // SAFETY: chunk k owns bodies [k·BCH, (k+1)·BCH) and their spheres.
+                        let (slots, n_out) = unsafe { (pslots.at(s), pwn.at(s)) };
+                        let cands = &cand[cand_start[s] as usize..cand_start[s + 1] as usize];
+                        let mut fs = Vec3::zeros();
+                        let mut ts = Vec3::zeros();
+                        nwc += sphere_wall_forces(
+                            s, s_x, s_v, s_w, s_r, s_mass, s_mat, walls, planes, cands, mats,
+                            slots, n_out, &mut fs, &mut ts, dt,
+                        );
+                        for &e in &gather[gather_start[s] as usize..gather_start[s + 1] as usize] {
+                            let slot = pair_slot[(e >> 1) as usize];
+                            if slot == u32::MAX {
+                                continue;
+                            }
+                            let o = &pair_out[slot as usize];
+                            if e & 1 == 0 {
+                                fs += o.f;
+                                ts += o.ti;
+                            } else {
+                                fs -= o.f;
+                                ts += o.tj;
+                            }
+                        }
+                        fb += fs;
+                        tb += (s_x[s] - b_x[b]).cross(&fs) + ts;
+                    }
+                    let (f, t) = unsafe { (pf.at(b), pt.at(b)) };
+                    *f = fb;
+                    *t = tb;
+                    if kick {
+                        let (v, l, w) = unsafe { (pv.at(b), pl.at(b), pw.at(b)) };
+                        *v += fb * (dtf / b_mass[b]);
+                        *l += tb * dtf;
+                        *w = mq_to_omega_rot(l, &rot[b], &b_mom[b]);
+                    }
+                }
+                nwc
             })
             .sum();
         self.counters.wall_contacts = wall_contacts as u64;
-        self.counters.ns_wall_forces += t0.elapsed().as_nanos() as u64;
+    }
 
-        // Gather per body in a fixed order.
-        let t0 = Instant::now();
-        let g = c.config.gravity;
-        let (pair_out, gather, gather_start, s_wf, s_wt) = (
-            &self.ws.pair_out,
-            &self.ws.gather,
-            &self.ws.gather_start,
-            &self.ws.s_wf,
-            &self.ws.s_wt,
-        );
-        let b_sph = &c.b_sph;
-        let b_x = &c.b_x;
-        (&mut c.b_f[..], &mut c.b_t[..], &c.b_mass[..])
-            .into_par_iter()
-            .enumerate()
-            .with_min_len(MIN_LEN)
-            .for_each(|(b, (f, t, m))| {
-                let mut fb = g * *m;
-                let mut tb = Vec3::zeros();
-                for s in b_sph[b] as usize..b_sph[b + 1] as usize {
-                    let mut fs = s_wf[s];
-                    let mut ts = s_wt[s];
-                    for &e in &gather[gather_start[s] as usize..gather_start[s + 1] as usize] {
-                        let o = &pair_out[(e >> 1) as usize];
-                        if !o.active {
-                            continue;
-                        }
-                        if e & 1 == 0 {
-                            fs += o.f;
-                            ts += o.ti;
-                        } else {
-                            fs -= o.f;
-                            ts += o.tj;
-                        }
-                    }
-                    fb += fs;
-                    tb += (s_x[s] - b_x[b]).cross(&fs) + ts;
-                }
-                *f = fb;
-                *t = tb;
-            });
-        // Wall loads: serial sum in sphere order (deterministic).
-        let walls = &mut c.walls;
-        for w in walls.iter_mut() {
+    /// Force and torque on every wall: serial sum in sphere order (deterministic).
+    fn wall_loads(&mut self) {
+        let c = &mut self.core;
+        for w in c.walls.iter_mut() {
             w.load = WallLoad::default();
         }
-        for s in 0..ns {
+        for s in 0..c.s_body.len() {
+            if c.wall_n[s] == 0 {
+                continue;
+            }
             let sl = &c.wall_slots[s];
-            for k in 0..sl.n as usize {
-                let slot = &sl.slot[k];
-                let w = &mut walls[slot.wall as usize];
+            for slot in &sl.slot[..sl.n as usize] {
+                let w = &mut c.walls[slot.wall as usize];
                 w.load.force -= slot.force;
-                w.load.torque -= s_x[s].cross(&slot.force) + slot.torque;
+                w.load.torque -= c.s_x[s].cross(&slot.force) + slot.torque;
                 w.load.contacts += 1;
             }
         }
-        self.counters.ns_gather += t0.elapsed().as_nanos() as u64;
     }
 
     // ----- running -----
@@ -1681,6 +1933,8 @@ impl World {
         for wall in &mut w.core.walls {
             wall.ensure_bvh();
         }
+        w.core.wall_n = w.core.wall_slots.iter().map(|sl| sl.n).collect();
+        w.rebuild_id_index();
         w.build_gather();
         Ok(w)
     }
@@ -1700,7 +1954,7 @@ struct Raw {
     normal_hint: Vec3,
 }
 
-const MAX_RAW: usize = 16;
+const MAX_RAW: usize = 12;
 
 /// Contacts of sphere `s` with all walls: planes, then mesh candidates; one
 /// contact per touched surface feature set (see [`dedupe`]); histories matched
@@ -1720,6 +1974,7 @@ fn sphere_wall_forces(
     cands: &[(u32, u32)],
     mats: &MaterialTable,
     slots: &mut WallSlots,
+    n_out: &mut u8,
     wf: &mut Vec3,
     wt: &mut Vec3,
     dt: f64,
@@ -1728,7 +1983,10 @@ fn sphere_wall_forces(
     let r = s_r[s];
     // Fast path: most spheres touch no wall.
     if cands.is_empty() && planes.iter().all(|(_, p0, n)| (x - p0).dot(n).abs() >= r) {
-        slots.n = 0;
+        if *n_out != 0 {
+            slots.n = 0;
+            *n_out = 0;
+        }
         *wf = Vec3::zeros();
         *wt = Vec3::zeros();
         return 0;
@@ -1791,9 +2049,12 @@ fn sphere_wall_forces(
         nraw = start + kept;
     }
     // Match histories and compute forces.
-    let old = *slots;
+    // Histories are read from the old slots in place; only the used new
+    // slots are copied back (the slot array is large, most of it unused).
+    let old_n = slots.n as usize;
     let mut used = [false; MAX_WALL_CONTACTS];
-    let mut new = WallSlots::default();
+    let mut new = [WallSlot::default(); MAX_WALL_CONTACTS];
+    let mut new_n = 0usize;
     let mut ftot = Vec3::zeros();
     let mut ttot = Vec3::zeros();
     // Deepest first so that, beyond MAX_WALL_CONTACTS, the shallowest are dropped.
@@ -1813,7 +2074,7 @@ fn sphere_wall_forces(
             c.normal_hint
         };
         let mut hist = Vec3::zeros();
-        for (o, u) in old.slot[..old.n as usize].iter().zip(used.iter_mut()) {
+        for (o, u) in slots.slot[..old_n].iter().zip(used.iter_mut()) {
             if !*u && o.wall == c.wall && (o.tri == c.tri || o.normal.dot(&n) > 0.95) {
                 hist = o.hist;
                 *u = true;
@@ -1838,8 +2099,7 @@ fn sphere_wall_forces(
         let o = contact_force(&input, k, &mut hist, dt);
         ftot += o.force;
         ttot += o.torque_i;
-        let idx = new.n as usize;
-        new.slot[idx] = WallSlot {
+        new[new_n] = WallSlot {
             wall: c.wall,
             tri: c.tri,
             normal: n,
@@ -1847,12 +2107,14 @@ fn sphere_wall_forces(
             force: o.force,
             torque: o.torque_i,
         };
-        new.n += 1;
+        new_n += 1;
     }
-    *slots = new;
+    slots.slot[..new_n].copy_from_slice(&new[..new_n]);
+    slots.n = new_n as u8;
     *wf = ftot;
     *wt = ttot;
-    new.n as usize
+    *n_out = new_n as u8;
+    new_n
 }
 
 /// Keeps one contact per surface feature set of one mesh (LIGGGHTS-like):
