@@ -195,3 +195,25 @@ fn unknown_stage_reference_and_target_are_errors() {
         stderr(&out)
     );
 }
+
+#[test]
+fn a_missing_import_row_fails_that_node_naming_rig_and_point() {
+    // Calibration rows only: with --keep-going every stage still calibrates,
+    // and each verification/validation/sensitivity run fails on its own.
+    let ws = Workspace::new();
+    let import = ws.write_import("results.csv", false);
+    let c = ws.campaign();
+    let out = ws.demflow(&["run", c.to_str().unwrap(), "--keep-going", "--json", "--engine", &format!("import:{}", import.display())]);
+    assert_eq!(out.status.code(), Some(1));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let ran: Vec<&str> = v["ran"].as_array().unwrap().iter().map(|x| x.as_str().unwrap()).collect();
+    assert!(ran.contains(&"fit/cohesion") && ran.contains(&"params"), "{ran:?}");
+    let failed = v["failed"].as_array().unwrap();
+    let silo = failed.iter().find(|f| f["id"] == "sens/silo/mu_pp_s=0.1").unwrap_or_else(|| panic!("{failed:?}"));
+    let msg = silo["error"].as_str().unwrap();
+    // The node, the rig and the point, and the inputs it ran with.
+    assert!(msg.contains("silo") && msg.contains("mu_pp_s=0.1") && msg.contains("results.csv"), "{msg}");
+    assert!(msg.contains("param:mu_pp_r"), "failure should list the resolved inputs: {msg}");
+    assert!(v["skipped"].as_array().unwrap().iter().any(|s| s == "summary/sensitivity"));
+    assert!(stderr(&out).contains("error: node sens/silo/mu_pp_s=0.1 failed"), "{}", stderr(&out));
+}
