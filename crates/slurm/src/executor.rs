@@ -415,8 +415,7 @@ impl<E: Evaluator> SlurmEvaluator<E> {
     ) -> Waited {
         let s = &self.shared;
         let key = jd.path().to_string_lossy().into_owned();
-        let mut w = s.watches.lock().expect("not poisoned");
-        w.insert(
+        s.watches.lock().expect("not poisoned").insert(
             key.clone(),
             Watch {
                 dir: jd.clone(),
@@ -427,7 +426,9 @@ impl<E: Evaluator> SlurmEvaluator<E> {
                 earlier_run,
             },
         );
+        // Not while holding `watches`: the poller takes `poke_flag` first.
         poke(s);
+        let mut w = s.watches.lock().expect("not poisoned");
         let mut shown: Option<String> = None;
         loop {
             let watch = w.get(&key).expect("our watch stays until we remove it");
@@ -595,11 +596,27 @@ fn submit_batch(s: &Shared, batch: Vec<SubmitRequest>) {
 fn poller(s: &Shared) {
     let interval = Duration::from_secs_f64(s.cfg.poll_interval);
     let grace = Duration::from_secs_f64(s.cfg.marker_grace);
+    // Markers are cheap to check (one small file each): a finished job is
+    // noticed within a fraction of the query interval. Bounded below so
+    // that a shared filesystem is not hammered.
+    let marker_period = (interval / 5).clamp(Duration::from_millis(100), Duration::from_secs(1));
+    let has_open = || {
+        s.watches
+            .lock()
+            .expect("not poisoned")
+            .values()
+            .any(|v| v.done.is_none())
+    };
     loop {
         {
+            // Idle until something is waited on.
             let mut f = s.poke_flag.lock().expect("not poisoned");
-            if !*f {
-                f = s.poke.wait_timeout(f, interval).expect("not poisoned").0;
+            while !*f && !s.stop.load(Ordering::SeqCst) && !has_open() {
+                f = s
+                    .poke
+                    .wait_timeout(f, Duration::from_secs(1))
+                    .expect("not poisoned")
+                    .0;
             }
             *f = false;
         }
@@ -609,15 +626,10 @@ fn poller(s: &Shared) {
         }
         poll_once(s, grace);
         s.changed.notify_all();
-        // At most one scheduler query per interval, however often we are
-        // poked (each new watch pokes).
+        // At most one scheduler query per interval, however many jobs.
         let until = Instant::now() + interval;
         while Instant::now() < until && !s.stop.load(Ordering::SeqCst) {
-            // Markers are cheap to check: a finished job is noticed within
-            // a fraction of the interval even while the query waits.
-            std::thread::sleep(
-                Duration::from_millis(100).min(until.saturating_duration_since(Instant::now())),
-            );
+            std::thread::sleep(marker_period.min(until.saturating_duration_since(Instant::now())));
             if check_markers(s) {
                 s.changed.notify_all();
             }
