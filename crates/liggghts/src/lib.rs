@@ -1,0 +1,218 @@
+//! The `liggghts` engine: runs demflow's rigs in LIGGGHTS-PUBLIC 3.8
+//! (Debian package `liggghts`, binary `/usr/bin/liggghts`; MPI through
+//! `mpirun -np N`).
+//!
+//! **Architecture invariant:** one rig definition, one measurement
+//! implementation, two engines. The rig settings, presets, parameter
+//! handling, timestep and clump geometry come from `demflow-rigs` (the same
+//! resolution the embedded engine uses); the meshes are built with
+//! `demflow-dem`'s generators and written as STL in metres; the procedure of
+//! each rig is the embedded one written as a LIGGGHTS input script
+//! ([`script`]); the outputs (`dump custom` text dumps, `fix print` tables)
+//! are parsed ([`dump`]) into plain sphere / clump / time-series data and
+//! measured by the very `demflow-measure` functions the embedded rigs call.
+//!
+//! Same parameters, same physics: property matrices per atom-type pair
+//! (particle type 1, wall type 2), `pair_style gran model hertz tangential
+//! history (cohesion sjkr) rolling_friction cdt`, `fix wall/gran` on the
+//! meshes, `fix multisphere` clumps, the same Δt, skin and settling
+//! criterion (mean kinetic energy per clump, checked every 0.01 s).
+//!
+//! Fill states are LIGGGHTS restart files (`write_restart`) plus the fill's
+//! meshes and a `fill.json`, cached as fill nodes exactly like the embedded
+//! engine's snapshots; a run starts with `read_restart`.
+//!
+//! | rig | status |
+//! | --- | --- |
+//! | `inclined_plane`, `bulk_density`, `split_pipe`, `full_pipe`, `wall_shear` (+ `pipe_fill`, `ring_fill`) | implemented |
+//! | `double_cell`, `silo`, `chute` | not yet: [`EngineError::UnknownRig`] |
+
+pub mod dump;
+pub mod rigs;
+pub mod run;
+pub mod script;
+
+use std::path::{Path, PathBuf};
+
+use demflow_engine_api::{
+    Engine, EngineError, FillRequest, FillSpec, MaterialState, ProgressSink, SimOutput, SimRequest,
+};
+use demflow_rigs::EmbeddedEngine;
+
+pub use run::Launcher;
+
+/// The command that installs LIGGGHTS (named in every "not available" error).
+pub const INSTALL_COMMAND: &str = "apt-get install -y liggghts";
+
+/// The default binary.
+pub const DEFAULT_BINARY: &str = "/usr/bin/liggghts";
+
+/// Rigs this backend runs.
+pub const SUPPORTED_RIGS: [&str; 5] = ["inclined_plane", "bulk_density", "wall_shear", "full_pipe", "split_pipe"];
+
+/// The `liggghts` engine.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct LiggghtsEngine {
+    launcher: Launcher,
+}
+
+impl Default for LiggghtsEngine {
+    fn default() -> Self {
+        LiggghtsEngine::new()
+    }
+}
+
+impl LiggghtsEngine {
+    /// The engine on `$DEMFLOW_LIGGGHTS` or [`DEFAULT_BINARY`] (or `liggghts`
+    /// on the `PATH` when that does not exist), one process.
+    pub fn new() -> LiggghtsEngine {
+        let binary = std::env::var_os("DEMFLOW_LIGGGHTS").map(PathBuf::from).unwrap_or_else(|| {
+            let d = PathBuf::from(DEFAULT_BINARY);
+            if d.exists() { d } else { find_on_path("liggghts").unwrap_or(d) }
+        });
+        LiggghtsEngine { launcher: Launcher { binary, np: 1 } }
+    }
+
+    /// The engine with `np` MPI processes (1: no `mpirun`).
+    pub fn with_np(mut self, np: usize) -> LiggghtsEngine {
+        self.launcher.np = np.max(1);
+        self
+    }
+
+    /// The engine with another binary.
+    pub fn with_binary(mut self, binary: impl Into<PathBuf>) -> LiggghtsEngine {
+        self.launcher.binary = binary.into();
+        self
+    }
+
+    /// Parses the argument of `--engine liggghts[:ARG]`: none, or `np=N`.
+    pub fn from_arg(arg: Option<&str>) -> Result<LiggghtsEngine, EngineError> {
+        let e = LiggghtsEngine::new();
+        match arg {
+            None | Some("") => Ok(e),
+            Some(a) => {
+                let n = a.strip_prefix("np=").and_then(|n| n.parse::<usize>().ok()).filter(|&n| n >= 1);
+                match n {
+                    Some(n) => Ok(e.with_np(n)),
+                    None => Err(EngineError::Unavailable {
+                        engine: "liggghts".into(),
+                        reason: format!("unknown argument `{a}`; expected `liggghts` or `liggghts:np=N` with N ≥ 1"),
+                    }),
+                }
+            }
+        }
+    }
+
+    /// How this engine launches LIGGGHTS.
+    pub fn launcher(&self) -> &Launcher {
+        &self.launcher
+    }
+}
+
+fn find_on_path(name: &str) -> Option<PathBuf> {
+    std::env::split_paths(&std::env::var_os("PATH")?).map(|d| d.join(name)).find(|p| p.is_file())
+}
+
+fn check_rig(rig: &str) -> Result<(), EngineError> {
+    if SUPPORTED_RIGS.contains(&rig) {
+        Ok(())
+    } else {
+        Err(EngineError::UnknownRig { engine: "liggghts".into(), rig: rig.into(), known: SUPPORTED_RIGS.join(", ") })
+    }
+}
+
+impl Engine for LiggghtsEngine {
+    fn name(&self) -> &str {
+        "liggghts"
+    }
+
+    /// The crate version and the rig files' hash (the rig definitions are
+    /// shared with the embedded engine). The process count is not part of it:
+    /// LIGGGHTS's results with more processes differ only by floating-point
+    /// summation order, like the embedded engine's thread count.
+    fn version(&self) -> String {
+        format!("{}+rigs.{}", env!("CARGO_PKG_VERSION"), demflow_rigs::settings::rig_files_hash())
+    }
+
+    fn check_available(&self) -> Result<(), EngineError> {
+        let b = &self.launcher.binary;
+        if !b.is_file() {
+            return Err(EngineError::Unavailable {
+                engine: "liggghts".into(),
+                reason: format!("{} not found; install LIGGGHTS-PUBLIC 3.8 with `{INSTALL_COMMAND}` (or set DEMFLOW_LIGGGHTS to the binary)", b.display()),
+            });
+        }
+        if self.launcher.np > 1 && find_on_path("mpirun").is_none() {
+            return Err(EngineError::Unavailable {
+                engine: "liggghts".into(),
+                reason: format!("`mpirun` is not on the PATH (np={}); `{INSTALL_COMMAND}` pulls in its MPI", self.launcher.np),
+            });
+        }
+        Ok(())
+    }
+
+    fn validate_settings(&self, rig: &str, settings: &serde_json::Value) -> Result<(), EngineError> {
+        check_rig(rig)?;
+        EmbeddedEngine::new().validate_settings(rig, settings)
+    }
+
+    fn parameters_used(&self, rig: &str, state: MaterialState) -> Vec<String> {
+        EmbeddedEngine::new().parameters_used(rig, state)
+    }
+
+    /// The same fills (name, settings, parameters) as the embedded engine:
+    /// the fill's identity is the rig definition's; its content is this
+    /// engine's restart file (the cache keys include the engine).
+    fn fill_for(&self, rig: &str, settings: &serde_json::Value, state: MaterialState) -> Option<FillSpec> {
+        if !SUPPORTED_RIGS.contains(&rig) {
+            return None;
+        }
+        EmbeddedEngine::new().fill_for(rig, settings, state)
+    }
+
+    fn run_fill(&self, request: &FillRequest, out_dir: &Path, progress: &dyn ProgressSink) -> Result<(), EngineError> {
+        rigs::run_fill(&self.launcher, request, out_dir, progress)
+    }
+
+    fn run(
+        &self,
+        request: &SimRequest,
+        fill_dir: Option<&Path>,
+        out_dir: &Path,
+        progress: &dyn ProgressSink,
+    ) -> Result<SimOutput, EngineError> {
+        check_rig(&request.rig)?;
+        self.check_available()?;
+        let mut out = rigs::run(&self.launcher, request, fill_dir, out_dir, progress)?;
+        out.details["engine_version"] = serde_json::Value::String(self.version());
+        out.details["engine"] = serde_json::json!({"name": "liggghts", "binary": self.launcher.binary.display().to_string(), "np": self.launcher.np});
+        out.details["material_state"] = serde_json::to_value(request.material_state).expect("serialises");
+        Ok(out)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_missing_binary_names_the_install_command() {
+        let e = LiggghtsEngine::new().with_binary("/nonexistent/liggghts").check_available().unwrap_err().to_string();
+        assert!(e.contains(INSTALL_COMMAND), "{e}");
+    }
+
+    #[test]
+    fn engine_arguments() {
+        assert_eq!(LiggghtsEngine::from_arg(Some("np=2")).unwrap().launcher().np, 2);
+        assert_eq!(LiggghtsEngine::from_arg(None).unwrap().launcher().np, 1);
+        assert!(LiggghtsEngine::from_arg(Some("np=0")).is_err());
+        assert!(LiggghtsEngine::from_arg(Some("threads=2")).is_err());
+    }
+
+    #[test]
+    fn unsupported_rigs_are_refused_at_validation() {
+        let e = LiggghtsEngine::new().validate_settings("silo", &serde_json::Value::Null).unwrap_err();
+        assert!(matches!(e, EngineError::UnknownRig { .. }), "{e}");
+        LiggghtsEngine::new().validate_settings("split_pipe", &serde_json::json!({"preset": "quick"})).unwrap();
+    }
+}
