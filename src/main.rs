@@ -102,6 +102,18 @@ enum Command {
         #[command(flatten)]
         cache: CacheArgs,
     },
+    /// Write an HTML report of what the cache holds (runs nothing).
+    Report {
+        /// Campaign file.
+        campaign: PathBuf,
+        /// Output directory; the report is DIR/index.html.
+        #[arg(long, short = 'o', value_name = "DIR")]
+        output: PathBuf,
+        #[command(flatten)]
+        engine: EngineArgs,
+        #[command(flatten)]
+        cache: CacheArgs,
+    },
     /// Export the build graph.
     Graph {
         /// Campaign file.
@@ -225,6 +237,12 @@ fn main() -> ExitCode {
             engine,
             cache,
         } => commands::params(&campaign, json, engine.engine.as_deref(), &cache.cache),
+        Command::Report {
+            campaign,
+            output,
+            engine,
+            cache,
+        } => commands::report(&campaign, &output, engine.engine.as_deref(), &cache.cache),
         Command::Graph {
             campaign,
             format,
