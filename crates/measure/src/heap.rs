@@ -5,9 +5,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::error::{MeasureError, check_fractions, check_len, check_points, check_positive};
-use crate::surface::{
-    SurfaceConfig, connected_body, d43, fit_flank, height_map_2d, reject_outliers,
-};
+use crate::surface::{SurfaceConfig, connected_body, d43, fit_flank, height_map_2d, outlier_mask};
 use crate::warning::Warning;
 
 /// How the heap's axis is found.
@@ -17,7 +15,9 @@ pub enum HeapCentre {
     /// A known axis (x, y) \[m\], e.g. the lifted pipe's axis.
     Given([f64; 2]),
     /// The centroid of the surface points in the highest `fraction` of the
-    /// heap height (the summit region), robust to a lopsided base.
+    /// heap height (the summit region), robust to a lopsided base. Found
+    /// twice: from all surface points, then again without the
+    /// median-profile outliers found around the first estimate.
     TopBand(f64),
     /// The volume centroid of all heap spheres.
     Centroid,
@@ -169,6 +169,16 @@ pub struct HeapAngle {
 
 const WHAT: &str = "angle of repose";
 
+/// Surface points split into sectors after the outlier step.
+struct Sectored {
+    /// Kept (r, top) points per sector.
+    sectors: Vec<Vec<(f64, f64)>>,
+    /// Outliers dropped per sector.
+    dropped: Vec<usize>,
+    /// Per surface point: kept.
+    keep: Vec<bool>,
+}
+
 fn validate(cfg: &HeapConfig) -> Result<(), MeasureError> {
     let bad = |name: &'static str, value: f64, expected: &'static str| {
         Err(MeasureError::InvalidSetting {
@@ -302,11 +312,27 @@ pub fn repose_angle(
             cell * 1e3
         )));
     }
-    let top0 = points
-        .iter()
-        .map(|p| p.top)
-        .fold(f64::NEG_INFINITY, f64::max);
-    let centre = match cfg.centre {
+    let summit = |keep: &[bool], f: f64| -> [f64; 2] {
+        let top = points
+            .iter()
+            .zip(keep)
+            .filter(|(_, k)| **k)
+            .map(|(p, _)| p.top)
+            .fold(f64::NEG_INFINITY, f64::max);
+        let level = top - f * (top - base);
+        let band: Vec<_> = points
+            .iter()
+            .zip(keep)
+            .filter(|(p, k)| **k && p.top >= level)
+            .map(|(p, _)| p)
+            .collect();
+        let n = band.len() as f64;
+        [
+            band.iter().map(|p| p.x).sum::<f64>() / n,
+            band.iter().map(|p| p.y).sum::<f64>() / n,
+        ]
+    };
+    let mut centre = match cfg.centre {
         HeapCentre::Given(c) => c,
         HeapCentre::Centroid => {
             let (mut sx, mut sy, mut sw) = (0.0, 0.0, 0.0);
@@ -318,43 +344,71 @@ pub fn repose_angle(
             }
             [sx / sw, sy / sw]
         }
-        HeapCentre::TopBand(f) => {
-            let level = top0 - f * (top0 - base);
-            let band: Vec<_> = points.iter().filter(|p| p.top >= level).collect();
-            let n = band.len() as f64;
-            [
-                band.iter().map(|p| p.x).sum::<f64>() / n,
-                band.iter().map(|p| p.y).sum::<f64>() / n,
-            ]
-        }
+        HeapCentre::TopBand(f) => summit(&vec![true; points.len()], f),
     };
 
-    // Sector assignment and median-profile outliers.
+    // Sector assignment and median-profile outliers, for a given centre.
     let n_sec = cfg.sectors;
     let width = std::f64::consts::TAU / n_sec as f64;
-    let mut by_sector: Vec<Vec<(f64, f64)>> = vec![Vec::new(); n_sec];
-    for p in &points {
-        let (dx, dy) = (p.x - centre[0], p.y - centre[1]);
-        let theta = dy.atan2(dx).rem_euclid(std::f64::consts::TAU);
-        let k = ((theta / width) as usize).min(n_sec - 1);
-        by_sector[k].push((dx.hypot(dy), p.top));
-    }
     let profile_bin = cfg.surface.profile_bin_cells * cell;
     let floor = cfg.surface.outlier_floor * d;
-    let cleaned: Vec<(Vec<(f64, f64)>, usize)> = by_sector
+    let sectorise = |centre: [f64; 2]| -> Sectored {
+        let mut members: Vec<Vec<usize>> = vec![Vec::new(); n_sec];
+        let mut polar = Vec::with_capacity(points.len());
+        for (i, p) in points.iter().enumerate() {
+            let (dx, dy) = (p.x - centre[0], p.y - centre[1]);
+            let theta = dy.atan2(dx).rem_euclid(std::f64::consts::TAU);
+            members[((theta / width) as usize).min(n_sec - 1)].push(i);
+            polar.push((dx.hypot(dy), p.top));
+        }
+        let mut keep = vec![false; points.len()];
+        let mut sectors = Vec::with_capacity(n_sec);
+        let mut dropped = Vec::with_capacity(n_sec);
+        for m in &members {
+            let pts: Vec<(f64, f64)> = m.iter().map(|&i| polar[i]).collect();
+            let mask = outlier_mask(&pts, profile_bin, cfg.surface.outlier_sigmas, floor);
+            for (&i, &k) in m.iter().zip(&mask) {
+                keep[i] = k;
+            }
+            dropped.push(mask.iter().filter(|k| !**k).count());
+            sectors.push(
+                pts.into_iter()
+                    .zip(mask)
+                    .filter(|(_, k)| *k)
+                    .map(|(p, _)| p)
+                    .collect(),
+            );
+        }
+        Sectored {
+            sectors,
+            dropped,
+            keep,
+        }
+    };
+    let mut sec = sectorise(centre);
+    if let HeapCentre::TopBand(f) = cfg.centre {
+        // Second pass without the outliers: a column of spheres standing on
+        // the flank (connected, so not a stray) must not pull the summit.
+        centre = summit(&sec.keep, f);
+        sec = sectorise(centre);
+    }
+    let Sectored {
+        sectors: by_sector,
+        dropped,
+        keep,
+    } = sec;
+    let n_outliers = dropped.iter().sum();
+    let top = points
         .iter()
-        .map(|pts| reject_outliers(pts, profile_bin, cfg.surface.outlier_sigmas, floor))
-        .collect();
-    let n_outliers = cleaned.iter().map(|c| c.1).sum();
-    let top = cleaned
-        .iter()
-        .flat_map(|c| c.0.iter().map(|p| p.1))
+        .zip(&keep)
+        .filter(|(_, k)| **k)
+        .map(|(p, _)| p.top)
         .fold(f64::NEG_INFINITY, f64::max);
     let height = top - base;
 
     let mut warnings = Vec::new();
     let mut sectors = Vec::with_capacity(n_sec);
-    for (k, (pts, outl)) in cleaned.iter().enumerate() {
+    for (k, (pts, outl)) in by_sector.iter().zip(&dropped).enumerate() {
         let extent = pts.iter().map(|p| p.0).fold(0.0, f64::max);
         let mut s = SectorAngle {
             index: k,

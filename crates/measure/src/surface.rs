@@ -372,18 +372,15 @@ fn median(v: &mut [f64]) -> f64 {
     }
 }
 
-/// Step 4: drop points far from the median profile. `pts` are (u, z);
-/// returns the kept points (in u order) and the number dropped.
-pub(crate) fn reject_outliers(
-    pts: &[(f64, f64)],
-    bin: f64,
-    sigmas: f64,
-    floor: f64,
-) -> (Vec<(f64, f64)>, usize) {
-    let mut sorted = pts.to_vec();
-    sorted.sort_unstable_by(|a, b| a.0.total_cmp(&b.0));
+/// Step 4: which points lie close enough to the median profile. `pts` are
+/// (u, z) in any order; the flags are in the same order (true = keep).
+pub(crate) fn outlier_mask(pts: &[(f64, f64)], bin: f64, sigmas: f64, floor: f64) -> Vec<bool> {
+    let mut keep = vec![true; pts.len()];
+    let mut order: Vec<usize> = (0..pts.len()).collect();
+    order.sort_unstable_by(|&a, &b| pts[a].0.total_cmp(&pts[b].0));
+    let sorted: Vec<(f64, f64)> = order.iter().map(|&i| pts[i]).collect();
     if sorted.len() < 3 {
-        return (sorted, 0);
+        return keep;
     }
     let u0 = sorted[0].0;
     // Bin medians (u, z), in u order.
@@ -401,7 +398,7 @@ pub(crate) fn reject_outliers(
         start = end;
     }
     if profile.len() < 2 {
-        return (sorted, 0);
+        return keep;
     }
     // Linear between bin medians and linearly extrapolated beyond the end
     // ones: on a slope, holding the end value constant would make the
@@ -423,13 +420,28 @@ pub(crate) fn reject_outliers(
     let mut dev: Vec<f64> = res.iter().map(|r| (r - centre).abs()).collect();
     let mad = median(&mut dev);
     let limit = (sigmas * 1.4826 * mad).max(floor);
-    let kept: Vec<(f64, f64)> = sorted
+    for (k, r) in res.iter().enumerate() {
+        keep[order[k]] = (r - centre).abs() <= limit;
+    }
+    keep
+}
+
+/// Step 4 as a filter: the kept points (in u order) and the number dropped.
+pub(crate) fn reject_outliers(
+    pts: &[(f64, f64)],
+    bin: f64,
+    sigmas: f64,
+    floor: f64,
+) -> (Vec<(f64, f64)>, usize) {
+    let keep = outlier_mask(pts, bin, sigmas, floor);
+    let mut kept: Vec<(f64, f64)> = pts
         .iter()
-        .zip(&res)
-        .filter(|(_, r)| (*r - centre).abs() <= limit)
+        .zip(&keep)
+        .filter(|(_, k)| **k)
         .map(|(p, _)| *p)
         .collect();
-    let dropped = sorted.len() - kept.len();
+    kept.sort_unstable_by(|a, b| a.0.total_cmp(&b.0));
+    let dropped = pts.len() - kept.len();
     (kept, dropped)
 }
 

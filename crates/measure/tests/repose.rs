@@ -266,8 +266,7 @@ fn a_chimney_on_the_flank_is_an_outlier_not_a_slope_change() {
     // connected to the heap (so not a stray) but 8 mm above its surface.
     let angle: f64 = 35.0;
     let mut pos = cone(angle, 0.05, [0.0, 0.0], 7);
-    // The axis is given: the chimney reaches into the summit band and
-    // would otherwise move a detected centre (a different test).
+    // First with the axis given, so that only the outlier step is tested.
     let cfg = HeapConfig {
         centre: HeapCentre::Given([0.0, 0.0]),
         ..Default::default()
@@ -305,6 +304,15 @@ fn a_chimney_on_the_flank_is_an_outlier_not_a_slope_change() {
     );
     assert!((a0 - a1).abs() < 0.05, "{a0} vs {a1}");
     assert!((m.mean_deg - angle).abs() < MEAN_TOL);
+    // With the summit detected (the default), the chimney's top reaches
+    // into the summit band; the second pass without outliers keeps the
+    // centre where it was without the chimney.
+    let n = pos.len();
+    let detected = repose_angle(&pos, &vec![R; n], &HeapConfig::default()).unwrap();
+    let plain = repose_angle(&pos[..n - 5], &vec![R; n - 5], &HeapConfig::default()).unwrap();
+    let shift = (detected.centre[0] - plain.centre[0]).hypot(detected.centre[1] - plain.centre[1]);
+    assert!(shift < 0.2 * R, "centre moved by {shift}");
+    assert!((detected.mean_deg - plain.mean_deg).abs() < 0.05);
 }
 
 /// Two-sphere clumps (radius 1.5 mm and 0.5 mm, centres 2 mm apart, the
