@@ -1423,8 +1423,9 @@ pub(crate) fn side_view(view: &SideView) -> Result<String, String> {
     let h = plot_h as u32 + 2 * MARGIN + XL;
     let want = plot_h / plot_w;
     if data_aspect < want {
-        let extra = (want * (xr.end - xr.start) - (zr.end - zr.start)) / 2.0;
-        zr = (zr.start - extra)..(zr.end + extra);
+        // Extra height goes on top: the ground stays at the bottom.
+        let extra = want * (xr.end - xr.start) - (zr.end - zr.start);
+        zr = zr.start..(zr.end + extra);
     } else {
         let extra = ((zr.end - zr.start) / want - (xr.end - xr.start)) / 2.0;
         xr = (xr.start - extra)..(xr.end + extra);
