@@ -505,6 +505,21 @@ fn a_killed_driver_restarts_without_resubmitting_anything() {
         queued > 0,
         "every job finished before the driver was restarted; the test proves nothing"
     );
+    // `status` sees them from the records plus one query.
+    let ids: Vec<(String, Option<demflow_core::Key>)> = keys
+        .iter()
+        .enumerate()
+        .map(|(i, k)| (format!("s{i}"), Some(k.clone())))
+        .collect();
+    let st = demflow_slurm::status(&cache, &ids, &cli).unwrap();
+    let words: Vec<&str> = st.iter().map(|r| r.state.word()).collect();
+    assert!(
+        words
+            .iter()
+            .all(|w| ["finished", "running", "queued"].contains(w)),
+        "{st:?}"
+    );
+    assert!(words.iter().any(|w| *w != "finished"), "{st:?}");
 
     let report = run_graph(&g, &slurm_eval(cluster.conf(), 0), &cache, false);
     assert!(report.success(), "{:?}", report.failed);
@@ -524,4 +539,38 @@ fn a_killed_driver_restarts_without_resubmitting_anything() {
         .collect();
     assert_eq!(lines.len(), 6, "{lines:?}");
     assert_eq!(tasks.len(), 6, "a task ran twice: {lines:?}");
+}
+
+#[test]
+fn a_record_whose_sbatch_never_got_through_is_submitted_again() {
+    let Some((_g, cluster)) = cluster() else {
+        return;
+    };
+    let tmp = tempfile::tempdir().unwrap();
+    let cache = Cache::open(tmp.path()).unwrap();
+    let g = Graph::new(vec![leaf("a", 7.0, &[])]).unwrap();
+    let key = demflow_core::node_key("sq", &g.node("a").unwrap().inputs, &BTreeMap::new()).unwrap();
+    let jd = JobDir::new(&cache.jobs_dir(), &key);
+    // What a driver killed during `sbatch` leaves: a record without job id
+    // whose job name the scheduler never saw.
+    jd.write_submitted(&demflow_slurm::SubmissionRecord {
+        format: demflow_slurm::records::RECORD_FORMAT,
+        job_id: None,
+        array_index: 0,
+        job_name: "demflow-never-0".into(),
+        run_id: "never".into(),
+        submitted_unix: 0,
+        log: tmp.path().join("none.log"),
+        attempt: 0,
+    })
+    .unwrap();
+    let report = run_graph(&g, &slurm_eval(cluster.conf(), 0), &cache, false);
+    assert!(report.success(), "{:?}", report.failed);
+    assert_eq!(report.outputs["a"].value["y"], json!(49.0));
+    let rec = jd.submitted().unwrap().unwrap();
+    assert!(
+        rec.job_id.is_some() && rec.job_name != "demflow-never-0",
+        "{rec:?}"
+    );
+    assert_eq!(cluster.jobcomp().len(), 1);
 }
