@@ -11,7 +11,7 @@ use demflow::engines::make_engine;
 use demflow::eval::{DemflowEvaluator, describe_source};
 use demflow::expand::{Expanded, expand, select_targets};
 use demflow_core::{Cache, Graph, Plan, PlannedNode, Reason, RunEvent, RunOptions};
-use demflow_engine_api::{Engine, MaterialState, NoProgress, SimRequest};
+use demflow_engine_api::{Engine, MaterialState, Progress, ProgressSink, SimRequest};
 use indicatif::{ProgressBar, ProgressStyle};
 use miette::{IntoDiagnostic, Result, miette};
 use serde_json::{Value, json};
@@ -657,7 +657,12 @@ pub fn params(
 
 /// `demflow report`: plan everything (cheap nodes evaluate in memory, no
 /// simulation runs), map the outputs into the report and write DIR/index.html.
-pub fn report(path: &Path, out_dir: &Path, engine: Option<&str>, cache_dir: &Path) -> Result<ExitCode> {
+pub fn report(
+    path: &Path,
+    out_dir: &Path,
+    engine: Option<&str>,
+    cache_dir: &Path,
+) -> Result<ExitCode> {
     let l = load(path, engine)?;
     let cache = open_cache(cache_dir)?;
     let plan = do_plan(&l, &cache, &[])?;
@@ -780,6 +785,7 @@ pub fn rig(
         design_point,
     };
     let dir = tempfile::tempdir().into_diagnostic()?;
+    let spinner = Spinner(ProgressBar::new_spinner());
     let fill_dir = match engine.fill_for(name, &settings, state) {
         Some(fill) => {
             let req = demflow_engine_api::FillRequest {
@@ -792,7 +798,7 @@ pub fn rig(
             let fd = dir.path().join("fill");
             std::fs::create_dir_all(&fd).into_diagnostic()?;
             engine
-                .run_fill(&req, &fd, &NoProgress)
+                .run_fill(&req, &fd, &spinner)
                 .map_err(|e| miette!("{e}"))?;
             Some(fd)
         }
@@ -802,8 +808,9 @@ pub fn rig(
     std::fs::create_dir_all(&out_dir).into_diagnostic()?;
     let started = Instant::now();
     let out = engine
-        .run(&request, fill_dir.as_deref(), &out_dir, &NoProgress)
+        .run(&request, fill_dir.as_deref(), &out_dir, &spinner)
         .map_err(|e| miette!("{e}"))?;
+    drop(spinner);
     if as_json {
         let v = json!({ "rig": name, "engine": engine.name(), "params": request.params, "responses": out.responses, "details": out.details, "wall_seconds": started.elapsed().as_secs_f64() });
         println!("{}", serde_json::to_string_pretty(&v).into_diagnostic()?);
@@ -903,4 +910,24 @@ pub fn bench_pour(
         );
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// Progress of an ad-hoc rig run: a spinner with the phase and simulated
+/// time (hidden when stderr is not a terminal).
+struct Spinner(ProgressBar);
+
+impl ProgressSink for Spinner {
+    fn report(&self, p: Progress) {
+        self.0.set_message(format!(
+            "{} t = {:.3} / {:.3} s",
+            p.phase, p.simulated, p.target
+        ));
+        self.0.tick();
+    }
+}
+
+impl Drop for Spinner {
+    fn drop(&mut self) {
+        self.0.finish_and_clear();
+    }
 }

@@ -534,7 +534,11 @@ impl<'a> Expander<'a> {
         // A fill that does not depend on the design point is one node per
         // group; otherwise one per point.
         let depends_on_point = params.iter().any(|(p, _)| overrides.contains_key(p));
-        let moist = if material == MaterialState::Moist { "-moist" } else { "" };
+        let moist = if material == MaterialState::Moist {
+            "-moist"
+        } else {
+            ""
+        };
         let mut id = format!("fill/{group}/{}{moist}", fill.name);
         if depends_on_point && let Some(pl) = &point_label {
             id.push('/');
@@ -1174,7 +1178,11 @@ mod tests {
             .unwrap();
         assert!(p3.deps.contains(&fill.id));
         // Fills of the cohesion stage (moist, after density) are separate nodes.
-        assert!(x.nodes.iter().any(|n| n.id == "fill/cohesion/pipe_fill-moist"));
+        assert!(
+            x.nodes
+                .iter()
+                .any(|n| n.id == "fill/cohesion/pipe_fill-moist")
+        );
     }
 
     #[test]
