@@ -51,6 +51,8 @@
 //! assert!(html.contains("design point not simulated yet"));
 //! ```
 
+#![warn(missing_docs)]
+
 mod contour;
 mod data;
 mod html;

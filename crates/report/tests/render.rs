@@ -412,3 +412,38 @@ fn write_html_creates_the_directory_and_index_file() {
     assert!(matches!(err, WriteError::CreateDir { .. }));
     assert!(err.to_string().contains("sub"), "{err}");
 }
+
+#[test]
+fn partly_computed_pair_verification_and_sensitivity_show_their_gaps() {
+    let mut data = common::full_report();
+    let pair = data.pair.as_mut().unwrap();
+    pair.solution = None;
+    pair.region95 = None;
+    let split = &mut pair.surfaces[1];
+    split.coeffs = None;
+    split.r2 = None;
+    for p in split.points.iter_mut().skip(4) {
+        p.y = None;
+    }
+    data.verification[3].simulated = None;
+    data.sensitivity[0].entries[2].deviation_pct = None;
+    let html = render_html(&data);
+
+    // The unfitted surface: a note, its done and pending points, and no
+    // target contour of its own (the other surface's is still drawn).
+    let note = element(&html, "div", "missing-fig-pair-stage2-surface-2-fit").unwrap();
+    assert!(note.contains("not computed yet"));
+    let text = svg_text(figure(&html, "fig-pair-stage2-surface-2"));
+    assert!(text.contains("CCD point not simulated yet"));
+    assert!(text.contains("lab-target contour: full-pipe angle of repose"));
+    assert!(!text.contains("lab-target contour: split-pipe angle of repose"));
+    assert!(!text.contains("calibrated point"));
+    assert!(html.contains("<b>no solution yet</b>"));
+
+    let table = element(&html, "table", "verification-table").unwrap();
+    assert_eq!(table.matches("not computed").count(), 1);
+    let fig = figure(&html, "fig-verification");
+    assert!(svg_text(fig).contains("not computed"));
+    let fig = figure(&html, "fig-sensitivity-bulk_density");
+    assert!(svg_text(fig).contains("deviation: not computed"));
+}
