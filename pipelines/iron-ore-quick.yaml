@@ -1,8 +1,14 @@
-# The iron-ore campaign at quick settings: same stages, designs, lab data
-# and checks as iron-ore.yaml, with every rig on its `quick` preset
-# (scaled geometry and particles, shorter procedures) so that the whole
-# campaign runs end to end in minutes on 2 cores. A first version; the rig
-# settings are tuned with the rigs. Schema: docs/campaign.md.
+# The iron-ore campaign at quick settings: the stages, lab data and checks
+# of iron-ore.yaml with every rig on its `quick` preset (rigs/<rig>.yaml:
+# scaled geometry and particles, faster procedures, looser stop criteria),
+# so that the whole campaign (five stages, verification of each, silo and
+# chute validation) runs end to end in minutes on 2 cores. The quick rigs
+# are coarse (heaps a few particles tall, a 2-layer shear sample would be
+# worse, so the shear ring keeps full-size particles): their responses are
+# offset from the full rigs', so some designs below are shifted or widened
+# so that the lab targets lie inside the simulated response ranges, and the
+# one-at-a-time sensitivity study is left to iron-ore.yaml.
+# Schema: docs/campaign.md. Paths are relative to this file.
 campaign: iron-ore-quick
 engine: embedded
 seed: 10007
@@ -50,7 +56,7 @@ parameters:
   ed_a:        {stage: adhesion, provisional: 0}
   ed_c:        {stage: cohesion, provisional: 0}
 
-# Rig settings, passed to the engine as they are (full fidelity).
+# Rig settings, passed to the engine as they are (quick presets).
 rigs:
   bulk_density:   {preset: quick}
   wall_shear:     {preset: quick}
@@ -66,7 +72,8 @@ stages:
   - name: wall_friction
     calibrates: [mu_pw_s]
     material: dry
-    design: {levels: [0.2, 0.4, 0.6, 0.9]}
+    # The quick ring's φ_w lies ~6° below atan(μ) (19.4° at 0.47): shifted up.
+    design: {levels: [0.3, 0.6, 0.9, 1.2]}
     responses:
       - {rig: wall_shear, response: wall_friction_angle, target: {lab: wall_shear.wall_friction_angle}}
     fit: {order: 2}
@@ -87,7 +94,9 @@ stages:
   - name: density
     calibrates: [rho_p]
     material: dry
-    design: {levels: [2000, 3000, 4000, 5000]}
+    # The quick cup is about one ×2 clump deep: packing ~0.32, so the
+    # 1833 kg/m³ target needs denser particles than the full cup.
+    design: {levels: [3000, 4500, 6000, 7500]}
     responses:
       - {rig: bulk_density, response: bulk_density, target: {lab: bulk_small.bulk_density}}
     fit: {order: 1}
@@ -95,7 +104,7 @@ stages:
   - name: adhesion
     calibrates: [ed_a]
     material: moist
-    design: {levels: [0, 5000, 10000, 15000, 20000, 25000, 30000]}
+    design: {levels: [0, 20000, 40000, 60000]}
     responses:
       - {rig: inclined_plane, response: sliding_angle, target: {lab: incline_moist.sliding_angle}}
     fit: {order: 1}
@@ -103,7 +112,7 @@ stages:
   - name: cohesion
     calibrates: [ed_c]
     material: moist
-    design: {levels: [75000, 100000, 125000, 150000, 175000, 200000, 225000]}
+    design: {levels: [75000, 150000, 225000]}
     responses:
       - {rig: split_pipe, response: repose_angle, target: {lab: split_moist.repose_angle}}
     fit: {order: 1}
@@ -111,40 +120,13 @@ stages:
 # Each calibration rig rerun at the calibrated values.
 verification:
   - {name: bulk_small, rig: bulk_density, response: bulk_density, target: {lab: bulk_small.bulk_density}}
-  - {name: bulk_large, rig: bulk_density, response: bulk_density, settings: {container: large}, target: {lab: bulk_large.bulk_density}}
+  - {name: bulk_large, rig: bulk_density, response: bulk_density, settings: {container: large, scale: 0.5}, target: {lab: bulk_large.bulk_density}}
   - {name: wall_friction, rig: wall_shear, response: wall_friction_angle, target: {lab: wall_shear.wall_friction_angle}}
   - {name: full_pipe, rig: full_pipe, response: repose_angle, target: {lab: full_pipe.repose_angle}}
   - {name: split_pipe, rig: split_pipe, response: repose_angle, target: {lab: split_dry.repose_angle}}
   - {name: double_cell_drained, rig: double_cell, response: drained_angle, target: {lab: dc_drained.repose_angle}}
   - {name: double_cell_poured, rig: double_cell, response: poured_angle, target: {lab: dc_poured.repose_angle}}
   - {name: split_pipe_moist, rig: split_pipe, response: repose_angle, material: moist, target: {lab: split_moist.repose_angle}}
-
-# One parameter at a time; % deviation from the run at calibrated values.
-sensitivity:
-  - name: bulk_density
-    rig: bulk_density
-    response: bulk_density
-    vary: {mu_pp_s: [0.1, 1.0], mu_pp_r: [0.1, 1.0], mu_pw_s: [0.1, 1.0], mu_pw_r: [0.1, 1.0], e_pp: [0.1, 1.0], e_pw: [0.1, 1.0]}
-  - name: wall_friction
-    rig: wall_shear
-    response: wall_friction_angle
-    vary: {mu_pw_r: [0.2, 0.4, 0.6, 0.9]}
-  - name: full_pipe
-    rig: full_pipe
-    response: repose_angle
-    vary: {e_pp: [0.1, 1.0], mu_pw_s: [0.1], rho_p: [2000, 5000]}
-  - name: split_pipe
-    rig: split_pipe
-    response: repose_angle
-    vary: {e_pp: [0.1, 1.0], mu_pw_s: [0.1], rho_p: [2000, 5000]}
-  - name: silo
-    rig: silo
-    response: mass_flow_rate
-    vary: {mu_pp_s: [0.1], mu_pp_r: [0.1], mu_pw_s: [0.1], e_pp: [0.1], e_pw: [0.1]}
-  - name: chute
-    rig: chute
-    response: remaining_mass
-    vary: {mu_pp_s: [0.1], mu_pp_r: [0.1], mu_pw_s: [0.1], mu_pw_r: [0.05], e_pp: [0.1], e_pw: [0.1]}
 
 # Geometries never used for calibration.
 validation:

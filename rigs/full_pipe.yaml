@@ -38,6 +38,9 @@ presets:
     # same speeds, ×100 accepted for a quick run.
     fill_settle_ke_per_clump: 2.0e-10
     pipe_segments: 48
-    lift_speed: 0.08
-    settle_time: 0.5
+    # 5× the dissertation's 5 mm/s: at 80 mm/s the quick heap came out 8°
+    # flatter (29.8° against 37.5° at 20 mm/s, μ_pp = 0.6/0.6), the lift
+    # speed is a fidelity knob.
+    lift_speed: 0.025
+    settle_time: 0.3
     settle_ke_per_clump: 2.0e-10

@@ -4,7 +4,9 @@
 
 use std::collections::BTreeMap;
 
-use demflow_engine_api::{Engine, FillRequest, MaterialState, ParticleModel, Progress, ProgressSink, SimRequest};
+use demflow_engine_api::{
+    Engine, FillRequest, MaterialState, ParticleModel, Progress, ProgressSink, SimRequest,
+};
 use demflow_rigs::EmbeddedEngine;
 
 struct Print;
@@ -19,9 +21,19 @@ fn main() {
     let rig = args.first().expect("rig name").clone();
     let mut settings = serde_json::Map::new();
     let mut params: BTreeMap<String, f64> = [
-        ("E_particle", 1.0e7), ("E_wall", 1.0e7), ("nu_particle", 0.24), ("nu_wall", 0.37), ("e_pp", 0.61),
-        ("e_pw", 0.56), ("mu_pw_s", 0.47), ("mu_pw_r", 0.10), ("mu_pp_s", 0.5), ("mu_pp_r", 0.5),
-        ("rho_p", 3609.0), ("ed_a", 0.0), ("ed_c", 0.0),
+        ("E_particle", 1.0e7),
+        ("E_wall", 1.0e7),
+        ("nu_particle", 0.24),
+        ("nu_wall", 0.37),
+        ("e_pp", 0.61),
+        ("e_pw", 0.56),
+        ("mu_pw_s", 0.47),
+        ("mu_pw_r", 0.10),
+        ("mu_pp_s", 0.5),
+        ("mu_pp_r", 0.5),
+        ("rho_p", 3609.0),
+        ("ed_a", 0.0),
+        ("ed_c", 0.0),
     ]
     .into_iter()
     .map(|(k, v)| (k.to_string(), v))
@@ -58,15 +70,31 @@ fn main() {
     let fill_dir = engine.fill_for(&rig, &settings, state).map(|fill| {
         let fd = dir.path().join("fill");
         std::fs::create_dir_all(&fd).unwrap();
-        let req = FillRequest { fill, params: params.clone(), material_state: state, particle: particle.clone(), seed };
+        let req = FillRequest {
+            fill,
+            params: params.clone(),
+            material_state: state,
+            particle: particle.clone(),
+            seed,
+        };
         engine.run_fill(&req, &fd, &Print).expect("fill");
         eprintln!("\nfill: {:.1} s wall", t.elapsed().as_secs_f64());
         fd
     });
-    let req = SimRequest { rig: rig.clone(), settings, params, material_state: state, particle, seed, design_point: BTreeMap::new() };
+    let req = SimRequest {
+        rig: rig.clone(),
+        settings,
+        params,
+        material_state: state,
+        particle,
+        seed,
+        design_point: BTreeMap::new(),
+    };
     let out_dir = dir.path().join("out");
     let t = std::time::Instant::now();
-    let out = engine.run(&req, fill_dir.as_deref(), &out_dir, &Print).expect("run");
+    let out = engine
+        .run(&req, fill_dir.as_deref(), &out_dir, &Print)
+        .expect("run");
     eprintln!("\nrun: {:.1} s wall", t.elapsed().as_secs_f64());
     let keep = std::env::var("KEEP").ok();
     if let Some(k) = keep {
@@ -74,5 +102,11 @@ fn main() {
         std::fs::rename(dir.path(), &k).unwrap();
         eprintln!("files in {k}");
     }
-    println!("{}", serde_json::to_string_pretty(&serde_json::json!({"responses": out.responses, "details": out.details})).unwrap());
+    println!(
+        "{}",
+        serde_json::to_string_pretty(
+            &serde_json::json!({"responses": out.responses, "details": out.details})
+        )
+        .unwrap()
+    );
 }

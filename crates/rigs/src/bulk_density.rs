@@ -26,13 +26,31 @@ pub fn run(ctx: &RunCtx) -> Result<SimOutput, EngineError> {
     let ps = s.f64("particle_scale");
     let container = s.str("container");
     let (d, depth, overfill) = match container {
-        "large" => (s.f64("large_diameter_mm"), s.f64("large_depth_mm"), s.f64("large_overfill")),
-        _ => (s.f64("small_diameter_mm"), s.f64("small_depth_mm"), s.f64("small_overfill")),
+        "large" => (
+            s.f64("large_diameter_mm"),
+            s.f64("large_depth_mm"),
+            s.f64("large_overfill"),
+        ),
+        _ => (
+            s.f64("small_diameter_mm"),
+            s.f64("small_depth_mm"),
+            s.f64("small_overfill"),
+        ),
     };
     let (radius, depth) = (0.5 * d * 1e-3 * scale, depth * 1e-3 * scale);
     let segments = s.f64("cup_segments") as usize;
-    let cup = demflow_dem::mesh::cylinder(Vec3::new(0.0, 0.0, -depth), radius, depth, segments, 1, true);
-    scene.world.add_wall(Wall::mesh("cup", cup, scene.wall)).map_err(&e)?;
+    let cup = demflow_dem::mesh::cylinder(
+        Vec3::new(0.0, 0.0, -depth),
+        radius,
+        depth,
+        segments,
+        1,
+        true,
+    );
+    scene
+        .world
+        .add_wall(Wall::mesh("cup", cup, scene.wall))
+        .map_err(&e)?;
 
     // Pour: as many clumps as fill the cup `overfill` times at a packing
     // fraction of 0.6, at a rate that keeps B.1's pour time.
@@ -45,7 +63,8 @@ pub fn run(ctx: &RunCtx) -> Result<SimOutput, EngineError> {
         center: Vec3::zeros(),
         radius: (s.f64("pour_radius_mm") * 1e-3 * scale).max(1.2 * scene.clump_length),
         z_min: s.f64("pour_zmin_mm") * 1e-3 * scale,
-        z_max: (s.f64("pour_zmax_mm") * 1e-3 * scale).max(s.f64("pour_zmin_mm") * 1e-3 * scale + 3.0 * scene.clump_length),
+        z_max: (s.f64("pour_zmax_mm") * 1e-3 * scale)
+            .max(s.f64("pour_zmin_mm") * 1e-3 * scale + 3.0 * scene.clump_length),
     };
     let dt = scene.dt;
     let insert_every = ((0.01 / dt).round() as u64).max(1);
@@ -66,16 +85,34 @@ pub fn run(ctx: &RunCtx) -> Result<SimOutput, EngineError> {
     let margin = 2.0 * scene.clump_length;
     let sweep = 2.0 * (radius + margin);
     let blade_speed = s.f64("blade_speed");
-    let settle = Settle { ke_per_clump: s.f64("settle_ke_per_clump"), min_duration: 0.02 };
-    let target = pour_time + s.f64("settle_time") + sweep / blade_speed + s.f64("final_settle_time");
+    let settle = Settle {
+        ke_per_clump: s.f64("settle_ke_per_clump"),
+        min_duration: 0.02,
+    };
+    let target =
+        pour_time + s.f64("settle_time") + sweep / blade_speed + s.f64("final_settle_time");
     let mut runner = Runner::new(rig, ctx.progress, target);
     runner.kill_below = Some(-depth - 2.0 * scene.clump_length);
-    runner.phase(&mut scene.world, "pour", pour_time + 0.02, None, 0, |_| ControlFlow::Continue(()))?;
-    runner.phase(&mut scene.world, "settle", s.f64("settle_time"), Some(settle), 0, |_| ControlFlow::Continue(()))?;
+    runner.phase(&mut scene.world, "pour", pour_time + 0.02, None, 0, |_| {
+        ControlFlow::Continue(())
+    })?;
+    runner.phase(
+        &mut scene.world,
+        "settle",
+        s.f64("settle_time"),
+        Some(settle),
+        0,
+        |_| ControlFlow::Continue(()),
+    )?;
 
     // The blade: a vertical plate across the cup (y), from the rim up past
     // the heap, starting beside the cup at −x and sweeping to +x.
-    let top = scene.world.spheres().map(|p| p.position.z + p.radius).fold(0.0, f64::max) + scene.clump_length;
+    let top = scene
+        .world
+        .spheres()
+        .map(|p| p.position.z + p.radius)
+        .fold(0.0, f64::max)
+        + scene.clump_length;
     let blade = demflow_dem::mesh::rectangle(
         Vec3::new(-radius - margin, -radius - margin, 0.0),
         Vec3::new(0.0, 2.0 * (radius + margin), 0.0),
@@ -85,24 +122,51 @@ pub fn run(ctx: &RunCtx) -> Result<SimOutput, EngineError> {
     );
     let blade_id = scene
         .world
-        .add_wall(Wall::mesh("blade", blade, scene.wall).with_motion(WallMotion::Linear { velocity: Vec3::new(blade_speed, 0.0, 0.0) }))
+        .add_wall(
+            Wall::mesh("blade", blade, scene.wall).with_motion(WallMotion::Linear {
+                velocity: Vec3::new(blade_speed, 0.0, 0.0),
+            }),
+        )
         .map_err(&e)?;
-    runner.phase(&mut scene.world, "scrape", sweep / blade_speed, None, 0, |_| ControlFlow::Continue(()))?;
+    runner.phase(
+        &mut scene.world,
+        "scrape",
+        sweep / blade_speed,
+        None,
+        0,
+        |_| ControlFlow::Continue(()),
+    )?;
     scene.world.remove_wall(blade_id).map_err(&e)?;
     // What the blade pushed over the rim falls past the cup.
-    runner.phase(&mut scene.world, "final_settle", s.f64("final_settle_time"), Some(settle), 0, |_| ControlFlow::Continue(()))?;
+    runner.phase(
+        &mut scene.world,
+        "final_settle",
+        s.f64("final_settle_time"),
+        Some(settle),
+        0,
+        |_| ControlFlow::Continue(()),
+    )?;
     scene.remove_below(-depth - 2.0 * scene.clump_length);
 
     let (coms, masses) = scene.body_arrays();
-    let cyl = Cylinder { centre: [0.0, 0.0], radius, z_min: -depth, z_max: 0.0 };
-    let bd = bulk_density(&coms, &masses, &cyl).map_err(|m| failed(rig, format!("bulk density: {m}")))?;
+    let cyl = Cylinder {
+        centre: [0.0, 0.0],
+        radius,
+        z_min: -depth,
+        z_max: 0.0,
+    };
+    let bd = bulk_density(&coms, &masses, &cyl)
+        .map_err(|m| failed(rig, format!("bulk density: {m}")))?;
     let files = write_final(rig, &scene, ctx.out_dir, &[])?;
     let mut details = base_details(&scene, &runner, s);
     details["bulk_density"] = serde_json::to_value(&bd).expect("serialises");
-    details["container"] = json!({"name": container, "radius": radius, "depth": depth, "volume": volume});
+    details["container"] =
+        json!({"name": container, "radius": radius, "depth": depth, "volume": volume});
     details["poured"] = json!({"count": count, "rate": rate, "pour_time": pour_time});
     Ok(SimOutput {
-        responses: [("bulk_density".to_string(), bd.value)].into_iter().collect(),
+        responses: [("bulk_density".to_string(), bd.value)]
+            .into_iter()
+            .collect(),
         series: Default::default(),
         files,
         details,

@@ -8,8 +8,8 @@ use std::ops::ControlFlow;
 use std::path::Path;
 
 use demflow_dem::{
-    Region, ClumpTemplate, DemError, Interaction, Material, MaterialId, SimConfig, StopCondition, StopReason, TemplateId,
-    Vec3, World,
+    ClumpTemplate, DemError, Interaction, Material, MaterialId, Region, SimConfig, StopCondition,
+    StopReason, TemplateId, Vec3, World,
 };
 use demflow_engine_api::{EngineError, MaterialState, ParamSet, Progress, ProgressSink};
 use serde_json::{Value, json};
@@ -52,11 +52,19 @@ impl Params {
     /// placeholders that the rig does not read (so a missing unused
     /// parameter is no error, a missing used one is). Dry material zeroes
     /// the energy densities whatever the set says.
-    pub fn from_set(set: &ParamSet, used: &[String], state: MaterialState) -> Result<Params, EngineError> {
+    pub fn from_set(
+        set: &ParamSet,
+        used: &[String],
+        state: MaterialState,
+    ) -> Result<Params, EngineError> {
         let get = |name: &str, placeholder: f64| -> Result<f64, EngineError> {
             match set.get(name) {
                 Some(v) if v.is_finite() => Ok(*v),
-                Some(v) => Err(EngineError::InvalidParameter { name: name.into(), value: *v, message: "must be finite".into() }),
+                Some(v) => Err(EngineError::InvalidParameter {
+                    name: name.into(),
+                    value: *v,
+                    message: "must be finite".into(),
+                }),
                 None if used.iter().any(|u| u == name) => Err(EngineError::InvalidParameter {
                     name: name.into(),
                     value: f64::NAN,
@@ -118,16 +126,28 @@ impl Params {
 
     fn check(&self) -> Result<(), EngineError> {
         let bad = |name: &str, value: f64, message: &str| {
-            Err(EngineError::InvalidParameter { name: name.into(), value, message: message.into() })
+            Err(EngineError::InvalidParameter {
+                name: name.into(),
+                value,
+                message: message.into(),
+            })
         };
         for (n, e) in [("e_pp", self.e_pp), ("e_pw", self.e_pw)] {
             if !(e > 0.05 && e <= 1.0) {
-                return bad(n, e, "a coefficient of restitution must lie in (0.05, 1] (LIGGGHTS's range)");
+                return bad(
+                    n,
+                    e,
+                    "a coefficient of restitution must lie in (0.05, 1] (LIGGGHTS's range)",
+                );
             }
         }
         for (n, v) in [("E_particle", self.e_particle), ("E_wall", self.e_wall)] {
             if !(5e6..=1e9).contains(&v) {
-                return bad(n, v, "Young's modulus must lie in [5e6, 1e9] Pa (LIGGGHTS's range)");
+                return bad(
+                    n,
+                    v,
+                    "Young's modulus must lie in [5e6, 1e9] Pa (LIGGGHTS's range)",
+                );
             }
         }
         for (n, v) in [("nu_particle", self.nu_particle), ("nu_wall", self.nu_wall)] {
@@ -135,13 +155,22 @@ impl Params {
                 return bad(n, v, "Poisson's ratio must lie in (-1, 0.5)");
             }
         }
-        for (n, v) in [("mu_pw_s", self.mu_pw_s), ("mu_pw_r", self.mu_pw_r), ("mu_pp_s", self.mu_pp_s), ("mu_pp_r", self.mu_pp_r)] {
+        for (n, v) in [
+            ("mu_pw_s", self.mu_pw_s),
+            ("mu_pw_r", self.mu_pw_r),
+            ("mu_pp_s", self.mu_pp_s),
+            ("mu_pp_r", self.mu_pp_r),
+        ] {
             if !(v >= 0.0) {
                 return bad(n, v, "a friction coefficient must be ≥ 0");
             }
         }
         if !(self.rho_p > 0.0) {
-            return bad("rho_p", self.rho_p, "the particle density must be > 0 kg/m³");
+            return bad(
+                "rho_p",
+                self.rho_p,
+                "the particle density must be > 0 kg/m³",
+            );
         }
         for (n, v) in [("ed_a", self.ed_a), ("ed_c", self.ed_c)] {
             if !(v >= 0.0) {
@@ -153,12 +182,22 @@ impl Params {
 
     /// Particle–particle interaction.
     pub fn pp(&self) -> Interaction {
-        Interaction { restitution: self.e_pp, friction: self.mu_pp_s, rolling_friction: self.mu_pp_r, cohesion_energy_density: self.ed_c }
+        Interaction {
+            restitution: self.e_pp,
+            friction: self.mu_pp_s,
+            rolling_friction: self.mu_pp_r,
+            cohesion_energy_density: self.ed_c,
+        }
     }
 
     /// Particle–wall interaction.
     pub fn pw(&self) -> Interaction {
-        Interaction { restitution: self.e_pw, friction: self.mu_pw_s, rolling_friction: self.mu_pw_r, cohesion_energy_density: self.ed_a }
+        Interaction {
+            restitution: self.e_pw,
+            friction: self.mu_pw_s,
+            rolling_friction: self.mu_pw_r,
+            cohesion_energy_density: self.ed_a,
+        }
     }
 }
 
@@ -173,12 +212,18 @@ pub fn all_parameters(state: MaterialState) -> Vec<String> {
 
 /// Maps a DEM error to an engine error of `rig`.
 pub fn dem_err(rig: &str) -> impl Fn(DemError) -> EngineError + '_ {
-    move |e| EngineError::Failed { rig: rig.into(), message: e.to_string() }
+    move |e| EngineError::Failed {
+        rig: rig.into(),
+        message: e.to_string(),
+    }
 }
 
 /// Maps an I/O error on `path`.
 pub fn io_err(path: &Path) -> impl Fn(std::io::Error) -> EngineError + '_ {
-    move |source| EngineError::Io { path: path.display().to_string(), source }
+    move |source| EngineError::Io {
+        path: path.display().to_string(),
+        source,
+    }
 }
 
 /// Rayleigh time of the smallest sphere (contact-model.md, "Timestep check").
@@ -192,7 +237,11 @@ pub fn rayleigh_time(r_min: f64, rho: f64, young: f64, nu: f64) -> f64 {
 /// counts), so it is not part of any cache key; the pipeline runs several
 /// simulations in parallel instead.
 pub fn threads() -> usize {
-    std::env::var("DEMFLOW_DEM_THREADS").ok().and_then(|v| v.parse().ok()).filter(|&n| n > 0).unwrap_or(1)
+    std::env::var("DEMFLOW_DEM_THREADS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .filter(|&n| n > 0)
+        .unwrap_or(1)
 }
 
 /// The materials, template and timestep of one rig run.
@@ -239,9 +288,15 @@ impl Scene {
             })
             .collect();
         if spheres.is_empty() {
-            return Err(EngineError::Failed { rig: rig.into(), message: "the particle model has no spheres".into() });
+            return Err(EngineError::Failed {
+                rig: rig.into(),
+                message: "the particle model has no spheres".into(),
+            });
         }
-        let r_min = spheres.iter().map(|s| s.radius).fold(f64::INFINITY, f64::min);
+        let r_min = spheres
+            .iter()
+            .map(|s| s.radius)
+            .fold(f64::INFINITY, f64::min);
         let r_max = spheres.iter().map(|s| s.radius).fold(0.0, f64::max);
         // Bounding length: the largest extent of the clump along any sphere-pair axis.
         let mut length: f64 = 2.0 * r_max;
@@ -252,7 +307,11 @@ impl Scene {
         }
         let rayleigh = rayleigh_time(r_min, params.rho_p, params.e_particle, params.nu_particle);
         let dt_fixed = settings.f64("dt");
-        let dt = if dt_fixed > 0.0 { dt_fixed } else { settings.f64("dt_factor") * rayleigh };
+        let dt = if dt_fixed > 0.0 {
+            dt_fixed
+        } else {
+            settings.f64("dt_factor") * rayleigh
+        };
         let config = SimConfig {
             dt,
             gravity: Vec3::new(0.0, 0.0, -9.81),
@@ -265,17 +324,46 @@ impl Scene {
         let e = dem_err(rig);
         let mut world = World::new(config).map_err(&e)?;
         let pm = world
-            .add_material(Material { name: "particle".into(), young: params.e_particle, poisson: params.nu_particle })
+            .add_material(Material {
+                name: "particle".into(),
+                young: params.e_particle,
+                poisson: params.nu_particle,
+            })
             .map_err(&e)?;
         let wm = world
-            .add_material(Material { name: "perspex".into(), young: params.e_wall, poisson: params.nu_wall })
+            .add_material(Material {
+                name: "perspex".into(),
+                young: params.e_wall,
+                poisson: params.nu_wall,
+            })
             .map_err(&e)?;
         let template = world
-            .add_template(ClumpTemplate { name: "clump".into(), spheres }, params.rho_p, pm)
+            .add_template(
+                ClumpTemplate {
+                    name: "clump".into(),
+                    spheres,
+                },
+                params.rho_p,
+                pm,
+            )
             .map_err(&e)?;
-        let clump_mass = world.template_mass_properties(template).map(|m| m.mass).unwrap_or(0.0);
+        let clump_mass = world
+            .template_mass_properties(template)
+            .map(|m| m.mass)
+            .unwrap_or(0.0);
         let clump_volume = clump_mass / params.rho_p;
-        let mut scene = Scene { world, particle: pm, wall: wm, template, clump_mass, clump_volume, clump_length: length, r_max, rayleigh, dt };
+        let mut scene = Scene {
+            world,
+            particle: pm,
+            wall: wm,
+            template,
+            clump_mass,
+            clump_volume,
+            clump_length: length,
+            r_max,
+            rayleigh,
+            dt,
+        };
         scene.set_params(rig, params)?;
         Ok(scene)
     }
@@ -284,19 +372,33 @@ impl Scene {
     /// and wall–wall, which no contact uses but the table wants complete).
     pub fn set_params(&mut self, rig: &str, params: &Params) -> Result<(), EngineError> {
         let e = dem_err(rig);
-        self.world.set_interaction(self.particle, self.particle, params.pp()).map_err(&e)?;
-        self.world.set_interaction(self.particle, self.wall, params.pw()).map_err(&e)?;
-        self.world.set_interaction(self.wall, self.wall, params.pw()).map_err(&e)?;
+        self.world
+            .set_interaction(self.particle, self.particle, params.pp())
+            .map_err(&e)?;
+        self.world
+            .set_interaction(self.particle, self.wall, params.pw())
+            .map_err(&e)?;
+        self.world
+            .set_interaction(self.wall, self.wall, params.pw())
+            .map_err(&e)?;
         Ok(())
     }
 
     /// The scene of a saved fill, with the pair table replaced by `params`
     /// (the parameters the fill did not depend on may differ from the
     /// fill's; those it depends on are equal by construction of its key).
-    pub fn restore(rig: &str, fill_dir: &Path, params: &Params) -> Result<(Scene, Value), EngineError> {
+    pub fn restore(
+        rig: &str,
+        fill_dir: &Path,
+        params: &Params,
+    ) -> Result<(Scene, Value), EngineError> {
         let meta_path = fill_dir.join("fill.json");
-        let meta: Value = serde_json::from_slice(&std::fs::read(&meta_path).map_err(io_err(&meta_path))?)
-            .map_err(|e| EngineError::Failed { rig: rig.into(), message: format!("{}: {e}", meta_path.display()) })?;
+        let meta: Value =
+            serde_json::from_slice(&std::fs::read(&meta_path).map_err(io_err(&meta_path))?)
+                .map_err(|e| EngineError::Failed {
+                    rig: rig.into(),
+                    message: format!("{}: {e}", meta_path.display()),
+                })?;
         let state_path = fill_dir.join("state.json");
         let state = demflow_dem::WorldState::load(&state_path).map_err(dem_err(rig))?;
         let mut world = World::from_state(state).map_err(dem_err(rig))?;
@@ -325,20 +427,35 @@ impl Scene {
             "rayleigh": self.rayleigh, "dt": self.dt,
         });
         let state_path = dir.join("state.json");
-        self.world.save_state().save(&state_path).map_err(dem_err(rig))?;
+        self.world
+            .save_state()
+            .save(&state_path)
+            .map_err(dem_err(rig))?;
         let meta_path = dir.join("fill.json");
-        std::fs::write(&meta_path, serde_json::to_vec_pretty(&meta).expect("serialises")).map_err(io_err(&meta_path))
+        std::fs::write(
+            &meta_path,
+            serde_json::to_vec_pretty(&meta).expect("serialises"),
+        )
+        .map_err(io_err(&meta_path))
     }
 
     /// Sphere positions as arrays (for the measurements).
     pub fn sphere_arrays(&self) -> (Vec<[f64; 3]>, Vec<f64>) {
-        let pos = self.world.sphere_positions().iter().map(|p| [p.x, p.y, p.z]).collect();
+        let pos = self
+            .world
+            .sphere_positions()
+            .iter()
+            .map(|p| [p.x, p.y, p.z])
+            .collect();
         (pos, self.world.sphere_radii().to_vec())
     }
 
     /// Clump centres of mass and masses.
     pub fn body_arrays(&self) -> (Vec<[f64; 3]>, Vec<f64>) {
-        self.world.bodies().map(|b| ([b.position.x, b.position.y, b.position.z], b.mass)).unzip()
+        self.world
+            .bodies()
+            .map(|b| ([b.position.x, b.position.y, b.position.z], b.mass))
+            .unzip()
     }
 
     /// Removes clumps whose centre is below `z` (fallen off the rig).
@@ -374,7 +491,14 @@ pub struct Settle {
 impl<'a> Runner<'a> {
     /// A runner reporting to `progress`.
     pub fn new(rig: &'a str, progress: &'a dyn ProgressSink, target: f64) -> Runner<'a> {
-        Runner { rig, progress, target, phases: Vec::new(), warnings: Vec::new(), kill_below: None }
+        Runner {
+            rig,
+            progress,
+            target,
+            phases: Vec::new(),
+            warnings: Vec::new(),
+            kill_below: None,
+        }
     }
 
     /// Runs `phase` until `duration` more simulated seconds have passed, or
@@ -393,7 +517,11 @@ impl<'a> Runner<'a> {
         let t0 = world.time();
         let t_end = t0 + duration;
         let dt = world.config().dt;
-        let every = if every == 0 { ((0.01 / dt).round() as u64).max(1) } else { every };
+        let every = if every == 0 {
+            ((0.01 / dt).round() as u64).max(1)
+        } else {
+            every
+        };
         let target = self.target;
         let progress = self.progress;
         let mut last_report = f64::NEG_INFINITY;
@@ -402,7 +530,11 @@ impl<'a> Runner<'a> {
         // Chunks of at most `chunk` s, between which fallen clumps are
         // removed: a clump in free fall would otherwise speed up without
         // bound and force neighbour rebuilds every few steps.
-        let chunk = if self.kill_below.is_some() { 0.05 } else { f64::INFINITY };
+        let chunk = if self.kill_below.is_some() {
+            0.05
+        } else {
+            f64::INFINITY
+        };
         let reason = loop {
             let t_stop = (world.time() + chunk).min(t_end);
             let mut stop = vec![StopCondition::Time(t_stop)];
@@ -421,7 +553,11 @@ impl<'a> Runner<'a> {
                 .run(&stop, every, |w| {
                     // Progress about every 0.02 s of simulated time.
                     if w.time() - last_report >= 0.02 {
-                        progress.report(Progress { simulated: w.time(), target, phase });
+                        progress.report(Progress {
+                            simulated: w.time(),
+                            target,
+                            phase,
+                        });
                         last_report = w.time();
                     }
                     observe(w)
@@ -463,12 +599,19 @@ pub fn write_csv(path: &Path, header: &[&str], rows: &[Vec<f64>]) -> Result<(), 
 }
 
 /// The final particle snapshot and the rig meshes; returns the file names.
-pub fn write_final(rig: &str, scene: &Scene, out_dir: &Path, extra_meshes: &[(&str, demflow_dem::TriMesh)]) -> Result<Vec<String>, EngineError> {
+pub fn write_final(
+    rig: &str,
+    scene: &Scene,
+    out_dir: &Path,
+    extra_meshes: &[(&str, demflow_dem::TriMesh)],
+) -> Result<Vec<String>, EngineError> {
     let mut files = Vec::new();
     let vtk = out_dir.join("particles_final.vtk");
     demflow_dem::write_vtk_particles(&vtk, &scene.world).map_err(dem_err(rig))?;
     files.push("particles_final.vtk".to_string());
-    for p in demflow_dem::output::write_wall_meshes(out_dir, "mesh", &scene.world).map_err(dem_err(rig))? {
+    for p in demflow_dem::output::write_wall_meshes(out_dir, "mesh", &scene.world)
+        .map_err(dem_err(rig))?
+    {
         if let Some(n) = p.file_name().and_then(|n| n.to_str()) {
             files.push(n.to_string());
         }
@@ -533,7 +676,14 @@ pub enum Footprint {
 /// returns the column's top. The caller walls the column in (a sleeve above
 /// the container) so that the loose column settles into the container, the
 /// numerical twin of filling "from 5 mm above until overflowing".
-pub fn insert_column(rig: &str, scene: &mut Scene, footprint: Footprint, z0: f64, count: usize, seed: u64) -> Result<f64, EngineError> {
+pub fn insert_column(
+    rig: &str,
+    scene: &mut Scene,
+    footprint: Footprint,
+    z0: f64,
+    count: usize,
+    seed: u64,
+) -> Result<f64, EngineError> {
     let vc = scene.clump_volume;
     let l = scene.clump_length;
     let (area, region_of): (f64, Box<dyn Fn(f64) -> Region>) = match footprint {
@@ -541,22 +691,37 @@ pub fn insert_column(rig: &str, scene: &mut Scene, footprint: Footprint, z0: f64
             let r = radius - 0.3 * l;
             (
                 std::f64::consts::PI * r * r,
-                Box::new(move |top| Region::Cylinder { center: Vec3::new(center[0], center[1], 0.0), radius: r, z_min: z0, z_max: top }),
+                Box::new(move |top| Region::Cylinder {
+                    center: Vec3::new(center[0], center[1], 0.0),
+                    radius: r,
+                    z_min: z0,
+                    z_max: top,
+                }),
             )
         }
         Footprint::Rect { min, max } => {
-            let (a, b) = ([min[0] + 0.3 * l, min[1] + 0.3 * l], [max[0] - 0.3 * l, max[1] - 0.3 * l]);
+            let (a, b) = (
+                [min[0] + 0.3 * l, min[1] + 0.3 * l],
+                [max[0] - 0.3 * l, max[1] - 0.3 * l],
+            );
             (
                 (b[0] - a[0]) * (b[1] - a[1]),
-                Box::new(move |top| Region::Box { min: Vec3::new(a[0], a[1], z0), max: Vec3::new(b[0], b[1], top) }),
+                Box::new(move |top| Region::Box {
+                    min: Vec3::new(a[0], a[1], z0),
+                    max: Vec3::new(b[0], b[1], top),
+                }),
             )
         }
     };
     if !(area > 0.0) {
-        return Err(EngineError::Failed { rig: rig.into(), message: "the fill column is narrower than a clump".into() });
+        return Err(EngineError::Failed {
+            rig: rig.into(),
+            message: "the fill column is narrower than a clump".into(),
+        });
     }
     let top = z0 + count as f64 * vc / (0.2 * area) + l;
-    let mut spec = demflow_dem::InsertionSpec::all_at_once(scene.template, region_of(top), count, seed);
+    let mut spec =
+        demflow_dem::InsertionSpec::all_at_once(scene.template, region_of(top), count, seed);
     spec.max_attempts = 20_000;
     scene.world.insert_now(spec).map_err(dem_err(rig))?;
     Ok(top)

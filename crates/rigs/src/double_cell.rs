@@ -15,7 +15,9 @@ use demflow_engine_api::{EngineError, SimOutput};
 use demflow_measure::{DoubleCellLayout, PlanarConfig, PlanarRegion, double_cell_angles};
 use serde_json::json;
 
-use crate::common::{Footprint, Runner, Scene, Settle, base_details, dem_err, insert_column, sub_seed, write_final};
+use crate::common::{
+    Footprint, Runner, Scene, Settle, base_details, dem_err, insert_column, sub_seed, write_final,
+};
 use crate::{RunCtx, failed};
 
 /// Settings that determine the double-cell fill (the fill node's key).
@@ -65,17 +67,35 @@ fn geometry(ctx: &RunCtx) -> Geometry {
 
 /// A vertical rectangle in the x–z plane at `y` from (x0, z0) to (x1, z1).
 fn xz_rect(x0: f64, x1: f64, z0: f64, z1: f64, y: f64) -> TriMesh {
-    demflow_dem::mesh::rectangle(Vec3::new(x0, y, z0), Vec3::new(x1 - x0, 0.0, 0.0), Vec3::new(0.0, 0.0, z1 - z0), 4, 2)
+    demflow_dem::mesh::rectangle(
+        Vec3::new(x0, y, z0),
+        Vec3::new(x1 - x0, 0.0, 0.0),
+        Vec3::new(0.0, 0.0, z1 - z0),
+        4,
+        2,
+    )
 }
 
 /// A vertical rectangle in the y–z plane at `x`.
 fn yz_rect(y0: f64, y1: f64, z0: f64, z1: f64, x: f64) -> TriMesh {
-    demflow_dem::mesh::rectangle(Vec3::new(x, y0, z0), Vec3::new(0.0, y1 - y0, 0.0), Vec3::new(0.0, 0.0, z1 - z0), 1, 2)
+    demflow_dem::mesh::rectangle(
+        Vec3::new(x, y0, z0),
+        Vec3::new(0.0, y1 - y0, 0.0),
+        Vec3::new(0.0, 0.0, z1 - z0),
+        1,
+        2,
+    )
 }
 
 /// A horizontal rectangle at `z` over x ∈ [x0, x1], y ∈ [y0, y1].
 fn xy_rect(x0: f64, x1: f64, y0: f64, y1: f64, z: f64) -> TriMesh {
-    demflow_dem::mesh::rectangle(Vec3::new(x0, y0, z), Vec3::new(x1 - x0, 0.0, 0.0), Vec3::new(0.0, y1 - y0, 0.0), 4, 1)
+    demflow_dem::mesh::rectangle(
+        Vec3::new(x0, y0, z),
+        Vec3::new(x1 - x0, 0.0, 0.0),
+        Vec3::new(0.0, y1 - y0, 0.0),
+        4,
+        1,
+    )
 }
 
 /// Lower cell (walls 0), upper cell with its gated floor (1), gate (2).
@@ -83,7 +103,12 @@ fn meshes(g: &Geometry) -> (TriMesh, TriMesh, TriMesh) {
     let (hy, zl, zu) = (0.5 * g.depth, g.lower_h, g.lower_h + g.upper_h);
     let (lw, uw, hg) = (0.5 * g.lower_w, 0.5 * g.upper_w, 0.5 * g.gate);
     let mut lower = xy_rect(-lw, lw, -hy, hy, 0.0);
-    for m in [xz_rect(-lw, lw, 0.0, zl, -hy), xz_rect(-lw, lw, 0.0, zl, hy), yz_rect(-hy, hy, 0.0, zl, -lw), yz_rect(-hy, hy, 0.0, zl, lw)] {
+    for m in [
+        xz_rect(-lw, lw, 0.0, zl, -hy),
+        xz_rect(-lw, lw, 0.0, zl, hy),
+        yz_rect(-hy, hy, 0.0, zl, -lw),
+        yz_rect(-hy, hy, 0.0, zl, lw),
+    ] {
         lower.merge(&m);
     }
     let mut upper = xy_rect(-uw, -hg, -hy, hy, zl);
@@ -108,28 +133,74 @@ pub fn fill(ctx: &RunCtx) -> Result<(), EngineError> {
     let g = geometry(ctx);
     let mut scene = Scene::new(rig, &ctx.params, ctx.particle, s)?;
     let (lower, upper, gate) = meshes(&g);
-    scene.world.add_wall(Wall::mesh("lower_cell", lower, scene.wall)).map_err(&e)?;
-    scene.world.add_wall(Wall::mesh("upper_cell", upper, scene.wall)).map_err(&e)?;
-    scene.world.add_wall(Wall::mesh("gate", gate, scene.wall)).map_err(&e)?;
+    scene
+        .world
+        .add_wall(Wall::mesh("lower_cell", lower, scene.wall))
+        .map_err(&e)?;
+    scene
+        .world
+        .add_wall(Wall::mesh("upper_cell", upper, scene.wall))
+        .map_err(&e)?;
+    scene
+        .world
+        .add_wall(Wall::mesh("gate", gate, scene.wall))
+        .map_err(&e)?;
     let volume = g.upper_w * g.depth * g.fill_h;
     let count = (s.f64("fill_overfill") * 0.6 * volume / scene.clump_volume).ceil() as usize;
     let (uw, hy) = (0.5 * g.upper_w, 0.5 * g.depth);
     let z0 = g.lower_h + 0.1 * scene.clump_length;
-    let top = insert_column(rig, &mut scene, Footprint::Rect { min: [-uw, -hy], max: [uw, hy] }, z0, count, sub_seed(ctx.seed, 4))?;
-    if top > g.lower_h + g.upper_h {
-        return Err(failed(
-            rig,
-            format!("the loose fill column ({:.0} mm) is taller than the upper cell: lower fill_height_mm or raise upper_height_mm", (top - g.lower_h) * 1e3),
-        ));
-    }
+    let top = insert_column(
+        rig,
+        &mut scene,
+        Footprint::Rect {
+            min: [-uw, -hy],
+            max: [uw, hy],
+        },
+        z0,
+        count,
+        sub_seed(ctx.seed, 4),
+    )?;
+    // A loose column taller than the cell gets a sleeve, as above the pipe.
+    let cell_top = g.lower_h + g.upper_h;
+    let sleeve_id = if top > cell_top {
+        let sleeve = demflow_dem::mesh::rect_tube(
+            Vec3::new(0.0, 0.0, cell_top),
+            g.upper_w,
+            g.depth,
+            top + scene.clump_length - cell_top,
+        );
+        Some(
+            scene
+                .world
+                .add_wall(Wall::mesh("sleeve", sleeve, scene.wall))
+                .map_err(&e)?,
+        )
+    } else {
+        None
+    };
     let max_time = s.f64("fill_max_time");
-    let settle = Settle { ke_per_clump: s.f64("fill_settle_ke_per_clump"), min_duration: 0.05 };
+    let settle = Settle {
+        ke_per_clump: s.f64("fill_settle_ke_per_clump"),
+        min_duration: 0.05,
+    };
     let mut runner = Runner::new(rig, ctx.progress, 1.2 * max_time);
-    runner.phase(&mut scene.world, "fill", max_time, Some(settle), 0, |_| ControlFlow::Continue(()))?;
+    runner.phase(&mut scene.world, "fill", max_time, Some(settle), 0, |_| {
+        ControlFlow::Continue(())
+    })?;
+    if let Some(id) = sleeve_id {
+        scene.world.remove_wall(id).map_err(&e)?;
+    }
     // Level at the fill height.
     let level = g.lower_h + g.fill_h;
     let removed = scene.world.remove_bodies_where(|b| b.position.z > level);
-    runner.phase(&mut scene.world, "settle_after_levelling", 0.2 * max_time, Some(settle), 0, |_| ControlFlow::Continue(()))?;
+    runner.phase(
+        &mut scene.world,
+        "settle_after_levelling",
+        0.2 * max_time,
+        Some(settle),
+        0,
+        |_| ControlFlow::Continue(()),
+    )?;
     let meta = json!({
         "fill": "double_cell_fill", "inserted": count, "levelled_off": removed, "clumps": scene.world.body_count(),
         "phases": runner.phases, "warnings": runner.warnings, "settings": s.to_json(),
@@ -143,33 +214,67 @@ pub fn run(ctx: &RunCtx) -> Result<SimOutput, EngineError> {
     let rig = ctx.rig;
     let e = dem_err(rig);
     let g = geometry(ctx);
-    let fill_dir = ctx.fill_dir.ok_or_else(|| failed(rig, "no double-cell fill"))?;
+    let fill_dir = ctx
+        .fill_dir
+        .ok_or_else(|| failed(rig, "no double-cell fill"))?;
     let (mut scene, fill_meta) = Scene::restore(rig, fill_dir, &ctx.params)?;
     let settle_time = s.f64("settle_time");
     let mut runner = Runner::new(rig, ctx.progress, scene.world.time() + settle_time);
     runner.kill_below = Some(-0.05);
     let gate_mesh = scene.world.wall_mesh(GATE);
     scene.world.remove_wall(GATE).map_err(&e)?;
-    let settle = Settle { ke_per_clump: s.f64("settle_ke_per_clump"), min_duration: 0.2 };
-    runner.phase(&mut scene.world, "drain", settle_time, Some(settle), 0, |_| ControlFlow::Continue(()))?;
+    let settle = Settle {
+        ke_per_clump: s.f64("settle_ke_per_clump"),
+        min_duration: 0.2,
+    };
+    runner.phase(
+        &mut scene.world,
+        "drain",
+        settle_time,
+        Some(settle),
+        0,
+        |_| ControlFlow::Continue(()),
+    )?;
 
     let (pos, radii) = scene.sphere_arrays();
     let r = scene.r_max;
     let layout = DoubleCellLayout {
         gate_x: 0.0,
         gate_width: g.gate,
-        upper: PlanarRegion { x_min: -0.5 * g.upper_w, x_max: 0.5 * g.upper_w, z_min: g.lower_h, z_max: g.lower_h + g.upper_h, y_range: None },
+        upper: PlanarRegion {
+            x_min: -0.5 * g.upper_w,
+            x_max: 0.5 * g.upper_w,
+            z_min: g.lower_h,
+            z_max: g.lower_h + g.upper_h,
+            y_range: None,
+        },
         upper_floor_z: g.lower_h,
-        lower: PlanarRegion { x_min: -0.5 * g.lower_w, x_max: 0.5 * g.lower_w, z_min: 0.0, z_max: g.lower_h - 2.0 * r, y_range: None },
+        lower: PlanarRegion {
+            x_min: -0.5 * g.lower_w,
+            x_max: 0.5 * g.lower_w,
+            z_min: 0.0,
+            z_max: g.lower_h - 2.0 * r,
+            y_range: None,
+        },
         lower_floor_z: 0.0,
     };
-    let cfg = PlanarConfig { particle_size: Some(scene.clump_length), ..PlanarConfig::default() };
-    let angles = double_cell_angles(&pos, &radii, &layout, &cfg).map_err(|m| failed(rig, format!("double cell angles: {m}")))?;
+    let cfg = PlanarConfig {
+        particle_size: Some(scene.clump_length),
+        ..PlanarConfig::default()
+    };
+    let angles = double_cell_angles(&pos, &radii, &layout, &cfg)
+        .map_err(|m| failed(rig, format!("double cell angles: {m}")))?;
     let extra: Vec<(&str, TriMesh)> = gate_mesh.into_iter().map(|m| ("gate_removed", m)).collect();
     let files = write_final(rig, &scene, ctx.out_dir, &extra)?;
     let mut details = base_details(&scene, &runner, s);
     details["angles"] = serde_json::to_value(&angles).expect("serialises");
-    details["angle_warnings"] = json!(angles.warnings.iter().map(|w| w.to_string()).collect::<Vec<_>>());
+    details["angle_warnings"] = json!(
+        angles
+            .warnings
+            .iter()
+            .map(|w| w.to_string())
+            .collect::<Vec<_>>()
+    );
     details["fill"] = json!({"clumps": fill_meta["clumps"], "warnings": fill_meta["warnings"]});
     let mut responses = std::collections::BTreeMap::new();
     if angles.drained_mean_deg.is_finite() {
@@ -178,5 +283,10 @@ pub fn run(ctx: &RunCtx) -> Result<SimOutput, EngineError> {
     if angles.poured_mean_deg.is_finite() {
         responses.insert("poured_angle".to_string(), angles.poured_mean_deg);
     }
-    Ok(SimOutput { responses, series: Default::default(), files, details })
+    Ok(SimOutput {
+        responses,
+        series: Default::default(),
+        files,
+        details,
+    })
 }

@@ -19,8 +19,18 @@ use crate::{RunCtx, failed};
 /// Parameters the rig depends on: particle–wall only, and not μ_pw,r,
 /// which the rig fixes (setting `mu_pw_r`, as B.6 does).
 pub fn parameters_used(state: MaterialState) -> Vec<String> {
-    let mut v: Vec<String> =
-        ["E_particle", "E_wall", "nu_particle", "nu_wall", "e_pw", "mu_pw_s", "rho_p"].iter().map(|s| s.to_string()).collect();
+    let mut v: Vec<String> = [
+        "E_particle",
+        "E_wall",
+        "nu_particle",
+        "nu_wall",
+        "e_pw",
+        "mu_pw_s",
+        "rho_p",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect();
     if state == MaterialState::Moist {
         v.push("ed_a".into());
     }
@@ -35,7 +45,10 @@ pub fn run(ctx: &RunCtx) -> Result<SimOutput, EngineError> {
     params.mu_pw_r = s.f64("mu_pw_r");
     let mut scene = Scene::new(rig, &params, ctx.particle, s)?;
     let e = dem_err(rig);
-    let (len, wid) = (s.f64("plate_length_mm") * 1e-3, s.f64("plate_width_mm") * 1e-3);
+    let (len, wid) = (
+        s.f64("plate_length_mm") * 1e-3,
+        s.f64("plate_width_mm") * 1e-3,
+    );
     let plate = demflow_dem::mesh::rectangle(
         Vec3::new(-len / 2.0, -wid / 2.0, 0.0),
         Vec3::new(len, 0.0, 0.0),
@@ -43,11 +56,19 @@ pub fn run(ctx: &RunCtx) -> Result<SimOutput, EngineError> {
         2,
         1,
     );
-    let plate_id = scene.world.add_wall(Wall::mesh("plate", plate, scene.wall)).map_err(&e)?;
+    let plate_id = scene
+        .world
+        .add_wall(Wall::mesh("plate", plate, scene.wall))
+        .map_err(&e)?;
     // Drop the clump with a random orientation (from the seed) from just
     // above the plate, as B.6 inserts it from a small region over the plate.
     let l = scene.clump_length;
-    let region = Region::Cylinder { center: Vec3::zeros(), radius: 0.6 * l, z_min: 0.05 * l, z_max: 1.4 * l };
+    let region = Region::Cylinder {
+        center: Vec3::zeros(),
+        radius: 0.6 * l,
+        z_min: 0.05 * l,
+        z_max: 1.4 * l,
+    };
     let mut spec = InsertionSpec::all_at_once(scene.template, region, 1, sub_seed(ctx.seed, 7));
     spec.max_attempts = 100_000;
     scene.world.insert_now(spec).map_err(&e)?;
@@ -57,11 +78,20 @@ pub fn run(ctx: &RunCtx) -> Result<SimOutput, EngineError> {
     let max_tilt = s.f64("max_tilt_deg");
     let settle_time = s.f64("settle_time");
     let mut runner = Runner::new(rig, ctx.progress, settle_time + max_tilt / omega_deg);
-    runner.phase(&mut scene.world, "drop", settle_time, None, 0, |_| ControlFlow::Continue(()))?;
+    runner.phase(&mut scene.world, "drop", settle_time, None, 0, |_| {
+        ControlFlow::Continue(())
+    })?;
     let t_rot = scene.world.time();
     scene
         .world
-        .set_wall_motion(plate_id, WallMotion::Rotate { origin: Vec3::zeros(), axis: Vec3::y(), period })
+        .set_wall_motion(
+            plate_id,
+            WallMotion::Rotate {
+                origin: Vec3::zeros(),
+                axis: Vec3::y(),
+                period,
+            },
+        )
         .map_err(&e)?;
 
     let every = ((s.f64("sample_every_deg") / omega_deg / scene.dt).round() as u64).max(1);
@@ -69,41 +99,62 @@ pub fn run(ctx: &RunCtx) -> Result<SimOutput, EngineError> {
     let stop_after = s.f64("stop_after_mm") * 1e-3;
     let mut series: Vec<TiltSample> = Vec::new();
     let mut rows: Vec<Vec<f64>> = Vec::new();
-    let record = |w: &demflow_dem::World, series: &mut Vec<TiltSample>, rows: &mut Vec<Vec<f64>>| {
-        let tilt = omega_deg * (w.time() - t_rot);
-        let b = w.bodies().next();
-        let (pos, ke, z) = match b {
-            Some(b) => {
-                let th = tilt.to_radians();
-                // The plate's x axis after turning by θ about +y.
-                let along = Vec3::new(th.cos(), 0.0, -th.sin());
-                (b.position.dot(&along), w.kinetic_energy(), b.position.z)
-            }
-            None => (f64::NAN, 0.0, f64::NAN),
+    let record =
+        |w: &demflow_dem::World, series: &mut Vec<TiltSample>, rows: &mut Vec<Vec<f64>>| {
+            let tilt = omega_deg * (w.time() - t_rot);
+            let b = w.bodies().next();
+            let (pos, ke, z) = match b {
+                Some(b) => {
+                    let th = tilt.to_radians();
+                    // The plate's x axis after turning by θ about +y.
+                    let along = Vec3::new(th.cos(), 0.0, -th.sin());
+                    (b.position.dot(&along), w.kinetic_energy(), b.position.z)
+                }
+                None => (f64::NAN, 0.0, f64::NAN),
+            };
+            series.push(TiltSample {
+                tilt_deg: tilt,
+                position: pos,
+                kinetic_energy: ke,
+            });
+            rows.push(vec![w.time(), tilt, pos, ke, z]);
         };
-        series.push(TiltSample { tilt_deg: tilt, position: pos, kinetic_energy: ke });
-        rows.push(vec![w.time(), tilt, pos, ke, z]);
-    };
     record(&scene.world, &mut series, &mut rows);
     let rest = series[0].position;
-    runner.phase(&mut scene.world, "tilt", max_tilt / omega_deg, None, every, |w| {
-        record(w, &mut series, &mut rows);
-        let last = series.last().expect("recorded");
-        if !last.position.is_finite() || (last.position - rest).abs() > threshold + stop_after {
-            ControlFlow::Break(())
-        } else {
-            ControlFlow::Continue(())
-        }
-    })?;
+    runner.phase(
+        &mut scene.world,
+        "tilt",
+        max_tilt / omega_deg,
+        None,
+        every,
+        |w| {
+            record(w, &mut series, &mut rows);
+            let last = series.last().expect("recorded");
+            if !last.position.is_finite() || (last.position - rest).abs() > threshold + stop_after {
+                ControlFlow::Break(())
+            } else {
+                ControlFlow::Continue(())
+            }
+        },
+    )?;
     if series.iter().any(|x| !x.position.is_finite()) {
         return Err(failed(rig, "the clump left the world during the tilt"));
     }
     write_csv(
         &ctx.out_dir.join("tilt.csv"),
-        &["time_s", "tilt_deg", "position_m", "kinetic_energy_J", "z_m"],
+        &[
+            "time_s",
+            "tilt_deg",
+            "position_m",
+            "kinetic_energy_J",
+            "z_m",
+        ],
         &rows,
     )?;
-    let cfg = SlidingConfig { threshold, ..SlidingConfig::default() };
+    let cfg = SlidingConfig {
+        threshold,
+        ..SlidingConfig::default()
+    };
     let onset = sliding_onset(&series, &cfg)
         .map_err(|m| failed(rig, format!("sliding onset: {m}")))?
         .ok_or_else(|| {
@@ -120,8 +171,12 @@ pub fn run(ctx: &RunCtx) -> Result<SimOutput, EngineError> {
     details["mu_pw_r_used"] = json!(params.mu_pw_r);
     details["samples"] = json!(series.len());
     Ok(SimOutput {
-        responses: [("sliding_angle".to_string(), onset.onset_tilt_deg)].into_iter().collect(),
-        series: [("tilt".to_string(), "tilt.csv".to_string())].into_iter().collect(),
+        responses: [("sliding_angle".to_string(), onset.onset_tilt_deg)]
+            .into_iter()
+            .collect(),
+        series: [("tilt".to_string(), "tilt.csv".to_string())]
+            .into_iter()
+            .collect(),
         files,
         details,
     })

@@ -51,7 +51,8 @@ pub mod wall_shear;
 use std::path::Path;
 
 use demflow_engine_api::{
-    Engine, EngineError, FillRequest, FillSpec, MaterialState, ParticleModel, ProgressSink, SimOutput, SimRequest,
+    Engine, EngineError, FillRequest, FillSpec, MaterialState, ParticleModel, ProgressSink,
+    SimOutput, SimRequest,
 };
 
 pub use common::Params;
@@ -81,7 +82,10 @@ pub struct RunCtx<'a> {
 
 /// A rig failure with a message.
 pub fn failed(rig: &str, message: impl Into<String>) -> EngineError {
-    EngineError::Failed { rig: rig.into(), message: message.into() }
+    EngineError::Failed {
+        rig: rig.into(),
+        message: message.into(),
+    }
 }
 
 /// The `embedded` engine: runs rigs on demflow's own DEM engine.
@@ -110,14 +114,24 @@ fn check_rig(rig: &str) -> Result<(), EngineError> {
     if demflow_engine_api::RIGS.contains(&rig) {
         Ok(())
     } else {
-        Err(EngineError::UnknownRig { engine: "embedded".into(), rig: rig.into(), known: demflow_engine_api::RIGS.join(", ") })
+        Err(EngineError::UnknownRig {
+            engine: "embedded".into(),
+            rig: rig.into(),
+            known: demflow_engine_api::RIGS.join(", "),
+        })
     }
 }
 
 /// Parameters a fill with `fill_params` depends on: every particle-rig
 /// parameter except those the fill fixes.
-fn fill_parameters(fixed: &std::collections::BTreeMap<String, f64>, state: MaterialState) -> Vec<String> {
-    common::all_parameters(state).into_iter().filter(|p| !fixed.contains_key(p)).collect()
+fn fill_parameters(
+    fixed: &std::collections::BTreeMap<String, f64>,
+    state: MaterialState,
+) -> Vec<String> {
+    common::all_parameters(state)
+        .into_iter()
+        .filter(|p| !fixed.contains_key(p))
+        .collect()
 }
 
 impl Engine for EmbeddedEngine {
@@ -128,10 +142,18 @@ impl Engine for EmbeddedEngine {
     /// Crate version + a hash of every rig file: a changed default or preset
     /// must not be answered from results cached with the old one.
     fn version(&self) -> String {
-        format!("{}+rigs.{}", env!("CARGO_PKG_VERSION"), settings::rig_files_hash())
+        format!(
+            "{}+rigs.{}",
+            env!("CARGO_PKG_VERSION"),
+            settings::rig_files_hash()
+        )
     }
 
-    fn validate_settings(&self, rig: &str, settings: &serde_json::Value) -> Result<(), EngineError> {
+    fn validate_settings(
+        &self,
+        rig: &str,
+        settings: &serde_json::Value,
+    ) -> Result<(), EngineError> {
         check_rig(rig)?;
         Settings::resolve(rig, settings).map(|_| ())
     }
@@ -143,14 +165,28 @@ impl Engine for EmbeddedEngine {
         }
     }
 
-    fn fill_for(&self, rig: &str, settings: &serde_json::Value, state: MaterialState) -> Option<FillSpec> {
+    fn fill_for(
+        &self,
+        rig: &str,
+        settings: &serde_json::Value,
+        state: MaterialState,
+    ) -> Option<FillSpec> {
         let (name, keys) = fill_of(rig)?;
         let s = Settings::resolve(rig, settings).ok()?;
         let fixed = s.params("fill_params");
-        Some(FillSpec { name: name.into(), settings: s.subset(keys), parameters_used: fill_parameters(&fixed, state) })
+        Some(FillSpec {
+            name: name.into(),
+            settings: s.subset(keys),
+            parameters_used: fill_parameters(&fixed, state),
+        })
     }
 
-    fn run_fill(&self, request: &FillRequest, out_dir: &Path, progress: &dyn ProgressSink) -> Result<(), EngineError> {
+    fn run_fill(
+        &self,
+        request: &FillRequest,
+        out_dir: &Path,
+        progress: &dyn ProgressSink,
+    ) -> Result<(), EngineError> {
         let name = request.fill.name.as_str();
         // The fill's settings are a subset of a rig's; resolve them as that rig's.
         let rig = match name {
@@ -163,7 +199,8 @@ impl Engine for EmbeddedEngine {
         let settings = Settings::resolve(rig, &request.fill.settings)?;
         let fixed = settings.params("fill_params");
         let used = fill_parameters(&fixed, request.material_state);
-        let params = Params::from_set(&request.params, &used, request.material_state)?.with(&fixed)?;
+        let params =
+            Params::from_set(&request.params, &used, request.material_state)?.with(&fixed)?;
         let ctx = RunCtx {
             rig: name,
             settings,
@@ -196,7 +233,10 @@ impl Engine for EmbeddedEngine {
         let used = self.parameters_used(rig, request.material_state);
         let params = Params::from_set(&request.params, &used, request.material_state)?;
         if fill_of(rig).is_some() && fill_dir.is_none() {
-            return Err(failed(rig, "this rig starts from a fill state (fill_for) but none was given"));
+            return Err(failed(
+                rig,
+                "this rig starts from a fill state (fill_for) but none was given",
+            ));
         }
         std::fs::create_dir_all(out_dir).map_err(common::io_err(out_dir))?;
         let ctx = RunCtx {
@@ -221,7 +261,8 @@ impl Engine for EmbeddedEngine {
             _ => silo::run(&ctx, true)?,
         };
         out.details["engine_version"] = serde_json::Value::String(self.version());
-        out.details["material_state"] = serde_json::to_value(request.material_state).expect("serialises");
+        out.details["material_state"] =
+            serde_json::to_value(request.material_state).expect("serialises");
         Ok(out)
     }
 }

@@ -21,12 +21,21 @@ use serde_json::Value;
 
 /// The embedded rig files, by canonical rig name.
 pub const RIG_FILES: [(&str, &str); 8] = [
-    ("bulk_density", include_str!("../../../rigs/bulk_density.yaml")),
+    (
+        "bulk_density",
+        include_str!("../../../rigs/bulk_density.yaml"),
+    ),
     ("wall_shear", include_str!("../../../rigs/wall_shear.yaml")),
     ("full_pipe", include_str!("../../../rigs/full_pipe.yaml")),
     ("split_pipe", include_str!("../../../rigs/split_pipe.yaml")),
-    ("double_cell", include_str!("../../../rigs/double_cell.yaml")),
-    ("inclined_plane", include_str!("../../../rigs/inclined_plane.yaml")),
+    (
+        "double_cell",
+        include_str!("../../../rigs/double_cell.yaml"),
+    ),
+    (
+        "inclined_plane",
+        include_str!("../../../rigs/inclined_plane.yaml"),
+    ),
     ("silo", include_str!("../../../rigs/silo.yaml")),
     ("chute", include_str!("../../../rigs/chute.yaml")),
 ];
@@ -68,38 +77,69 @@ pub struct RigFile {
 }
 
 fn invalid(rig: &str, field: &str, message: impl Into<String>) -> EngineError {
-    EngineError::InvalidSetting { rig: rig.into(), field: field.into(), message: message.into() }
+    EngineError::InvalidSetting {
+        rig: rig.into(),
+        field: field.into(),
+        message: message.into(),
+    }
 }
 
 impl RigFile {
     /// Parses and checks the embedded file of `rig`.
     pub fn load(rig: &str) -> Result<RigFile, EngineError> {
-        let (_, text) = RIG_FILES.iter().find(|(r, _)| *r == rig).ok_or_else(|| EngineError::UnknownRig {
-            engine: "embedded".into(),
-            rig: rig.into(),
-            known: demflow_engine_api::RIGS.join(", "),
+        let (_, text) =
+            RIG_FILES
+                .iter()
+                .find(|(r, _)| *r == rig)
+                .ok_or_else(|| EngineError::UnknownRig {
+                    engine: "embedded".into(),
+                    rig: rig.into(),
+                    known: demflow_engine_api::RIGS.join(", "),
+                })?;
+        let file: RigFile = serde_saphyr::from_str(text).map_err(|e| {
+            invalid(
+                rig,
+                "<rig file>",
+                format!("rigs/{rig}.yaml does not parse: {e}"),
+            )
         })?;
-        let file: RigFile = serde_saphyr::from_str(text)
-            .map_err(|e| invalid(rig, "<rig file>", format!("rigs/{rig}.yaml does not parse: {e}")))?;
         if file.rig != rig {
-            return Err(invalid(rig, "rig", format!("rigs/{rig}.yaml declares rig `{}`", file.rig)));
+            return Err(invalid(
+                rig,
+                "rig",
+                format!("rigs/{rig}.yaml declares rig `{}`", file.rig),
+            ));
         }
         for (name, def) in &file.settings {
-            check_value(rig, name, def, &def.default)
-                .map_err(|e| invalid(rig, name, format!("rigs/{rig}.yaml: the default is invalid: {e}")))?;
+            check_value(rig, name, def, &def.default).map_err(|e| {
+                invalid(
+                    rig,
+                    name,
+                    format!("rigs/{rig}.yaml: the default is invalid: {e}"),
+                )
+            })?;
         }
         for preset in ["full", "quick"] {
             if !file.presets.contains_key(preset) {
-                return Err(invalid(rig, "presets", format!("rigs/{rig}.yaml lacks the `{preset}` preset")));
+                return Err(invalid(
+                    rig,
+                    "presets",
+                    format!("rigs/{rig}.yaml lacks the `{preset}` preset"),
+                ));
             }
         }
         for (pname, values) in &file.presets {
             for (k, v) in values {
                 let def = file.settings.get(k).ok_or_else(|| {
-                    invalid(rig, k, format!("rigs/{rig}.yaml preset `{pname}` sets an undeclared setting"))
+                    invalid(
+                        rig,
+                        k,
+                        format!("rigs/{rig}.yaml preset `{pname}` sets an undeclared setting"),
+                    )
                 })?;
-                check_value(rig, k, def, v)
-                    .map_err(|e| invalid(rig, k, format!("rigs/{rig}.yaml preset `{pname}`: {e}")))?;
+                check_value(rig, k, def, v).map_err(|e| {
+                    invalid(rig, k, format!("rigs/{rig}.yaml preset `{pname}`: {e}"))
+                })?;
             }
         }
         Ok(file)
@@ -110,7 +150,10 @@ impl RigFile {
 fn check_value(_rig: &str, _name: &str, def: &SettingDef, v: &Value) -> Result<(), String> {
     match &def.default {
         Value::Number(_) => {
-            let x = v.as_f64().filter(|x| x.is_finite()).ok_or_else(|| format!("expected a number [{}], got {v}", def.unit))?;
+            let x = v
+                .as_f64()
+                .filter(|x| x.is_finite())
+                .ok_or_else(|| format!("expected a number [{}], got {v}", def.unit))?;
             if let Some(lo) = def.min
                 && x < lo
             {
@@ -124,7 +167,9 @@ fn check_value(_rig: &str, _name: &str, def: &SettingDef, v: &Value) -> Result<(
             Ok(())
         }
         Value::String(_) => {
-            let s = v.as_str().ok_or_else(|| format!("expected a string, got {v}"))?;
+            let s = v
+                .as_str()
+                .ok_or_else(|| format!("expected a string, got {v}"))?;
             if let Some(c) = &def.choices
                 && !c.iter().any(|x| x == s)
             {
@@ -132,9 +177,14 @@ fn check_value(_rig: &str, _name: &str, def: &SettingDef, v: &Value) -> Result<(
             }
             Ok(())
         }
-        Value::Bool(_) => v.as_bool().map(|_| ()).ok_or_else(|| format!("expected true or false, got {v}")),
+        Value::Bool(_) => v
+            .as_bool()
+            .map(|_| ())
+            .ok_or_else(|| format!("expected true or false, got {v}")),
         Value::Object(_) => {
-            let m = v.as_object().ok_or_else(|| format!("expected a map of parameter values, got {v}"))?;
+            let m = v
+                .as_object()
+                .ok_or_else(|| format!("expected a map of parameter values, got {v}"))?;
             for (k, x) in m {
                 if !demflow_engine_api::PARAMETERS.contains(&k.as_str()) {
                     return Err(format!(
@@ -172,18 +222,40 @@ impl Settings {
         let obj = match request {
             Value::Null => &empty,
             Value::Object(m) => m,
-            other => return Err(invalid(rig, "<settings>", format!("expected a map of settings, got {other}"))),
+            other => {
+                return Err(invalid(
+                    rig,
+                    "<settings>",
+                    format!("expected a map of settings, got {other}"),
+                ));
+            }
         };
         let preset = match obj.get("preset") {
             None => "full".to_string(),
             Some(Value::String(p)) => p.clone(),
-            Some(other) => return Err(invalid(rig, "preset", format!("expected a preset name, got {other}"))),
+            Some(other) => {
+                return Err(invalid(
+                    rig,
+                    "preset",
+                    format!("expected a preset name, got {other}"),
+                ));
+            }
         };
         let preset_values = file.presets.get(&preset).ok_or_else(|| {
-            invalid(rig, "preset", format!("unknown preset `{preset}`; rigs/{rig}.yaml defines {}", file.presets.keys().cloned().collect::<Vec<_>>().join(", ")))
+            invalid(
+                rig,
+                "preset",
+                format!(
+                    "unknown preset `{preset}`; rigs/{rig}.yaml defines {}",
+                    file.presets.keys().cloned().collect::<Vec<_>>().join(", ")
+                ),
+            )
         })?;
-        let mut values: BTreeMap<String, Value> =
-            file.settings.iter().map(|(k, d)| (k.clone(), d.default.clone())).collect();
+        let mut values: BTreeMap<String, Value> = file
+            .settings
+            .iter()
+            .map(|(k, d)| (k.clone(), d.default.clone()))
+            .collect();
         for (k, v) in preset_values {
             values.insert(k.clone(), v.clone());
         }
@@ -195,23 +267,36 @@ impl Settings {
                 invalid(
                     rig,
                     k,
-                    format!("unknown setting; rig `{rig}` has: preset, {}", file.settings.keys().cloned().collect::<Vec<_>>().join(", ")),
+                    format!(
+                        "unknown setting; rig `{rig}` has: preset, {}",
+                        file.settings.keys().cloned().collect::<Vec<_>>().join(", ")
+                    ),
                 )
             })?;
             check_value(rig, k, def, v).map_err(|m| invalid(rig, k, m))?;
             values.insert(k.clone(), v.clone());
         }
-        Ok(Settings { rig: rig.into(), preset, values })
+        Ok(Settings {
+            rig: rig.into(),
+            preset,
+            values,
+        })
     }
 
     /// A number setting.
     pub fn f64(&self, name: &str) -> f64 {
-        self.values.get(name).and_then(Value::as_f64).unwrap_or_else(|| panic!("rig `{}` has no number setting `{name}`", self.rig))
+        self.values
+            .get(name)
+            .and_then(Value::as_f64)
+            .unwrap_or_else(|| panic!("rig `{}` has no number setting `{name}`", self.rig))
     }
 
     /// A string setting.
     pub fn str(&self, name: &str) -> &str {
-        self.values.get(name).and_then(Value::as_str).unwrap_or_else(|| panic!("rig `{}` has no string setting `{name}`", self.rig))
+        self.values
+            .get(name)
+            .and_then(Value::as_str)
+            .unwrap_or_else(|| panic!("rig `{}` has no string setting `{name}`", self.rig))
     }
 
     /// A parameter-map setting (e.g. `fill_params`).
@@ -219,7 +304,11 @@ impl Settings {
         self.values
             .get(name)
             .and_then(Value::as_object)
-            .map(|m| m.iter().filter_map(|(k, v)| v.as_f64().map(|x| (k.clone(), x))).collect())
+            .map(|m| {
+                m.iter()
+                    .filter_map(|(k, v)| v.as_f64().map(|x| (k.clone(), x)))
+                    .collect()
+            })
             .unwrap_or_else(|| panic!("rig `{}` has no parameter-map setting `{name}`", self.rig))
     }
 

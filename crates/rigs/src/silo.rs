@@ -19,7 +19,10 @@ use demflow_measure::{
 };
 use serde_json::json;
 
-use crate::common::{Footprint, Runner, Scene, Settle, base_details, dem_err, insert_column, sub_seed, write_csv, write_final};
+use crate::common::{
+    Footprint, Runner, Scene, Settle, base_details, dem_err, insert_column, sub_seed, write_csv,
+    write_final,
+};
 use crate::{RunCtx, failed};
 
 /// Settings that determine the silo fill (the fill node's key); silo and
@@ -85,39 +88,87 @@ pub fn fill(ctx: &RunCtx) -> Result<(), EngineError> {
     let e = dem_err(rig);
     let g = geometry(ctx);
     if g.slot >= g.bin_x {
-        return Err(EngineError::InvalidSetting { rig: "silo".into(), field: "slot_mm".into(), message: "the slot must be narrower than the bin".into() });
+        return Err(EngineError::InvalidSetting {
+            rig: "silo".into(),
+            field: "slot_mm".into(),
+            message: "the slot must be narrower than the bin".into(),
+        });
     }
     let mut scene = Scene::new(rig, &ctx.params, ctx.particle, s)?;
     // hopper_wedge converges along y; build with the bin's x side as its y and turn.
-    let hopper = quarter_turn(demflow_dem::mesh::hopper_wedge(g.bin_y, g.bin_x, g.slot, g.hopper_h, 0.0));
-    let bin = demflow_dem::mesh::rect_tube(Vec3::new(0.0, 0.0, g.hopper_h), g.bin_x, g.bin_y, g.bin_h);
+    let hopper = quarter_turn(demflow_dem::mesh::hopper_wedge(
+        g.bin_y, g.bin_x, g.slot, g.hopper_h, 0.0,
+    ));
+    let bin =
+        demflow_dem::mesh::rect_tube(Vec3::new(0.0, 0.0, g.hopper_h), g.bin_x, g.bin_y, g.bin_h);
     let gate = demflow_dem::mesh::plate(Vec3::zeros(), g.slot + 2e-3, g.bin_y + 2e-3);
-    scene.world.add_wall(Wall::mesh("hopper", hopper, scene.wall)).map_err(&e)?;
-    scene.world.add_wall(Wall::mesh("bin", bin, scene.wall)).map_err(&e)?;
-    scene.world.add_wall(Wall::mesh("gate", gate, scene.wall)).map_err(&e)?;
+    scene
+        .world
+        .add_wall(Wall::mesh("hopper", hopper, scene.wall))
+        .map_err(&e)?;
+    scene
+        .world
+        .add_wall(Wall::mesh("bin", bin, scene.wall))
+        .map_err(&e)?;
+    scene
+        .world
+        .add_wall(Wall::mesh("gate", gate, scene.wall))
+        .map_err(&e)?;
     let level = fill_level(ctx);
     let volume = 0.5 * (g.bin_x + g.slot) * g.bin_y * g.hopper_h + g.bin_x * g.bin_y * level;
     let count = (s.f64("fill_overfill") * 0.6 * volume / scene.clump_volume).ceil() as usize;
     let (hx, hy) = (0.5 * g.bin_x, 0.5 * g.bin_y);
     let z0 = g.hopper_h + 0.1 * scene.clump_length;
-    let top = insert_column(rig, &mut scene, Footprint::Rect { min: [-hx, -hy], max: [hx, hy] }, z0, count, sub_seed(ctx.seed, 5))?;
+    let top = insert_column(
+        rig,
+        &mut scene,
+        Footprint::Rect {
+            min: [-hx, -hy],
+            max: [hx, hy],
+        },
+        z0,
+        count,
+        sub_seed(ctx.seed, 5),
+    )?;
     let bin_top = g.hopper_h + g.bin_h;
     let sleeve_id = if top > bin_top {
-        let sleeve = demflow_dem::mesh::rect_tube(Vec3::new(0.0, 0.0, bin_top), g.bin_x, g.bin_y, top + scene.clump_length - bin_top);
-        Some(scene.world.add_wall(Wall::mesh("sleeve", sleeve, scene.wall)).map_err(&e)?)
+        let sleeve = demflow_dem::mesh::rect_tube(
+            Vec3::new(0.0, 0.0, bin_top),
+            g.bin_x,
+            g.bin_y,
+            top + scene.clump_length - bin_top,
+        );
+        Some(
+            scene
+                .world
+                .add_wall(Wall::mesh("sleeve", sleeve, scene.wall))
+                .map_err(&e)?,
+        )
     } else {
         None
     };
     let max_time = s.f64("fill_max_time");
-    let settle = Settle { ke_per_clump: s.f64("fill_settle_ke_per_clump"), min_duration: 0.05 };
+    let settle = Settle {
+        ke_per_clump: s.f64("fill_settle_ke_per_clump"),
+        min_duration: 0.05,
+    };
     let mut runner = Runner::new(rig, ctx.progress, 1.2 * max_time);
-    runner.phase(&mut scene.world, "fill", max_time, Some(settle), 0, |_| ControlFlow::Continue(()))?;
+    runner.phase(&mut scene.world, "fill", max_time, Some(settle), 0, |_| {
+        ControlFlow::Continue(())
+    })?;
     if let Some(id) = sleeve_id {
         scene.world.remove_wall(id).map_err(&e)?;
     }
     let z_level = g.hopper_h + level;
     let removed = scene.world.remove_bodies_where(|b| b.position.z > z_level);
-    runner.phase(&mut scene.world, "settle_after_levelling", 0.2 * max_time, Some(settle), 0, |_| ControlFlow::Continue(()))?;
+    runner.phase(
+        &mut scene.world,
+        "settle_after_levelling",
+        0.2 * max_time,
+        Some(settle),
+        0,
+        |_| ControlFlow::Continue(()),
+    )?;
     let mass: f64 = scene.world.bodies().map(|b| b.mass).sum();
     let meta = json!({
         "fill": "silo_fill", "inserted": count, "levelled_off": removed, "clumps": scene.world.body_count(), "mass": mass,
@@ -132,7 +183,11 @@ fn chute(ctx: &RunCtx, g: &Geometry) -> (TriMesh, OrientedBox, f64) {
     let s = &ctx.settings;
     let k = 1e-3 * s.f64("scale");
     let angle = s.f64("chute_angle_deg").to_radians();
-    let (len, wid, wall_h) = (s.f64("chute_length_mm") * k, s.f64("chute_width_mm") * k, s.f64("chute_wall_mm") * k);
+    let (len, wid, wall_h) = (
+        s.f64("chute_length_mm") * k,
+        s.f64("chute_width_mm") * k,
+        s.f64("chute_wall_mm") * k,
+    );
     let drop = s.f64("chute_drop_mm") * k;
     let back = s.f64("chute_back_mm") * k;
     let along = Vec3::new(angle.cos(), 0.0, -angle.sin());
@@ -143,18 +198,39 @@ fn chute(ctx: &RunCtx, g: &Geometry) -> (TriMesh, OrientedBox, f64) {
     let corner = start - Vec3::new(0.0, 0.5 * wid, 0.0);
     let mut m = demflow_dem::mesh::rectangle(corner, along * len, Vec3::new(0.0, wid, 0.0), 8, 4);
     for y in [-0.5 * wid, 0.5 * wid] {
-        m.merge(&demflow_dem::mesh::rectangle(start + Vec3::new(0.0, y, 0.0), along * len, normal * wall_h, 8, 1));
+        m.merge(&demflow_dem::mesh::rectangle(
+            start + Vec3::new(0.0, y, 0.0),
+            along * len,
+            normal * wall_h,
+            8,
+            1,
+        ));
     }
     // The upper end is closed too, so that nothing runs off backwards.
-    m.merge(&demflow_dem::mesh::rectangle(corner, Vec3::new(0.0, wid, 0.0), normal * wall_h, 2, 1));
+    m.merge(&demflow_dem::mesh::rectangle(
+        corner,
+        Vec3::new(0.0, wid, 0.0),
+        normal * wall_h,
+        2,
+        1,
+    ));
     let ledge_h = s.f64("ledge_mm") * k;
     let spacing = s.f64("ledge_spacing_mm") * k;
     for d in [len, len - spacing] {
-        m.merge(&demflow_dem::mesh::ledge(corner + along * d, Vec3::new(0.0, wid, 0.0), normal, ledge_h));
+        m.merge(&demflow_dem::mesh::ledge(
+            corner + along * d,
+            Vec3::new(0.0, wid, 0.0),
+            normal,
+            ledge_h,
+        ));
     }
     let _ = g;
     let centre = start + along * (0.5 * len) + normal * (0.5 * wall_h);
-    let region = OrientedBox::inclined_about_y([centre.x, centre.y, centre.z], [0.5 * len, 0.5 * wid, 0.5 * wall_h], s.f64("chute_angle_deg"));
+    let region = OrientedBox::inclined_about_y(
+        [centre.x, centre.y, centre.z],
+        [0.5 * len, 0.5 * wid, 0.5 * wall_h],
+        s.f64("chute_angle_deg"),
+    );
     let bottom = (start + along * len).z - wall_h;
     (m, region, bottom)
 }
@@ -173,7 +249,10 @@ pub fn run(ctx: &RunCtx, with_chute: bool) -> Result<SimOutput, EngineError> {
     let mut chute_region = None;
     let kill = if with_chute {
         let (mesh, region, bottom) = chute(ctx, &g);
-        scene.world.add_wall(Wall::mesh("chute", mesh, scene.wall)).map_err(&e)?;
+        scene
+            .world
+            .add_wall(Wall::mesh("chute", mesh, scene.wall))
+            .map_err(&e)?;
         chute_region = Some(region);
         bottom - 0.05
     } else {
@@ -185,7 +264,12 @@ pub fn run(ctx: &RunCtx, with_chute: bool) -> Result<SimOutput, EngineError> {
     let t_open = scene.world.time();
     let (hx, hy) = (0.5 * g.bin_x, 0.5 * g.bin_y);
     let in_silo = |p: &Vec3| p.z > 0.0 && p.x.abs() <= hx && p.y.abs() <= hy;
-    let initial: f64 = scene.world.bodies().filter(|b| in_silo(&b.position)).map(|b| b.mass).sum();
+    let initial: f64 = scene
+        .world
+        .bodies()
+        .filter(|b| in_silo(&b.position))
+        .map(|b| b.mass)
+        .sum();
     let mut series: Vec<(f64, f64)> = vec![(0.0, initial)];
     let mut rows: Vec<Vec<f64>> = vec![vec![0.0, initial, 0.0]];
     let every = ((s.f64("sample_every") / scene.dt).round() as u64).max(1);
@@ -200,10 +284,17 @@ pub fn run(ctx: &RunCtx, with_chute: bool) -> Result<SimOutput, EngineError> {
     let mut snap_err = None;
     let mut empty_at = None;
     runner.phase(&mut scene.world, "discharge", max_time, None, every, |w| {
-        let m: f64 = w.bodies().filter(|b| in_silo(&b.position)).map(|b| b.mass).sum();
+        let m: f64 = w
+            .bodies()
+            .filter(|b| in_silo(&b.position))
+            .map(|b| b.mass)
+            .sum();
         let t = w.time() - t_open;
         let on_chute = chute_region.map_or(0.0, |r| {
-            w.bodies().filter(|b| r.contains([b.position.x, b.position.y, b.position.z])).map(|b| b.mass).sum()
+            w.bodies()
+                .filter(|b| r.contains([b.position.x, b.position.y, b.position.z]))
+                .map(|b| b.mass)
+                .sum()
         });
         series.push((t, m));
         rows.push(vec![t, m, on_chute]);
@@ -222,7 +313,10 @@ pub fn run(ctx: &RunCtx, with_chute: bool) -> Result<SimOutput, EngineError> {
             }
         }
         // The chute run goes on until the flow on the chute has stopped.
-        if with_chute && empty_at.is_some() && w.kinetic_energy() < s.f64("settle_ke_per_clump") * w.body_count().max(1) as f64 {
+        if with_chute
+            && empty_at.is_some()
+            && w.kinetic_energy() < s.f64("settle_ke_per_clump") * w.body_count().max(1) as f64
+        {
             return ControlFlow::Break(());
         }
         ControlFlow::Continue(())
@@ -235,7 +329,11 @@ pub fn run(ctx: &RunCtx, with_chute: bool) -> Result<SimOutput, EngineError> {
             "the silo did not empty to {empty_frac} of its mass within max_time = {max_time} s (the outlet may have arched)"
         ));
     }
-    write_csv(&out_dir.join("discharge.csv"), &["time_s", "silo_mass_kg", "chute_mass_kg"], &rows)?;
+    write_csv(
+        &out_dir.join("discharge.csv"),
+        &["time_s", "silo_mass_kg", "chute_mass_kg"],
+        &rows,
+    )?;
     let mut responses = std::collections::BTreeMap::new();
     let mut details_extra = json!({});
     match mass_flow_rate(&series, s.f64("flow_window_lo"), s.f64("flow_window_hi")) {
@@ -251,7 +349,8 @@ pub fn run(ctx: &RunCtx, with_chute: bool) -> Result<SimOutput, EngineError> {
     }
     if let Some(region) = chute_region {
         let (coms, masses) = scene.body_arrays();
-        let rm = mass_in_region(&coms, &masses, &region).map_err(|m| failed(rig, format!("remaining mass: {m}")))?;
+        let rm = mass_in_region(&coms, &masses, &region)
+            .map_err(|m| failed(rig, format!("remaining mass: {m}")))?;
         responses.insert("remaining_mass".to_string(), rm.mass);
         details_extra["remaining"] = serde_json::to_value(&rm).expect("serialises");
     }
@@ -264,7 +363,9 @@ pub fn run(ctx: &RunCtx, with_chute: bool) -> Result<SimOutput, EngineError> {
     details["fill"] = json!({"clumps": fill_meta["clumps"], "mass": fill_meta["mass"], "warnings": fill_meta["warnings"]});
     Ok(SimOutput {
         responses,
-        series: [("discharge".to_string(), "discharge.csv".to_string())].into_iter().collect(),
+        series: [("discharge".to_string(), "discharge.csv".to_string())]
+            .into_iter()
+            .collect(),
         files,
         details,
     })

@@ -12,10 +12,15 @@ use std::ops::ControlFlow;
 
 use demflow_dem::{ServoSpec, Vec3, Wall, WallId, WallMotion, WorldState};
 use demflow_engine_api::{EngineError, SimOutput};
-use demflow_measure::{ShearSample, ShearWindow, ring_area, steady_stress, wall_friction_from_stresses};
+use demflow_measure::{
+    ShearSample, ShearWindow, ring_area, steady_stress, wall_friction_from_stresses,
+};
 use serde_json::json;
 
-use crate::common::{Footprint, Runner, Scene, Settle, base_details, dem_err, insert_column, sub_seed, write_csv, write_final};
+use crate::common::{
+    Footprint, Runner, Scene, Settle, base_details, dem_err, insert_column, sub_seed, write_csv,
+    write_final,
+};
 use crate::{RunCtx, failed};
 
 /// Settings that determine the ring fill (the fill node's key).
@@ -42,7 +47,10 @@ struct Geometry {
 fn geometry(ctx: &RunCtx) -> Geometry {
     let s = &ctx.settings;
     let scale = s.f64("scale");
-    Geometry { radius: 0.5 * s.f64("ring_diameter_mm") * 1e-3 * scale, depth: s.f64("ring_depth_mm") * 1e-3 * scale }
+    Geometry {
+        radius: 0.5 * s.f64("ring_diameter_mm") * 1e-3 * scale,
+        depth: s.f64("ring_depth_mm") * 1e-3 * scale,
+    }
 }
 
 /// The ring fill: ring and liner, filled to overflowing, settled, scraped level.
@@ -54,25 +62,69 @@ pub fn fill(ctx: &RunCtx) -> Result<(), EngineError> {
     let mut scene = Scene::new(rig, &ctx.params, ctx.particle, s)?;
     let margin = s.f64("liner_margin_mm") * 1e-3 * s.f64("scale");
     let half = g.radius + margin;
-    let liner = demflow_dem::mesh::rectangle(Vec3::new(-half, -half, 0.0), Vec3::new(2.0 * half, 0.0, 0.0), Vec3::new(0.0, 2.0 * half, 0.0), 4, 4);
-    scene.world.add_wall(Wall::mesh("liner", liner, scene.wall)).map_err(&e)?;
+    let liner = demflow_dem::mesh::rectangle(
+        Vec3::new(-half, -half, 0.0),
+        Vec3::new(2.0 * half, 0.0, 0.0),
+        Vec3::new(0.0, 2.0 * half, 0.0),
+        4,
+        4,
+    );
+    scene
+        .world
+        .add_wall(Wall::mesh("liner", liner, scene.wall))
+        .map_err(&e)?;
     let segments = s.f64("ring_segments") as usize;
     let ring = demflow_dem::mesh::cylinder(Vec3::zeros(), g.radius, g.depth, segments, 1, false);
-    scene.world.add_wall(Wall::mesh("ring", ring, scene.wall)).map_err(&e)?;
+    scene
+        .world
+        .add_wall(Wall::mesh("ring", ring, scene.wall))
+        .map_err(&e)?;
     let volume = std::f64::consts::PI * g.radius * g.radius * g.depth;
     let count = (s.f64("fill_overfill") * 0.6 * volume / scene.clump_volume).ceil() as usize;
     let z0 = 0.1 * scene.clump_length;
-    let top = insert_column(rig, &mut scene, Footprint::Circle { center: [0.0, 0.0], radius: g.radius }, z0, count, sub_seed(ctx.seed, 2))?;
-    let sleeve = demflow_dem::mesh::cylinder(Vec3::new(0.0, 0.0, g.depth), g.radius, top + scene.clump_length - g.depth, segments, 1, false);
-    let sleeve_id = scene.world.add_wall(Wall::mesh("sleeve", sleeve, scene.wall)).map_err(&e)?;
+    let top = insert_column(
+        rig,
+        &mut scene,
+        Footprint::Circle {
+            center: [0.0, 0.0],
+            radius: g.radius,
+        },
+        z0,
+        count,
+        sub_seed(ctx.seed, 2),
+    )?;
+    let sleeve = demflow_dem::mesh::cylinder(
+        Vec3::new(0.0, 0.0, g.depth),
+        g.radius,
+        top + scene.clump_length - g.depth,
+        segments,
+        1,
+        false,
+    );
+    let sleeve_id = scene
+        .world
+        .add_wall(Wall::mesh("sleeve", sleeve, scene.wall))
+        .map_err(&e)?;
     let max_time = s.f64("fill_max_time");
-    let settle = Settle { ke_per_clump: s.f64("fill_settle_ke_per_clump"), min_duration: 0.05 };
+    let settle = Settle {
+        ke_per_clump: s.f64("fill_settle_ke_per_clump"),
+        min_duration: 0.05,
+    };
     let mut runner = Runner::new(rig, ctx.progress, max_time * 1.2);
-    runner.phase(&mut scene.world, "fill", max_time, Some(settle), 0, |_| ControlFlow::Continue(()))?;
+    runner.phase(&mut scene.world, "fill", max_time, Some(settle), 0, |_| {
+        ControlFlow::Continue(())
+    })?;
     // Scrape level with the rim: remove every clump whose centre lies above it.
     scene.world.remove_wall(sleeve_id).map_err(&e)?;
     let scraped = scene.world.remove_bodies_where(|b| b.position.z > g.depth);
-    runner.phase(&mut scene.world, "settle_after_scrape", 0.2 * max_time, Some(settle), 0, |_| ControlFlow::Continue(()))?;
+    runner.phase(
+        &mut scene.world,
+        "settle_after_scrape",
+        0.2 * max_time,
+        Some(settle),
+        0,
+        |_| ControlFlow::Continue(()),
+    )?;
     let meta = json!({
         "fill": "ring_fill", "inserted": count, "scraped": scraped,
         "phases": runner.phases, "warnings": runner.warnings, "settings": s.to_json(),
@@ -91,7 +143,10 @@ pub fn run(ctx: &RunCtx) -> Result<SimOutput, EngineError> {
     let start: WorldState = scene0.world.save_state();
     let scale = s.f64("scale");
     let area = ring_area(2.0 * g.radius);
-    let window = ShearWindow { from: s.f64("window_from_mm") * 1e-3, to: s.f64("window_to_mm") * 1e-3 };
+    let window = ShearWindow {
+        from: s.f64("window_from_mm") * 1e-3,
+        to: s.f64("window_to_mm") * 1e-3,
+    };
     let shear_to = window.to + s.f64("shear_extra_mm") * 1e-3;
     let speed = s.f64("shear_speed");
     let compress = s.f64("compress_time");
@@ -102,8 +157,15 @@ pub fn run(ctx: &RunCtx) -> Result<SimOutput, EngineError> {
         3 => &[1, 2, 3],
         _ => &[1, 2, 3, 4],
     };
-    let loads: Vec<f64> = picks.iter().map(|k| s.f64(&format!("load_{k}_N")) * scale * scale).collect();
-    let mut runner = Runner::new(rig, ctx.progress, scene0.world.time() + loads.len() as f64 * (compress + shear_to / speed));
+    let loads: Vec<f64> = picks
+        .iter()
+        .map(|k| s.f64(&format!("load_{k}_N")) * scale * scale)
+        .collect();
+    let mut runner = Runner::new(
+        rig,
+        ctx.progress,
+        scene0.world.time() + loads.len() as f64 * (compress + shear_to / speed),
+    );
     let mut per_load = Vec::new();
     let mut rows: Vec<Vec<f64>> = Vec::new();
     let mut scene = scene0;
@@ -114,45 +176,96 @@ pub fn run(ctx: &RunCtx) -> Result<SimOutput, EngineError> {
         // The lid: a disc of particle material (B.2: a rough lid gripping
         // the sample), a little narrower than the ring so that it never
         // touches it, placed just above the highest sphere.
-        let top = scene.world.spheres().map(|p| p.position.z + p.radius).fold(0.0, f64::max);
-        let r_min = scene.world.sphere_radii().iter().copied().fold(f64::INFINITY, f64::min);
-        let lid = demflow_dem::mesh::disc(Vec3::new(0.0, 0.0, top + s.f64("lid_gap_mm") * 1e-3 * scale), g.radius - 0.5 * r_min, 48);
+        let top = scene
+            .world
+            .spheres()
+            .map(|p| p.position.z + p.radius)
+            .fold(0.0, f64::max);
+        let r_min = scene
+            .world
+            .sphere_radii()
+            .iter()
+            .copied()
+            .fold(f64::INFINITY, f64::min);
+        let lid = demflow_dem::mesh::disc(
+            Vec3::new(0.0, 0.0, top + s.f64("lid_gap_mm") * 1e-3 * scale),
+            g.radius - 0.5 * r_min,
+            48,
+        );
         let cfg = scene.world.config().clone();
         let v_max = s.f64("servo_v_max").min(0.9 * cfg.skin / (2.0 * cfg.dt));
         let lid_id = scene
             .world
-            .add_wall(Wall::mesh("lid", lid, scene.particle).with_motion(WallMotion::Servo(ServoSpec::new(Vec3::z(), -load, v_max))))
+            .add_wall(
+                Wall::mesh("lid", lid, scene.particle)
+                    .with_motion(WallMotion::Servo(ServoSpec::new(Vec3::z(), -load, v_max))),
+            )
             .map_err(&e)?;
-        runner.phase(&mut scene.world, "compress", compress, None, 0, |_| ControlFlow::Continue(()))?;
-        let t_shear = scene.world.time();
-        scene.world.set_wall_motion(liner, WallMotion::Linear { velocity: Vec3::new(speed, 0.0, 0.0) }).map_err(&e)?;
-        let every = ((s.f64("sample_every_mm") * 1e-3 / speed / scene.dt).round() as u64).max(1);
-        let mut series: Vec<ShearSample> = Vec::new();
-        runner.phase(&mut scene.world, "shear", shear_to / speed, None, every, |w| {
-            let f = w.wall_load(liner).map(|l| l.force).unwrap_or_default();
-            let lid_f = w.wall_load(lid_id).map(|l| l.force.z).unwrap_or(0.0);
-            let d = speed * (w.time() - t_shear);
-            series.push(ShearSample { displacement: d, normal_force: f.z, shear_force: f.x });
-            rows.push(vec![(k + 1) as f64, load, w.time(), d, -f.z, -f.x, lid_f]);
+        runner.phase(&mut scene.world, "compress", compress, None, 0, |_| {
             ControlFlow::Continue(())
         })?;
-        let stress = steady_stress(&series, area, window).map_err(|m| failed(rig, format!("load {load} N: {m}")))?;
+        let t_shear = scene.world.time();
+        scene
+            .world
+            .set_wall_motion(
+                liner,
+                WallMotion::Linear {
+                    velocity: Vec3::new(speed, 0.0, 0.0),
+                },
+            )
+            .map_err(&e)?;
+        let every = ((s.f64("sample_every_mm") * 1e-3 / speed / scene.dt).round() as u64).max(1);
+        let mut series: Vec<ShearSample> = Vec::new();
+        runner.phase(
+            &mut scene.world,
+            "shear",
+            shear_to / speed,
+            None,
+            every,
+            |w| {
+                let f = w.wall_load(liner).map(|l| l.force).unwrap_or_default();
+                let lid_f = w.wall_load(lid_id).map(|l| l.force.z).unwrap_or(0.0);
+                let d = speed * (w.time() - t_shear);
+                series.push(ShearSample {
+                    displacement: d,
+                    normal_force: f.z,
+                    shear_force: f.x,
+                });
+                rows.push(vec![(k + 1) as f64, load, w.time(), d, -f.z, -f.x, lid_f]);
+                ControlFlow::Continue(())
+            },
+        )?;
+        let stress = steady_stress(&series, area, window)
+            .map_err(|m| failed(rig, format!("load {load} N: {m}")))?;
         per_load.push(stress);
     }
     write_csv(
         &ctx.out_dir.join("shear.csv"),
-        &["load_index", "load_N", "time_s", "displacement_m", "normal_force_N", "shear_force_N", "lid_force_N"],
+        &[
+            "load_index",
+            "load_N",
+            "time_s",
+            "displacement_m",
+            "normal_force_N",
+            "shear_force_N",
+            "lid_force_N",
+        ],
         &rows,
     )?;
-    let wf = wall_friction_from_stresses(per_load).map_err(|m| failed(rig, format!("wall friction: {m}")))?;
+    let wf = wall_friction_from_stresses(per_load)
+        .map_err(|m| failed(rig, format!("wall friction: {m}")))?;
     let files = write_final(rig, &scene, ctx.out_dir, &[])?;
     let mut details = base_details(&scene, &runner, s);
     details["wall_friction"] = serde_json::to_value(&wf).expect("serialises");
     details["loads_N"] = json!(loads);
     details["ring_area"] = json!(area);
     Ok(SimOutput {
-        responses: [("wall_friction_angle".to_string(), wf.angle_deg)].into_iter().collect(),
-        series: [("shear".to_string(), "shear.csv".to_string())].into_iter().collect(),
+        responses: [("wall_friction_angle".to_string(), wf.angle_deg)]
+            .into_iter()
+            .collect(),
+        series: [("shear".to_string(), "shear.csv".to_string())]
+            .into_iter()
+            .collect(),
         files,
         details,
     })
