@@ -50,7 +50,8 @@ pub struct SlurmOptions {
     pub app: Value,
     /// The jobs' working directory (`--chdir`); default: the current one.
     pub workdir: Option<PathBuf>,
-    /// Resubmit a failed simulation up to this many times.
+    /// Resubmit a failed simulation up to this many times in this run
+    /// (a failure recorded by an earlier run counts as one to resubmit).
     pub retry: u32,
     /// The Slurm tools.
     pub cli: SlurmCli,
@@ -314,6 +315,7 @@ impl<E: Evaluator> SlurmEvaluator<E> {
             jd.archive_attempt().map_err(ne)?;
         }
         let mut attempt = 0;
+        let mut retried = 0;
         // What an earlier driver left: a marker decides; else a record to
         // re-attach to; else nothing, and we submit.
         let mut outcome = match (jd.marker().map_err(ne)?, jd.submitted().map_err(ne)?) {
@@ -342,12 +344,12 @@ impl<E: Evaluator> SlurmEvaluator<E> {
                     outcome = self.wait(&jd, rec, false, ctx);
                 }
                 Waited::Failed(f) => {
-                    // An earlier attempt's failure counts against --retry
-                    // like one of ours.
-                    let used = attempt;
-                    if used >= s.opts.retry {
-                        return Err(f.to_node_error(used));
+                    // `retry` counts the resubmissions of this run, so that
+                    // a rerun after raising a time limit gets them again.
+                    if retried >= s.opts.retry {
+                        return Err(f.to_node_error(retried));
                     }
+                    retried += 1;
                     attempt += 1;
                     ctx.report(
                         None,
