@@ -50,7 +50,7 @@ impl Default for PourBenchOptions {
             threads: 2,
             steps: 50_000,
             clumps: 5_000,
-            skin: 1e-3,
+            skin: 5e-4,
             seed: 1,
         }
     }

@@ -144,6 +144,54 @@ pub fn mq_to_omega_rot(m: &Vec3, rot: &Mat3, moments: &Vec3) -> Vec3 {
     rot * wbody
 }
 
+/// [`mq_to_omega_rot`] with inverse principal moments (0 where a moment is 0):
+/// the hot loops multiply instead of dividing.
+#[inline]
+pub fn mq_to_omega_inv(m: &Vec3, rot: &Mat3, inv_moments: &Vec3) -> Vec3 {
+    let wbody = rot.transpose() * m;
+    rot * wbody.component_mul(inv_moments)
+}
+
+/// Inverse principal moments, 0 where a moment is 0 (LAMMPS gives zero
+/// angular velocity about an axis without inertia).
+#[inline]
+pub fn inverse_moments(moments: &Vec3) -> Vec3 {
+    moments.map(|m| if m == 0.0 { 0.0 } else { 1.0 / m })
+}
+
+/// [`richardson`] with inverse principal moments.
+#[inline]
+pub fn richardson_inv(q: &mut Quat, m: &Vec3, w: &Vec3, inv_moments: &Vec3, dtq: f64) -> Vec3 {
+    let wq = vecquat(w, q);
+    let mut qfull = [
+        q[0] + dtq * wq[0],
+        q[1] + dtq * wq[1],
+        q[2] + dtq * wq[2],
+        q[3] + dtq * wq[3],
+    ];
+    qnormalize(&mut qfull);
+    let mut qhalf = [
+        q[0] + 0.5 * dtq * wq[0],
+        q[1] + 0.5 * dtq * wq[1],
+        q[2] + 0.5 * dtq * wq[2],
+        q[3] + 0.5 * dtq * wq[3],
+    ];
+    qnormalize(&mut qhalf);
+    let w_half = mq_to_omega_inv(m, &quat_to_mat(&qhalf), inv_moments);
+    let wq = vecquat(&w_half, &qhalf);
+    qhalf[0] += 0.5 * dtq * wq[0];
+    qhalf[1] += 0.5 * dtq * wq[1];
+    qhalf[2] += 0.5 * dtq * wq[2];
+    qhalf[3] += 0.5 * dtq * wq[3];
+    qnormalize(&mut qhalf);
+    q[0] = 2.0 * qhalf[0] - qfull[0];
+    q[1] = 2.0 * qhalf[1] - qfull[1];
+    q[2] = 2.0 * qhalf[2] - qfull[2];
+    q[3] = 2.0 * qhalf[3] - qfull[3];
+    qnormalize(q);
+    w_half
+}
+
 /// Richardson quaternion update over `dtq = dt/2` (LAMMPS `MathExtra::richardson`,
 /// used by `fix multisphere`): a full Euler step and two half steps, then the
 /// extrapolation `2 q_half − q_full`. Returns the updated angular velocity at the

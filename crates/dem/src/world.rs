@@ -25,8 +25,8 @@ use crate::error::DemError;
 use crate::insert::{InsertionSpec, InsertionState};
 use crate::material::{Interaction, Material, MaterialId, MaterialTable};
 use crate::math::{
-    Mat3, QUAT_IDENTITY, Quat, Vec3, mq_to_omega, mq_to_omega_rot, qmul, qnormalize, quat_to_mat,
-    richardson,
+    Mat3, QUAT_IDENTITY, Quat, Vec3, inverse_moments, mq_to_omega, mq_to_omega_inv, qmul,
+    qnormalize, quat_to_mat, richardson_inv,
 };
 use crate::mesh::{Feature, TriMesh, closest_point_on_triangle};
 use crate::wall::{Wall, WallGeometry, WallId, WallLoad, WallMotion, WallState};
@@ -284,6 +284,8 @@ struct Workspace {
     s_cell: Vec<u32>,
     rot_valid: bool,
     planes: Vec<(u32, Vec3, Vec3)>,
+    /// Inverse principal moments of each body (valid with `b_rot`).
+    b_inv_mom: Vec<Vec3>,
     /// Body index of each body id (u32::MAX when removed).
     id_index: Vec<u32>,
 }
@@ -1226,6 +1228,10 @@ impl World {
         if self.ws.b_rot.len() != nb || !self.ws.rot_valid {
             self.ws.b_rot.clear();
             self.ws.b_rot.extend(self.core.b_q.iter().map(quat_to_mat));
+            self.ws.b_inv_mom.clear();
+            self.ws
+                .b_inv_mom
+                .extend(self.core.b_moments.iter().map(inverse_moments));
             self.ws.rot_valid = true;
         }
     }
@@ -1257,7 +1263,7 @@ impl World {
             &c.b_f,
             &c.b_t,
             &c.b_mass,
-            &c.b_moments,
+            &self.ws.b_inv_mom,
             &c.b_sph,
             &c.s_local,
             &c.x_ref,
@@ -1275,8 +1281,8 @@ impl World {
                     *v += b_f[b] * (dtf / b_mass[b]);
                     *x += *v * dt;
                     *l += b_t[b] * dtf;
-                    let w0 = mq_to_omega_rot(l, rot, mom);
-                    *w = richardson(q, l, &w0, mom, 0.5 * dt);
+                    let w0 = mq_to_omega_inv(l, rot, mom);
+                    *w = richardson_inv(q, l, &w0, mom, 0.5 * dt);
                     *rot = quat_to_mat(q);
                     for s in b_sph[b] as usize..b_sph[b + 1] as usize {
                         let d = *rot * s_local[s];
@@ -1388,7 +1394,11 @@ impl World {
             (iz * dims[1] + iy) * dims[0] + ix
         };
         let keys: Vec<usize> = c.b_x.iter().map(key).collect();
-        if keys.windows(2).all(|w| w[0] <= w[1]) {
+        // Re-sorting costs a full permutation of every array: do it only once
+        // the order has decayed noticeably (more than 1 in 8 neighbours out of
+        // order), not at every rebuild of a flowing system.
+        let descents = keys.windows(2).filter(|w| w[0] > w[1]).count();
+        if descents * 8 <= nb {
             return;
         }
         let mut order: Vec<u32> = (0..nb as u32).collect();
@@ -1785,8 +1795,13 @@ impl World {
         );
         let (s_x, s_v, s_w, s_r, s_mass, s_mat) =
             (&c.s_x, &c.s_v, &c.s_w, &c.s_r, &c.s_mass, &c.s_mat);
-        let (b_sph, b_x, b_mass, b_mom, rot) =
-            (&c.b_sph, &c.b_x, &c.b_mass, &c.b_moments, &self.ws.b_rot);
+        let (b_sph, b_x, b_mass, b_mom, rot) = (
+            &c.b_sph,
+            &c.b_x,
+            &c.b_mass,
+            &self.ws.b_inv_mom,
+            &self.ws.b_rot,
+        );
         let (cand_start, cand, mats) = (&c.cand_start, &c.cand, &c.materials);
         let wall_contacts: usize = (0..nb.div_ceil(BCH))
             .into_par_iter()
@@ -1829,7 +1844,7 @@ impl World {
                         let (v, l, w) = unsafe { (pv.at(b), pl.at(b), pw.at(b)) };
                         *v += fb * (dtf / b_mass[b]);
                         *l += tb * dtf;
-                        *w = mq_to_omega_rot(l, &rot[b], &b_mom[b]);
+                        *w = mq_to_omega_inv(l, &rot[b], &b_mom[b]);
                     }
                 }
                 nwc
