@@ -110,9 +110,10 @@ impl ImportEngine {
     }
 
     fn from_bytes(bytes: &[u8], path: &Path) -> Result<Self, EngineError> {
-        let bad = |line: usize, message: String| EngineError::Failed {
-            rig: "import".into(),
-            message: format!("{}:{line}: {message}", path.display()),
+        // A bad results file makes the engine unusable as a whole.
+        let bad = |line: usize, message: String| EngineError::Unavailable {
+            engine: "import".into(),
+            reason: format!("{}:{line}: {message}", path.display()),
         };
         let mut reader = csv::ReaderBuilder::new()
             .comment(Some(b'#'))
