@@ -20,7 +20,7 @@ use std::path::{Path, PathBuf};
 use demflow_core::{CachedOutput, NodeSpec, Plan, PlannedNode};
 use demflow_engine_api::Engine;
 use demflow_report::{
-    Circle, ChuteRow, DesignPoint, EngineInfo, FrameworkGraph, FrameworkStage, LabFile, LineFit,
+    ChuteRow, Circle, DesignPoint, EngineInfo, FrameworkGraph, FrameworkStage, LabFile, LineFit,
     MassSeries, MissingStage, NodeStatus, OneDStage, PairPoint, PairStage, ParameterRow,
     ParameterSource, Point2, PolyFit, ProvenanceRow, Quantity, Range, Region95, ReportData,
     SensitivityEntry, SensitivitySet, ShearSeries, SideView, SiloValidation, Solution1D, Surface,
@@ -220,7 +220,9 @@ impl<'a> Collector<'a> {
                 quantity,
                 uncertainty,
             } => {
-                let q = self.value(node)?.pointer(&format!("/quantities/{quantity}"))?;
+                let q = self
+                    .value(node)?
+                    .pointer(&format!("/quantities/{quantity}"))?;
                 let v = q.get("value").and_then(Value::as_f64)?;
                 let u = q.get("uncertainty").and_then(Value::as_f64).unwrap_or(0.0);
                 Some((v, uncertainty.unwrap_or(u)))
@@ -284,7 +286,9 @@ impl<'a> Collector<'a> {
                     row.source = ParameterSource::LabTest;
                     let u = q.and_then(|q| q.get("uncertainty")).and_then(Value::as_f64);
                     row.source_detail = Some(match u {
-                        Some(u) => format!("lab test {test} ({quantity}), standard uncertainty {u:.3}"),
+                        Some(u) => {
+                            format!("lab test {test} ({quantity}), standard uncertainty {u:.3}")
+                        }
                         None => format!("lab test {test} ({quantity})"),
                     });
                     row.node = self.key(&id);
@@ -381,9 +385,11 @@ impl<'a> Collector<'a> {
                         fmt(v)
                     ));
                 }
-                Source::Literature(v) => g.boxes[1]
-                    .items
-                    .push(format!("{} = {} {unit}", parameter_symbol(name), fmt_num(*v))),
+                Source::Literature(v) => g.boxes[1].items.push(format!(
+                    "{} = {} {unit}",
+                    parameter_symbol(name),
+                    fmt_num(*v)
+                )),
                 _ => {}
             }
         }
@@ -402,7 +408,12 @@ impl<'a> Collector<'a> {
                     let u = num(o, &format!("/quantities/{q}/uncertainty"));
                     let unit = demflow_engine_api::response_unit(q).unwrap_or("");
                     match u {
-                        Some(u) => format!("{name}: {} = {} ± {} {unit}", response_words(q), fmt(v), fmt_num(u)),
+                        Some(u) => format!(
+                            "{name}: {} = {} ± {} {unit}",
+                            response_words(q),
+                            fmt(v),
+                            fmt_num(u)
+                        ),
                         None => format!("{name}: {} = {} {unit}", response_words(q), fmt(v)),
                     }
                 }
@@ -473,10 +484,16 @@ impl<'a> Collector<'a> {
                     });
                 }
             }
-            st.chosen_order = f.get("order_used").and_then(Value::as_u64).map(|o| o as usize);
+            st.chosen_order = f
+                .get("order_used")
+                .and_then(Value::as_u64)
+                .map(|o| o as usize);
             // The fit's own target is the one it solved for.
             if let Some(t) = f.get("target").and_then(Value::as_f64) {
-                let u = f.get("target_uncertainty").and_then(Value::as_f64).unwrap_or(0.0);
+                let u = f
+                    .get("target_uncertainty")
+                    .and_then(Value::as_f64)
+                    .unwrap_or(0.0);
                 st.target = Some(Target {
                     value: t,
                     uncertainty: (u > 0.0).then_some(u),
@@ -516,8 +533,14 @@ impl<'a> Collector<'a> {
         let (lo, hi) = bounds(&s.points);
         if lo.len() >= 2 {
             st.design_box = Some([
-                Range { lo: lo[0], hi: hi[0] },
-                Range { lo: lo[1], hi: hi[1] },
+                Range {
+                    lo: lo[0],
+                    hi: hi[0],
+                },
+                Range {
+                    lo: lo[1],
+                    hi: hi[1],
+                },
             ]);
         }
         let fit = self.value(&format!("fit/{}", s.name));
@@ -624,7 +647,10 @@ impl<'a> Collector<'a> {
             };
             let (dist, what) = match &solved {
                 Some((p, v)) => match design_point.get(p) {
-                    Some(x) => ((x - v).abs(), format!("design point {} = {}", parameter_symbol(p), fmt_num(*x))),
+                    Some(x) => (
+                        (x - v).abs(),
+                        format!("design point {} = {}", parameter_symbol(p), fmt_num(*x)),
+                    ),
                     None => (f64::INFINITY, id.clone()),
                 },
                 None => (f64::INFINITY, id.clone()),
@@ -792,7 +818,11 @@ impl<'a> Collector<'a> {
             .map(|e| {
                 let t = e.target.as_ref().and_then(|t| self.target(t));
                 VerificationRow {
-                    response: format!("{}: {}", e.group.replace('_', " "), response_words(&e.response)),
+                    response: format!(
+                        "{}: {}",
+                        e.group.replace('_', " "),
+                        response_words(&e.response)
+                    ),
                     unit: demflow_engine_api::response_unit(&e.response)
                         .unwrap_or("")
                         .to_string(),
@@ -808,7 +838,10 @@ impl<'a> Collector<'a> {
     fn sensitivity(&self) -> Vec<SensitivitySet> {
         let mut sets: Vec<SensitivitySet> = Vec::new();
         for e in self.summary_entries("sensitivity") {
-            let baseline = e.baseline.as_ref().and_then(|b| self.response(b, &e.response));
+            let baseline = e
+                .baseline
+                .as_ref()
+                .and_then(|b| self.response(b, &e.response));
             let set = match sets.iter_mut().position(|s| s.id == e.group) {
                 Some(i) => &mut sets[i],
                 None => {
@@ -857,8 +890,12 @@ impl<'a> Collector<'a> {
             let t = e.target.as_ref().and_then(|t| self.target(t));
             let out = self.output(&e.node);
             let series = out.and_then(|o| {
-                let file = o.value.pointer("/series/discharge").and_then(Value::as_str)?;
-                match read_csv_columns(&o.file(file), &["time_s", "silo_mass_kg", "chute_mass_kg"]) {
+                let file = o
+                    .value
+                    .pointer("/series/discharge")
+                    .and_then(Value::as_str)?;
+                match read_csv_columns(&o.file(file), &["time_s", "silo_mass_kg", "chute_mass_kg"])
+                {
                     Ok(rows) => Some(rows),
                     Err(err) => {
                         self.warnings.push(format!("validation {}: {err}", e.node));
@@ -881,7 +918,8 @@ impl<'a> Collector<'a> {
                     lab_uncertainty_kg: t.map(|t| t.1).filter(|u| *u > 0.0),
                     node: self.key(&e.node),
                 });
-                if let Some(s) = series_of(2, format!("{} (simulated)", e.group.replace('_', " "))) {
+                if let Some(s) = series_of(2, format!("{} (simulated)", e.group.replace('_', " ")))
+                {
                     v.chute_series.push(s);
                 }
             } else {
@@ -892,6 +930,12 @@ impl<'a> Collector<'a> {
                         hi: num(d, "/discharge/mass_flow_rate/t_to")?,
                     })
                 });
+                if out.is_some() && series.is_none() {
+                    self.warnings.push(format!(
+                        "{}: the engine wrote no discharge series; only the flow rates are compared",
+                        e.node
+                    ));
+                }
                 v.silo.push(SiloValidation {
                     id: e.group.clone(),
                     title: format!("Silo discharge, {}", e.group.replace('_', " ")),
@@ -1014,7 +1058,10 @@ impl<'a> Collector<'a> {
                         Value::Object(m) if m.is_empty() => "defaults".to_string(),
                         other => other.to_string(),
                     };
-                    if let Some(m) = inputs.and_then(|i| i.get("material")).and_then(Value::as_str) {
+                    if let Some(m) = inputs
+                        .and_then(|i| i.get("material"))
+                        .and_then(Value::as_str)
+                    {
                         t.push_str(&format!(", {m}"));
                     }
                     t
@@ -1023,13 +1070,20 @@ impl<'a> Collector<'a> {
                     Some(_) if !n.will_run => (NodeStatus::Computed, None),
                     Some(_) => (
                         NodeStatus::Computed,
-                        Some("evaluated for this report from cached inputs; not in the cache yet".to_string()),
+                        Some(
+                            "evaluated for this report from cached inputs; not in the cache yet"
+                                .to_string(),
+                        ),
                     ),
                     None => (NodeStatus::Missing, Some(n.reason.describe())),
                 };
                 ProvenanceRow {
                     node_id: n.id.clone(),
-                    key: n.key.as_ref().map(|k| k.as_str().to_string()).unwrap_or_default(),
+                    key: n
+                        .key
+                        .as_ref()
+                        .map(|k| k.as_str().to_string())
+                        .unwrap_or_default(),
                     engine: s("engine"),
                     engine_version: s("engine_version"),
                     settings,
@@ -1136,7 +1190,9 @@ pub fn repose_lines(details: &Value) -> Vec<ViewLine> {
         // within 90° of it (first wins a tie).
         for (side, dir) in [(1.0, 0.0), (-1.0, 180.0)] {
             let dist = |s: &Value| {
-                let mid = 0.5 * (num(s, "/from_deg").unwrap_or(f64::NAN) + num(s, "/to_deg").unwrap_or(f64::NAN));
+                let mid = 0.5
+                    * (num(s, "/from_deg").unwrap_or(f64::NAN)
+                        + num(s, "/to_deg").unwrap_or(f64::NAN));
                 let d = (mid - dir).rem_euclid(360.0);
                 d.min(360.0 - d)
             };
@@ -1161,7 +1217,9 @@ pub fn repose_lines(details: &Value) -> Vec<ViewLine> {
                 label: format!(
                     "{} flank {}°",
                     if side > 0.0 { "right" } else { "left" },
-                    num(s, "/angle_deg").map(fmt_num).unwrap_or_else(|| "?".into())
+                    num(s, "/angle_deg")
+                        .map(fmt_num)
+                        .unwrap_or_else(|| "?".into())
                 ),
                 from: [(cx + side * r0) * 1e3, z(r0)],
                 to: [(cx + side * r1) * 1e3, z(r1)],
@@ -1169,7 +1227,12 @@ pub fn repose_lines(details: &Value) -> Vec<ViewLine> {
         }
     }
     if let Some(angles) = details.get("angles") {
-        for k in ["drained_left", "drained_right", "poured_left", "poured_right"] {
+        for k in [
+            "drained_left",
+            "drained_right",
+            "poured_left",
+            "poured_right",
+        ] {
             let Some(a) = angles.get(k).filter(|a| !a.is_null()) else {
                 continue;
             };
@@ -1187,7 +1250,9 @@ pub fn repose_lines(details: &Value) -> Vec<ViewLine> {
                 label: format!(
                     "{} {}°",
                     k.replace('_', " "),
-                    num(a, "/angle_deg").map(fmt_num).unwrap_or_else(|| "?".into())
+                    num(a, "/angle_deg")
+                        .map(fmt_num)
+                        .unwrap_or_else(|| "?".into())
                 ),
                 from: [x0 * 1e3, z(x0)],
                 to: [x1 * 1e3, z(x1)],
@@ -1279,14 +1344,25 @@ pub fn read_vtk_spheres(path: &Path) -> Result<(Vec<[f64; 3]>, Vec<f64>), FileEr
     let p = lines
         .iter()
         .position(|l| l.starts_with("POINTS"))
-        .ok_or_else(|| fmt(1, "no POINTS section (expected a demflow-dem particle file)".into()))?;
+        .ok_or_else(|| {
+            fmt(
+                1,
+                "no POINTS section (expected a demflow-dem particle file)".into(),
+            )
+        })?;
     let n = count(lines[p], "POINTS", p)?;
     let mut pos = Vec::with_capacity(n);
     for i in p + 1..p + 1 + n {
-        let l = lines
-            .get(i)
-            .ok_or_else(|| fmt(i + 1, format!("file ends after {} of {n} points", pos.len())))?;
-        let v: Vec<f64> = l.split_whitespace().filter_map(|t| t.parse().ok()).collect();
+        let l = lines.get(i).ok_or_else(|| {
+            fmt(
+                i + 1,
+                format!("file ends after {} of {n} points", pos.len()),
+            )
+        })?;
+        let v: Vec<f64> = l
+            .split_whitespace()
+            .filter_map(|t| t.parse().ok())
+            .collect();
         if v.len() != 3 {
             return Err(fmt(i + 1, "expected three coordinates x y z".into()));
         }
@@ -1297,7 +1373,13 @@ pub fn read_vtk_spheres(path: &Path) -> Result<(Vec<[f64; 3]>, Vec<f64>), FileEr
         .position(|l| l.starts_with("SCALARS radius"))
         .ok_or_else(|| fmt(p + 1, "no `SCALARS radius` section".into()))?;
     // `SCALARS radius double 1`, then `LOOKUP_TABLE default`, then values.
-    let start = r + 1 + usize::from(lines.get(r + 1).is_some_and(|l| l.starts_with("LOOKUP_TABLE")));
+    let start = r
+        + 1
+        + usize::from(
+            lines
+                .get(r + 1)
+                .is_some_and(|l| l.starts_with("LOOKUP_TABLE")),
+        );
     let mut radii = Vec::with_capacity(n);
     for i in start..start + n {
         let v = lines
@@ -1339,14 +1421,25 @@ mod tests {
     fn csv_reader_picks_columns_and_names_bad_cells() {
         let dir = tempfile::tempdir().unwrap();
         let p = dir.path().join("shear.csv");
-        std::fs::write(&p, "load_index,load_N,time_s,displacement_m\n1e0,2e1,0e0,1e-3\n2,40,1,x\n")
-            .unwrap();
-        let e = read_csv_columns(&p, &["load_index", "displacement_m"]).unwrap_err().to_string();
+        std::fs::write(
+            &p,
+            "load_index,load_N,time_s,displacement_m\n1e0,2e1,0e0,1e-3\n2,40,1,x\n",
+        )
+        .unwrap();
+        let e = read_csv_columns(&p, &["load_index", "displacement_m"])
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("line 3") && e.contains("displacement_m"), "{e}");
-        std::fs::write(&p, "load_index,load_N,time_s,displacement_m\n1e0,2e1,0e0,1e-3\n").unwrap();
+        std::fs::write(
+            &p,
+            "load_index,load_N,time_s,displacement_m\n1e0,2e1,0e0,1e-3\n",
+        )
+        .unwrap();
         let rows = read_csv_columns(&p, &["displacement_m", "load_N"]).unwrap();
         assert_eq!(rows, vec![vec![1e-3, 20.0]]);
-        let e = read_csv_columns(&p, &["shear_force_N"]).unwrap_err().to_string();
+        let e = read_csv_columns(&p, &["shear_force_N"])
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("no column `shear_force_N`"), "{e}");
     }
 
@@ -1368,13 +1461,19 @@ mod tests {
         assert!((right.from[0] - 20.0).abs() < 1e-9 && (right.from[1] - 40.0).abs() < 1e-9);
         assert!((right.to[0] - 50.0).abs() < 1e-9 && (right.to[1] - 10.0).abs() < 1e-9);
         let left = &l[1];
-        assert!(left.label.starts_with("left") && left.label.contains("44"), "{left:?}");
+        assert!(
+            left.label.starts_with("left") && left.label.contains("44"),
+            "{left:?}"
+        );
         assert!((left.from[0] - 0.0).abs() < 1e-9 && (left.to[0] + 30.0).abs() < 1e-9);
         // Double-cell flank through its toe (x 0.1 m, base 0.02 m).
         let d = json!({"angles": {"poured_right": {"slope": -0.5, "toe_x": 0.1, "base_z": 0.02,
             "x_window": [0.06, 0.08], "angle_deg": 26.6}}});
         let l = repose_lines(&d);
         assert_eq!(l.len(), 1);
-        assert!((l[0].from[1] - 40.0).abs() < 1e-9 && (l[0].to[1] - 30.0).abs() < 1e-9, "{l:?}");
+        assert!(
+            (l[0].from[1] - 40.0).abs() < 1e-9 && (l[0].to[1] - 30.0).abs() < 1e-9,
+            "{l:?}"
+        );
     }
 }
