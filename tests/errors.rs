@@ -57,6 +57,11 @@ fn unknown_keys_are_errors() {
     let (ok, err) = plan_after(&ws, "    fit: {order: 2}", "    fit: {order: 2, oder: 1}");
     assert!(!ok);
     assert!(err.contains("oder"), "{err}");
+    // Rig settings are the engine's to check; the CLI names where they are.
+    let ws = Workspace::new();
+    let (ok, err) = plan_after(&ws, "  bulk_density:   {preset: full}", "  bulk_density:   {preset: full, bogus: 1}");
+    assert!(!ok);
+    assert!(err.contains("rigs.bulk_density") && err.contains("bogus"), "{err}");
 }
 
 #[test]
@@ -203,17 +208,51 @@ fn a_missing_import_row_fails_that_node_naming_rig_and_point() {
     let ws = Workspace::new();
     let import = ws.write_import("results.csv", false);
     let c = ws.campaign();
-    let out = ws.demflow(&["run", c.to_str().unwrap(), "--keep-going", "--json", "--engine", &format!("import:{}", import.display())]);
+    let out = ws.demflow(&[
+        "run",
+        c.to_str().unwrap(),
+        "--keep-going",
+        "--json",
+        "--engine",
+        &format!("import:{}", import.display()),
+    ]);
     assert_eq!(out.status.code(), Some(1));
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    let ran: Vec<&str> = v["ran"].as_array().unwrap().iter().map(|x| x.as_str().unwrap()).collect();
-    assert!(ran.contains(&"fit/cohesion") && ran.contains(&"params"), "{ran:?}");
+    let ran: Vec<&str> = v["ran"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_str().unwrap())
+        .collect();
+    assert!(
+        ran.contains(&"fit/cohesion") && ran.contains(&"params"),
+        "{ran:?}"
+    );
     let failed = v["failed"].as_array().unwrap();
-    let silo = failed.iter().find(|f| f["id"] == "sens/silo/mu_pp_s=0.1").unwrap_or_else(|| panic!("{failed:?}"));
+    let silo = failed
+        .iter()
+        .find(|f| f["id"] == "sens/silo/mu_pp_s=0.1")
+        .unwrap_or_else(|| panic!("{failed:?}"));
     let msg = silo["error"].as_str().unwrap();
     // The node, the rig and the point, and the inputs it ran with.
-    assert!(msg.contains("silo") && msg.contains("mu_pp_s=0.1") && msg.contains("results.csv"), "{msg}");
-    assert!(msg.contains("param:mu_pp_r"), "failure should list the resolved inputs: {msg}");
-    assert!(v["skipped"].as_array().unwrap().iter().any(|s| s == "summary/sensitivity"));
-    assert!(stderr(&out).contains("error: node sens/silo/mu_pp_s=0.1 failed"), "{}", stderr(&out));
+    assert!(
+        msg.contains("silo") && msg.contains("mu_pp_s=0.1") && msg.contains("results.csv"),
+        "{msg}"
+    );
+    assert!(
+        msg.contains("param:mu_pp_r"),
+        "failure should list the resolved inputs: {msg}"
+    );
+    assert!(
+        v["skipped"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|s| s == "summary/sensitivity")
+    );
+    assert!(
+        stderr(&out).contains("error: node sens/silo/mu_pp_s=0.1 failed"),
+        "{}",
+        stderr(&out)
+    );
 }
