@@ -81,11 +81,10 @@ stages:
   - name: friction
     calibrates: [mu_pp_s, mu_pp_r]
     material: dry
-    # The dissertation's CCD as printed (ccd: {lower: [0.3, 0.3], upper:
-    # [0.9, 0.9], round: 2} would give 1.02 where it printed 1.00).
-    design:
-      points: [[0.18, 0.60], [0.30, 0.30], [0.30, 0.90], [0.60, 0.18], [0.60, 0.60],
-               [0.60, 1.00], [0.90, 0.30], [0.90, 0.90], [1.00, 0.60]]
+    # The quick rigs need more rolling friction for the same angles (their
+    # full-pipe optimum lay on the printed design's μ_pp,r = 1.0 edge):
+    # the CCD's ±1 levels are 0.3–0.9 for μ_pp,s and 0.5–1.3 for μ_pp,r.
+    design: {ccd: {lower: [0.3, 0.5], upper: [0.9, 1.3], round: 2}}
     responses:
       - {rig: full_pipe, response: repose_angle, target: {lab: full_pipe.repose_angle}}
       - {rig: split_pipe, response: repose_angle, target: {lab: split_dry.repose_angle}}
@@ -104,7 +103,7 @@ stages:
   - name: adhesion
     calibrates: [ed_a]
     material: moist
-    design: {levels: [0, 20000, 40000, 60000]}
+    design: {levels: [0, 8000, 16000, 24000]}
     responses:
       - {rig: inclined_plane, response: sliding_angle, target: {lab: incline_moist.sliding_angle}}
     fit: {order: 1}

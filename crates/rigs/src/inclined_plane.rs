@@ -37,6 +37,64 @@ pub fn parameters_used(state: MaterialState) -> Vec<String> {
     v
 }
 
+/// Puts the clump on the plate at the axis.
+///
+/// A two-sphere clump is laid down at rest on both spheres, its axis along
+/// the slope, tilted by asin((r₁ − r₂)/d) so that both spheres touch: dropped
+/// in a random pose (B.6 inserts it from a region over the plate), the clump
+/// can come to rest balanced on its large sphere, held there by the
+/// rolling friction of 1.0, and then roll off that pose while the plate
+/// turns, which reads as an early, false onset. Any other particle model is
+/// dropped from just above the plate in a random orientation from the seed.
+fn place_clump(ctx: &RunCtx, scene: &mut Scene) -> Result<(), EngineError> {
+    let e = dem_err(ctx.rig);
+    let ps = ctx.settings.f64("particle_scale");
+    let sp = &ctx.particle.spheres;
+    if let [a, b] = sp.as_slice() {
+        let ca = Vec3::new(a.center[0], a.center[1], a.center[2]) * ps;
+        let cb = Vec3::new(b.center[0], b.center[1], b.center[2]) * ps;
+        let (ra, rb) = (a.radius * ps, b.radius * ps);
+        let d = (cb - ca).norm();
+        if d > 0.0 && d >= (ra - rb).abs() {
+            // Rotate the template so that its axis points along +x, then tilt it.
+            let axis = (cb - ca) / d;
+            let align = rotation_between(&axis, &Vec3::x());
+            let tilt = demflow_dem::math::quat_from_axis_angle(&Vec3::y(), ((ra - rb) / d).asin());
+            let q = demflow_dem::math::qmul(&tilt, &align);
+            let rot = demflow_dem::math::quat_to_mat(&q);
+            // Disjoint spheres: the centre of mass is the volume-weighted mean.
+            let (va, vb) = (ra.powi(3), rb.powi(3));
+            let com_local = (ca * va + cb * vb) / (va + vb);
+            let wa = rot * (ca - com_local);
+            let wb = rot * (cb - com_local);
+            // Both bottoms at z = 0 (equal by construction), plus 0.1 µm.
+            let z = -(wa.z - ra).min(wb.z - rb) + 1e-7;
+            scene.world.add_body(scene.template, Vec3::new(0.0, 0.0, z), q, Vec3::zeros(), Vec3::zeros()).map_err(&e)?;
+            return Ok(());
+        }
+    }
+    let l = scene.clump_length;
+    let region = Region::Cylinder { center: Vec3::zeros(), radius: 0.6 * l, z_min: 0.05 * l, z_max: 1.4 * l };
+    let mut spec = InsertionSpec::all_at_once(scene.template, region, 1, sub_seed(ctx.seed, 7));
+    spec.max_attempts = 100_000;
+    scene.world.insert_now(spec).map_err(&e)?;
+    Ok(())
+}
+
+/// The rotation taking unit vector `from` to unit vector `to`.
+fn rotation_between(from: &Vec3, to: &Vec3) -> demflow_dem::Quat {
+    let c = from.dot(to);
+    let axis = from.cross(to);
+    let n = axis.norm();
+    if n < 1e-12 {
+        if c > 0.0 {
+            return demflow_dem::math::QUAT_IDENTITY;
+        }
+        return demflow_dem::math::quat_from_axis_angle(&Vec3::z(), std::f64::consts::PI);
+    }
+    demflow_dem::math::quat_from_axis_angle(&(axis / n), n.atan2(c))
+}
+
 /// Runs the rig.
 pub fn run(ctx: &RunCtx) -> Result<SimOutput, EngineError> {
     let s = &ctx.settings;
@@ -60,19 +118,7 @@ pub fn run(ctx: &RunCtx) -> Result<SimOutput, EngineError> {
         .world
         .add_wall(Wall::mesh("plate", plate, scene.wall))
         .map_err(&e)?;
-    // Drop the clump with a random orientation (from the seed) from just
-    // above the plate, as B.6 inserts it from a small region over the plate.
-    let l = scene.clump_length;
-    let region = Region::Cylinder {
-        center: Vec3::zeros(),
-        radius: 0.6 * l,
-        z_min: 0.05 * l,
-        z_max: 1.4 * l,
-    };
-    let mut spec = InsertionSpec::all_at_once(scene.template, region, 1, sub_seed(ctx.seed, 7));
-    spec.max_attempts = 100_000;
-    scene.world.insert_now(spec).map_err(&e)?;
-
+    place_clump(ctx, &mut scene)?;
     let period = s.f64("period");
     let omega_deg = 360.0 / period;
     let max_tilt = s.f64("max_tilt_deg");
@@ -151,10 +197,7 @@ pub fn run(ctx: &RunCtx) -> Result<SimOutput, EngineError> {
         ],
         &rows,
     )?;
-    let cfg = SlidingConfig {
-        threshold,
-        ..SlidingConfig::default()
-    };
+    let cfg = SlidingConfig { threshold, start_fraction: s.f64("start_fraction"), ..SlidingConfig::default() };
     let onset = sliding_onset(&series, &cfg)
         .map_err(|m| failed(rig, format!("sliding onset: {m}")))?
         .ok_or_else(|| {
