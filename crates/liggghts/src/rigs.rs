@@ -7,11 +7,11 @@
 //! - fallen clumps: the box floor lies where the embedded engine removes
 //!   them (`kill_below`); atoms leaving a fixed boundary are deleted, and
 //!   `fix multisphere` deletes their clump;
-//! - scraping by deletion (fills): the embedded engine removes every clump
-//!   whose centre of mass lies above the rim; the script deletes every clump
-//!   whose *largest sphere's* centre does (`delete_atoms` on a group), which
-//!   differs only for clumps within that sphere's offset from the centre of
-//!   mass (0.07 mm × particle_scale for the campaign's clump) of the rim;
+//! - scraping by deletion (fills): LIGGGHTS cannot select clumps by their
+//!   centre of mass, so a fill runs in two invocations: settle and write a
+//!   restart and a dump; the backend picks the clumps whose centre of mass
+//!   lies above the rim from the dump, and the second invocation deletes
+//!   their atoms by id (`delete_atoms group`) and settles;
 //! - the bulk-density blade reaches to the top of the pour region instead of
 //!   the heap top measured at run time (it only has to be taller).
 
@@ -134,7 +134,10 @@ impl<'a> Ctx<'a> {
     /// The same after `read_restart` of a fill: the run's own parameters
     /// replace the fill's pair table, as in the embedded `Scene::restore`.
     fn restarted(&self, title: &str, fill_dir: &Path) -> Result<Script, EngineError> {
-        let restart = fill_dir.join("fill.restart");
+        self.restarted_from(title, &fill_dir.join("fill.restart"))
+    }
+
+    fn restarted_from(&self, title: &str, restart: &Path) -> Result<Script, EngineError> {
         if !restart.is_file() {
             return Err(failed(self.rig, format!("the fill state {} is missing: the fill node is damaged or from another engine", restart.display())));
         }
@@ -171,21 +174,18 @@ impl<'a> Ctx<'a> {
     }
 }
 
-/// Deletes every clump whose largest sphere's centre lies above `z` (the
-/// scrape of the fills; see the module docs).
-fn delete_above(s: &mut Script, spheres: &[([f64; 3], f64)], z: f64) {
-    let radii: Vec<f64> = spheres.iter().map(|x| x.1).collect();
-    let r_max = radii.iter().copied().fold(0.0, f64::max);
-    let r_next = radii.iter().copied().filter(|r| *r < r_max).fold(0.0, f64::max);
-    // Any radius strictly between the largest and the next picks the largest spheres.
-    let cut = 0.5 * (r_max + r_next);
-    s.cmd("compute scraperad all property/atom radius");
-    s.cmd(format!("variable scrape atom \"c_scraperad > {} && z > {}\"", num(cut), num(z)));
-    s.cmd("group scraped variable scrape");
+/// Deletes the clumps `ids` (by their atoms' ids): the scrape of the fills.
+fn delete_atoms(s: &mut Script, atom_ids: &[u64]) {
+    if atom_ids.is_empty() {
+        return;
+    }
+    // Several `group` commands of a few hundred ids keep the lines short.
+    for chunk in atom_ids.chunks(200) {
+        let list: Vec<String> = chunk.iter().map(u64::to_string).collect();
+        s.cmd(format!("group scraped id {}", list.join(" ")));
+    }
     s.cmd("delete_atoms group scraped");
     s.cmd("group scraped delete");
-    s.cmd("variable scrape delete");
-    s.cmd("uncompute scraperad");
 }
 
 fn write_meta(rig: &str, dir: &Path, meta: &Value) -> Result<(), EngineError> {
@@ -295,6 +295,8 @@ fn inclined_plane(ctx: &Ctx) -> Result<SimOutput, EngineError> {
     s.cmd("variable rest equal ${pos}");
     s.cmd("variable moved equal abs(v_pos-v_rest)");
     // The embedded rotation: +x half goes down (right-handed about +y).
+    // A positive period turns +x down in LIGGGHTS too (checked: the clump
+    // slides towards +x); B.6's `period -300` tilts the other way.
     s.cmd(format!("fix rot all move/mesh mesh cad_plate rotate origin 0. 0. 0. axis 0. 1. 0. period {}", num(period)));
     let every = ((ctx.s("sample_every_deg") / omega_deg / ctx.dt).round() as u64).max(1);
     s.cmd(format!("fix out all print {every} \"${{simtime}} ${{tilt}} ${{pos}} ${{ke}} ${{cz}}\" file tilt.txt screen no title \"# time_s tilt_deg position_m kinetic_energy_J z_m\""));
@@ -511,18 +513,36 @@ fn column_fill(ctx: &Ctx, kind: FillKind) -> Result<(), EngineError> {
     let max_time = ctx.s("fill_max_time");
     let ke = ctx.s("fill_settle_ke_per_clump");
     s.settle("fill", max_time, 0.05, ke, ctx.dt);
-    s.cmd("unfix ins").unwalls().cmd("unfix cad_sleeve").walls(m, &[&cf, &cw]);
-    delete_above(&mut s, &ctx.spheres, height);
+    s.write_dump("settled.dump");
+    s.cmd("write_restart settled.restart");
+    ctx.report("fill", 0.0, 1.2 * max_time);
+    let log1 = ctx.run("fill", &s)?;
+    // The scrape, exactly as the embedded fill does it: every clump whose
+    // centre of mass lies above the rim goes. LIGGGHTS cannot select clumps
+    // by their centre of mass, so this run's ids come from the dump.
+    let settled = Dump::read(&ctx.out_dir.join("settled.dump")).map_err(dump_err(rig))?;
+    let above: std::collections::BTreeSet<i64> = settled.bodies().into_iter().filter(|b| b.com[2] > height).map(|b| b.id).collect();
+    let mut ids: Vec<u64> = settled.spheres.iter().filter(|x| above.contains(&x.body)).map(|x| x.id).collect();
+    ids.sort_unstable();
+    let mut s = ctx.restarted_from(&format!("{rig} (scrape)"), &ctx.out_dir.join("settled.restart"))?;
+    s.mesh(&cf, &floor_file, WALL_TYPE, kind == FillKind::Ring).mesh(&cw, &wall_file, WALL_TYPE, false);
+    s.walls(m, &[&cf, &cw]);
+    s.dynamics(ctx.dt, ctx.spheres.len());
+    // LIGGGHTS 3.8 refuses delete_atoms after read_restart before a run.
+    s.cmd("run 1");
+    delete_atoms(&mut s, &ids);
     s.settle("settle_after_scrape", 0.2 * max_time, 0.05, ke, ctx.dt);
     s.write_dump("fill.dump");
     s.cmd("write_restart fill.restart");
-    ctx.report("fill", 0.0, 1.2 * max_time);
-    let log = ctx.run("fill", &s)?;
+    let mut log = ctx.run("scrape", &s)?;
+    log.log = format!("{}{}", log1.log, log.log);
+    log.wall_seconds += log1.wall_seconds;
+    let scraped = above.len();
     let dump = Dump::read(&ctx.out_dir.join("fill.dump")).map_err(dump_err(rig))?;
     let clumps = dump.bodies().len();
     let top_sphere = dump.spheres.iter().map(|x| x.position[2] + x.radius).fold(0.0, f64::max);
     let meta = json!({
-        "fill": rig, "engine": "liggghts", "inserted": count, "clumps": clumps, "top": top_sphere,
+        "fill": rig, "engine": "liggghts", "inserted": count, "scraped": scraped, "clumps": clumps, "top": top_sphere,
         "meshes": {"floor": floor_file, "wall": wall_file, "floor_mesh": cf, "wall_mesh": cw},
         "geometry": {"radius": radius, "height": height, "floor_half": floor_half, "kill": kill},
         "phases": phases_from_log(&log.log), "liggghts_wall_seconds": log.wall_seconds,

@@ -202,7 +202,7 @@ impl Script {
             .cmd("compute ker all erotate/multisphere")
             .cmd("variable ke equal c_ket+c_ker")
             .cmd(format!("variable nclumps equal atoms/{spheres_per_clump}"))
-            .cmd("variable keclump equal v_ke/max(v_nclumps,1)")
+            .cmd("variable keclump equal v_ke/(v_nclumps+1e-300)")
             .cmd("variable simtime equal step*dt")
             .cmd("thermo_style custom step atoms v_simtime v_ke cpu")
             .cmd("thermo_modify lost ignore norm no")

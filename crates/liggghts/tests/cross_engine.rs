@@ -1,0 +1,126 @@
+//! Cross-engine tests: the same small rigs, the same parameters, both
+//! engines (embedded and LIGGGHTS) in one test run; the responses must
+//! agree within the tolerances.
+//!
+//! They need `/usr/bin/liggghts` (`apt-get install -y liggghts`) and fail
+//! without it, unless `DEMFLOW_SKIP_LIGGGHTS=1`.
+
+use std::path::Path;
+
+use demflow_engine_api::{Engine, FillRequest, MaterialState, NoProgress, ParamSet, ParticleModel, SimOutput, SimRequest};
+use demflow_liggghts::{INSTALL_COMMAND, LiggghtsEngine};
+use demflow_rigs::EmbeddedEngine;
+use serde_json::{Value, json};
+
+/// The LIGGGHTS engine, or None when the tests are told to skip it.
+fn liggghts() -> Option<LiggghtsEngine> {
+    if std::env::var("DEMFLOW_SKIP_LIGGGHTS").is_ok_and(|v| v == "1") {
+        return None;
+    }
+    let e = LiggghtsEngine::new();
+    if let Err(err) = e.check_available() {
+        panic!("LIGGGHTS is needed for the cross-engine tests: {err}\ninstall it with `{INSTALL_COMMAND}` or set DEMFLOW_SKIP_LIGGGHTS=1");
+    }
+    Some(e)
+}
+
+/// A calibrated-looking dry parameter set (the framework's ranges).
+fn params() -> ParamSet {
+    [
+        ("E_particle", 1e7),
+        ("E_wall", 1e7),
+        ("nu_particle", 0.25),
+        ("nu_wall", 0.37),
+        ("e_pp", 0.61),
+        ("e_pw", 0.56),
+        ("mu_pw_s", 0.47),
+        ("mu_pw_r", 0.1),
+        ("mu_pp_s", 0.73),
+        ("mu_pp_r", 0.28),
+        ("rho_p", 3609.0),
+        ("ed_a", 0.0),
+        ("ed_c", 0.0),
+    ]
+    .into_iter()
+    .map(|(k, v)| (k.to_string(), v))
+    .collect()
+}
+
+/// Runs `rig` with `settings` on `engine` (its fill first, when it has one).
+fn run(engine: &dyn Engine, rig: &str, settings: &Value, p: &ParamSet, dir: &Path) -> SimOutput {
+    engine.validate_settings(rig, settings).unwrap();
+    let state = MaterialState::Dry;
+    let fill_dir = dir.join("fill");
+    let fill = engine.fill_for(rig, settings, state);
+    if let Some(spec) = &fill {
+        let req = FillRequest { fill: spec.clone(), params: p.clone(), material_state: state, particle: ParticleModel::iron_ore_clump(), seed: 1 };
+        std::fs::create_dir_all(&fill_dir).unwrap();
+        engine.run_fill(&req, &fill_dir, &NoProgress).unwrap_or_else(|e| panic!("{} fill of {rig}: {e}", engine.name()));
+    }
+    let req = SimRequest {
+        rig: rig.into(),
+        settings: settings.clone(),
+        params: p.clone(),
+        material_state: state,
+        particle: ParticleModel::iron_ore_clump(),
+        seed: 1,
+        design_point: Default::default(),
+    };
+    let out = dir.join("run");
+    engine
+        .run(&req, fill.as_ref().map(|_| fill_dir.as_path()), &out, &NoProgress)
+        .unwrap_or_else(|e| panic!("{} run of {rig}: {e}", engine.name()))
+}
+
+/// Both engines' value of `response`, printed for the test log.
+fn both(rig: &str, settings: Value, response: &str) -> Option<(f64, f64)> {
+    let lg = liggghts()?;
+    let tmp = tempfile::tempdir().unwrap();
+    let p = params();
+    let t0 = std::time::Instant::now();
+    let a = run(&EmbeddedEngine::new(), rig, &settings, &p, &tmp.path().join("embedded"));
+    let t1 = std::time::Instant::now();
+    let b = run(&lg, rig, &settings, &p, &tmp.path().join("liggghts"));
+    let t2 = std::time::Instant::now();
+    let (x, y) = (a.responses[response], b.responses[response]);
+    eprintln!(
+        "{rig}: {response} embedded {x:.4} ({:.1} s), liggghts {y:.4} ({:.1} s)\n embedded details: {}\n liggghts details: {}",
+        (t1 - t0).as_secs_f64(),
+        (t2 - t1).as_secs_f64(),
+        a.details,
+        b.details
+    );
+    Some((x, y))
+}
+
+#[test]
+fn inclined_plane_dry_onset_agrees_within_one_degree() {
+    // ×2 clump: the onset of a rigid clump does not depend on its size
+    // (rigs/inclined_plane.yaml) and Δt doubles.
+    let s = json!({"preset": "quick", "particle_scale": 2.0, "dt_factor": 0.19, "sample_every_deg": 0.05});
+    let Some((a, b)) = both("inclined_plane", s, "sliding_angle") else { return };
+    // Dry, the onset is near atan(μ_pw,s) = 25.2°; both engines must see it.
+    assert!((a - 25.2).abs() < 5.0 && (b - 25.2).abs() < 5.0, "{a} {b}");
+    assert!((a - b).abs() <= 1.0, "embedded {a}°, liggghts {b}°");
+}
+
+#[test]
+fn bulk_density_agrees_within_three_percent() {
+    let s = json!({"preset": "quick"});
+    let Some((a, b)) = both("bulk_density", s, "bulk_density") else { return };
+    assert!((a - b).abs() <= 0.03 * a, "embedded {a}, liggghts {b} kg/m³");
+}
+
+#[test]
+fn split_pipe_angle_agrees_within_two_degrees() {
+    let s = json!({"preset": "quick"});
+    let Some((a, b)) = both("split_pipe", s, "repose_angle") else { return };
+    assert!((a - b).abs() <= 2.0, "embedded {a}°, liggghts {b}°");
+}
+
+#[test]
+fn wall_friction_angle_agrees_within_one_and_a_half_degrees() {
+    let s = json!({"preset": "quick"});
+    let Some((a, b)) = both("wall_shear", s, "wall_friction_angle") else { return };
+    assert!((a - b).abs() <= 1.5, "embedded {a}°, liggghts {b}°");
+}
