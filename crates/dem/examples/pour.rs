@@ -22,6 +22,9 @@ fn main() {
             "--steps" => o.steps = v().parse().expect("--steps N"),
             "--clumps" => o.clumps = v().parse().expect("--clumps N"),
             "--skin" => o.skin = v().parse().expect("--skin metres"),
+            "--liggghts-processes" => {
+                o.liggghts_processes = Some(v().parse().expect("--liggghts-processes N"))
+            }
             "--liggghts" => {
                 lig = true;
                 k += 1;

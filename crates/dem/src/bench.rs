@@ -42,6 +42,10 @@ pub struct PourBenchOptions {
     pub skin: f64,
     /// Insertion seed (the embedded engine's; LIGGGHTS uses its own prime seeds).
     pub seed: u64,
+    /// MPI processes for the LIGGGHTS run; `None` uses `threads` (like for
+    /// like). `fix multisphere` barely scales, and on a loaded machine MPI's
+    /// busy-waiting makes 2 processes slower than 1, so also compare with 1.
+    pub liggghts_processes: Option<usize>,
 }
 
 impl Default for PourBenchOptions {
@@ -52,6 +56,7 @@ impl Default for PourBenchOptions {
             clumps: 5_000,
             skin: 5e-4,
             seed: 1,
+            liggghts_processes: None,
         }
     }
 }
@@ -242,13 +247,14 @@ pub fn run_pour_liggghts(
     std::fs::create_dir_all(work_dir).map_err(|e| DemError::io(work_dir, e))?;
     let input = work_dir.join("in.pour");
     std::fs::write(&input, liggghts_input(opts)).map_err(|e| DemError::io(&input, e))?;
-    let mut cmd = if opts.threads > 1 {
+    let procs = opts.liggghts_processes.unwrap_or(opts.threads).max(1);
+    let mut cmd = if procs > 1 {
         let mut c = Command::new("mpirun");
         c.args([
             "--allow-run-as-root",
             "--oversubscribe",
             "-np",
-            &opts.threads.to_string(),
+            &procs.to_string(),
         ])
         .arg(liggghts_binary);
         c
@@ -317,7 +323,7 @@ pub fn run_pour_liggghts(
         packing_fraction,
         spheres: spheres.len(),
         steps: opts.steps,
-        threads: opts.threads,
+        threads: procs,
         counters: None,
     })
 }

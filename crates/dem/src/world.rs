@@ -1260,13 +1260,13 @@ impl World {
             SyncPtr::new(&mut c.s_w),
         );
         let (b_f, b_t, b_mass, b_mom, b_sph, s_local, x_ref) = (
-            &c.b_f,
-            &c.b_t,
-            &c.b_mass,
-            &self.ws.b_inv_mom,
-            &c.b_sph,
-            &c.s_local,
-            &c.x_ref,
+            &c.b_f[..],
+            &c.b_t[..],
+            &c.b_mass[..],
+            &self.ws.b_inv_mom[..],
+            &c.b_sph[..],
+            &c.s_local[..],
+            &c.x_ref[..],
         );
         let d2 = (0..nb.div_ceil(BCH))
             .into_par_iter()
@@ -1704,13 +1704,19 @@ impl World {
         self.ws.pair_out.resize(np, PairOut::default());
         self.ws.pair_slot.resize(np, u32::MAX);
         let mats = &c.materials;
-        let (s_x, s_v, s_w, s_r, s_mass, s_mat) =
-            (&c.s_x, &c.s_v, &c.s_w, &c.s_r, &c.s_mass, &c.s_mat);
+        let (s_x, s_v, s_w, s_r, s_mass, s_mat) = (
+            &c.s_x[..],
+            &c.s_v[..],
+            &c.s_w[..],
+            &c.s_r[..],
+            &c.s_mass[..],
+            &c.s_mat[..],
+        );
         // Each chunk of PCH pairs packs the outputs of its touching pairs at
         // the start of its own region of `pair_out` (dense, cache friendly)
         // and records where in `pair_slot`.
         let pout = SyncPtr::new(&mut self.ws.pair_out);
-        let (pi, pj) = (&c.pair_i, &c.pair_j);
+        let (pi, pj) = (&c.pair_i[..], &c.pair_j[..]);
         let pair_contacts: usize = (
             self.ws.pair_slot.par_chunks_mut(PCH),
             c.pair_hist.par_chunks_mut(PCH),
@@ -1788,21 +1794,27 @@ impl World {
         let pslots = SyncPtr::new(&mut c.wall_slots);
         let pwn = SyncPtr::new(&mut c.wall_n);
         let (pair_out, pair_slot, gather, gather_start) = (
-            &self.ws.pair_out,
-            &self.ws.pair_slot,
-            &self.ws.gather,
-            &self.ws.gather_start,
+            &self.ws.pair_out[..],
+            &self.ws.pair_slot[..],
+            &self.ws.gather[..],
+            &self.ws.gather_start[..],
         );
-        let (s_x, s_v, s_w, s_r, s_mass, s_mat) =
-            (&c.s_x, &c.s_v, &c.s_w, &c.s_r, &c.s_mass, &c.s_mat);
+        let (s_x, s_v, s_w, s_r, s_mass, s_mat) = (
+            &c.s_x[..],
+            &c.s_v[..],
+            &c.s_w[..],
+            &c.s_r[..],
+            &c.s_mass[..],
+            &c.s_mat[..],
+        );
         let (b_sph, b_x, b_mass, b_mom, rot) = (
-            &c.b_sph,
-            &c.b_x,
-            &c.b_mass,
-            &self.ws.b_inv_mom,
-            &self.ws.b_rot,
+            &c.b_sph[..],
+            &c.b_x[..],
+            &c.b_mass[..],
+            &self.ws.b_inv_mom[..],
+            &self.ws.b_rot[..],
         );
-        let (cand_start, cand, mats) = (&c.cand_start, &c.cand, &c.materials);
+        let (cand_start, cand, mats) = (&c.cand_start[..], &c.cand[..], &c.materials);
         let wall_contacts: usize = (0..nb.div_ceil(BCH))
             .into_par_iter()
             .map(|k| {
