@@ -39,7 +39,7 @@ use demflow_engine_api::{
 /// Relative tolerance of design-value matching (see module docs).
 pub const MATCH_RTOL: f64 = 1e-9;
 
-/// Build the engine named by `spec` (`embedded`, `import:FILE`). Relative
+/// Build the engine named by `spec` (`embedded`, `liggghts[:np=N]`, `import:FILE`). Relative
 /// import paths are resolved against `base`.
 pub fn make_engine(spec: &str, base: &Path) -> Result<Box<dyn Engine>, EngineError> {
     let (name, arg) = match spec.split_once(':') {
@@ -48,6 +48,7 @@ pub fn make_engine(spec: &str, base: &Path) -> Result<Box<dyn Engine>, EngineErr
     };
     match (name, arg) {
         ("embedded", None) => Ok(Box::new(demflow_rigs::EmbeddedEngine::new())),
+        ("liggghts", arg) => Ok(Box::new(demflow_liggghts::LiggghtsEngine::from_arg(arg)?)),
         ("import", Some(file)) if !file.is_empty() => {
             let path = base.join(file);
             Ok(Box::new(ImportEngine::from_file(&path)?))
@@ -58,7 +59,7 @@ pub fn make_engine(spec: &str, base: &Path) -> Result<Box<dyn Engine>, EngineErr
         }),
         _ => Err(EngineError::Unavailable {
             engine: spec.into(),
-            reason: "unknown engine; known: embedded, import:FILE".into(),
+            reason: "unknown engine; known: embedded, liggghts[:np=N], import:FILE".into(),
         }),
     }
 }
