@@ -309,6 +309,10 @@ pub struct RunArgs {
     pub keep_going: bool,
     pub wait: bool,
     pub json: bool,
+    /// `--executor local|slurm` (None: the campaign's `executor.type`).
+    pub executor: Option<String>,
+    /// `--retry N` (Slurm).
+    pub retry: u32,
 }
 
 pub fn run(
@@ -382,15 +386,25 @@ pub fn run(
         RunEvent::NodeSkipped { .. } => bar.inc(1),
     };
     let ev = DemflowEvaluator::new(&l.campaign, l.engine.as_ref(), &l.expanded);
+    let executor = crate::slurm_exec::executor_config(path)?;
+    let slurm = crate::slurm_exec::executor_kind(&executor, args.executor.as_deref())?
+        == demflow_slurm::ExecutorKind::Slurm;
     let opts = RunOptions {
-        jobs: args.jobs.max(1),
+        // On Slurm a thread waits for each submitted simulation: one per
+        // node lets a whole design go into one array job.
+        jobs: if slurm { args.jobs.max(closure) } else { args.jobs.max(1) },
         keep_going: args.keep_going,
         namespace: l.campaign.name.clone(),
         wait_for_lock: args.wait,
     };
     let started = Instant::now();
-    let report = demflow_core::run(&l.graph, &ev, &cache, &t, &opts, &observer)
-        .map_err(|e| miette!("{e}"))?;
+    let report = if slurm {
+        let ev = crate::slurm_exec::slurm_evaluator(ev, executor, path, engine, args.retry)?;
+        demflow_core::run(&l.graph, &ev, &cache, &t, &opts, &observer)
+    } else {
+        demflow_core::run(&l.graph, &ev, &cache, &t, &opts, &observer)
+    }
+    .map_err(|e| miette!("{e}"))?;
     bar.finish_and_clear();
 
     let sims_ran = report

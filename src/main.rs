@@ -1,6 +1,7 @@
 //! The `demflow` command line. The only code in the workspace that prints.
 
 mod commands;
+mod slurm_exec;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -85,10 +86,36 @@ enum Command {
         /// Print the run report as JSON on stdout.
         #[arg(long)]
         json: bool,
+        /// Where simulations run: `local` or `slurm` (default: the
+        /// campaign's `executor.type`, else local). See docs/cluster.md.
+        #[arg(long, value_name = "local|slurm")]
+        executor: Option<String>,
+        /// Slurm: resubmit a failed simulation up to N times.
+        #[arg(long, value_name = "N", default_value_t = 0)]
+        retry: u32,
         #[command(flatten)]
         engine: EngineArgs,
         #[command(flatten)]
         cache: CacheArgs,
+    },
+    /// Simulations of a campaign run on Slurm: finished, running, queued, failed.
+    Status {
+        /// Campaign file.
+        campaign: PathBuf,
+        /// Machine-readable output.
+        #[arg(long)]
+        json: bool,
+        #[command(flatten)]
+        engine: EngineArgs,
+        #[command(flatten)]
+        cache: CacheArgs,
+    },
+    /// Compute one node inside a Slurm job (started by `run --executor slurm`).
+    #[command(hide = true)]
+    Worker {
+        /// The job spec, `<cache>/jobs/<key>/spec.json`.
+        #[arg(long)]
+        job: PathBuf,
     },
     /// The calibrated parameter set: value ± uncertainty, unit, source, R².
     Params {
@@ -217,6 +244,8 @@ fn main() -> ExitCode {
             keep_going,
             no_wait,
             json,
+            executor,
+            retry,
             engine,
             cache,
         } => commands::run(
@@ -227,10 +256,19 @@ fn main() -> ExitCode {
                 keep_going,
                 wait: !no_wait,
                 json,
+                executor,
+                retry,
             },
             engine.engine.as_deref(),
             &cache.cache,
         ),
+        Command::Status {
+            campaign,
+            json,
+            engine,
+            cache,
+        } => slurm_exec::status(&campaign, json, engine.engine.as_deref(), &cache.cache),
+        Command::Worker { job } => slurm_exec::worker(&job),
         Command::Params {
             campaign,
             json,

@@ -47,6 +47,10 @@ pub struct RawCampaign {
     /// Validation runs.
     #[serde(default)]
     pub validation: Vec<Spanned<RawCheck>>,
+    /// Where simulations run (`type: local|slurm`) and the Slurm job
+    /// settings; parsed and checked by src/slurm_exec.rs (docs/cluster.md).
+    #[serde(default)]
+    pub executor: Option<serde_json::Value>,
 }
 
 /// The particle model.
