@@ -747,12 +747,8 @@ impl<'a> Collector<'a> {
                 intercept: i,
                 slope: sl,
                 r2: num(det, "/wall_friction/r2"),
-                label: format!(
-                    "simulated, φw = {}°",
-                    num(det, "/wall_friction/angle_deg")
-                        .map(fmt_num)
-                        .unwrap_or_else(|| "?".into())
-                ),
+                // The renderer appends the line's equation and angle.
+                label: "simulated".into(),
             });
         }
         // The lab's experiments, in kPa in the lab output.
@@ -797,12 +793,7 @@ impl<'a> Collector<'a> {
                         intercept: a * 1e3,
                         slope: b,
                         r2: num(ex, "/r2"),
-                        label: format!(
-                            "{group}, φw = {}°",
-                            num(ex, "/wall_friction_angle_deg")
-                                .map(fmt_num)
-                                .unwrap_or_else(|| "?".into())
-                        ),
+                        label: group.clone(),
                     });
                 }
             }
