@@ -1,6 +1,6 @@
 //! Runs one rig on one engine into a directory and prints the responses:
 //! `cargo run -p demflow-liggghts --example liggghts_rig -- ENGINE RIG DIR [SETTINGS_JSON]`
-//! with ENGINE `liggghts`, `liggghts:np=N` or `embedded`.
+//! with ENGINE `liggghts`, `liggghts:np=N` or `embedded`; `SEED=N` sets the seed.
 
 use demflow_engine_api::{Engine, FillRequest, MaterialState, NoProgress, ParticleModel, SimRequest};
 
@@ -27,13 +27,18 @@ fn main() {
     if let Some(spec) = &fill {
         if !fill_dir.join("fill.json").exists() {
             std::fs::create_dir_all(&fill_dir).unwrap();
-            let req = FillRequest { fill: spec.clone(), params: params.clone(), material_state: state, particle: ParticleModel::iron_ore_clump(), seed: 1 };
+            let req = FillRequest { fill: spec.clone(), params: params.clone(), material_state: state, particle: ParticleModel::iron_ore_clump(), seed: seed() };
             e.run_fill(&req, &fill_dir, &NoProgress).unwrap_or_else(|err| panic!("fill: {err}"));
             println!("fill: {:.1} s", t.elapsed().as_secs_f64());
         }
     }
-    let req = SimRequest { rig: rig.into(), settings, params, material_state: state, particle: ParticleModel::iron_ore_clump(), seed: 1, design_point: Default::default() };
+    let req = SimRequest { rig: rig.into(), settings, params, material_state: state, particle: ParticleModel::iron_ore_clump(), seed: seed(), design_point: Default::default() };
     let out = e.run(&req, fill.as_ref().map(|_| fill_dir.as_path()), &dir.join("run"), &NoProgress).unwrap_or_else(|err| panic!("run: {err}"));
     println!("{rig} on {engine}: {:?} in {:.1} s", out.responses, t.elapsed().as_secs_f64());
     println!("{}", serde_json::to_string(&out.details).unwrap());
+}
+
+/// The run seed: `$SEED` or 1.
+fn seed() -> u64 {
+    std::env::var("SEED").ok().and_then(|s| s.parse().ok()).unwrap_or(1)
 }

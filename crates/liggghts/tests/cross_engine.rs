@@ -47,13 +47,13 @@ fn params() -> ParamSet {
 }
 
 /// Runs `rig` with `settings` on `engine` (its fill first, when it has one).
-fn run(engine: &dyn Engine, rig: &str, settings: &Value, p: &ParamSet, dir: &Path) -> SimOutput {
+fn run(engine: &dyn Engine, rig: &str, settings: &Value, p: &ParamSet, seed: u64, dir: &Path) -> SimOutput {
     engine.validate_settings(rig, settings).unwrap();
     let state = MaterialState::Dry;
     let fill_dir = dir.join("fill");
     let fill = engine.fill_for(rig, settings, state);
     if let Some(spec) = &fill {
-        let req = FillRequest { fill: spec.clone(), params: p.clone(), material_state: state, particle: ParticleModel::iron_ore_clump(), seed: 1 };
+        let req = FillRequest { fill: spec.clone(), params: p.clone(), material_state: state, particle: ParticleModel::iron_ore_clump(), seed };
         std::fs::create_dir_all(&fill_dir).unwrap();
         engine.run_fill(&req, &fill_dir, &NoProgress).unwrap_or_else(|e| panic!("{} fill of {rig}: {e}", engine.name()));
     }
@@ -63,7 +63,7 @@ fn run(engine: &dyn Engine, rig: &str, settings: &Value, p: &ParamSet, dir: &Pat
         params: p.clone(),
         material_state: state,
         particle: ParticleModel::iron_ore_clump(),
-        seed: 1,
+        seed,
         design_point: Default::default(),
     };
     let out = dir.join("run");
@@ -72,55 +72,66 @@ fn run(engine: &dyn Engine, rig: &str, settings: &Value, p: &ParamSet, dir: &Pat
         .unwrap_or_else(|e| panic!("{} run of {rig}: {e}", engine.name()))
 }
 
-/// Both engines' value of `response`, printed for the test log.
-fn both(rig: &str, settings: Value, response: &str) -> Option<(f64, f64)> {
+/// Both engines' mean of `response` over `seeds`, printed for the test log.
+fn both(rig: &str, settings: Value, response: &str, seeds: &[u64]) -> Option<(f64, f64)> {
     let lg = liggghts()?;
     let tmp = tempfile::tempdir().unwrap();
     let p = params();
-    let t0 = std::time::Instant::now();
-    let a = run(&EmbeddedEngine::new(), rig, &settings, &p, &tmp.path().join("embedded"));
-    let t1 = std::time::Instant::now();
-    let b = run(&lg, rig, &settings, &p, &tmp.path().join("liggghts"));
-    let t2 = std::time::Instant::now();
-    let (x, y) = (a.responses[response], b.responses[response]);
-    eprintln!(
-        "{rig}: {response} embedded {x:.4} ({:.1} s), liggghts {y:.4} ({:.1} s)\n embedded details: {}\n liggghts details: {}",
-        (t1 - t0).as_secs_f64(),
-        (t2 - t1).as_secs_f64(),
-        a.details,
-        b.details
-    );
-    Some((x, y))
+    let (mut a, mut b) = (Vec::new(), Vec::new());
+    for &seed in seeds {
+        let t0 = std::time::Instant::now();
+        let x = run(&EmbeddedEngine::new(), rig, &settings, &p, seed, &tmp.path().join(format!("embedded_{seed}")));
+        let t1 = std::time::Instant::now();
+        let y = run(&lg, rig, &settings, &p, seed, &tmp.path().join(format!("liggghts_{seed}")));
+        let t2 = std::time::Instant::now();
+        eprintln!(
+            "{rig} seed {seed}: {response} embedded {:.4} ({:.1} s), liggghts {:.4} ({:.1} s)",
+            x.responses[response],
+            (t1 - t0).as_secs_f64(),
+            y.responses[response],
+            (t2 - t1).as_secs_f64(),
+        );
+        a.push(x.responses[response]);
+        b.push(y.responses[response]);
+    }
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+    Some((mean(&a), mean(&b)))
 }
 
 #[test]
 fn inclined_plane_dry_onset_agrees_within_one_degree() {
-    // ×2 clump: the onset of a rigid clump does not depend on its size
-    // (rigs/inclined_plane.yaml) and Δt doubles.
-    let s = json!({"preset": "quick", "particle_scale": 2.0, "dt_factor": 0.19, "sample_every_deg": 0.05});
-    let Some((a, b)) = both("inclined_plane", s, "sliding_angle") else { return };
-    // Dry, the onset is near atan(μ_pw,s) = 25.2°; both engines must see it.
-    assert!((a - 25.2).abs() < 5.0 && (b - 25.2).abs() < 5.0, "{a} {b}");
-    assert!((a - b).abs() <= 1.0, "embedded {a}°, liggghts {b}°");
+    let s = json!({"preset": "quick"});
+    let Some((a, b)) = both("inclined_plane", s, "sliding_angle", &[1]) else { return };
+    // A rigid clump resting on a dry plate starts to slide at
+    // atan(μ_pw,s) = atan(0.47) = 25.2° (the wall rolling friction of 1.0
+    // keeps it from rolling); a degree covers the onset lag at 3.6 °/s and
+    // the clump's two-contact geometry. LIGGGHTS is the reference here.
+    let expected = 0.47f64.atan().to_degrees();
+    assert!((b - expected).abs() <= 1.0, "liggghts onset {b}°, expected ≈ {expected}°");
+    assert!((a - b).abs() <= 1.0, "embedded {a}°, liggghts {b}° (expected ≈ {expected}°)");
 }
 
 #[test]
 fn bulk_density_agrees_within_three_percent() {
+    // The quick cup holds one or two layers of ×2 clumps, so one run's
+    // density varies by ~±6 % with the seed: compare means over seeds.
     let s = json!({"preset": "quick"});
-    let Some((a, b)) = both("bulk_density", s, "bulk_density") else { return };
-    assert!((a - b).abs() <= 0.03 * a, "embedded {a}, liggghts {b} kg/m³");
+    let Some((a, b)) = both("bulk_density", s, "bulk_density", &[1, 2, 3]) else { return };
+    assert!((a - b).abs() <= 0.03 * a, "embedded {a}, liggghts {b} kg/m³ (means over seeds)");
 }
 
 #[test]
+#[ignore = "slow (~5-8 min for both engines on 2 shared cores): cargo test -p demflow-liggghts -- --include-ignored"]
 fn split_pipe_angle_agrees_within_two_degrees() {
     let s = json!({"preset": "quick"});
-    let Some((a, b)) = both("split_pipe", s, "repose_angle") else { return };
+    let Some((a, b)) = both("split_pipe", s, "repose_angle", &[1]) else { return };
     assert!((a - b).abs() <= 2.0, "embedded {a}°, liggghts {b}°");
 }
 
 #[test]
+#[ignore = "slow (~5-8 min for both engines on 2 shared cores): cargo test -p demflow-liggghts -- --include-ignored"]
 fn wall_friction_angle_agrees_within_one_and_a_half_degrees() {
     let s = json!({"preset": "quick"});
-    let Some((a, b)) = both("wall_shear", s, "wall_friction_angle") else { return };
+    let Some((a, b)) = both("wall_shear", s, "wall_friction_angle", &[1]) else { return };
     assert!((a - b).abs() <= 1.5, "embedded {a}°, liggghts {b}°");
 }
