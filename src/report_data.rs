@@ -1209,7 +1209,7 @@ pub fn repose_lines(details: &Value) -> Vec<ViewLine> {
                     "{} flank {}°",
                     if side > 0.0 { "right" } else { "left" },
                     num(s, "/angle_deg")
-                        .map(fmt_num)
+                        .map(|a| format!("{a:.1}"))
                         .unwrap_or_else(|| "?".into())
                 ),
                 from: [(cx + side * r0) * 1e3, z(r0)],
@@ -1242,7 +1242,7 @@ pub fn repose_lines(details: &Value) -> Vec<ViewLine> {
                     "{} {}°",
                     k.replace('_', " "),
                     num(a, "/angle_deg")
-                        .map(fmt_num)
+                        .map(|a| format!("{a:.1}"))
                         .unwrap_or_else(|| "?".into())
                 ),
                 from: [x0 * 1e3, z(x0)],
@@ -1448,7 +1448,7 @@ mod tests {
         let l = repose_lines(&d);
         assert_eq!(l.len(), 2, "{l:?}");
         let right = &l[0];
-        assert!(right.label.starts_with("right") && right.label.contains("45"));
+        assert!(right.label.starts_with("right") && right.label.contains("45.0°"));
         assert!((right.from[0] - 20.0).abs() < 1e-9 && (right.from[1] - 40.0).abs() < 1e-9);
         assert!((right.to[0] - 50.0).abs() < 1e-9 && (right.to[1] - 10.0).abs() < 1e-9);
         let left = &l[1];
