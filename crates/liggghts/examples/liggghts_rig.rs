@@ -24,13 +24,13 @@ fn main() {
     let t = std::time::Instant::now();
     let fill = e.fill_for(rig, &settings, state);
     let fill_dir = dir.join("fill");
-    if let Some(spec) = &fill {
-        if !fill_dir.join("fill.json").exists() {
+    if let Some(spec) = &fill
+        && !fill_dir.join("fill.json").exists()
+    {
             std::fs::create_dir_all(&fill_dir).unwrap();
             let req = FillRequest { fill: spec.clone(), params: params.clone(), material_state: state, particle: ParticleModel::iron_ore_clump(), seed: seed() };
             e.run_fill(&req, &fill_dir, &NoProgress).unwrap_or_else(|err| panic!("fill: {err}"));
             println!("fill: {:.1} s", t.elapsed().as_secs_f64());
-        }
     }
     let req = SimRequest { rig: rig.into(), settings, params, material_state: state, particle: ParticleModel::iron_ore_clump(), seed: seed(), design_point: Default::default() };
     let out = e.run(&req, fill.as_ref().map(|_| fill_dir.as_path()), &dir.join("run"), &NoProgress).unwrap_or_else(|err| panic!("run: {err}"));

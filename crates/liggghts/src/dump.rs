@@ -162,8 +162,8 @@ impl Dump {
                 let wsum: f64 = w.iter().sum();
                 let mut com = [0.0; 3];
                 for (s, wi) in ss.iter().zip(&w) {
-                    for k in 0..3 {
-                        com[k] += s.position[k] * wi / wsum;
+                    for (c, x) in com.iter_mut().zip(s.position) {
+                        *c += x * wi / wsum;
                     }
                 }
                 DumpBody { id, com, mass: ss[0].mass, spheres: ss.len() }

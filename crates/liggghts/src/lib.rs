@@ -27,6 +27,8 @@
 //! | `inclined_plane`, `bulk_density`, `split_pipe`, `full_pipe`, `wall_shear` (+ `pipe_fill`, `ring_fill`) | implemented |
 //! | `double_cell`, `silo`, `chute` | not yet: [`EngineError::UnknownRig`] |
 
+#![warn(missing_docs)]
+
 pub mod dump;
 pub mod rigs;
 pub mod run;

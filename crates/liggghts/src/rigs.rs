@@ -491,7 +491,7 @@ fn column_fill(ctx: &Ctx, kind: FillKind) -> Result<(), EngineError> {
     // The loose column of the embedded `insert_column`: a fifth of its volume.
     let r_col = radius - 0.3 * l;
     let area = std::f64::consts::PI * r_col * r_col;
-    if !(r_col > 0.0) {
+    if r_col.is_nan() || r_col <= 0.0 {
         return Err(failed(rig, "the fill column is narrower than a clump"));
     }
     let top = z0 + count as f64 * ctx.clump_volume / (0.2 * area) + l;
