@@ -1,6 +1,6 @@
 //! Runs one rig on one engine into a directory and prints the responses:
 //! `cargo run -p demflow-liggghts --example liggghts_rig -- ENGINE RIG DIR [SETTINGS_JSON]`
-//! with ENGINE `liggghts`, `liggghts:np=N` or `embedded`; `SEED=N` sets the seed.
+//! with ENGINE `liggghts`, `liggghts:np=N` or `embedded`; `SEED=N` sets the seed, `MOIST=ED` runs moist.
 
 use demflow_engine_api::{Engine, FillRequest, MaterialState, NoProgress, ParticleModel, SimRequest};
 
@@ -20,7 +20,14 @@ fn main() {
     .into_iter()
     .map(|(k, v)| (k.to_string(), v))
     .collect();
-    let state = MaterialState::Dry;
+    // `MOIST=ED` runs moist with ED_a = ED_c = ED [J/m³].
+    let moist: Option<f64> = std::env::var("MOIST").ok().and_then(|s| s.parse().ok());
+    let mut params = params;
+    if let Some(ed) = moist {
+        params.insert("ed_a".into(), ed);
+        params.insert("ed_c".into(), ed);
+    }
+    let state = if moist.is_some() { MaterialState::Moist } else { MaterialState::Dry };
     let t = std::time::Instant::now();
     let fill = e.fill_for(rig, &settings, state);
     let fill_dir = dir.join("fill");
