@@ -72,8 +72,7 @@ stages:
   - name: wall_friction
     calibrates: [mu_pw_s]
     material: dry
-    # The quick ring's φ_w lies ~6° below atan(μ) (19.4° at 0.47): shifted up.
-    design: {levels: [0.3, 0.6, 0.9, 1.2]}
+    design: {levels: [0.2, 0.4, 0.6, 0.9]}
     responses:
       - {rig: wall_shear, response: wall_friction_angle, target: {lab: wall_shear.wall_friction_angle}}
     fit: {order: 2}

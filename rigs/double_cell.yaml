@@ -26,6 +26,8 @@ settings:
   fill_params: {default: {mu_pp_s: 0.5, mu_pp_r: 0.5, ed_a: 0.0, ed_c: 0.0}, unit: "-", doc: "parameter values the fill uses instead of the run's (the framework's provisional frictions, dry; B.3 starts from one saved fill); {} = fill with the run's values"}
   settle_time: {default: 5.0, unit: s, min: 0.01, doc: "maximum time after the gate opens (B.3: 500 000 steps of 1e-5 s)"}
   settle_ke_per_clump: {default: 2.8e-13, unit: J, min: 0.0, doc: "the run ends when the mean kinetic energy per clump is below this"}
+  surface_cell_mm: {default: 0.0, unit: mm, min: 0.0, doc: "height-map bin width of the angle measurement; 0 = the spheres' mean diameter D[4,3]"}
+  surface_min_points: {default: 8, unit: "-", min: 3, doc: "fewest surface bins a flank fit accepts"}
 presets:
   full: {}
   quick:
@@ -41,3 +43,7 @@ presets:
     fill_settle_ke_per_clump: 2.0e-10
     settle_time: 1.5
     settle_ke_per_clump: 2.0e-10
+    # The drained flanks span ~35 mm of the 20–80 % height window: 4 mm bins
+    # (half a ×2 clump) give them 8 points.
+    surface_cell_mm: 4.0
+    surface_min_points: 6

@@ -21,12 +21,14 @@ settings:
   fill_overfill: {default: 1.3, unit: "-", min: 1.0, doc: "clumps inserted / clumps a packing fraction of 0.6 would fit in the ring"}
   fill_max_time: {default: 1.0, unit: s, min: 0.01, doc: "maximum settling time of the ring fill"}
   fill_settle_ke_per_clump: {default: 2.8e-13, unit: J, min: 0.0, doc: "the fill has settled when the mean kinetic energy per clump is below this (the dissertation's 1e-8 J over ~36 000 clumps)"}
-  fill_params: {default: {mu_pp_s: 0.5, mu_pp_r: 0.5, mu_pw_s: 0.5, ed_a: 0.0, ed_c: 0.0}, unit: "-", doc: "parameter values the ring fill uses instead of the run's (the framework's provisional frictions, dry): one fill serves every μ_pw,s of stage 1 and the verification; {} = fill with the run's values"}
+  fill_params: {default: {mu_pp_s: 0.1, mu_pp_r: 0.1, mu_pw_s: 0.1, ed_a: 0.0, ed_c: 0.0}, unit: "-", doc: "parameter values the ring fill uses instead of the run's: low frictions pour a dense sample, as the Jenike procedure consolidates the sample (twisting the cover under load) so that it fails along the liner; poured with the provisional 0.5/0.5 the loose sample shears inside itself (quick ring, μ_pw,s = 0.47: φ_w 19.4° loose, 24.3° dense, atan 25.2°). One fill serves every μ_pw,s of stage 1 and the verification; {} = fill with the run's values"}
   load_1_N: {default: 14.72, unit: N, min: 0.01, doc: "first hanger load, 1.5 kg (rigs.md)"}
   load_2_N: {default: 34.34, unit: N, min: 0.01, doc: "second hanger load, 3.5 kg"}
   load_3_N: {default: 53.96, unit: N, min: 0.01, doc: "third hanger load, 5.5 kg"}
   load_4_N: {default: 73.58, unit: N, min: 0.01, doc: "fourth hanger load, 7.5 kg"}
   load_count: {default: 4, unit: "-", min: 2, max: 4, doc: "how many of the four loads are run: 4 (the dissertation), 3 (the first three) or 2 (the lightest and the heaviest)"}
+  lid_friction: {default: -1.0, unit: "-", min: -1.0, doc: "sliding friction between the lid and the particles; -1 = the lid is particle material (B.2), so it grips with μ_pp,s"}
+  lid_rolling_friction: {default: 0.0, unit: "-", min: 0.0, doc: "least rolling friction between the lid and the particles (used with lid_friction ≥ 0)"}
   lid_gap_mm: {default: 1.0, unit: mm, min: 0.0, doc: "gap between the top of the sample and the lid when it is placed"}
   servo_v_max: {default: 10.0, unit: m/s, min: 0.001, doc: "servo maximum speed (B.2: vel_max 10); capped below skin/(2Δt)"}
   compress_time: {default: 0.2, unit: s, min: 0.001, doc: "time the lid presses before the liner starts to move"}
@@ -38,9 +40,8 @@ settings:
 presets:
   full: {}
   quick:
-    # At ×2 particles the 15 mm ring holds two layers and the sample shears
-    # internally (φ_w ≈ 15° at μ_pw,s = 0.6): keep the particles and the
-    # ring depth, halve the diameter.
+    # At ×2 particles the 15 mm ring holds two layers: keep the particles
+    # and the ring depth, halve the diameter.
     scale: 0.5
     ring_depth_mm: 30.0
     dt_factor: 0.19

@@ -258,10 +258,12 @@ pub fn run(ctx: &RunCtx) -> Result<SimOutput, EngineError> {
         },
         lower_floor_z: 0.0,
     };
-    let cfg = PlanarConfig {
-        particle_size: Some(scene.clump_length),
-        ..PlanarConfig::default()
-    };
+    let mut cfg = PlanarConfig { particle_size: Some(scene.clump_length), ..PlanarConfig::default() };
+    let cell = s.f64("surface_cell_mm") * 1e-3;
+    if cell > 0.0 {
+        cfg.surface.cell_size = Some(cell);
+    }
+    cfg.surface.min_points = s.f64("surface_min_points") as usize;
     let angles = double_cell_angles(&pos, &radii, &layout, &cfg)
         .map_err(|m| failed(rig, format!("double cell angles: {m}")))?;
     let extra: Vec<(&str, TriMesh)> = gate_mesh.into_iter().map(|m| ("gate_removed", m)).collect();

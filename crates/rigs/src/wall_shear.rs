@@ -140,7 +140,6 @@ pub fn run(ctx: &RunCtx) -> Result<SimOutput, EngineError> {
     let g = geometry(ctx);
     let fill_dir = ctx.fill_dir.ok_or_else(|| failed(rig, "no ring fill"))?;
     let (scene0, _meta) = Scene::restore(rig, fill_dir, &ctx.params)?;
-    let start: WorldState = scene0.world.save_state();
     let scale = s.f64("scale");
     let area = ring_area(2.0 * g.radius);
     let window = ShearWindow {
@@ -170,6 +169,26 @@ pub fn run(ctx: &RunCtx) -> Result<SimOutput, EngineError> {
     let mut rows: Vec<Vec<f64>> = Vec::new();
     let mut scene = scene0;
     let liner = WallId(0);
+    // The lid's material: the particle's (B.2), or a rougher lid material
+    // when `lid_friction` is set (≥ 0), with the particle's elasticity.
+    let lid_mu = s.f64("lid_friction");
+    let lid_material = if lid_mu >= 0.0 {
+        let m = scene
+            .world
+            .add_material(demflow_dem::Material { name: "lid".into(), young: ctx.params.e_particle, poisson: ctx.params.nu_particle })
+            .map_err(&e)?;
+        let mut it = ctx.params.pp();
+        it.friction = lid_mu;
+        it.rolling_friction = it.rolling_friction.max(s.f64("lid_rolling_friction"));
+        it.cohesion_energy_density = 0.0;
+        scene.world.set_interaction(scene.particle, m, it).map_err(&e)?;
+        scene.world.set_interaction(scene.wall, m, ctx.params.pw()).map_err(&e)?;
+        scene.world.set_interaction(m, m, ctx.params.pp()).map_err(&e)?;
+        m
+    } else {
+        scene.particle
+    };
+    let start: WorldState = scene.world.save_state();
     for (k, &load) in loads.iter().enumerate() {
         scene.world.load_state(start.clone()).map_err(&e)?;
         scene.set_params(rig, &ctx.params)?;
@@ -197,7 +216,7 @@ pub fn run(ctx: &RunCtx) -> Result<SimOutput, EngineError> {
         let lid_id = scene
             .world
             .add_wall(
-                Wall::mesh("lid", lid, scene.particle)
+                Wall::mesh("lid", lid, lid_material)
                     .with_motion(WallMotion::Servo(ServoSpec::new(Vec3::z(), -load, v_max))),
             )
             .map_err(&e)?;
