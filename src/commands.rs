@@ -679,7 +679,10 @@ pub fn report(
 ) -> Result<ExitCode> {
     let l = load(path, engine)?;
     let cache = open_cache(cache_dir)?;
-    let plan = do_plan(&l, &cache, &[])?;
+    let ev = DemflowEvaluator::new(&l.campaign, l.engine.as_ref(), &l.expanded);
+    let (plan, failed) =
+        demflow::report_data::plan_all(&l.graph, &ev, &cache, &l.campaign.name)
+            .map_err(|e| miette!("{e}"))?;
     let mut run_command = format!("demflow run {}", path.display());
     if let Some(e) = engine {
         run_command.push_str(&format!(" --engine {e}"));
@@ -692,6 +695,7 @@ pub fn report(
         plan: &plan,
         run_command: Some(run_command),
         generated_at: None,
+        failed: &failed,
     };
     let data = demflow::report_data::collect(&inputs);
     let file = demflow_report::write_html(out_dir, &data).map_err(|e| miette!("{e}"))?;

@@ -17,7 +17,9 @@
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 
-use demflow_core::{CachedOutput, NodeSpec, Plan, PlannedNode};
+use demflow_core::{
+    Cache, CachedOutput, CoreError, Evaluator, Graph, NodeId, NodeSpec, Plan, PlannedNode,
+};
 use demflow_engine_api::Engine;
 use demflow_report::{
     ChuteRow, Circle, DesignPoint, EngineInfo, FrameworkGraph, FrameworkStage, LabFile, LineFit,
@@ -47,6 +49,46 @@ pub struct ReportInputs<'a> {
     /// The generation time as it should be printed (passed in so the same
     /// cache renders the same bytes).
     pub generated_at: Option<String>,
+    /// Cheap nodes whose evaluation failed while planning, with the error
+    /// (see [`plan_all`]); shown as failed.
+    pub failed: &'a [(NodeId, String)],
+}
+
+/// Plans every node of `graph` for the report. demflow-core's plan fails as
+/// a whole when a cheap node's in-memory evaluation fails (a fit whose
+/// target lies outside the simulated responses, say); here that node is
+/// recorded and planning repeats without it and its dependents, so the
+/// report still shows everything else and names the failure.
+pub fn plan_all<E: Evaluator + ?Sized>(
+    graph: &Graph,
+    evaluator: &E,
+    cache: &Cache,
+    namespace: &str,
+) -> Result<(Plan, Vec<(NodeId, String)>), CoreError> {
+    let mut excluded: BTreeSet<NodeId> = BTreeSet::new();
+    let mut failed = Vec::new();
+    loop {
+        let targets: Vec<NodeId> = graph
+            .nodes()
+            .iter()
+            .map(|n| n.id.clone())
+            .filter(|id| !excluded.contains(id))
+            .collect();
+        match demflow_core::plan(graph, evaluator, cache, &targets, namespace) {
+            Ok(p) => return Ok((p, failed)),
+            // Each round excludes at least the failing node, so this ends.
+            Err(CoreError::Node { id, message }) if !excluded.contains(&id) => {
+                let mut stack = vec![id.clone()];
+                while let Some(x) = stack.pop() {
+                    if excluded.insert(x.clone()) {
+                        stack.extend(graph.dependents(&x).into_iter().cloned());
+                    }
+                }
+                failed.push((id, message));
+            }
+            Err(e) => return Err(e),
+        }
+    }
 }
 
 /// A file of a cache entry that could not be read or parsed.
@@ -342,9 +384,19 @@ impl<'a> Collector<'a> {
         rows
     }
 
+    fn failure(&self, id: &str) -> Option<&'a str> {
+        self.inp
+            .failed
+            .iter()
+            .find(|(f, _)| f == id)
+            .map(|(_, m)| m.as_str())
+    }
+
     fn stage_status(&self, stage: &Stage) -> NodeStatus {
         if self.value(&format!("fit/{}", stage.name)).is_some() {
             NodeStatus::Computed
+        } else if self.failure(&format!("fit/{}", stage.name)).is_some() {
+            NodeStatus::Failed
         } else {
             NodeStatus::Missing
         }
@@ -468,6 +520,9 @@ impl<'a> Collector<'a> {
             st.target = targets.first().and_then(|t| self.target_of(t));
         }
         let Some(fit) = self.value(&format!("fit/{}", s.name)) else {
+            if let Some(m) = self.failure(&format!("fit/{}", s.name)) {
+                st.warnings.push(format!("fit failed: {m}"));
+            }
             return st;
         };
         if let Some(f) = fit.pointer("/fits/0") {
@@ -576,6 +631,9 @@ impl<'a> Collector<'a> {
             st.surfaces.push(surf);
         }
         let Some(fit) = fit else {
+            if let Some(m) = self.failure(&format!("fit/{}", s.name)) {
+                st.warnings.push(format!("fit failed: {m}"));
+            }
             return st;
         };
         if let (Some(a), Some(b)) = (num(fit, "/solution/x/0"), num(fit, "/solution/x/1")) {
@@ -1008,6 +1066,12 @@ impl<'a> Collector<'a> {
     // ---- provenance and missing ----
 
     fn provenance(&self) -> Vec<ProvenanceRow> {
+        let failed = self.inp.failed.iter().map(|(id, m)| ProvenanceRow {
+            node_id: id.clone(),
+            status: NodeStatus::Failed,
+            message: Some(m.clone()),
+            ..Default::default()
+        });
         self.inp
             .plan
             .nodes
@@ -1088,6 +1152,7 @@ impl<'a> Collector<'a> {
                     message,
                 }
             })
+            .chain(failed)
             .collect()
     }
 
@@ -1102,7 +1167,9 @@ impl<'a> Collector<'a> {
                 .map(|(runs, _)| runs.iter().flatten().map(|r| r.node.as_str()).collect())
                 .unwrap_or_default();
             let missing = sims.iter().filter(|id| self.value(id).is_none()).count();
-            let reason = if missing > 0 {
+            let reason = if let Some(m) = self.failure(&format!("fit/{}", s.name)) {
+                format!("fit failed: {m}")
+            } else if missing > 0 {
                 format!("{missing} of {} simulations not in the cache", sims.len())
             } else {
                 // Simulations are there but the fit could not be evaluated

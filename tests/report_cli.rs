@@ -270,3 +270,51 @@ fn browser_check_catches_network_requests_and_missing_figures() {
     let msg = err.downcast_ref::<String>().cloned().unwrap_or_default();
     assert!(msg.contains("fig-a missing"), "{msg}");
 }
+
+/// A fit that fails while planning (the lab target lies outside every
+/// simulated response, so there is no root) does not stop the report: the
+/// stage is reported as failed with the fit's error, the rest is drawn.
+#[test]
+fn report_names_a_failed_fit_and_draws_the_rest() {
+    let ws = Workspace::new();
+    let import = ws.write_import("results.csv", false);
+    // Wall friction angles 30° higher than the synthetic function: the lab
+    // target (≈23.7°) is below every simulated point.
+    let text = std::fs::read_to_string(&import).unwrap();
+    let shifted: Vec<String> = text
+        .lines()
+        .map(|l| {
+            if !l.starts_with("wall_shear,,,") {
+                return l.to_string();
+            }
+            let mut cells: Vec<String> = l.split(',').map(str::to_string).collect();
+            let v: f64 = cells[12].parse().unwrap();
+            cells[12] = format!("{}", v + 30.0);
+            cells.join(",")
+        })
+        .collect();
+    std::fs::write(&import, shifted.join("\n") + "\n").unwrap();
+    let c = ws.campaign();
+    let c = c.to_str().unwrap();
+    let engine = format!("import:{}", import.display());
+    let run = ws.demflow(&["run", c, "wall_friction", "--engine", &engine]);
+    assert!(!run.status.success(), "the wall friction fit must fail");
+
+    let (html, err) = report(&ws, &engine, "out");
+    let line = err
+        .lines()
+        .find(|l| l.starts_with("not computed yet: stage 1 (wall_friction)"))
+        .unwrap_or_else(|| panic!("stage 1 not reported: {err}"));
+    assert!(line.contains("fit failed"), "{line}");
+    // Stages after it use μ_pw,s, so they cannot have run.
+    assert!(
+        err.lines().any(|l| l.starts_with("not computed yet: stage 3 (density)")),
+        "{err}"
+    );
+    let ids = figure_ids(&html);
+    assert!(ids.iter().any(|i| i == "fig-oned-density"), "{ids:?}");
+    assert!(ids.iter().any(|i| i == "fig-oned-wall_friction"), "{ids:?}");
+    assert!(html.contains("fit failed"));
+    // Lab-measured parameters are still in the table.
+    assert!(html.contains("lab test drop_pp"), "lab values missing");
+}

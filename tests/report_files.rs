@@ -210,6 +210,7 @@ fn file_based_parts_are_read_from_the_cache_entries() {
         plan: &plan,
         run_command: None,
         generated_at: None,
+        failed: &[],
     });
     assert!(data.missing.is_empty(), "{:?}", data.missing);
     assert!(data.warnings.iter().all(|w| !w.contains(".csv") && !w.contains(".vtk")), "{:?}", data.warnings);
