@@ -1167,8 +1167,14 @@ impl<'a> Collector<'a> {
                 .map(|(runs, _)| runs.iter().flatten().map(|r| r.node.as_str()).collect())
                 .unwrap_or_default();
             let missing = sims.iter().filter(|id| self.value(id).is_none()).count();
+            // Nodes downstream of a failure are left out of the plan.
+            let unplanned = sims.iter().any(|id| self.planned(id).is_none())
+                || self.planned(&format!("fit/{}", s.name)).is_none();
             let reason = if let Some(m) = self.failure(&format!("fit/{}", s.name)) {
                 format!("fit failed: {m}")
+            } else if unplanned && !self.inp.failed.is_empty() {
+                let ids: Vec<&str> = self.inp.failed.iter().map(|(id, _)| id.as_str()).collect();
+                format!("depends on what failed: {}", ids.join(", "))
             } else if missing > 0 {
                 format!("{missing} of {} simulations not in the cache", sims.len())
             } else {

@@ -308,7 +308,8 @@ fn report_names_a_failed_fit_and_draws_the_rest() {
     assert!(line.contains("fit failed"), "{line}");
     // Stages after it use μ_pw,s, so they cannot have run.
     assert!(
-        err.lines().any(|l| l.starts_with("not computed yet: stage 3 (density)")),
+        err.lines().any(|l| l.starts_with("not computed yet: stage 3 (density)")
+            && l.contains("depends on what failed: fit/wall_friction")),
         "{err}"
     );
     let ids = figure_ids(&html);
