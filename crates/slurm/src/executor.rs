@@ -295,7 +295,9 @@ impl<E: Evaluator> SlurmEvaluator<E> {
             ))
         })?;
         let cache_dir = std::fs::canonicalize(&cache_dir).unwrap_or(cache_dir);
-        let jd = JobDir::new(&cache_dir.join("jobs"), ctx.key);
+        // Absolute, so that records and logs name paths valid anywhere.
+        let abs_jobs_dir = cache_dir.join("jobs");
+        let jd = JobDir::new(&abs_jobs_dir, ctx.key);
         let spec = JobSpec {
             format: RECORD_FORMAT,
             node: node.clone(),
@@ -330,7 +332,7 @@ impl<E: Evaluator> SlurmEvaluator<E> {
             }
             (None, None) => {
                 jd.write_spec(&spec).map_err(ne)?;
-                let rec = self.submit(&jd, &jobs_dir, 0, ctx)?;
+                let rec = self.submit(&jd, &abs_jobs_dir, 0, ctx)?;
                 self.wait(&jd, rec, false, ctx)
             }
         };
@@ -340,7 +342,7 @@ impl<E: Evaluator> SlurmEvaluator<E> {
                 Waited::NeverSubmitted => {
                     jd.remove_submitted().map_err(ne)?;
                     jd.write_spec(&spec).map_err(ne)?;
-                    let rec = self.submit(&jd, &jobs_dir, attempt, ctx)?;
+                    let rec = self.submit(&jd, &abs_jobs_dir, attempt, ctx)?;
                     outcome = self.wait(&jd, rec, false, ctx);
                 }
                 Waited::Failed(f) => {
@@ -360,7 +362,7 @@ impl<E: Evaluator> SlurmEvaluator<E> {
                     );
                     jd.archive_attempt().map_err(ne)?;
                     jd.write_spec(&spec).map_err(ne)?;
-                    let rec = self.submit(&jd, &jobs_dir, attempt, ctx)?;
+                    let rec = self.submit(&jd, &abs_jobs_dir, attempt, ctx)?;
                     outcome = self.wait(&jd, rec, false, ctx);
                 }
             }

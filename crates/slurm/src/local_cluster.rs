@@ -120,6 +120,13 @@ impl LocalCluster {
     /// lacking Slurm, munge or root is an error naming the packages, so
     /// that a test never passes silently.
     pub fn start_or_skip() -> Result<Option<LocalCluster>, String> {
+        LocalCluster::start_or_skip_with_cpus(None)
+    }
+
+    /// [`LocalCluster::start_or_skip`] with a node of `cpus` CPUs (default:
+    /// this machine's). More CPUs than the machine has (allowed by
+    /// `SlurmdParameters=config_overrides`) run many tiny jobs at once.
+    pub fn start_or_skip_with_cpus(cpus: Option<usize>) -> Result<Option<LocalCluster>, String> {
         let missing: Vec<&str> = [
             "munged",
             "slurmctld",
@@ -149,11 +156,12 @@ impl LocalCluster {
                 "Slurm tests need a local Slurm cluster: {p}. Install it with `{APT_LINE}` and run as root, or set {SKIP_ENV}=1 to skip them"
             ));
         }
-        LocalCluster::start().map(Some)
+        LocalCluster::start(cpus).map(Some)
     }
 
-    /// Starts a cluster (see [`LocalCluster::start_or_skip`]).
-    pub fn start() -> Result<LocalCluster, String> {
+    /// Starts a cluster whose node has `cpus` CPUs (default: this
+    /// machine's); see [`LocalCluster::start_or_skip`].
+    pub fn start(cpus: Option<usize>) -> Result<LocalCluster, String> {
         let seq = SEQ.fetch_add(1, Ordering::SeqCst);
         let tag = format!("df{}x{seq}", std::process::id());
         // Short path: munge's socket path must fit in sun_path (108 bytes).
@@ -166,9 +174,11 @@ impl LocalCluster {
             std::fs::create_dir_all(d.join(sub))
                 .map_err(|e| format!("{}: {e}", d.join(sub).display()))?;
         }
-        let cpus = std::thread::available_parallelism()
-            .map(|n| n.get())
-            .unwrap_or(1);
+        let cpus = cpus.unwrap_or_else(|| {
+            std::thread::available_parallelism()
+                .map(|n| n.get())
+                .unwrap_or(1)
+        });
         let mut cluster = LocalCluster {
             dir,
             conf: d.join("slurm.conf"),

@@ -94,6 +94,8 @@ pub fn execute_job<E: Evaluator + ?Sized>(
     let wall = t0.elapsed().as_secs_f64();
     let m = match &result {
         Ok(out) => marker(true, None, Some(out.output_hash.clone()), wall),
+        // The driver adds the node id itself.
+        Err(SlurmError::Worker { message, .. }) => marker(false, Some(message.clone()), None, wall),
         Err(e) => marker(false, Some(e.to_string()), None, wall),
     };
     jd.write_marker(&m)?;

@@ -168,9 +168,11 @@ fn run_graph<E: Evaluator>(g: &Graph, ev: &E, cache: &Cache, keep_going: bool) -
 /// The cluster tests share the machine's 2 CPUs: run them one at a time.
 static SERIAL: Mutex<()> = Mutex::new(());
 
-fn cluster() -> Option<(std::sync::MutexGuard<'static, ()>, LocalCluster)> {
+/// A fresh cluster (`cpus`: its node's CPU count, default this machine's;
+/// more than the machine has runs many tiny jobs at once).
+fn cluster(cpus: Option<usize>) -> Option<(std::sync::MutexGuard<'static, ()>, LocalCluster)> {
     let guard = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
-    match LocalCluster::start_or_skip() {
+    match LocalCluster::start_or_skip_with_cpus(cpus) {
         Ok(Some(c)) => Some((guard, c)),
         Ok(None) => {
             eprintln!("DEMFLOW_SKIP_SLURM=1: skipping a Slurm test");
@@ -242,7 +244,7 @@ fn values(r: &RunReport) -> BTreeMap<String, (String, Value, String)> {
 
 #[test]
 fn slurm_gives_the_local_results_in_one_array() {
-    let Some((_g, cluster)) = cluster() else {
+    let Some((_g, cluster)) = cluster(Some(8)) else {
         return;
     };
     let mut nodes: Vec<NodeSpec> = (1..=4)
@@ -306,7 +308,7 @@ fn slurm_gives_the_local_results_in_one_array() {
 
 #[test]
 fn failed_and_cancelled_jobs_are_reported_and_keep_going_finishes_the_rest() {
-    let Some((_g, cluster)) = cluster() else {
+    let Some((_g, cluster)) = cluster(Some(8)) else {
         return;
     };
     let g = Graph::new(vec![
@@ -386,7 +388,7 @@ fn failed_and_cancelled_jobs_are_reported_and_keep_going_finishes_the_rest() {
 
 #[test]
 fn an_earlier_failure_is_collected_and_retry_resubmits_it() {
-    let Some((_g, cluster)) = cluster() else {
+    let Some((_g, cluster)) = cluster(None) else {
         return;
     };
     let tmp = tempfile::tempdir().unwrap();
@@ -437,7 +439,7 @@ fn an_earlier_failure_is_collected_and_retry_resubmits_it() {
 
 #[test]
 fn a_killed_driver_restarts_without_resubmitting_anything() {
-    let Some((_g, cluster)) = cluster() else {
+    let Some((_g, cluster)) = cluster(None) else {
         return;
     };
     let tmp = tempfile::tempdir().unwrap();
@@ -543,7 +545,7 @@ fn a_killed_driver_restarts_without_resubmitting_anything() {
 
 #[test]
 fn a_record_whose_sbatch_never_got_through_is_submitted_again() {
-    let Some((_g, cluster)) = cluster() else {
+    let Some((_g, cluster)) = cluster(None) else {
         return;
     };
     let tmp = tempfile::tempdir().unwrap();
