@@ -31,7 +31,10 @@ fn report(ws: &Workspace, engine: &str, dir: &str) -> (String, String) {
     let file = ws.path(dir).join("index.html");
     assert_eq!(
         String::from_utf8_lossy(&out.stdout).trim(),
-        std::path::Path::new(dir).join("index.html").display().to_string(),
+        std::path::Path::new(dir)
+            .join("index.html")
+            .display()
+            .to_string(),
         "report prints the file it wrote"
     );
     (std::fs::read_to_string(&file).unwrap(), stderr(&out))
@@ -112,8 +115,9 @@ fn report_of_a_full_import_run_has_every_plot_and_renders_offline() {
 
     // The import engine writes no discharge series: the silo figures hold
     // the rate comparison in words only.
-    let (plots, silo): (Vec<String>, Vec<String>) =
-        expected_figures().into_iter().partition(|f| !f.starts_with("fig-silo-"));
+    let (plots, silo): (Vec<String>, Vec<String>) = expected_figures()
+        .into_iter()
+        .partition(|f| !f.starts_with("fig-silo-"));
     assert!(html.contains("wrote no discharge series"), "{err}");
     report_browser::check_renders(&ws.path("out/index.html"), &plots, &silo);
 }
@@ -209,12 +213,18 @@ fn changing_one_lab_replicate_changes_uncertainties_without_simulating() {
     let c = ws.campaign();
     let c = c.to_str().unwrap();
     let engine = format!("import:{}", import.display());
-    let run = json(&ws.demflow(&["run", c, "adhesion", "--engine", &engine, "--json", "--jobs", "2"]));
+    let run = json(&ws.demflow(&[
+        "run", c, "adhesion", "--engine", &engine, "--json", "--jobs", "2",
+    ]));
     assert_eq!(run["success"], true, "{run}");
     let before = json(&ws.demflow(&["params", c, "--engine", &engine, "--json"]));
 
     // Replicate 3 of the moist inclined plane (the adhesion stage's target): 39° → 45°.
-    edit(&ws.path("lab/iron-ore/inclined_plane_moist.csv"), "\n3,39\n", "\n3,45\n");
+    edit(
+        &ws.path("lab/iron-ore/inclined_plane_moist.csv"),
+        "\n3,39\n",
+        "\n3,45\n",
+    );
     let plan = json(&ws.demflow(&["plan", c, "adhesion", "--engine", &engine, "--json"]));
     assert_eq!(plan["simulations_to_run"], 0, "{}", plan["nodes"]);
     let will: BTreeSet<&str> = plan["nodes"]
@@ -231,9 +241,16 @@ fn changing_one_lab_replicate_changes_uncertainties_without_simulating() {
     assert_eq!(rerun["simulations_ran"], 0, "{rerun}");
     let after = json(&ws.demflow(&["params", c, "--engine", &engine, "--json"]));
 
-    let f = |v: &Value, p: &str| v.pointer(p).and_then(Value::as_f64).unwrap_or_else(|| panic!("{p}: {v}"));
+    let f = |v: &Value, p: &str| {
+        v.pointer(p)
+            .and_then(Value::as_f64)
+            .unwrap_or_else(|| panic!("{p}: {v}"))
+    };
     let lab_u = "/lab/incline_moist/quantities/sliding_angle/uncertainty";
-    assert!(f(&after, lab_u) > f(&before, lab_u), "lab uncertainty did not grow");
+    assert!(
+        f(&after, lab_u) > f(&before, lab_u),
+        "lab uncertainty did not grow"
+    );
     for k in ["uncertainty", "lo95", "hi95"] {
         let p = format!("/parameters/ed_a/{k}");
         assert_ne!(f(&before, &p), f(&after, &p), "ed_a {k} unchanged");
@@ -242,7 +259,12 @@ fn changing_one_lab_replicate_changes_uncertainties_without_simulating() {
     // by 45 moves a value away from the mean (36.65 → 36.95), so the
     // standard uncertainty of the mean grows (0.563 → 0.694 here).
     let width = |v: &Value| f(v, "/parameters/ed_a/hi95") - f(v, "/parameters/ed_a/lo95");
-    assert!(width(&after) > width(&before), "{} → {}", width(&before), width(&after));
+    assert!(
+        width(&after) > width(&before),
+        "{} → {}",
+        width(&before),
+        width(&after)
+    );
 }
 
 /// The browser check itself can fail: a page that loads an external image
@@ -260,13 +282,22 @@ fn browser_check_catches_network_requests_and_missing_figures() {
          <img src=\"http://192.0.2.1/x.png\"></body></html>",
     )
     .unwrap();
-    let err = std::panic::catch_unwind(|| report_browser::check_renders(&page, &["fig-a".into()], &[]))
-        .expect_err("an external image must fail the check");
+    let err =
+        std::panic::catch_unwind(|| report_browser::check_renders(&page, &["fig-a".into()], &[]))
+            .expect_err("an external image must fail the check");
     let msg = err.downcast_ref::<String>().cloned().unwrap_or_default();
-    assert!(msg.contains("network request") && msg.contains("192.0.2.1"), "{msg}");
-    std::fs::write(&page, "<!doctype html><html><body><p>no figures</p></body></html>").unwrap();
-    let err = std::panic::catch_unwind(|| report_browser::check_renders(&page, &["fig-a".into()], &[]))
-        .expect_err("a missing figure must fail the check");
+    assert!(
+        msg.contains("network request") && msg.contains("192.0.2.1"),
+        "{msg}"
+    );
+    std::fs::write(
+        &page,
+        "<!doctype html><html><body><p>no figures</p></body></html>",
+    )
+    .unwrap();
+    let err =
+        std::panic::catch_unwind(|| report_browser::check_renders(&page, &["fig-a".into()], &[]))
+            .expect_err("a missing figure must fail the check");
     let msg = err.downcast_ref::<String>().cloned().unwrap_or_default();
     assert!(msg.contains("fig-a missing"), "{msg}");
 }
@@ -308,8 +339,9 @@ fn report_names_a_failed_fit_and_draws_the_rest() {
     assert!(line.contains("fit failed"), "{line}");
     // Stages after it use μ_pw,s, so they cannot have run.
     assert!(
-        err.lines().any(|l| l.starts_with("not computed yet: stage 3 (density)")
-            && l.contains("depends on what failed: fit/wall_friction")),
+        err.lines()
+            .any(|l| l.starts_with("not computed yet: stage 3 (density)")
+                && l.contains("depends on what failed: fit/wall_friction")),
         "{err}"
     );
     let ids = figure_ids(&html);

@@ -124,10 +124,18 @@ impl Engine for FileEngine {
                     for i in 0..=50 {
                         let d = 1e-4 * i as f64;
                         let f = tan * load * (1.0 - (-d / 5e-4).exp());
-                        writeln!(csv, "{},{load:e},{:e},{d:e},{load:e},{f:e},{load:e}", k + 1, d).unwrap();
+                        writeln!(
+                            csv,
+                            "{},{load:e},{:e},{d:e},{load:e},{f:e},{load:e}",
+                            k + 1,
+                            d
+                        )
+                        .unwrap();
                     }
-                    loads.push(json!({"normal_stress": load / AREA, "shear_stress": tan * load / AREA,
-                                      "window": {"from": 0.002, "to": 0.005}}));
+                    loads.push(
+                        json!({"normal_stress": load / AREA, "shear_stress": tan * load / AREA,
+                                      "window": {"from": 0.002, "to": 0.005}}),
+                    );
                 }
                 std::fs::write(out.join("shear.csv"), csv).map_err(&e)?;
                 o.responses.insert("wall_friction_angle".into(), phi);
@@ -155,10 +163,12 @@ impl Engine for FileEngine {
                     "x_window": [0.01, 0.04], "angle_deg": 30.0}}});
             }
             "bulk_density" => {
-                o.responses.insert("bulk_density".into(), common::bulk_density(p(r, "rho_p")));
+                o.responses
+                    .insert("bulk_density".into(), common::bulk_density(p(r, "rho_p")));
             }
             "inclined_plane" => {
-                o.responses.insert("sliding_angle".into(), common::sliding_angle(p(r, "ed_a")));
+                o.responses
+                    .insert("sliding_angle".into(), common::sliding_angle(p(r, "ed_a")));
             }
             "silo" | "chute" => {
                 let rate = 0.8 + 0.2 * p(r, "mu_pp_s");
@@ -198,7 +208,15 @@ fn file_based_parts_are_read_from_the_cache_entries() {
         namespace: c.name.clone(),
         wait_for_lock: true,
     };
-    let report = demflow_core::run(&graph, &ev, &cache, &all, &opts, &demflow_core::NoopObserver).unwrap();
+    let report = demflow_core::run(
+        &graph,
+        &ev,
+        &cache,
+        &all,
+        &opts,
+        &demflow_core::NoopObserver,
+    )
+    .unwrap();
     assert!(report.success(), "{:?}", report.failed);
 
     let plan = demflow_core::plan(&graph, &ev, &cache, &all, &c.name).unwrap();
@@ -213,27 +231,55 @@ fn file_based_parts_are_read_from_the_cache_entries() {
         failed: &[],
     });
     assert!(data.missing.is_empty(), "{:?}", data.missing);
-    assert!(data.warnings.iter().all(|w| !w.contains(".csv") && !w.contains(".vtk")), "{:?}", data.warnings);
+    assert!(
+        data.warnings
+            .iter()
+            .all(|w| !w.contains(".csv") && !w.contains(".vtk")),
+        "{:?}",
+        data.warnings
+    );
 
     // Wall shear: the verification run at the calibrated μ_pw,s, one series
     // per load, displacement in mm and stress = force / ring area in Pa.
     let ws_ = data.wall_shear.as_ref().expect("wall shear drawn");
     assert!(ws_.title.contains("verify/wall_friction"), "{}", ws_.title);
     assert_eq!(ws_.series.len(), LOADS.len());
-    let mu = data.parameters.iter().find(|p| p.name == "mu_pw_s").unwrap().value.unwrap();
+    let mu = data
+        .parameters
+        .iter()
+        .find(|p| p.name == "mu_pw_s")
+        .unwrap()
+        .value
+        .unwrap();
     let tan = common::wall_friction_angle(mu).to_radians().tan();
     for (s, load) in ws_.series.iter().zip(LOADS) {
         assert_eq!(s.displacement_mm.len(), 51);
         assert!((s.displacement_mm[50] - 5.0).abs() < 1e-9);
         let tau = tan * load * (1.0 - (-5e-3_f64 / 5e-4).exp()) / AREA;
-        assert!((s.shear_stress_pa[50] - tau).abs() < 1e-6 * tau, "{} vs {tau}", s.shear_stress_pa[50]);
+        assert!(
+            (s.shear_stress_pa[50] - tau).abs() < 1e-6 * tau,
+            "{} vs {tau}",
+            s.shear_stress_pa[50]
+        );
         assert_eq!(s.normal_stress_pa, Some(load / AREA));
     }
     let w = ws_.window_mm.unwrap();
     assert!((w.lo - 2.0).abs() < 1e-9 && (w.hi - 5.0).abs() < 1e-9);
     // Simulated locus points plus the lab's (two experiments × four steps).
-    assert_eq!(ws_.tau_sigma.iter().filter(|p| p.group == "simulated").count(), 4);
-    assert_eq!(ws_.tau_sigma.iter().filter(|p| p.group.starts_with("lab")).count(), 8);
+    assert_eq!(
+        ws_.tau_sigma
+            .iter()
+            .filter(|p| p.group == "simulated")
+            .count(),
+        4
+    );
+    assert_eq!(
+        ws_.tau_sigma
+            .iter()
+            .filter(|p| p.group.starts_with("lab"))
+            .count(),
+        8
+    );
     assert!(ws_.fits.iter().any(|f| (f.slope - tan).abs() < 1e-12));
 
     // Validation: silo series from discharge.csv, chute remaining mass.
@@ -251,7 +297,13 @@ fn file_based_parts_are_read_from_the_cache_entries() {
     let ids: Vec<&str> = data.side_views.iter().map(|s| s.id.as_str()).collect();
     assert_eq!(
         ids,
-        ["verify-full_pipe", "verify-split_pipe", "verify-double_cell_drained", "valid-silo_dry", "valid-chute_dry"]
+        [
+            "verify-full_pipe",
+            "verify-split_pipe",
+            "verify-double_cell_drained",
+            "valid-silo_dry",
+            "valid-chute_dry"
+        ]
     );
     for sv in &data.side_views {
         assert_eq!(sv.circles.len(), SPHERES, "{}", sv.id);
@@ -264,12 +316,29 @@ fn file_based_parts_are_read_from_the_cache_entries() {
     assert_eq!(pipe.lines.len(), 2, "{:?}", pipe.lines);
     // The right flank ends at r = 40 mm at height (50 − 40)·tanθ mm.
     let a = common::full_pipe_angle(
-        data.parameters.iter().find(|p| p.name == "mu_pp_s").unwrap().value.unwrap(),
-        data.parameters.iter().find(|p| p.name == "mu_pp_r").unwrap().value.unwrap(),
+        data.parameters
+            .iter()
+            .find(|p| p.name == "mu_pp_s")
+            .unwrap()
+            .value
+            .unwrap(),
+        data.parameters
+            .iter()
+            .find(|p| p.name == "mu_pp_r")
+            .unwrap()
+            .value
+            .unwrap(),
     );
-    let right = pipe.lines.iter().find(|l| l.label.starts_with("right")).unwrap();
+    let right = pipe
+        .lines
+        .iter()
+        .find(|l| l.label.starts_with("right"))
+        .unwrap();
     assert!((right.to[0] - 40.0).abs() < 1e-9);
-    assert!((right.to[1] - 10.0 * a.to_radians().tan()).abs() < 1e-6, "{right:?} at {a}°");
+    assert!(
+        (right.to[1] - 10.0 * a.to_radians().tan()).abs() < 1e-6,
+        "{right:?} at {a}°"
+    );
     assert_eq!(data.side_views[2].lines.len(), 1);
 
     // Every plot is in the page and renders in the browser.

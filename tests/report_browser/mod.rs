@@ -98,7 +98,10 @@ pub fn check_renders(html: &Path, figures: &[String], without_plot: &[String]) {
         );
     }
     for id in without_plot {
-        assert!(dom.contains(&format!("id=\"{id}\"")), "figure {id} missing from the rendered DOM");
+        assert!(
+            dom.contains(&format!("id=\"{id}\"")),
+            "figure {id} missing from the rendered DOM"
+        );
     }
     // Requests in the net log: only the file itself, and the browser's own hosts.
     let log = std::fs::read_to_string(&netlog).unwrap_or_default();
