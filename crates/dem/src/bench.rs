@@ -290,8 +290,7 @@ pub fn run_pour_liggghts(
     // The last "Loop time of T on P procs for N steps" is the timed run.
     let loop_time = log
         .lines()
-        .filter(|l| l.starts_with("Loop time of"))
-        .last()
+        .rfind(|l| l.starts_with("Loop time of"))
         .and_then(|l| l.split_whitespace().nth(3))
         .and_then(|t| t.parse::<f64>().ok())
         .unwrap_or(elapsed);

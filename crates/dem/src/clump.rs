@@ -77,8 +77,7 @@ impl ClumpTemplate {
             )));
         }
         for (k, s) in self.spheres.iter().enumerate() {
-            if !(s.radius > 0.0 && s.radius.is_finite()) || !s.center.iter().all(|c| c.is_finite())
-            {
+            if !(s.radius > 0.0 && s.radius.is_finite() && s.center.iter().all(|c| c.is_finite())) {
                 return Err(DemError::InvalidTemplate(format!(
                     "'{}' sphere {k}: radius {} and centre must be finite, radius > 0",
                     self.name, s.radius

@@ -313,7 +313,7 @@ pub(crate) fn run_scheduled(world: &mut World) -> usize {
         let due = match st.spec.rate {
             None => st.spec.count - st.inserted,
             Some(rate) => {
-                if since % every != 0 {
+                if !since.is_multiple_of(every) {
                     continue;
                 }
                 // Cumulative target after this batch: rate × (batches+1) × every × Δt.

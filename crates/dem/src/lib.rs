@@ -21,6 +21,12 @@
 //! assert!(w.bodies().next().unwrap().position.z < 0.01);
 //! ```
 
+#![warn(missing_docs)]
+// `!(x > 0.0)` is used on purpose: it also rejects NaN.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+// Structure-of-arrays code indexes several arrays with one loop index.
+#![allow(clippy::needless_range_loop, clippy::type_complexity)]
+
 pub mod bench;
 pub mod clump;
 pub mod contact;

@@ -437,7 +437,7 @@ pub fn read_stl(path: &Path) -> Result<TriMesh, DemError> {
                 corners.push(Vec3::new(c[0], c[1], c[2]));
             }
         }
-        if corners.len() % 3 != 0 {
+        if !corners.len().is_multiple_of(3) {
             return Err(fmt(format!(
                 "{} vertices is not a multiple of 3",
                 corners.len()

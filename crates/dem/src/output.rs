@@ -125,7 +125,7 @@ impl Recorder {
     /// Writes whatever is due at the world's current step.
     pub fn record(&mut self, world: &World) -> Result<(), DemError> {
         let step = world.step_count();
-        let due = |e: Option<u64>| e.is_some_and(|e| e > 0 && step % e == 0);
+        let due = |e: Option<u64>| e.is_some_and(|e| e > 0 && step.is_multiple_of(e));
         if due(self.vtk_every) {
             write_vtk_particles(&self.dir.join(format!("particles_{step:09}.vtk")), world)?;
         }

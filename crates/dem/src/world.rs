@@ -581,14 +581,14 @@ impl World {
                     });
                 }
             }
-            WallMotion::Rotate { period, axis, .. } => {
-                if *period == 0.0 || !period.is_finite() || !(axis.norm() > 0.0) {
-                    return Err(DemError::InvalidConfig {
-                        field: "rotation period",
-                        value: *period,
-                        expected: "a finite non-zero period and a non-zero axis".into(),
-                    });
-                }
+            WallMotion::Rotate { period, axis, .. }
+                if (*period == 0.0 || !period.is_finite() || !(axis.norm() > 0.0)) =>
+            {
+                return Err(DemError::InvalidConfig {
+                    field: "rotation period",
+                    value: *period,
+                    expected: "a finite non-zero period and a non-zero axis".into(),
+                });
             }
             _ => {}
         }
@@ -1199,7 +1199,7 @@ impl World {
         self.core.step += 1;
         self.counters.steps += 1;
         self.counters.ns_wall_loads += t0.elapsed().as_nanos() as u64;
-        if self.core.step % 1000 == 0 {
+        if self.core.step.is_multiple_of(1000) {
             self.check_finite()?;
         }
         Ok(())
@@ -1911,7 +1911,7 @@ impl World {
                         min_time,
                     } if done > 0
                         && self.core.time >= min_time
-                        && done % check_every.max(1) == 0
+                        && done.is_multiple_of(check_every.max(1))
                         && self.kinetic_energy() < threshold =>
                     {
                         Some(StopReason::KineticEnergy)
@@ -1927,7 +1927,10 @@ impl World {
                 }
             }
             self.step()?;
-            if every > 0 && (self.core.step - start) % every == 0 && callback(self).is_break() {
+            if every > 0
+                && (self.core.step - start).is_multiple_of(every)
+                && callback(self).is_break()
+            {
                 return Ok(RunOutcome {
                     reason: StopReason::Callback,
                     steps: self.core.step - start,
