@@ -4,9 +4,10 @@
 //! The time step is 1e-7 s, ~4000 steps per contact, so the discretisation
 //! error of the velocity-Verlet integration (O(Δt²)) is far below 0.1 % and the
 //! contact duration is resolved to 0.03 %; the tolerances below (1 % on e,
-//! 3 % on the duration) are the acceptance limits, which also absorb
-//! the damping model's known small departure from the exact e (contact-model.md:
-//! γ_n = −2 sqrt(5/6) β sqrt(S_n m*)).
+//! 3 % on the duration) are the acceptance limits. With the damping of
+//! contact-model.md (γ_n = −2 sqrt(5/6) β sqrt(S_n m*)) the measured e differs
+//! from the input by ~1e-4 relative, so a sign or factor error in the damping
+//! (which moves e by tens of %) cannot pass.
 
 mod common;
 use common::*;
