@@ -258,6 +258,9 @@ fn inclined_plane(ctx: &Ctx) -> Result<SimOutput, EngineError> {
     params.mu_pw_r = ctx.s("mu_pw_r");
     let mut ctx = clone_ctx(ctx);
     ctx.params = params;
+    if let Some((_, posed)) = laid_on_both_spheres(&ctx.spheres) {
+        ctx.spheres = posed;
+    }
     let (len, wid) = (ctx.s("plate_length_mm") * 1e-3, ctx.s("plate_width_mm") * 1e-3);
     let plate = demflow_dem::mesh::rectangle(Vec3::new(-len / 2.0, -wid / 2.0, 0.0), Vec3::new(len, 0.0, 0.0), Vec3::new(0.0, wid, 0.0), 2, 1);
     let plate_file = ctx.stl("plate", &plate)?;
@@ -267,11 +270,29 @@ fn inclined_plane(ctx: &Ctx) -> Result<SimOutput, EngineError> {
     let half = 0.5 * len + 2.0 * l;
     let mut s = ctx.fresh("inclined plane (B.6)", [-half, -0.5 * wid - 2.0 * l, -half], [half, 0.5 * wid + 2.0 * l, half.max(3.0 * l)]);
     s.mesh("cad_plate", &plate_file, WALL_TYPE, false).walls(ctx.model(), &["cad_plate"]);
-    s.cmd(format!("region drop cylinder z 0 0 {} {} {} units box", num(0.6 * l), num(0.05 * l), num(1.4 * l)));
-    s.cmd(format!(
-        "fix ins all insert/pack seed {} distributiontemplate pdd vel constant 0. 0. 0. insert_every once overlapcheck yes all_in yes particles_in_region 1 region drop ntry_mc 100000",
-        prime_seed(ctx.seed, 7)
-    ));
+    match laid_on_both_spheres(&ctx.spheres) {
+        // The embedded rig's pose: a two-sphere clump at rest on both
+        // spheres, its axis along the slope (x), at the axis of rotation.
+        // LIGGGHTS inserts a template in its own frame with `orientation
+        // template`, so the template is written in that pose and its centre
+        // of mass put in a small region just above the embedded height
+        // (LIGGGHTS refuses smaller insertion regions: the clump drops at
+        // most 0.1 mm and lands within 1 mm of the axis).
+        Some((z, _)) => {
+            s.cmd(format!("region drop cylinder z 0 0 {} {} {} units box", num(1e-3), num(z), num(z + 1e-4)));
+            s.cmd(format!(
+                "fix ins all insert/pack seed {} distributiontemplate pdd vel constant 0. 0. 0. orientation template insert_every once overlapcheck yes all_in no particles_in_region 1 region drop ntry_mc 100000",
+                prime_seed(ctx.seed, 7)
+            ));
+        }
+        None => {
+            s.cmd(format!("region drop cylinder z 0 0 {} {} {} units box", num(0.6 * l), num(0.05 * l), num(1.4 * l)));
+            s.cmd(format!(
+                "fix ins all insert/pack seed {} distributiontemplate pdd vel constant 0. 0. 0. insert_every once overlapcheck yes all_in yes particles_in_region 1 region drop ntry_mc 100000",
+                prime_seed(ctx.seed, 7)
+            ));
+        }
+    }
     s.dynamics(ctx.dt, ctx.spheres.len());
     s.run_time(ctx.s("settle_time"), ctx.dt);
     // The single clump's atoms are ids 1..n in template order; its centre of
@@ -325,7 +346,7 @@ fn inclined_plane(ctx: &Ctx) -> Result<SimOutput, EngineError> {
     }
     let rows = read_table(&ctx.out_dir.join("tilt.txt")).map_err(dump_err(rig))?;
     let series: Vec<TiltSample> = rows.iter().filter(|r| r.len() >= 4).map(|r| TiltSample { tilt_deg: r[1], position: r[2], kinetic_energy: r[3] }).collect();
-    let cfg = SlidingConfig { threshold, ..SlidingConfig::default() };
+    let cfg = SlidingConfig { threshold, start_fraction: ctx.s("start_fraction"), ..SlidingConfig::default() };
     let onset = sliding_onset(&series, &cfg).map_err(|m| failed(rig, format!("sliding onset: {m}")))?.ok_or_else(|| {
         failed(rig, format!("the clump did not slide by the maximum tilt of {max_tilt}° (max_tilt_deg); raise it or check μ_pw,s and ED_a"))
     })?;
@@ -342,6 +363,38 @@ fn inclined_plane(ctx: &Ctx) -> Result<SimOutput, EngineError> {
         files: vec!["inclined_plane.in".into(), "inclined_plane.log".into(), "final.dump".into(), plate_file],
         details,
     })
+}
+
+/// For a two-sphere clump: its spheres about the centre of mass, turned so
+/// that the axis lies along +x and tilted about +y by asin((r₁ − r₂)/d) so
+/// that both touch the plane below (the embedded `place_clump`), and the
+/// height of the centre of mass above the plate (both bottoms at z = 0,
+/// plus 0.1 µm). None for other particle models (they are dropped).
+#[allow(clippy::type_complexity)]
+fn laid_on_both_spheres(spheres: &[([f64; 3], f64)]) -> Option<(f64, Vec<([f64; 3], f64)>)> {
+    let [(ca, ra), (cb, rb)] = spheres else { return None };
+    let (ca, cb) = (Vec3::from(*ca), Vec3::from(*cb));
+    let d = (cb - ca).norm();
+    if !(d > 0.0 && d >= (ra - rb).abs()) {
+        return None;
+    }
+    let axis = (cb - ca) / d;
+    // Rotation taking `axis` to +x (Rodrigues), then the tilt about +y.
+    let rotate = |v: Vec3, k: Vec3, angle: f64| v * angle.cos() + k.cross(&v) * angle.sin() + k * k.dot(&v) * (1.0 - angle.cos());
+    let c = axis.dot(&Vec3::x());
+    let cross = axis.cross(&Vec3::x());
+    let (k1, a1) = if cross.norm() < 1e-12 {
+        (Vec3::z(), if c > 0.0 { 0.0 } else { std::f64::consts::PI })
+    } else {
+        (cross / cross.norm(), cross.norm().atan2(c))
+    };
+    let tilt = ((ra - rb) / d).asin();
+    let (va, vb) = (ra.powi(3), rb.powi(3));
+    let com = (ca * va + cb * vb) / (va + vb);
+    let pose = |p: Vec3| rotate(rotate(p - com, k1, a1), Vec3::y(), tilt);
+    let (wa, wb) = (pose(ca), pose(cb));
+    let z = -(wa.z - ra).min(wb.z - rb) + 1e-7;
+    Some((z, vec![([wa.x, wa.y, wa.z], *ra), ([wb.x, wb.y, wb.z], *rb)]))
 }
 
 fn clone_ctx<'a>(c: &Ctx<'a>) -> Ctx<'a> {
