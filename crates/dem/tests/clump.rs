@@ -5,6 +5,9 @@
 //! COM I_axis = Σ 2/5 m_k r_k², I_perp = Σ (2/5 m_k r_k² + m_k x_k²). The
 //! spheres do not overlap, so the engine's result must be exact to rounding.
 
+mod common;
+
+use common::ore_world;
 use demflow_dem::*;
 
 #[test]
@@ -61,19 +64,13 @@ fn overlapping_spheres_use_grid_integration() {
 fn clump_spheres_ignore_each_other_and_carry_clump_mass() {
     // A clump at rest in zero gravity stays at rest: its own two spheres touch
     // but must not push each other apart.
-    let mut w = World::new(SimConfig {
-        gravity: Vec3::zeros(),
-        ..SimConfig::default()
-    })
-    .unwrap();
-    let m = w
-        .add_material(Material {
-            name: "ore".into(),
-            young: 1e7,
-            poisson: 0.24,
-        })
-        .unwrap();
-    w.set_interaction(m, m, Interaction::default()).unwrap();
+    let (mut w, m) = ore_world(
+        SimConfig {
+            gravity: Vec3::zeros(),
+            ..SimConfig::default()
+        },
+        Interaction::default(),
+    );
     let t = w
         .add_template(ClumpTemplate::two_sphere(1e-3, 1e-3, 1.5e-3), 3609.0, m)
         .unwrap();

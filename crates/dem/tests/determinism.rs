@@ -1,22 +1,25 @@
 //! A run with 1 thread and with 2 threads gives bitwise-identical states, and
 //! a saved state restored and continued matches the uninterrupted run bitwise.
 
+mod common;
+
+use common::ore_world;
 use demflow_dem::*;
 
 fn pour(threads: usize) -> World {
-    let mut w = World::new(SimConfig {
-        threads,
-        skin: 5e-4,
-        ..SimConfig::default()
-    })
-    .unwrap();
-    let m = w
-        .add_material(Material {
-            name: "ore".into(),
-            young: 1e7,
-            poisson: 0.24,
-        })
-        .unwrap();
+    let (mut w, m) = ore_world(
+        SimConfig {
+            threads,
+            skin: 5e-4,
+            ..SimConfig::default()
+        },
+        Interaction {
+            restitution: 0.61,
+            friction: 0.73,
+            rolling_friction: 0.28,
+            cohesion_energy_density: 0.0,
+        },
+    );
     let perspex = w
         .add_material(Material {
             name: "perspex".into(),
@@ -24,17 +27,6 @@ fn pour(threads: usize) -> World {
             poisson: 0.37,
         })
         .unwrap();
-    w.set_interaction(
-        m,
-        m,
-        Interaction {
-            restitution: 0.61,
-            friction: 0.73,
-            rolling_friction: 0.28,
-            cohesion_energy_density: 0.0,
-        },
-    )
-    .unwrap();
     w.set_interaction(
         m,
         perspex,

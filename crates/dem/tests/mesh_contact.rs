@@ -4,22 +4,19 @@
 //! an infinite plane at the same overlap. A sphere in a concave corner of a
 //! box mesh gets one contact per face it touches.
 
+mod common;
+
+use common::ore_world;
 use demflow_dem::*;
 
 fn load_on(wall: Wall, pos: Vec3, r: f64) -> (WallLoad, World) {
-    let mut w = World::new(SimConfig {
-        gravity: Vec3::zeros(),
-        ..SimConfig::default()
-    })
-    .unwrap();
-    let m = w
-        .add_material(Material {
-            name: "ore".into(),
-            young: 1e7,
-            poisson: 0.24,
-        })
-        .unwrap();
-    w.set_interaction(m, m, Interaction::default()).unwrap();
+    let (mut w, m) = ore_world(
+        SimConfig {
+            gravity: Vec3::zeros(),
+            ..SimConfig::default()
+        },
+        Interaction::default(),
+    );
     let mut wall = wall;
     wall.material = m;
     let id = w.add_wall(wall).unwrap();

@@ -5,31 +5,24 @@
 //! without slip v_c − R ω = v_b then gives v_c = v_b / (1 + m R²/I) = (2/7) v_b.
 //! The contact lever R − δ/2 instead of R changes this by ~δ/R ≈ 1e-3; 1 %.
 
+mod common;
+
+use common::ore_world;
 use demflow_dem::*;
 
 #[test]
 fn belt_drags_sphere_to_two_sevenths_of_its_speed() {
     let r = 1.5e-3;
     let vb = 0.05;
-    let mut w = World::new(SimConfig::default()).unwrap();
-    let m = w
-        .add_material(Material {
-            name: "ore".into(),
-            young: 1e7,
-            poisson: 0.24,
-        })
-        .unwrap();
-    w.set_interaction(
-        m,
-        m,
+    let (mut w, m) = ore_world(
+        SimConfig::default(),
         Interaction {
             restitution: 0.5,
             friction: 0.5,
             rolling_friction: 0.0,
             cohesion_energy_density: 0.0,
         },
-    )
-    .unwrap();
+    );
     let belt = mesh::rectangle(
         Vec3::new(-0.05, -0.01, 0.0),
         Vec3::new(0.1, 0.0, 0.0),
@@ -64,25 +57,15 @@ fn belt_drags_sphere_to_two_sevenths_of_its_speed() {
 fn rotating_plate_carries_a_resting_clump() {
     // A clump resting on a plate rotating slowly about the vertical axis
     // through the origin is carried around with it (no slip at 0.1 rad/s).
-    let mut w = World::new(SimConfig::default()).unwrap();
-    let m = w
-        .add_material(Material {
-            name: "ore".into(),
-            young: 1e7,
-            poisson: 0.24,
-        })
-        .unwrap();
-    w.set_interaction(
-        m,
-        m,
+    let (mut w, m) = ore_world(
+        SimConfig::default(),
         Interaction {
             restitution: 0.5,
             friction: 0.8,
             rolling_friction: 0.5,
             cohesion_energy_density: 0.0,
         },
-    )
-    .unwrap();
+    );
     let period = 2.0 * std::f64::consts::PI / 0.1;
     w.add_wall(
         Wall::mesh("disc", mesh::disc(Vec3::zeros(), 0.05, 32), m).with_motion(

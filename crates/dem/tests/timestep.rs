@@ -1,22 +1,19 @@
 //! A timestep above 0.2 × the Rayleigh time is refused with both the Rayleigh
 //! and the Hertz time in the message.
 
+mod common;
+
+use common::ore_world;
 use demflow_dem::*;
 
 fn world(dt: f64) -> World {
-    let mut w = World::new(SimConfig {
-        dt,
-        ..SimConfig::default()
-    })
-    .unwrap();
-    let m = w
-        .add_material(Material {
-            name: "ore".into(),
-            young: 1e7,
-            poisson: 0.24,
-        })
-        .unwrap();
-    w.set_interaction(m, m, Interaction::default()).unwrap();
+    let (mut w, m) = ore_world(
+        SimConfig {
+            dt,
+            ..SimConfig::default()
+        },
+        Interaction::default(),
+    );
     let t = w
         .add_template(ClumpTemplate::iron_ore(), 3609.0, m)
         .unwrap();

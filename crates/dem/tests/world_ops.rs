@@ -1,31 +1,23 @@
 //! Insertion, removal, moving and removed walls, and output files.
 
+mod common;
+
+use common::ore_world;
 use demflow_dem::*;
 
 fn base(threads: usize) -> (World, MaterialId, TemplateId) {
-    let mut w = World::new(SimConfig {
-        threads,
-        ..SimConfig::default()
-    })
-    .unwrap();
-    let m = w
-        .add_material(Material {
-            name: "ore".into(),
-            young: 1e7,
-            poisson: 0.24,
-        })
-        .unwrap();
-    w.set_interaction(
-        m,
-        m,
+    let (mut w, m) = ore_world(
+        SimConfig {
+            threads,
+            ..SimConfig::default()
+        },
         Interaction {
             restitution: 0.5,
             friction: 0.5,
             rolling_friction: 0.1,
             cohesion_energy_density: 0.0,
         },
-    )
-    .unwrap();
+    );
     let t = w
         .add_template(ClumpTemplate::iron_ore(), 3609.0, m)
         .unwrap();

@@ -10,14 +10,22 @@ pub const POISSON: f64 = 0.24;
 
 /// A world with one material interacting with itself by `it`.
 pub fn world(dt: f64, gravity: Vec3, it: Interaction) -> (World, MaterialId) {
-    let mut w = World::new(SimConfig {
-        dt,
-        gravity,
-        skin: 5e-4,
-        threads: 1,
-        check_timestep: true,
-    })
-    .unwrap();
+    ore_world(
+        SimConfig {
+            dt,
+            gravity,
+            skin: 5e-4,
+            threads: 1,
+            check_timestep: true,
+        },
+        it,
+    )
+}
+
+/// A world run by `config` with the ore material (material 0) interacting
+/// with itself by `it`; tests that need more materials add them afterwards.
+pub fn ore_world(config: SimConfig, it: Interaction) -> (World, MaterialId) {
+    let mut w = World::new(config).unwrap();
     let m = w
         .add_material(Material {
             name: "ore".into(),
