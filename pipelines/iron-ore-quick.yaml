@@ -80,10 +80,12 @@ stages:
   - name: friction
     calibrates: [mu_pp_s, mu_pp_r]
     material: dry
-    # The quick rigs need more rolling friction for the same angles (their
-    # full-pipe optimum lay on the printed design's μ_pp,r = 1.0 edge):
-    # the CCD's ±1 levels are 0.3–0.9 for μ_pp,s and 0.5–1.3 for μ_pp,r.
-    design: {ccd: {lower: [0.3, 0.5], upper: [0.9, 1.3], round: 2}}
+    # The quick split pipe comes out flatter than the full rigs' (its heap
+    # is ~3.5 particles tall): its 21° needs a higher μ_pp,s than the printed
+    # design reaches (quick runs found the two-response optimum near
+    # μ_pp,s = 1.2, μ_pp,r = 1.0), so the CCD is centred there: ±1 levels
+    # 0.9–1.5 for μ_pp,s and 0.6–1.4 for μ_pp,r.
+    design: {ccd: {lower: [0.9, 0.6], upper: [1.5, 1.4], round: 2}}
     responses:
       - {rig: full_pipe, response: repose_angle, target: {lab: full_pipe.repose_angle}}
       - {rig: split_pipe, response: repose_angle, target: {lab: split_dry.repose_angle}}

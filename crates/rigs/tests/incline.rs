@@ -8,13 +8,9 @@ use serde_json::json;
 
 fn onset(mu: f64, ed_a: f64, state: MaterialState) -> f64 {
     let p = common::params(&[("mu_pw_s", mu), ("ed_a", ed_a)]);
-    common::run(
-        "inclined_plane",
-        json!({"preset": "quick", "settle_time": 0.2}),
-        &p,
-        state,
-    )
-    .responses["sliding_angle"]
+    let a = common::run("inclined_plane", json!({"preset": "quick"}), &p, state).responses["sliding_angle"];
+    eprintln!("μ_pw,s {mu}, ED_a {ed_a}, {state:?}: onset {a:.2}°");
+    a
 }
 
 #[test]
