@@ -195,3 +195,27 @@ pub(crate) fn check_setting_positive(
         })
     }
 }
+
+/// Check that every sample of a series has finite values; the error names the
+/// first non-finite value and its sample index (field "series").
+pub(crate) fn check_series_finite<T, const N: usize>(
+    what: &'static str,
+    series: &[T],
+    values: impl Fn(&T) -> [f64; N],
+    expected: &'static str,
+) -> Result<(), MeasureError> {
+    for (index, s) in series.iter().enumerate() {
+        for value in values(s) {
+            if !value.is_finite() {
+                return Err(MeasureError::InvalidValue {
+                    what,
+                    field: "series",
+                    index,
+                    value,
+                    expected,
+                });
+            }
+        }
+    }
+    Ok(())
+}

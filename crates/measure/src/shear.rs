@@ -3,7 +3,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::error::{MeasureError, check_setting_positive};
+use crate::error::{MeasureError, check_series_finite, check_setting_positive};
 
 /// One recorded sample of a wall shear run, SI units.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -98,19 +98,12 @@ pub fn steady_stress(
             expected: "finite and greater than window.from [m]",
         });
     }
-    for (index, s) in series.iter().enumerate() {
-        for value in [s.displacement, s.normal_force, s.shear_force] {
-            if !value.is_finite() {
-                return Err(MeasureError::InvalidValue {
-                    what: WHAT,
-                    field: "series",
-                    index,
-                    value,
-                    expected: "finite displacement [m] and forces [N]",
-                });
-            }
-        }
-    }
+    check_series_finite(
+        WHAT,
+        series,
+        |s| [s.displacement, s.normal_force, s.shear_force],
+        "finite displacement [m] and forces [N]",
+    )?;
     let inside: Vec<&ShearSample> = series
         .iter()
         .filter(|s| s.displacement.abs() >= window.from && s.displacement.abs() <= window.to)

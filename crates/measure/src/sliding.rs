@@ -27,7 +27,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::error::{MeasureError, check_setting_positive};
+use crate::error::{MeasureError, check_series_finite, check_setting_positive};
 
 /// One sample of an inclined-plane run.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -119,19 +119,12 @@ pub fn sliding_onset(
             expected: "a fraction of the threshold in (0, 1)",
         });
     }
-    for (index, s) in series.iter().enumerate() {
-        for value in [s.tilt_deg, s.position, s.kinetic_energy] {
-            if !value.is_finite() {
-                return Err(MeasureError::InvalidValue {
-                    what: WHAT,
-                    field: "series",
-                    index,
-                    value,
-                    expected: "finite tilt [deg], position [m] and kinetic energy [J]",
-                });
-            }
-        }
-    }
+    check_series_finite(
+        WHAT,
+        series,
+        |s| [s.tilt_deg, s.position, s.kinetic_energy],
+        "finite tilt [deg], position [m] and kinetic energy [J]",
+    )?;
     if series.len() < 2 {
         return Err(MeasureError::TooFewPoints {
             what: WHAT,
