@@ -72,7 +72,10 @@ pub struct Dump {
 }
 
 fn io(path: &Path) -> impl Fn(std::io::Error) -> DumpError + '_ {
-    move |source| DumpError::Io { path: path.display().to_string(), source }
+    move |source| DumpError::Io {
+        path: path.display().to_string(),
+        source,
+    }
 }
 
 impl Dump {
@@ -86,7 +89,11 @@ impl Dump {
 
     /// Parses dump text; `origin` names it in errors.
     pub fn parse(text: &str, origin: &str) -> Result<Dump, DumpError> {
-        let err = |line: usize, message: String| DumpError::Format { path: origin.to_string(), line, message };
+        let err = |line: usize, message: String| DumpError::Format {
+            path: origin.to_string(),
+            line,
+            message,
+        };
         let lines: Vec<&str> = text.lines().collect();
         let find = |item: &str| lines.iter().position(|l| l.starts_with(item));
         let step_at = find("ITEM: TIMESTEP").ok_or_else(|| err(0, "no `ITEM: TIMESTEP`".into()))?;
@@ -94,16 +101,32 @@ impl Dump {
             .get(step_at + 1)
             .and_then(|l| l.trim().parse::<u64>().ok())
             .ok_or_else(|| err(step_at + 2, "expected the timestep".into()))?;
-        let n_at = find("ITEM: NUMBER OF ATOMS").ok_or_else(|| err(0, "no `ITEM: NUMBER OF ATOMS`".into()))?;
+        let n_at = find("ITEM: NUMBER OF ATOMS")
+            .ok_or_else(|| err(0, "no `ITEM: NUMBER OF ATOMS`".into()))?;
         let n = lines
             .get(n_at + 1)
             .and_then(|l| l.trim().parse::<usize>().ok())
             .ok_or_else(|| err(n_at + 2, "expected the atom count".into()))?;
         let a_at = find("ITEM: ATOMS").ok_or_else(|| err(0, "no `ITEM: ATOMS`".into()))?;
-        let cols: Vec<&str> = lines[a_at]["ITEM: ATOMS".len()..].split_whitespace().collect();
+        let cols: Vec<&str> = lines[a_at]["ITEM: ATOMS".len()..]
+            .split_whitespace()
+            .collect();
         let col = |name: &str| cols.iter().position(|c| *c == name);
-        let need = |name: &str| col(name).ok_or_else(|| err(a_at + 1, format!("no column `{name}` (columns: {})", cols.join(" "))));
-        let (ci, cx, cy, cz, cr) = (need("id")?, need("x")?, need("y")?, need("z")?, need("radius")?);
+        let need = |name: &str| {
+            col(name).ok_or_else(|| {
+                err(
+                    a_at + 1,
+                    format!("no column `{name}` (columns: {})", cols.join(" ")),
+                )
+            })
+        };
+        let (ci, cx, cy, cz, cr) = (
+            need("id")?,
+            need("x")?,
+            need("y")?,
+            need("z")?,
+            need("radius")?,
+        );
         let (cb, cm) = (col("id_multisphere"), col("mass"));
         let cv = match (col("vx"), col("vy"), col("vz")) {
             (Some(a), Some(b), Some(c)) => Some([a, b, c]),
@@ -112,13 +135,23 @@ impl Dump {
         let mut spheres = Vec::with_capacity(n);
         for k in 0..n {
             let ln = a_at + 1 + k;
-            let line = lines.get(ln).ok_or_else(|| err(ln + 1, format!("the dump ends after {k} of {n} atoms")))?;
+            let line = lines
+                .get(ln)
+                .ok_or_else(|| err(ln + 1, format!("the dump ends after {k} of {n} atoms")))?;
             let v: Vec<&str> = line.split_whitespace().collect();
             if v.len() < cols.len() {
-                return Err(err(ln + 1, format!("{} values, expected {}", v.len(), cols.len())));
+                return Err(err(
+                    ln + 1,
+                    format!("{} values, expected {}", v.len(), cols.len()),
+                ));
             }
-            let f = |i: usize| v[i].parse::<f64>().map_err(|_| err(ln + 1, format!("`{}` ({}) is not a number", v[i], cols[i])));
-            let id = v[ci].parse::<u64>().map_err(|_| err(ln + 1, format!("`{}` is not an atom id", v[ci])))?;
+            let f = |i: usize| {
+                v[i].parse::<f64>()
+                    .map_err(|_| err(ln + 1, format!("`{}` ({}) is not a number", v[i], cols[i])))
+            };
+            let id = v[ci]
+                .parse::<u64>()
+                .map_err(|_| err(ln + 1, format!("`{}` is not an atom id", v[ci])))?;
             let body = match cb {
                 Some(i) => f(i)? as i64,
                 None => -1,
@@ -144,7 +177,10 @@ impl Dump {
 
     /// Sphere centres and radii (for the heap measurements).
     pub fn sphere_arrays(&self) -> (Vec<[f64; 3]>, Vec<f64>) {
-        (self.spheres.iter().map(|s| s.position).collect(), self.spheres.iter().map(|s| s.radius).collect())
+        (
+            self.spheres.iter().map(|s| s.position).collect(),
+            self.spheres.iter().map(|s| s.radius).collect(),
+        )
     }
 
     /// The clumps, grouped by `id_multisphere`, sorted by id. A sphere
@@ -166,7 +202,12 @@ impl Dump {
                         *c += x * wi / wsum;
                     }
                 }
-                DumpBody { id, com, mass: ss[0].mass, spheres: ss.len() }
+                DumpBody {
+                    id,
+                    com,
+                    mass: ss[0].mass,
+                    spheres: ss.len(),
+                }
             })
             .collect()
     }
@@ -187,7 +228,11 @@ pub fn read_table(path: &Path) -> Result<Vec<Vec<f64>>, DumpError> {
         if t.is_empty() || t.starts_with('#') || t.starts_with(|c: char| c.is_ascii_alphabetic()) {
             continue;
         }
-        let row: Result<Vec<f64>, _> = t.split(|c: char| c == ',' || c.is_whitespace()).filter(|x| !x.is_empty()).map(str::parse::<f64>).collect();
+        let row: Result<Vec<f64>, _> = t
+            .split(|c: char| c == ',' || c.is_whitespace())
+            .filter(|x| !x.is_empty())
+            .map(str::parse::<f64>)
+            .collect();
         rows.push(row.map_err(|_| DumpError::Format {
             path: path.display().to_string(),
             line: k + 1,
@@ -218,7 +263,11 @@ pub fn phases_from_log(log: &str) -> Vec<PhaseRecord> {
             if v.len() != 3 {
                 return None;
             }
-            Some(PhaseRecord { phase: v[0].to_string(), settled: v[1] == "1", time: v[2].parse().ok()? })
+            Some(PhaseRecord {
+                phase: v[0].to_string(),
+                settled: v[1] == "1",
+                time: v[2].parse().ok()?,
+            })
         })
         .collect()
 }
@@ -253,6 +302,13 @@ mod tests {
     fn phase_lines_skip_the_echoed_command() {
         let log = "print \"demflow-phase fill 1 ${simtime}\"\ndemflow-phase fill 1 0.25\n";
         let p = phases_from_log(log);
-        assert_eq!(p, vec![PhaseRecord { phase: "fill".into(), settled: true, time: 0.25 }]);
+        assert_eq!(
+            p,
+            vec![PhaseRecord {
+                phase: "fill".into(),
+                settled: true,
+                time: 0.25
+            }]
+        );
     }
 }

@@ -50,7 +50,13 @@ pub const INSTALL_COMMAND: &str = "apt-get install -y liggghts";
 pub const DEFAULT_BINARY: &str = "/usr/bin/liggghts";
 
 /// Rigs this backend runs.
-pub const SUPPORTED_RIGS: [&str; 5] = ["inclined_plane", "bulk_density", "wall_shear", "full_pipe", "split_pipe"];
+pub const SUPPORTED_RIGS: [&str; 5] = [
+    "inclined_plane",
+    "bulk_density",
+    "wall_shear",
+    "full_pipe",
+    "split_pipe",
+];
 
 /// The `liggghts` engine.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -68,11 +74,19 @@ impl LiggghtsEngine {
     /// The engine on `$DEMFLOW_LIGGGHTS` or [`DEFAULT_BINARY`] (or `liggghts`
     /// on the `PATH` when that does not exist), one process.
     pub fn new() -> LiggghtsEngine {
-        let binary = std::env::var_os("DEMFLOW_LIGGGHTS").map(PathBuf::from).unwrap_or_else(|| {
-            let d = PathBuf::from(DEFAULT_BINARY);
-            if d.exists() { d } else { find_on_path("liggghts").unwrap_or(d) }
-        });
-        LiggghtsEngine { launcher: Launcher { binary, np: 1 } }
+        let binary = std::env::var_os("DEMFLOW_LIGGGHTS")
+            .map(PathBuf::from)
+            .unwrap_or_else(|| {
+                let d = PathBuf::from(DEFAULT_BINARY);
+                if d.exists() {
+                    d
+                } else {
+                    find_on_path("liggghts").unwrap_or(d)
+                }
+            });
+        LiggghtsEngine {
+            launcher: Launcher { binary, np: 1 },
+        }
     }
 
     /// The engine with `np` MPI processes (1: no `mpirun`).
@@ -93,12 +107,17 @@ impl LiggghtsEngine {
         match arg {
             None | Some("") => Ok(e),
             Some(a) => {
-                let n = a.strip_prefix("np=").and_then(|n| n.parse::<usize>().ok()).filter(|&n| n >= 1);
+                let n = a
+                    .strip_prefix("np=")
+                    .and_then(|n| n.parse::<usize>().ok())
+                    .filter(|&n| n >= 1);
                 match n {
                     Some(n) => Ok(e.with_np(n)),
                     None => Err(EngineError::Unavailable {
                         engine: "liggghts".into(),
-                        reason: format!("unknown argument `{a}`; expected `liggghts` or `liggghts:np=N` with N ≥ 1"),
+                        reason: format!(
+                            "unknown argument `{a}`; expected `liggghts` or `liggghts:np=N` with N ≥ 1"
+                        ),
                     }),
                 }
             }
@@ -112,14 +131,20 @@ impl LiggghtsEngine {
 }
 
 fn find_on_path(name: &str) -> Option<PathBuf> {
-    std::env::split_paths(&std::env::var_os("PATH")?).map(|d| d.join(name)).find(|p| p.is_file())
+    std::env::split_paths(&std::env::var_os("PATH")?)
+        .map(|d| d.join(name))
+        .find(|p| p.is_file())
 }
 
 fn check_rig(rig: &str) -> Result<(), EngineError> {
     if SUPPORTED_RIGS.contains(&rig) {
         Ok(())
     } else {
-        Err(EngineError::UnknownRig { engine: "liggghts".into(), rig: rig.into(), known: SUPPORTED_RIGS.join(", ") })
+        Err(EngineError::UnknownRig {
+            engine: "liggghts".into(),
+            rig: rig.into(),
+            known: SUPPORTED_RIGS.join(", "),
+        })
     }
 }
 
@@ -133,7 +158,11 @@ impl Engine for LiggghtsEngine {
     /// LIGGGHTS's results with more processes differ only by floating-point
     /// summation order, like the embedded engine's thread count.
     fn version(&self) -> String {
-        format!("{}+rigs.{}", env!("CARGO_PKG_VERSION"), demflow_rigs::settings::rig_files_hash())
+        format!(
+            "{}+rigs.{}",
+            env!("CARGO_PKG_VERSION"),
+            demflow_rigs::settings::rig_files_hash()
+        )
     }
 
     fn check_available(&self) -> Result<(), EngineError> {
@@ -141,19 +170,29 @@ impl Engine for LiggghtsEngine {
         if !b.is_file() {
             return Err(EngineError::Unavailable {
                 engine: "liggghts".into(),
-                reason: format!("{} not found; install LIGGGHTS-PUBLIC 3.8 with `{INSTALL_COMMAND}` (or set DEMFLOW_LIGGGHTS to the binary)", b.display()),
+                reason: format!(
+                    "{} not found; install LIGGGHTS-PUBLIC 3.8 with `{INSTALL_COMMAND}` (or set DEMFLOW_LIGGGHTS to the binary)",
+                    b.display()
+                ),
             });
         }
         if self.launcher.np > 1 && find_on_path("mpirun").is_none() {
             return Err(EngineError::Unavailable {
                 engine: "liggghts".into(),
-                reason: format!("`mpirun` is not on the PATH (np={}); `{INSTALL_COMMAND}` pulls in its MPI", self.launcher.np),
+                reason: format!(
+                    "`mpirun` is not on the PATH (np={}); `{INSTALL_COMMAND}` pulls in its MPI",
+                    self.launcher.np
+                ),
             });
         }
         Ok(())
     }
 
-    fn validate_settings(&self, rig: &str, settings: &serde_json::Value) -> Result<(), EngineError> {
+    fn validate_settings(
+        &self,
+        rig: &str,
+        settings: &serde_json::Value,
+    ) -> Result<(), EngineError> {
         check_rig(rig)?;
         EmbeddedEngine::new().validate_settings(rig, settings)
     }
@@ -165,14 +204,24 @@ impl Engine for LiggghtsEngine {
     /// The same fills (name, settings, parameters) as the embedded engine:
     /// the fill's identity is the rig definition's; its content is this
     /// engine's restart file (the cache keys include the engine).
-    fn fill_for(&self, rig: &str, settings: &serde_json::Value, state: MaterialState) -> Option<FillSpec> {
+    fn fill_for(
+        &self,
+        rig: &str,
+        settings: &serde_json::Value,
+        state: MaterialState,
+    ) -> Option<FillSpec> {
         if !SUPPORTED_RIGS.contains(&rig) {
             return None;
         }
         EmbeddedEngine::new().fill_for(rig, settings, state)
     }
 
-    fn run_fill(&self, request: &FillRequest, out_dir: &Path, progress: &dyn ProgressSink) -> Result<(), EngineError> {
+    fn run_fill(
+        &self,
+        request: &FillRequest,
+        out_dir: &Path,
+        progress: &dyn ProgressSink,
+    ) -> Result<(), EngineError> {
         rigs::run_fill(&self.launcher, request, out_dir, progress)
     }
 
@@ -188,7 +237,8 @@ impl Engine for LiggghtsEngine {
         let mut out = rigs::run(&self.launcher, request, fill_dir, out_dir, progress)?;
         out.details["engine_version"] = serde_json::Value::String(self.version());
         out.details["engine"] = serde_json::json!({"name": "liggghts", "binary": self.launcher.binary.display().to_string(), "np": self.launcher.np});
-        out.details["material_state"] = serde_json::to_value(request.material_state).expect("serialises");
+        out.details["material_state"] =
+            serde_json::to_value(request.material_state).expect("serialises");
         Ok(out)
     }
 }
@@ -199,13 +249,23 @@ mod tests {
 
     #[test]
     fn a_missing_binary_names_the_install_command() {
-        let e = LiggghtsEngine::new().with_binary("/nonexistent/liggghts").check_available().unwrap_err().to_string();
+        let e = LiggghtsEngine::new()
+            .with_binary("/nonexistent/liggghts")
+            .check_available()
+            .unwrap_err()
+            .to_string();
         assert!(e.contains(INSTALL_COMMAND), "{e}");
     }
 
     #[test]
     fn engine_arguments() {
-        assert_eq!(LiggghtsEngine::from_arg(Some("np=2")).unwrap().launcher().np, 2);
+        assert_eq!(
+            LiggghtsEngine::from_arg(Some("np=2"))
+                .unwrap()
+                .launcher()
+                .np,
+            2
+        );
         assert_eq!(LiggghtsEngine::from_arg(None).unwrap().launcher().np, 1);
         assert!(LiggghtsEngine::from_arg(Some("np=0")).is_err());
         assert!(LiggghtsEngine::from_arg(Some("threads=2")).is_err());
@@ -213,8 +273,12 @@ mod tests {
 
     #[test]
     fn unsupported_rigs_are_refused_at_validation() {
-        let e = LiggghtsEngine::new().validate_settings("silo", &serde_json::Value::Null).unwrap_err();
+        let e = LiggghtsEngine::new()
+            .validate_settings("silo", &serde_json::Value::Null)
+            .unwrap_err();
         assert!(matches!(e, EngineError::UnknownRig { .. }), "{e}");
-        LiggghtsEngine::new().validate_settings("split_pipe", &serde_json::json!({"preset": "quick"})).unwrap();
+        LiggghtsEngine::new()
+            .validate_settings("split_pipe", &serde_json::json!({"preset": "quick"}))
+            .unwrap();
     }
 }

@@ -18,10 +18,13 @@
 use std::path::{Path, PathBuf};
 
 use demflow_dem::{TriMesh, Vec3};
-use demflow_engine_api::{EngineError, FillRequest, MaterialState, Progress, ProgressSink, SimOutput, SimRequest};
+use demflow_engine_api::{
+    EngineError, FillRequest, MaterialState, Progress, ProgressSink, SimOutput, SimRequest,
+};
 use demflow_measure::{
-    Cylinder, HeapCentre, HeapConfig, Pedestal, ShearSample, ShearWindow, SlidingConfig, TiltSample, bulk_density,
-    repose_angle, ring_area, sliding_onset, steady_stress, wall_friction_from_stresses,
+    Cylinder, HeapCentre, HeapConfig, Pedestal, ShearSample, ShearWindow, SlidingConfig,
+    TiltSample, bulk_density, repose_angle, ring_area, sliding_onset, steady_stress,
+    wall_friction_from_stresses,
 };
 use demflow_rigs::common::Scene;
 use demflow_rigs::{Params, Settings};
@@ -32,11 +35,17 @@ use crate::run::Launcher;
 use crate::script::{ContactModel, PARTICLE_TYPE, Script, WALL_TYPE, num, prime_seed};
 
 fn failed(rig: &str, message: impl Into<String>) -> EngineError {
-    EngineError::Failed { rig: rig.into(), message: message.into() }
+    EngineError::Failed {
+        rig: rig.into(),
+        message: message.into(),
+    }
 }
 
 fn io_err(path: &Path) -> impl Fn(std::io::Error) -> EngineError + '_ {
-    move |source| EngineError::Io { path: path.display().to_string(), source }
+    move |source| EngineError::Io {
+        path: path.display().to_string(),
+        source,
+    }
 }
 
 fn dump_err(rig: &str) -> impl Fn(crate::dump::DumpError) -> EngineError + '_ {
@@ -82,7 +91,16 @@ impl<'a> Ctx<'a> {
         // engines agree on them.
         let scene = Scene::new(rig, &params, particle, &settings)?;
         let ps = settings.f64("particle_scale");
-        let spheres = particle.spheres.iter().map(|s| ([s.center[0] * ps, s.center[1] * ps, s.center[2] * ps], s.radius * ps)).collect();
+        let spheres = particle
+            .spheres
+            .iter()
+            .map(|s| {
+                (
+                    [s.center[0] * ps, s.center[1] * ps, s.center[2] * ps],
+                    s.radius * ps,
+                )
+            })
+            .collect();
         std::fs::create_dir_all(out_dir).map_err(io_err(out_dir))?;
         Ok(Ctx {
             rig,
@@ -103,7 +121,10 @@ impl<'a> Ctx<'a> {
     }
 
     fn model(&self) -> ContactModel {
-        ContactModel { cohesion: self.state == MaterialState::Moist && (self.params.ed_a > 0.0 || self.params.ed_c > 0.0) }
+        ContactModel {
+            cohesion: self.state == MaterialState::Moist
+                && (self.params.ed_a > 0.0 || self.params.ed_c > 0.0),
+        }
     }
 
     fn s(&self, k: &str) -> f64 {
@@ -113,7 +134,8 @@ impl<'a> Ctx<'a> {
     /// Writes `mesh` as `<name>.stl` in the run directory; returns the file name.
     fn stl(&self, name: &str, mesh: &TriMesh) -> Result<String, EngineError> {
         let file = format!("{name}.stl");
-        demflow_dem::mesh::write_stl(&self.out_dir.join(&file), mesh, name).map_err(|e| failed(self.rig, e.to_string()))?;
+        demflow_dem::mesh::write_stl(&self.out_dir.join(&file), mesh, name)
+            .map_err(|e| failed(self.rig, e.to_string()))?;
         Ok(file)
     }
 
@@ -127,7 +149,9 @@ impl<'a> Ctx<'a> {
         let mut s = Script::new(title);
         s.preamble().create_box(lo, hi).neighbor(self.skin());
         let m = self.model();
-        s.materials(&self.params, m.cohesion).pair_style(m).template(&self.spheres, self.params.rho_p, self.seed);
+        s.materials(&self.params, m.cohesion)
+            .pair_style(m)
+            .template(&self.spheres, self.params.rho_p, self.seed);
         s
     }
 
@@ -139,10 +163,19 @@ impl<'a> Ctx<'a> {
 
     fn restarted_from(&self, title: &str, restart: &Path) -> Result<Script, EngineError> {
         if !restart.is_file() {
-            return Err(failed(self.rig, format!("the fill state {} is missing: the fill node is damaged or from another engine", restart.display())));
+            return Err(failed(
+                self.rig,
+                format!(
+                    "the fill state {} is missing: the fill node is damaged or from another engine",
+                    restart.display()
+                ),
+            ));
         }
         let mut s = Script::new(title);
-        s.cmd("atom_style granular").cmd("atom_modify map array").cmd("newton off").cmd("communicate single vel yes");
+        s.cmd("atom_style granular")
+            .cmd("atom_modify map array")
+            .cmd("newton off")
+            .cmd("communicate single vel yes");
         s.cmd(format!("read_restart {}", restart.display()));
         s.neighbor(self.skin());
         let m = self.model();
@@ -151,7 +184,11 @@ impl<'a> Ctx<'a> {
     }
 
     fn report(&self, phase: &'static str, simulated: f64, target: f64) {
-        self.progress.report(Progress { simulated, target, phase });
+        self.progress.report(Progress {
+            simulated,
+            target,
+            phase,
+        });
     }
 
     fn run(&self, name: &str, script: &Script) -> Result<crate::run::RunLog, EngineError> {
@@ -202,23 +239,49 @@ fn read_meta(rig: &str, dir: &Path) -> Result<Value, EngineError> {
 }
 
 /// Parameters a fill depends on (the embedded engine's rule).
-fn fill_parameters(fixed: &std::collections::BTreeMap<String, f64>, state: MaterialState) -> Vec<String> {
-    demflow_rigs::common::all_parameters(state).into_iter().filter(|p| !fixed.contains_key(p)).collect()
+fn fill_parameters(
+    fixed: &std::collections::BTreeMap<String, f64>,
+    state: MaterialState,
+) -> Vec<String> {
+    demflow_rigs::common::all_parameters(state)
+        .into_iter()
+        .filter(|p| !fixed.contains_key(p))
+        .collect()
 }
 
 /// Computes a fill state (`pipe_fill`, `ring_fill`).
-pub fn run_fill(launcher: &Launcher, request: &FillRequest, out_dir: &Path, progress: &dyn ProgressSink) -> Result<(), EngineError> {
+pub fn run_fill(
+    launcher: &Launcher,
+    request: &FillRequest,
+    out_dir: &Path,
+    progress: &dyn ProgressSink,
+) -> Result<(), EngineError> {
     let name = request.fill.name.as_str();
     let rig = match name {
         "pipe_fill" => "split_pipe",
         "ring_fill" => "wall_shear",
-        other => return Err(failed(other, "the liggghts engine computes the fills pipe_fill and ring_fill only")),
+        other => {
+            return Err(failed(
+                other,
+                "the liggghts engine computes the fills pipe_fill and ring_fill only",
+            ));
+        }
     };
     let settings = Settings::resolve(rig, &request.fill.settings)?;
     let fixed = settings.params("fill_params");
     let used = fill_parameters(&fixed, request.material_state);
     let params = Params::from_set(&request.params, &used, request.material_state)?.with(&fixed)?;
-    let ctx = Ctx::new(name, settings, params, request.material_state, &request.particle, request.seed, launcher, out_dir, progress)?;
+    let ctx = Ctx::new(
+        name,
+        settings,
+        params,
+        request.material_state,
+        &request.particle,
+        request.seed,
+        launcher,
+        out_dir,
+        progress,
+    )?;
     match name {
         "pipe_fill" => column_fill(&ctx, FillKind::Pipe),
         _ => column_fill(&ctx, FillKind::Ring),
@@ -235,17 +298,42 @@ pub fn run(
 ) -> Result<SimOutput, EngineError> {
     let rig = request.rig.as_str();
     let settings = Settings::resolve(rig, &request.settings)?;
-    let used = demflow_engine_api::Engine::parameters_used(&demflow_rigs::EmbeddedEngine::new(), rig, request.material_state);
+    let used = demflow_engine_api::Engine::parameters_used(
+        &demflow_rigs::EmbeddedEngine::new(),
+        rig,
+        request.material_state,
+    );
     let params = Params::from_set(&request.params, &used, request.material_state)?;
-    let ctx = Ctx::new(rig, settings, params, request.material_state, &request.particle, request.seed, launcher, out_dir, progress)?;
-    let need_fill = || fill_dir.ok_or_else(|| failed(rig, "this rig starts from a fill state (fill_for) but none was given"));
+    let ctx = Ctx::new(
+        rig,
+        settings,
+        params,
+        request.material_state,
+        &request.particle,
+        request.seed,
+        launcher,
+        out_dir,
+        progress,
+    )?;
+    let need_fill = || {
+        fill_dir.ok_or_else(|| {
+            failed(
+                rig,
+                "this rig starts from a fill state (fill_for) but none was given",
+            )
+        })
+    };
     match rig {
         "inclined_plane" => inclined_plane(&ctx),
         "bulk_density" => bulk(&ctx),
         "split_pipe" => pipe(&ctx, need_fill()?, false),
         "full_pipe" => pipe(&ctx, need_fill()?, true),
         "wall_shear" => wall_shear(&ctx, need_fill()?),
-        other => Err(EngineError::UnknownRig { engine: "liggghts".into(), rig: other.into(), known: crate::SUPPORTED_RIGS.join(", ") }),
+        other => Err(EngineError::UnknownRig {
+            engine: "liggghts".into(),
+            rig: other.into(),
+            known: crate::SUPPORTED_RIGS.join(", "),
+        }),
     }
 }
 
@@ -261,15 +349,29 @@ fn inclined_plane(ctx: &Ctx) -> Result<SimOutput, EngineError> {
     if let Some((_, posed)) = laid_on_both_spheres(&ctx.spheres) {
         ctx.spheres = posed;
     }
-    let (len, wid) = (ctx.s("plate_length_mm") * 1e-3, ctx.s("plate_width_mm") * 1e-3);
-    let plate = demflow_dem::mesh::rectangle(Vec3::new(-len / 2.0, -wid / 2.0, 0.0), Vec3::new(len, 0.0, 0.0), Vec3::new(0.0, wid, 0.0), 2, 1);
+    let (len, wid) = (
+        ctx.s("plate_length_mm") * 1e-3,
+        ctx.s("plate_width_mm") * 1e-3,
+    );
+    let plate = demflow_dem::mesh::rectangle(
+        Vec3::new(-len / 2.0, -wid / 2.0, 0.0),
+        Vec3::new(len, 0.0, 0.0),
+        Vec3::new(0.0, wid, 0.0),
+        2,
+        1,
+    );
     let plate_file = ctx.stl("plate", &plate)?;
     let l = ctx.clump_length;
     let max_tilt = ctx.s("max_tilt_deg");
     // The box holds the plate at any tilt up to max_tilt (and the drop).
     let half = 0.5 * len + 2.0 * l;
-    let mut s = ctx.fresh("inclined plane (B.6)", [-half, -0.5 * wid - 2.0 * l, -half], [half, 0.5 * wid + 2.0 * l, half.max(3.0 * l)]);
-    s.mesh("cad_plate", &plate_file, WALL_TYPE, false).walls(ctx.model(), &["cad_plate"]);
+    let mut s = ctx.fresh(
+        "inclined plane (B.6)",
+        [-half, -0.5 * wid - 2.0 * l, -half],
+        [half, 0.5 * wid + 2.0 * l, half.max(3.0 * l)],
+    );
+    s.mesh("cad_plate", &plate_file, WALL_TYPE, false)
+        .walls(ctx.model(), &["cad_plate"]);
     match laid_on_both_spheres(&ctx.spheres) {
         // The embedded rig's pose: a two-sphere clump at rest on both
         // spheres, its axis along the slope (x), at the axis of rotation.
@@ -279,14 +381,24 @@ fn inclined_plane(ctx: &Ctx) -> Result<SimOutput, EngineError> {
         // (LIGGGHTS refuses smaller insertion regions: the clump drops at
         // most 0.1 mm and lands within 1 mm of the axis).
         Some((z, _)) => {
-            s.cmd(format!("region drop cylinder z 0 0 {} {} {} units box", num(1e-3), num(z), num(z + 1e-4)));
+            s.cmd(format!(
+                "region drop cylinder z 0 0 {} {} {} units box",
+                num(1e-3),
+                num(z),
+                num(z + 1e-4)
+            ));
             s.cmd(format!(
                 "fix ins all insert/pack seed {} distributiontemplate pdd vel constant 0. 0. 0. orientation template insert_every once overlapcheck yes all_in no particles_in_region 1 region drop ntry_mc 100000",
                 prime_seed(ctx.seed, 7)
             ));
         }
         None => {
-            s.cmd(format!("region drop cylinder z 0 0 {} {} {} units box", num(0.6 * l), num(0.05 * l), num(1.4 * l)));
+            s.cmd(format!(
+                "region drop cylinder z 0 0 {} {} {} units box",
+                num(0.6 * l),
+                num(0.05 * l),
+                num(1.4 * l)
+            ));
             s.cmd(format!(
                 "fix ins all insert/pack seed {} distributiontemplate pdd vel constant 0. 0. 0. insert_every once overlapcheck yes all_in yes particles_in_region 1 region drop ntry_mc 100000",
                 prime_seed(ctx.seed, 7)
@@ -311,14 +423,20 @@ fn inclined_plane(ctx: &Ctx) -> Result<SimOutput, EngineError> {
     s.cmd("variable trot equal ${simtime}");
     s.cmd(format!("variable cx equal {}", com("x")));
     s.cmd(format!("variable cz equal {}", com("z")));
-    s.cmd(format!("variable tilt equal (step*dt-${{trot}})*{}", num(omega_deg)));
+    s.cmd(format!(
+        "variable tilt equal (step*dt-${{trot}})*{}",
+        num(omega_deg)
+    ));
     s.cmd("variable pos equal v_cx*cos(v_tilt*PI/180)-v_cz*sin(v_tilt*PI/180)");
     s.cmd("variable rest equal ${pos}");
     s.cmd("variable moved equal abs(v_pos-v_rest)");
     // The embedded rotation: +x half goes down (right-handed about +y).
     // A positive period turns +x down in LIGGGHTS too (checked: the clump
     // slides towards +x); B.6's `period -300` tilts the other way.
-    s.cmd(format!("fix rot all move/mesh mesh cad_plate rotate origin 0. 0. 0. axis 0. 1. 0. period {}", num(period)));
+    s.cmd(format!(
+        "fix rot all move/mesh mesh cad_plate rotate origin 0. 0. 0. axis 0. 1. 0. period {}",
+        num(period)
+    ));
     let every = ((ctx.s("sample_every_deg") / omega_deg / ctx.dt).round() as u64).max(1);
     s.cmd(format!("fix out all print {every} \"${{simtime}} ${{tilt}} ${{pos}} ${{ke}} ${{cz}}\" file tilt.txt screen no title \"# time_s tilt_deg position_m kinetic_energy_J z_m\""));
     let threshold = ctx.s("threshold_mm") * 1e-3;
@@ -329,7 +447,10 @@ fn inclined_plane(ctx: &Ctx) -> Result<SimOutput, EngineError> {
     s.cmd(format!("variable k loop {n}"));
     s.cmd("label tilt");
     s.cmd(format!("run {chunk}"));
-    s.cmd(format!("if \"${{moved}} > {}\" then \"jump SELF slid\"", num(threshold + stop_after)));
+    s.cmd(format!(
+        "if \"${{moved}} > {}\" then \"jump SELF slid\"",
+        num(threshold + stop_after)
+    ));
     s.cmd("next k");
     s.cmd("jump SELF tilt");
     s.cmd("label slid");
@@ -339,28 +460,77 @@ fn inclined_plane(ctx: &Ctx) -> Result<SimOutput, EngineError> {
     let dump = Dump::read(&ctx.out_dir.join("final.dump")).map_err(dump_err(rig))?;
     let mut ids: Vec<(u64, f64)> = dump.spheres.iter().map(|x| (x.id, x.radius)).collect();
     ids.sort_by_key(|x| x.0);
-    let expected: Vec<(u64, f64)> = ctx.spheres.iter().enumerate().map(|(k, x)| (k as u64 + 1, x.1)).collect();
-    let same = ids.len() == expected.len() && ids.iter().zip(&expected).all(|(a, b)| a.0 == b.0 && (a.1 - b.1).abs() <= 1e-9 * b.1);
+    let expected: Vec<(u64, f64)> = ctx
+        .spheres
+        .iter()
+        .enumerate()
+        .map(|(k, x)| (k as u64 + 1, x.1))
+        .collect();
+    let same = ids.len() == expected.len()
+        && ids
+            .iter()
+            .zip(&expected)
+            .all(|(a, b)| a.0 == b.0 && (a.1 - b.1).abs() <= 1e-9 * b.1);
     if !same {
-        return Err(failed(rig, format!("the clump's atoms are not ids 1..n in template order ({ids:?}, expected {expected:?}): the recorded position would be wrong")));
+        return Err(failed(
+            rig,
+            format!(
+                "the clump's atoms are not ids 1..n in template order ({ids:?}, expected {expected:?}): the recorded position would be wrong"
+            ),
+        ));
     }
     let rows = read_table(&ctx.out_dir.join("tilt.txt")).map_err(dump_err(rig))?;
-    let series: Vec<TiltSample> = rows.iter().filter(|r| r.len() >= 4).map(|r| TiltSample { tilt_deg: r[1], position: r[2], kinetic_energy: r[3] }).collect();
-    let cfg = SlidingConfig { threshold, start_fraction: ctx.s("start_fraction"), ..SlidingConfig::default() };
+    let series: Vec<TiltSample> = rows
+        .iter()
+        .filter(|r| r.len() >= 4)
+        .map(|r| TiltSample {
+            tilt_deg: r[1],
+            position: r[2],
+            kinetic_energy: r[3],
+        })
+        .collect();
+    let cfg = SlidingConfig {
+        threshold,
+        start_fraction: ctx.s("start_fraction"),
+        ..SlidingConfig::default()
+    };
     let onset = sliding_onset(&series, &cfg).map_err(|m| failed(rig, format!("sliding onset: {m}")))?.ok_or_else(|| {
         failed(rig, format!("the clump did not slide by the maximum tilt of {max_tilt}° (max_tilt_deg); raise it or check μ_pw,s and ED_a"))
     })?;
     // The same CSV as the embedded rig.
-    let csv: Vec<Vec<f64>> = rows.iter().filter(|r| r.len() >= 5).map(|r| vec![r[0], r[1], r[2], r[3], r[4]]).collect();
-    demflow_rigs::common::write_csv(&ctx.out_dir.join("tilt.csv"), &["time_s", "tilt_deg", "position_m", "kinetic_energy_J", "z_m"], &csv)?;
+    let csv: Vec<Vec<f64>> = rows
+        .iter()
+        .filter(|r| r.len() >= 5)
+        .map(|r| vec![r[0], r[1], r[2], r[3], r[4]])
+        .collect();
+    demflow_rigs::common::write_csv(
+        &ctx.out_dir.join("tilt.csv"),
+        &[
+            "time_s",
+            "tilt_deg",
+            "position_m",
+            "kinetic_energy_J",
+            "z_m",
+        ],
+        &csv,
+    )?;
     let mut details = ctx.details(&log, 1);
     details["sliding_onset"] = serde_json::to_value(&onset).expect("serialises");
     details["mu_pw_r_used"] = json!(params.mu_pw_r);
     details["samples"] = json!(series.len());
     Ok(SimOutput {
-        responses: [("sliding_angle".to_string(), onset.onset_tilt_deg)].into_iter().collect(),
-        series: [("tilt".to_string(), "tilt.csv".to_string())].into_iter().collect(),
-        files: vec!["inclined_plane.in".into(), "inclined_plane.log".into(), "final.dump".into(), plate_file],
+        responses: [("sliding_angle".to_string(), onset.onset_tilt_deg)]
+            .into_iter()
+            .collect(),
+        series: [("tilt".to_string(), "tilt.csv".to_string())]
+            .into_iter()
+            .collect(),
+        files: vec![
+            "inclined_plane.in".into(),
+            "inclined_plane.log".into(),
+            "final.dump".into(),
+            plate_file,
+        ],
         details,
     })
 }
@@ -372,7 +542,9 @@ fn inclined_plane(ctx: &Ctx) -> Result<SimOutput, EngineError> {
 /// plus 0.1 µm). None for other particle models (they are dropped).
 #[allow(clippy::type_complexity)]
 fn laid_on_both_spheres(spheres: &[([f64; 3], f64)]) -> Option<(f64, Vec<([f64; 3], f64)>)> {
-    let [(ca, ra), (cb, rb)] = spheres else { return None };
+    let [(ca, ra), (cb, rb)] = spheres else {
+        return None;
+    };
     let (ca, cb) = (Vec3::from(*ca), Vec3::from(*cb));
     let d = (cb - ca).norm();
     if !(d > 0.0 && d >= (ra - rb).abs()) {
@@ -380,7 +552,9 @@ fn laid_on_both_spheres(spheres: &[([f64; 3], f64)]) -> Option<(f64, Vec<([f64; 
     }
     let axis = (cb - ca) / d;
     // Rotation taking `axis` to +x (Rodrigues), then the tilt about +y.
-    let rotate = |v: Vec3, k: Vec3, angle: f64| v * angle.cos() + k.cross(&v) * angle.sin() + k * k.dot(&v) * (1.0 - angle.cos());
+    let rotate = |v: Vec3, k: Vec3, angle: f64| {
+        v * angle.cos() + k.cross(&v) * angle.sin() + k * k.dot(&v) * (1.0 - angle.cos())
+    };
     let c = axis.dot(&Vec3::x());
     let cross = axis.cross(&Vec3::x());
     let (k1, a1) = if cross.norm() < 1e-12 {
@@ -394,7 +568,10 @@ fn laid_on_both_spheres(spheres: &[([f64; 3], f64)]) -> Option<(f64, Vec<([f64; 
     let pose = |p: Vec3| rotate(rotate(p - com, k1, a1), Vec3::y(), tilt);
     let (wa, wb) = (pose(ca), pose(cb));
     let z = -(wa.z - ra).min(wb.z - rb) + 1e-7;
-    Some((z, vec![([wa.x, wa.y, wa.z], *ra), ([wb.x, wb.y, wb.z], *rb)]))
+    Some((
+        z,
+        vec![([wa.x, wa.y, wa.z], *ra), ([wb.x, wb.y, wb.z], *rb)],
+    ))
 }
 
 fn clone_ctx<'a>(c: &Ctx<'a>) -> Ctx<'a> {
@@ -424,12 +601,27 @@ fn bulk(ctx: &Ctx) -> Result<SimOutput, EngineError> {
     let ps = ctx.s("particle_scale");
     let container = ctx.settings.str("container").to_string();
     let (d, depth, overfill) = match container.as_str() {
-        "large" => (ctx.s("large_diameter_mm"), ctx.s("large_depth_mm"), ctx.s("large_overfill")),
-        _ => (ctx.s("small_diameter_mm"), ctx.s("small_depth_mm"), ctx.s("small_overfill")),
+        "large" => (
+            ctx.s("large_diameter_mm"),
+            ctx.s("large_depth_mm"),
+            ctx.s("large_overfill"),
+        ),
+        _ => (
+            ctx.s("small_diameter_mm"),
+            ctx.s("small_depth_mm"),
+            ctx.s("small_overfill"),
+        ),
     };
     let (radius, depth) = (0.5 * d * 1e-3 * scale, depth * 1e-3 * scale);
     let segments = ctx.s("cup_segments") as usize;
-    let cup = demflow_dem::mesh::cylinder(Vec3::new(0.0, 0.0, -depth), radius, depth, segments, 1, true);
+    let cup = demflow_dem::mesh::cylinder(
+        Vec3::new(0.0, 0.0, -depth),
+        radius,
+        depth,
+        segments,
+        1,
+        true,
+    );
     let cup_file = ctx.stl("cup", &cup)?;
     let l = ctx.clump_length;
     let volume = std::f64::consts::PI * radius * radius * depth;
@@ -453,12 +645,22 @@ fn bulk(ctx: &Ctx) -> Result<SimOutput, EngineError> {
     let blade_file = ctx.stl("blade", &blade)?;
     let kill = -depth - 2.0 * l;
     let half = radius + 3.0 * margin;
-    let mut s = ctx.fresh("bulk density cup (B.1)", [-half, -half, kill], [half, half, blade_top + 2.0 * l]);
+    let mut s = ctx.fresh(
+        "bulk density cup (B.1)",
+        [-half, -half, kill],
+        [half, half, blade_top + 2.0 * l],
+    );
     let m = ctx.model();
-    s.mesh("cad_cup", &cup_file, WALL_TYPE, false).walls(m, &["cad_cup"]);
+    s.mesh("cad_cup", &cup_file, WALL_TYPE, false)
+        .walls(m, &["cad_cup"]);
     s.dynamics(ctx.dt, ctx.spheres.len());
     let insert_every = ((0.01 / ctx.dt).round() as u64).max(1);
-    s.cmd(format!("region pour cylinder z 0 0 {} {} {} units box", num(pour_r), num(zmin), num(zmax)));
+    s.cmd(format!(
+        "region pour cylinder z 0 0 {} {} {} units box",
+        num(pour_r),
+        num(zmin),
+        num(zmax)
+    ));
     s.cmd(format!(
         "fix ins all insert/rate/region seed {} distributiontemplate pdd nparticles {count} particlerate {} insert_every {insert_every} overlapcheck yes vel constant 0. 0. {} region pour ntry_mc 10000",
         prime_seed(ctx.seed, 1),
@@ -468,26 +670,53 @@ fn bulk(ctx: &Ctx) -> Result<SimOutput, EngineError> {
     s.run_time(pour_time + 0.02, ctx.dt);
     let ke = ctx.s("settle_ke_per_clump");
     s.settle("settle", ctx.s("settle_time"), 0.02, ke, ctx.dt);
-    s.mesh("cad_blade", &blade_file, WALL_TYPE, false).unwalls().walls(m, &["cad_cup", "cad_blade"]);
-    s.cmd(format!("fix mvblade all move/mesh mesh cad_blade linear {} 0. 0.", num(speed)));
+    s.mesh("cad_blade", &blade_file, WALL_TYPE, false)
+        .unwalls()
+        .walls(m, &["cad_cup", "cad_blade"]);
+    s.cmd(format!(
+        "fix mvblade all move/mesh mesh cad_blade linear {} 0. 0.",
+        num(speed)
+    ));
     s.run_time(sweep / speed, ctx.dt);
-    s.cmd("unfix mvblade").unwalls().cmd("unfix cad_blade").walls(m, &["cad_cup"]);
+    s.cmd("unfix mvblade")
+        .unwalls()
+        .cmd("unfix cad_blade")
+        .walls(m, &["cad_cup"]);
     s.settle("final_settle", ctx.s("final_settle_time"), 0.02, ke, ctx.dt);
     s.write_dump("final.dump");
-    ctx.report("pour", 0.0, pour_time + ctx.s("settle_time") + sweep / speed + ctx.s("final_settle_time"));
+    ctx.report(
+        "pour",
+        0.0,
+        pour_time + ctx.s("settle_time") + sweep / speed + ctx.s("final_settle_time"),
+    );
     let log = ctx.run("bulk_density", &s)?;
     let dump = Dump::read(&ctx.out_dir.join("final.dump")).map_err(dump_err(rig))?;
     let (coms, masses) = dump.body_arrays();
-    let cyl = Cylinder { centre: [0.0, 0.0], radius, z_min: -depth, z_max: 0.0 };
-    let bd = bulk_density(&coms, &masses, &cyl).map_err(|m| failed(rig, format!("bulk density: {m}")))?;
+    let cyl = Cylinder {
+        centre: [0.0, 0.0],
+        radius,
+        z_min: -depth,
+        z_max: 0.0,
+    };
+    let bd = bulk_density(&coms, &masses, &cyl)
+        .map_err(|m| failed(rig, format!("bulk density: {m}")))?;
     let mut details = ctx.details(&log, coms.len());
     details["bulk_density"] = serde_json::to_value(&bd).expect("serialises");
-    details["container"] = json!({"name": container, "radius": radius, "depth": depth, "volume": volume});
+    details["container"] =
+        json!({"name": container, "radius": radius, "depth": depth, "volume": volume});
     details["poured"] = json!({"count": count, "rate": rate, "pour_time": pour_time});
     Ok(SimOutput {
-        responses: [("bulk_density".to_string(), bd.value)].into_iter().collect(),
+        responses: [("bulk_density".to_string(), bd.value)]
+            .into_iter()
+            .collect(),
         series: Default::default(),
-        files: vec!["bulk_density.in".into(), "bulk_density.log".into(), "final.dump".into(), cup_file, blade_file],
+        files: vec![
+            "bulk_density.in".into(),
+            "bulk_density.log".into(),
+            "final.dump".into(),
+            cup_file,
+            blade_file,
+        ],
         details,
     })
 }
@@ -521,15 +750,39 @@ fn column_fill(ctx: &Ctx, kind: FillKind) -> Result<(), EngineError> {
                 });
             }
             let segs = ctx.s("pipe_segments") as usize;
-            (r, ctx.s("pipe_height_mm") * 1e-3 * scale, segs, demflow_dem::mesh::disc(Vec3::zeros(), pr, 2 * segs), pr, (5e-3 * scale).max(0.1 * l), -2.0 * l, 3)
+            (
+                r,
+                ctx.s("pipe_height_mm") * 1e-3 * scale,
+                segs,
+                demflow_dem::mesh::disc(Vec3::zeros(), pr, 2 * segs),
+                pr,
+                (5e-3 * scale).max(0.1 * l),
+                -2.0 * l,
+                3,
+            )
         }
         FillKind::Ring => {
             let r = 0.5 * ctx.s("ring_diameter_mm") * 1e-3 * scale;
             let half = r + ctx.s("liner_margin_mm") * 1e-3 * scale;
-            let liner = demflow_dem::mesh::rectangle(Vec3::new(-half, -half, 0.0), Vec3::new(2.0 * half, 0.0, 0.0), Vec3::new(0.0, 2.0 * half, 0.0), 4, 4);
+            let liner = demflow_dem::mesh::rectangle(
+                Vec3::new(-half, -half, 0.0),
+                Vec3::new(2.0 * half, 0.0, 0.0),
+                Vec3::new(0.0, 2.0 * half, 0.0),
+                4,
+                4,
+            );
             // The embedded ring fill removes nothing that falls: the liner is
             // wider than the ring, so a floor a little below it is the same.
-            (r, ctx.s("ring_depth_mm") * 1e-3 * scale, ctx.s("ring_segments") as usize, liner, half, 0.1 * l, -2.0 * l, 2)
+            (
+                r,
+                ctx.s("ring_depth_mm") * 1e-3 * scale,
+                ctx.s("ring_segments") as usize,
+                liner,
+                half,
+                0.1 * l,
+                -2.0 * l,
+                2,
+            )
         }
     };
     let (floor_name, wall_name) = match kind {
@@ -548,17 +801,35 @@ fn column_fill(ctx: &Ctx, kind: FillKind) -> Result<(), EngineError> {
         return Err(failed(rig, "the fill column is narrower than a clump"));
     }
     let top = z0 + count as f64 * ctx.clump_volume / (0.2 * area) + l;
-    let sleeve = demflow_dem::mesh::cylinder(Vec3::new(0.0, 0.0, height), radius, top + l - height, segments, 1, false);
+    let sleeve = demflow_dem::mesh::cylinder(
+        Vec3::new(0.0, 0.0, height),
+        radius,
+        top + l - height,
+        segments,
+        1,
+        false,
+    );
     let sleeve_file = ctx.stl("sleeve", &sleeve)?;
     // Room for the liner's shear travel (a few mm) beyond the floor mesh.
     let half = floor_half + 2.0 * l + 0.01;
-    let mut s = ctx.fresh(&format!("{rig} (fill)"), [-half, -half, kill], [half, half, top + 3.0 * l]);
+    let mut s = ctx.fresh(
+        &format!("{rig} (fill)"),
+        [-half, -half, kill],
+        [half, half, top + 3.0 * l],
+    );
     let m = ctx.model();
     let (cf, cw) = (format!("cad_{floor_name}"), format!("cad_{wall_name}"));
-    s.mesh(&cf, &floor_file, WALL_TYPE, kind == FillKind::Ring).mesh(&cw, &wall_file, WALL_TYPE, false).mesh("cad_sleeve", &sleeve_file, WALL_TYPE, false);
+    s.mesh(&cf, &floor_file, WALL_TYPE, kind == FillKind::Ring)
+        .mesh(&cw, &wall_file, WALL_TYPE, false)
+        .mesh("cad_sleeve", &sleeve_file, WALL_TYPE, false);
     s.walls(m, &[&cf, &cw, "cad_sleeve"]);
     s.dynamics(ctx.dt, ctx.spheres.len());
-    s.cmd(format!("region column cylinder z 0 0 {} {} {} units box", num(r_col), num(z0), num(top)));
+    s.cmd(format!(
+        "region column cylinder z 0 0 {} {} {} units box",
+        num(r_col),
+        num(z0),
+        num(top)
+    ));
     s.cmd(format!(
         "fix ins all insert/pack seed {} distributiontemplate pdd vel constant 0. 0. 0. insert_every once overlapcheck yes all_in yes particles_in_region {count} region column ntry_mc 100000",
         prime_seed(ctx.seed, salt)
@@ -574,11 +845,25 @@ fn column_fill(ctx: &Ctx, kind: FillKind) -> Result<(), EngineError> {
     // centre of mass lies above the rim goes. LIGGGHTS cannot select clumps
     // by their centre of mass, so this run's ids come from the dump.
     let settled = Dump::read(&ctx.out_dir.join("settled.dump")).map_err(dump_err(rig))?;
-    let above: std::collections::BTreeSet<i64> = settled.bodies().into_iter().filter(|b| b.com[2] > height).map(|b| b.id).collect();
-    let mut ids: Vec<u64> = settled.spheres.iter().filter(|x| above.contains(&x.body)).map(|x| x.id).collect();
+    let above: std::collections::BTreeSet<i64> = settled
+        .bodies()
+        .into_iter()
+        .filter(|b| b.com[2] > height)
+        .map(|b| b.id)
+        .collect();
+    let mut ids: Vec<u64> = settled
+        .spheres
+        .iter()
+        .filter(|x| above.contains(&x.body))
+        .map(|x| x.id)
+        .collect();
     ids.sort_unstable();
-    let mut s = ctx.restarted_from(&format!("{rig} (scrape)"), &ctx.out_dir.join("settled.restart"))?;
-    s.mesh(&cf, &floor_file, WALL_TYPE, kind == FillKind::Ring).mesh(&cw, &wall_file, WALL_TYPE, false);
+    let mut s = ctx.restarted_from(
+        &format!("{rig} (scrape)"),
+        &ctx.out_dir.join("settled.restart"),
+    )?;
+    s.mesh(&cf, &floor_file, WALL_TYPE, kind == FillKind::Ring)
+        .mesh(&cw, &wall_file, WALL_TYPE, false);
     s.walls(m, &[&cf, &cw]);
     s.dynamics(ctx.dt, ctx.spheres.len());
     // LIGGGHTS 3.8 refuses delete_atoms after read_restart before a run.
@@ -593,7 +878,11 @@ fn column_fill(ctx: &Ctx, kind: FillKind) -> Result<(), EngineError> {
     let scraped = above.len();
     let dump = Dump::read(&ctx.out_dir.join("fill.dump")).map_err(dump_err(rig))?;
     let clumps = dump.bodies().len();
-    let top_sphere = dump.spheres.iter().map(|x| x.position[2] + x.radius).fold(0.0, f64::max);
+    let top_sphere = dump
+        .spheres
+        .iter()
+        .map(|x| x.position[2] + x.radius)
+        .fold(0.0, f64::max);
     let meta = json!({
         "fill": rig, "engine": "liggghts", "inserted": count, "scraped": scraped, "clumps": clumps, "top": top_sphere,
         "meshes": {"floor": floor_file, "wall": wall_file, "floor_mesh": cf, "wall_mesh": cw},
@@ -617,8 +906,15 @@ struct FillInfo {
 
 fn fill_info(ctx: &Ctx, fill_dir: &Path) -> Result<FillInfo, EngineError> {
     let meta = read_meta(ctx.rig, fill_dir)?;
-    let str_of = |k: &str| meta["meshes"][k].as_str().map(str::to_string).ok_or_else(|| failed(ctx.rig, format!("fill.json lacks meshes.{k}")));
-    let dt = meta["scene"]["dt"].as_f64().ok_or_else(|| failed(ctx.rig, "fill.json lacks scene.dt"))?;
+    let str_of = |k: &str| {
+        meta["meshes"][k]
+            .as_str()
+            .map(str::to_string)
+            .ok_or_else(|| failed(ctx.rig, format!("fill.json lacks meshes.{k}")))
+    };
+    let dt = meta["scene"]["dt"]
+        .as_f64()
+        .ok_or_else(|| failed(ctx.rig, "fill.json lacks scene.dt"))?;
     Ok(FillInfo {
         floor_file: fill_dir.join(str_of("floor")?),
         wall_file: fill_dir.join(str_of("wall")?),
@@ -637,10 +933,18 @@ fn pipe(ctx: &Ctx, fill_dir: &Path, lift: bool) -> Result<SimOutput, EngineError
     let dt = f.dt;
     let pedestal_radius = 0.5 * ctx.s("pedestal_diameter_mm") * 1e-3 * ctx.s("scale");
     let height = ctx.s("pipe_height_mm") * 1e-3 * ctx.s("scale");
-    let mut s = ctx.restarted(if lift { "full pipe (B.4)" } else { "split pipe (B.5)" }, fill_dir)?;
+    let mut s = ctx.restarted(
+        if lift {
+            "full pipe (B.4)"
+        } else {
+            "split pipe (B.5)"
+        },
+        fill_dir,
+    )?;
     let m = ctx.model();
     let (cf, cw) = (f.floor_mesh.as_str(), f.wall_mesh.as_str());
-    s.mesh(cf, &f.floor_file.display().to_string(), WALL_TYPE, false).mesh(cw, &f.wall_file.display().to_string(), WALL_TYPE, false);
+    s.mesh(cf, &f.floor_file.display().to_string(), WALL_TYPE, false)
+        .mesh(cw, &f.wall_file.display().to_string(), WALL_TYPE, false);
     s.walls(m, &[cf, cw]);
     s.dynamics(dt, ctx.spheres.len());
     let settle_time = ctx.s("settle_time");
@@ -650,9 +954,18 @@ fn pipe(ctx: &Ctx, fill_dir: &Path, lift: bool) -> Result<SimOutput, EngineError
         let max = ctx.s("lift_max_time");
         target = (height / v).min(max) + settle_time;
         s.cmd("variable tlift equal ${simtime}");
-        s.cmd(format!("fix mvpipe all move/mesh mesh {cw} linear 0. 0. {}", num(v)));
-        s.cmd(format!("variable bottom equal (step*dt-${{tlift}})*{}", num(v)));
-        s.cmd(format!("variable top equal bound(all,zmax)+{}", num(ctx.r_max)));
+        s.cmd(format!(
+            "fix mvpipe all move/mesh mesh {cw} linear 0. 0. {}",
+            num(v)
+        ));
+        s.cmd(format!(
+            "variable bottom equal (step*dt-${{tlift}})*{}",
+            num(v)
+        ));
+        s.cmd(format!(
+            "variable top equal bound(all,zmax)+{}",
+            num(ctx.r_max)
+        ));
         let chunk = ((0.01 / dt).round() as u64).max(1);
         let n = ((max / dt).ceil() as u64).div_ceil(chunk);
         s.cmd(format!("variable k loop {n}"));
@@ -679,34 +992,64 @@ fn pipe(ctx: &Ctx, fill_dir: &Path, lift: bool) -> Result<SimOutput, EngineError
     let dump = Dump::read(&ctx.out_dir.join("final.dump")).map_err(dump_err(rig))?;
     // The embedded run removes what fell below the pedestal (−10 mm).
     let kept: Vec<&crate::dump::DumpSphere> = {
-        let low: std::collections::BTreeSet<i64> = dump.bodies().into_iter().filter(|b| b.com[2] < -0.01).map(|b| b.id).collect();
-        dump.spheres.iter().filter(|x| !low.contains(&x.body)).collect()
+        let low: std::collections::BTreeSet<i64> = dump
+            .bodies()
+            .into_iter()
+            .filter(|b| b.com[2] < -0.01)
+            .map(|b| b.id)
+            .collect();
+        dump.spheres
+            .iter()
+            .filter(|x| !low.contains(&x.body))
+            .collect()
     };
     let pos: Vec<[f64; 3]> = kept.iter().map(|x| x.position).collect();
     let radii: Vec<f64> = kept.iter().map(|x| x.radius).collect();
     let cfg = HeapConfig {
         centre: HeapCentre::Given([0.0, 0.0]),
         base_z: Some(0.0),
-        pedestal: Some(Pedestal { centre: [0.0, 0.0], radius: pedestal_radius }),
+        pedestal: Some(Pedestal {
+            centre: [0.0, 0.0],
+            radius: pedestal_radius,
+        }),
         sectors: ctx.s("sectors") as usize,
         particle_size: Some(ctx.clump_length),
         ..HeapConfig::default()
     };
-    let heap = repose_angle(&pos, &radii, &cfg).map_err(|m| failed(rig, format!("angle of repose: {m}")))?;
+    let heap = repose_angle(&pos, &radii, &cfg)
+        .map_err(|m| failed(rig, format!("angle of repose: {m}")))?;
     let mut details = ctx.details(&log, dump.bodies().len());
-    if lift && phases_from_log(&log.log).iter().any(|p| p.phase == "lift" && !p.settled) {
-        details["warnings"].as_array_mut().expect("array").push(json!(format!(
-            "the pipe was not clear of the material after lift_max_time = {} s",
-            ctx.s("lift_max_time")
-        )));
+    if lift
+        && phases_from_log(&log.log)
+            .iter()
+            .any(|p| p.phase == "lift" && !p.settled)
+    {
+        details["warnings"]
+            .as_array_mut()
+            .expect("array")
+            .push(json!(format!(
+                "the pipe was not clear of the material after lift_max_time = {} s",
+                ctx.s("lift_max_time")
+            )));
     }
     details["heap"] = serde_json::to_value(&heap).expect("serialises");
-    details["heap_warnings"] = json!(heap.warnings.iter().map(|w| w.to_string()).collect::<Vec<_>>());
+    details["heap_warnings"] = json!(
+        heap.warnings
+            .iter()
+            .map(|w| w.to_string())
+            .collect::<Vec<_>>()
+    );
     details["fill"] = json!({"clumps": f.meta["clumps"], "phases": f.meta["phases"]});
     Ok(SimOutput {
-        responses: [("repose_angle".to_string(), heap.mean_deg)].into_iter().collect(),
+        responses: [("repose_angle".to_string(), heap.mean_deg)]
+            .into_iter()
+            .collect(),
         series: Default::default(),
-        files: vec![format!("{rig}.in"), format!("{rig}.log"), "final.dump".into()],
+        files: vec![
+            format!("{rig}.in"),
+            format!("{rig}.log"),
+            "final.dump".into(),
+        ],
         details,
     })
 }
@@ -715,12 +1058,30 @@ fn pipe(ctx: &Ctx, fill_dir: &Path, lift: bool) -> Result<SimOutput, EngineError
 
 fn wall_shear(ctx: &Ctx, fill_dir: &Path) -> Result<SimOutput, EngineError> {
     let rig = ctx.rig;
+    // A lid of a third material would need a third atom type (every
+    // property matrix 3×3); the B.2 lid is particle material.
+    if ctx
+        .settings
+        .values
+        .get("lid_friction")
+        .and_then(Value::as_f64)
+        .is_some_and(|m| m >= 0.0)
+    {
+        return Err(EngineError::InvalidSetting {
+            rig: rig.into(),
+            field: "lid_friction".into(),
+            message: "the liggghts engine runs the lid as particle material only (B.2); use lid_friction: -1".into(),
+        });
+    }
     let f = fill_info(ctx, fill_dir)?;
     let dt = f.dt;
     let scale = ctx.s("scale");
     let radius = 0.5 * ctx.s("ring_diameter_mm") * 1e-3 * scale;
     let area = ring_area(2.0 * radius);
-    let window = ShearWindow { from: ctx.s("window_from_mm") * 1e-3, to: ctx.s("window_to_mm") * 1e-3 };
+    let window = ShearWindow {
+        from: ctx.s("window_from_mm") * 1e-3,
+        to: ctx.s("window_to_mm") * 1e-3,
+    };
     let shear_to = window.to + ctx.s("shear_extra_mm") * 1e-3;
     let speed = ctx.s("shear_speed");
     let compress = ctx.s("compress_time");
@@ -729,10 +1090,19 @@ fn wall_shear(ctx: &Ctx, fill_dir: &Path) -> Result<SimOutput, EngineError> {
         3 => &[1, 2, 3],
         _ => &[1, 2, 3, 4],
     };
-    let loads: Vec<f64> = picks.iter().map(|k| ctx.s(&format!("load_{k}_N")) * scale * scale).collect();
+    let loads: Vec<f64> = picks
+        .iter()
+        .map(|k| ctx.s(&format!("load_{k}_N")) * scale * scale)
+        .collect();
     // The lid: a disc of particle material just above the fill's highest sphere.
-    let fill_top = f.meta["top"].as_f64().ok_or_else(|| failed(rig, "fill.json lacks top"))?;
-    let r_min = ctx.spheres.iter().map(|x| x.1).fold(f64::INFINITY, f64::min);
+    let fill_top = f.meta["top"]
+        .as_f64()
+        .ok_or_else(|| failed(rig, "fill.json lacks top"))?;
+    let r_min = ctx
+        .spheres
+        .iter()
+        .map(|x| x.1)
+        .fold(f64::INFINITY, f64::min);
     let z_lid = fill_top + ctx.s("lid_gap_mm") * 1e-3 * scale;
     let lid = demflow_dem::mesh::disc(Vec3::new(0.0, 0.0, z_lid), radius - 0.5 * r_min, 48);
     let lid_file = ctx.stl("lid", &lid)?;
@@ -746,7 +1116,8 @@ fn wall_shear(ctx: &Ctx, fill_dir: &Path) -> Result<SimOutput, EngineError> {
     let mut logs = Vec::new();
     for (k, &load) in loads.iter().enumerate() {
         let mut s = ctx.restarted(&format!("wall shear (B.2), load {load} N"), fill_dir)?;
-        s.mesh(cf, &f.floor_file.display().to_string(), WALL_TYPE, true).mesh(cw, &f.wall_file.display().to_string(), WALL_TYPE, false);
+        s.mesh(cf, &f.floor_file.display().to_string(), WALL_TYPE, true)
+            .mesh(cw, &f.wall_file.display().to_string(), WALL_TYPE, false);
         s.cmd(format!(
             "fix cad_lid all mesh/surface/stress/servo file {lid_file} type {PARTICLE_TYPE} com 0. 0. {} ctrlPV force axis 0. 0. 1. target_val {} vel_max {}",
             num(z_lid),
@@ -757,11 +1128,17 @@ fn wall_shear(ctx: &Ctx, fill_dir: &Path) -> Result<SimOutput, EngineError> {
         s.dynamics(dt, ctx.spheres.len());
         s.run_time(compress, dt);
         s.cmd("variable tshear equal ${simtime}");
-        s.cmd(format!("variable d equal (step*dt-${{tshear}})*{}", num(speed)));
+        s.cmd(format!(
+            "variable d equal (step*dt-${{tshear}})*{}",
+            num(speed)
+        ));
         s.cmd(format!("variable fx equal f_{cf}[1]"));
         s.cmd(format!("variable fz equal f_{cf}[3]"));
         s.cmd("variable flid equal f_cad_lid[3]");
-        s.cmd(format!("fix mvliner all move/mesh mesh {cf} linear {} 0. 0.", num(speed)));
+        s.cmd(format!(
+            "fix mvliner all move/mesh mesh {cf} linear {} 0. 0.",
+            num(speed)
+        ));
         let table = format!("shear_{}.txt", k + 1);
         s.cmd(format!("fix out all print {every} \"${{simtime}} ${{d}} ${{fz}} ${{fx}} ${{flid}}\" file {table} screen no title \"# time_s displacement_m fz_N fx_N lid_fz_N\""));
         s.run_time(shear_to / speed, dt);
@@ -771,19 +1148,38 @@ fn wall_shear(ctx: &Ctx, fill_dir: &Path) -> Result<SimOutput, EngineError> {
         logs.push(log.wall_seconds);
         files.extend([format!("{name}.in"), format!("{name}.log"), table.clone()]);
         let t = read_table(&ctx.out_dir.join(&table)).map_err(dump_err(rig))?;
-        let series: Vec<ShearSample> =
-            t.iter().filter(|r| r.len() >= 5).map(|r| ShearSample { displacement: r[1], normal_force: r[2], shear_force: r[3] }).collect();
+        let series: Vec<ShearSample> = t
+            .iter()
+            .filter(|r| r.len() >= 5)
+            .map(|r| ShearSample {
+                displacement: r[1],
+                normal_force: r[2],
+                shear_force: r[3],
+            })
+            .collect();
         for r in t.iter().filter(|r| r.len() >= 5) {
             rows.push(vec![(k + 1) as f64, load, r[0], r[1], -r[2], -r[3], r[4]]);
         }
-        per_load.push(steady_stress(&series, area, window).map_err(|m| failed(rig, format!("load {load} N: {m}")))?);
+        per_load.push(
+            steady_stress(&series, area, window)
+                .map_err(|m| failed(rig, format!("load {load} N: {m}")))?,
+        );
     }
     demflow_rigs::common::write_csv(
         &ctx.out_dir.join("shear.csv"),
-        &["load_index", "load_N", "time_s", "displacement_m", "normal_force_N", "shear_force_N", "lid_force_N"],
+        &[
+            "load_index",
+            "load_N",
+            "time_s",
+            "displacement_m",
+            "normal_force_N",
+            "shear_force_N",
+            "lid_force_N",
+        ],
         &rows,
     )?;
-    let wf = wall_friction_from_stresses(per_load).map_err(|m| failed(rig, format!("wall friction: {m}")))?;
+    let wf = wall_friction_from_stresses(per_load)
+        .map_err(|m| failed(rig, format!("wall friction: {m}")))?;
     let mut details = json!({
         "dt": dt, "clump_length": ctx.clump_length, "settings": ctx.settings.to_json(),
         "liggghts_wall_seconds": logs, "warnings": [],
@@ -793,8 +1189,12 @@ fn wall_shear(ctx: &Ctx, fill_dir: &Path) -> Result<SimOutput, EngineError> {
     details["ring_area"] = json!(area);
     details["fill"] = json!({"clumps": f.meta["clumps"], "phases": f.meta["phases"]});
     Ok(SimOutput {
-        responses: [("wall_friction_angle".to_string(), wf.angle_deg)].into_iter().collect(),
-        series: [("shear".to_string(), "shear.csv".to_string())].into_iter().collect(),
+        responses: [("wall_friction_angle".to_string(), wf.angle_deg)]
+            .into_iter()
+            .collect(),
+        series: [("shear".to_string(), "shear.csv".to_string())]
+            .into_iter()
+            .collect(),
         files,
         details,
     })

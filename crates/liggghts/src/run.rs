@@ -41,33 +41,63 @@ impl Launcher {
     /// Writes `script` as `dir/<name>.in` and runs it in `dir` with
     /// `-echo both` and the log in `dir/<name>.log` (LIGGGHTS often dies
     /// with only MPI_ABORT on screen; the reason is in the log, if anywhere).
-    pub fn run(&self, rig: &str, dir: &Path, name: &str, script: &Script) -> Result<RunLog, EngineError> {
-        std::fs::create_dir_all(dir).map_err(|source| EngineError::Io { path: dir.display().to_string(), source })?;
+    pub fn run(
+        &self,
+        rig: &str,
+        dir: &Path,
+        name: &str,
+        script: &Script,
+    ) -> Result<RunLog, EngineError> {
+        std::fs::create_dir_all(dir).map_err(|source| EngineError::Io {
+            path: dir.display().to_string(),
+            source,
+        })?;
         let input = format!("{name}.in");
         let log_name = format!("{name}.log");
         let input_path = dir.join(&input);
-        std::fs::write(&input_path, script.text())
-            .map_err(|source| EngineError::Io { path: input_path.display().to_string(), source })?;
+        std::fs::write(&input_path, script.text()).map_err(|source| EngineError::Io {
+            path: input_path.display().to_string(),
+            source,
+        })?;
         let mut cmd = if self.np > 1 {
             let mut c = Command::new("mpirun");
-            c.args(["--allow-run-as-root", "--oversubscribe", "-np", &self.np.to_string()]).arg(&self.binary);
+            c.args([
+                "--allow-run-as-root",
+                "--oversubscribe",
+                "-np",
+                &self.np.to_string(),
+            ])
+            .arg(&self.binary);
             c
         } else {
             Command::new(&self.binary)
         };
-        cmd.current_dir(dir).args(["-in", &input, "-echo", "both", "-log", &log_name]).stdin(Stdio::null());
+        cmd.current_dir(dir)
+            .args(["-in", &input, "-echo", "both", "-log", &log_name])
+            .stdin(Stdio::null());
         let start = Instant::now();
         let out = cmd.output().map_err(|e| EngineError::Failed {
             rig: rig.into(),
-            message: format!("could not start {} in {}: {e}", self.binary.display(), dir.display()),
+            message: format!(
+                "could not start {} in {}: {e}",
+                self.binary.display(),
+                dir.display()
+            ),
         })?;
         let wall_seconds = start.elapsed().as_secs_f64();
-        let screen = format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+        let screen = format!(
+            "{}{}",
+            String::from_utf8_lossy(&out.stdout),
+            String::from_utf8_lossy(&out.stderr)
+        );
         let _ = std::fs::write(dir.join(format!("{name}.screen")), &screen);
         let log = std::fs::read_to_string(dir.join(&log_name)).unwrap_or_else(|_| screen.clone());
         // LIGGGHTS exits 0 after some `ERROR:` lines (a failing `if`), so
         // both count as failure.
-        let error_line = log.lines().chain(screen.lines()).find(|l| l.starts_with("ERROR"));
+        let error_line = log
+            .lines()
+            .chain(screen.lines())
+            .find(|l| l.starts_with("ERROR"));
         if !out.status.success() || error_line.is_some() {
             return Err(EngineError::Failed {
                 rig: rig.into(),

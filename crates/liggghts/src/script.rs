@@ -132,7 +132,8 @@ impl Script {
 
     /// Neighbour settings: the embedded engine's skin.
     pub fn neighbor(&mut self, skin: f64) -> &mut Script {
-        self.cmd(format!("neighbor {} bin", num(skin))).cmd("neigh_modify delay 0")
+        self.cmd(format!("neighbor {} bin", num(skin)))
+            .cmd("neigh_modify delay 0")
     }
 
     /// The material property fixes: Young's moduli and Poisson's ratios per
@@ -141,28 +142,64 @@ impl Script {
     /// (1–1, 1–2, 2–1, 2–2); no contact is wall–wall, and the embedded engine
     /// fills that entry with the particle–wall values, so this does too.
     pub fn materials(&mut self, p: &Params, cohesion: bool) -> &mut Script {
-        let pair = |pp: f64, pw: f64| format!("peratomtypepair 2 {} {} {} {}", num(pp), num(pw), num(pw), num(pw));
-        self.cmd(format!("fix m1 all property/global youngsModulus peratomtype {} {}", num(p.e_particle), num(p.e_wall)));
-        self.cmd(format!("fix m2 all property/global poissonsRatio peratomtype {} {}", num(p.nu_particle), num(p.nu_wall)));
-        self.cmd(format!("fix m3 all property/global coefficientRestitution {}", pair(p.e_pp, p.e_pw)));
-        self.cmd(format!("fix m4 all property/global coefficientFriction {}", pair(p.mu_pp_s, p.mu_pw_s)));
-        self.cmd(format!("fix m5 all property/global coefficientRollingFriction {}", pair(p.mu_pp_r, p.mu_pw_r)));
+        let pair = |pp: f64, pw: f64| {
+            format!(
+                "peratomtypepair 2 {} {} {} {}",
+                num(pp),
+                num(pw),
+                num(pw),
+                num(pw)
+            )
+        };
+        self.cmd(format!(
+            "fix m1 all property/global youngsModulus peratomtype {} {}",
+            num(p.e_particle),
+            num(p.e_wall)
+        ));
+        self.cmd(format!(
+            "fix m2 all property/global poissonsRatio peratomtype {} {}",
+            num(p.nu_particle),
+            num(p.nu_wall)
+        ));
+        self.cmd(format!(
+            "fix m3 all property/global coefficientRestitution {}",
+            pair(p.e_pp, p.e_pw)
+        ));
+        self.cmd(format!(
+            "fix m4 all property/global coefficientFriction {}",
+            pair(p.mu_pp_s, p.mu_pw_s)
+        ));
+        self.cmd(format!(
+            "fix m5 all property/global coefficientRollingFriction {}",
+            pair(p.mu_pp_r, p.mu_pw_r)
+        ));
         if cohesion {
-            self.cmd(format!("fix m6 all property/global cohesionEnergyDensity {}", pair(p.ed_c, p.ed_a)));
+            self.cmd(format!(
+                "fix m6 all property/global cohesionEnergyDensity {}",
+                pair(p.ed_c, p.ed_a)
+            ));
         }
         self
     }
 
     /// Particle–particle contacts.
     pub fn pair_style(&mut self, model: ContactModel) -> &mut Script {
-        self.cmd(format!("pair_style gran {}", model.keywords())).cmd("pair_coeff * *")
+        self.cmd(format!("pair_style gran {}", model.keywords()))
+            .cmd("pair_coeff * *")
     }
 
     /// The clump template (`pts`) and its distribution (`pdd`).
     pub fn template(&mut self, spheres: &[([f64; 3], f64)], rho: f64, seed: u64) -> &mut Script {
         let mut list = String::new();
         for (c, r) in spheres {
-            let _ = write!(list, " {} {} {} {}", num(c[0]), num(c[1]), num(c[2]), num(*r));
+            let _ = write!(
+                list,
+                " {} {} {} {}",
+                num(c[0]),
+                num(c[1]),
+                num(c[2]),
+                num(*r)
+            );
         }
         self.cmd(format!(
             "fix pts all particletemplate/multisphere {} atom_type {PARTICLE_TYPE} density constant {} nspheres {} ntry 1000000 spheres{list} type 1",
@@ -170,21 +207,35 @@ impl Script {
             num(rho),
             spheres.len()
         ));
-        self.cmd(format!("fix pdd all particledistribution/discrete {} 1 pts 1.0", prime_seed(seed, 102)))
+        self.cmd(format!(
+            "fix pdd all particledistribution/discrete {} 1 pts 1.0",
+            prime_seed(seed, 102)
+        ))
     }
 
     /// A mesh wall fix `id` from `file` of material `atom_type`; `stress`
     /// makes the force on it available as `f_id[1..3]`.
     pub fn mesh(&mut self, id: &str, file: &str, atom_type: u32, stress: bool) -> &mut Script {
-        let style = if stress { "mesh/surface/stress" } else { "mesh/surface" };
+        let style = if stress {
+            "mesh/surface/stress"
+        } else {
+            "mesh/surface"
+        };
         let tail = if stress { " stress on" } else { "" };
-        self.cmd(format!("fix {id} all {style} file {file} type {atom_type}{tail}"))
+        self.cmd(format!(
+            "fix {id} all {style} file {file} type {atom_type}{tail}"
+        ))
     }
 
     /// The granular wall over `meshes` (fix id `walls`); call
     /// [`Script::unwalls`] first when it already exists.
     pub fn walls(&mut self, model: ContactModel, meshes: &[&str]) -> &mut Script {
-        self.cmd(format!("fix walls all wall/gran {} mesh n_meshes {} meshes {}", model.keywords(), meshes.len(), meshes.join(" ")))
+        self.cmd(format!(
+            "fix walls all wall/gran {} mesh n_meshes {} meshes {}",
+            model.keywords(),
+            meshes.len(),
+            meshes.join(" ")
+        ))
     }
 
     /// Removes the granular wall fix (before redefining it with other meshes).
@@ -220,7 +271,14 @@ impl Script {
     /// early: the fixed time). The same criterion as the embedded engine's
     /// `Settle`, checked on the same 0.01 s grid. A `print` line
     /// `demflow-phase <label> <settled 0|1> <time>` records the outcome.
-    pub fn settle(&mut self, label: &str, max_time: f64, min_time: f64, ke_per_clump: f64, dt: f64) -> &mut Script {
+    pub fn settle(
+        &mut self,
+        label: &str,
+        max_time: f64,
+        min_time: f64,
+        ke_per_clump: f64,
+        dt: f64,
+    ) -> &mut Script {
         let chunk = ((0.01 / dt).round() as u64).max(1);
         let total = ((max_time / dt).round() as u64).max(1);
         if ke_per_clump <= 0.0 {
@@ -278,11 +336,22 @@ mod tests {
 
     #[test]
     fn property_matrices_are_per_type_pair() {
-        let p = Params::from_set(&Default::default(), &[], demflow_engine_api::MaterialState::Dry).unwrap();
+        let p = Params::from_set(
+            &Default::default(),
+            &[],
+            demflow_engine_api::MaterialState::Dry,
+        )
+        .unwrap();
         let mut s = Script::new("t");
         s.materials(&p, false);
         let t = s.text();
-        assert!(t.contains(&format!("coefficientFriction peratomtypepair 2 {} {} {} {}", num(p.mu_pp_s), num(p.mu_pw_s), num(p.mu_pw_s), num(p.mu_pw_s))));
+        assert!(t.contains(&format!(
+            "coefficientFriction peratomtypepair 2 {} {} {} {}",
+            num(p.mu_pp_s),
+            num(p.mu_pw_s),
+            num(p.mu_pw_s),
+            num(p.mu_pw_s)
+        )));
         assert!(!t.contains("cohesionEnergyDensity"));
         assert!(t.lines().all(|l| !l.trim_end().ends_with('&')));
     }
@@ -292,7 +361,13 @@ mod tests {
         let mut s = Script::new("t");
         s.settle("fill", 0.1, 0.02, 1e-10, 1e-5);
         let t = s.text();
-        for l in ["label loop_fill", "jump SELF loop_fill", "label done_fill", "jump SELF done_fill", "label end_fill"] {
+        for l in [
+            "label loop_fill",
+            "jump SELF loop_fill",
+            "label done_fill",
+            "jump SELF done_fill",
+            "label end_fill",
+        ] {
             assert!(t.contains(l), "{l} in\n{t}");
         }
         assert!(t.contains("variable i_fill loop 10"));

@@ -7,7 +7,9 @@
 
 use std::path::Path;
 
-use demflow_engine_api::{Engine, FillRequest, MaterialState, NoProgress, ParamSet, ParticleModel, SimOutput, SimRequest};
+use demflow_engine_api::{
+    Engine, FillRequest, MaterialState, NoProgress, ParamSet, ParticleModel, SimOutput, SimRequest,
+};
 use demflow_liggghts::{INSTALL_COMMAND, LiggghtsEngine};
 use demflow_rigs::EmbeddedEngine;
 use serde_json::{Value, json};
@@ -19,7 +21,9 @@ fn liggghts() -> Option<LiggghtsEngine> {
     }
     let e = LiggghtsEngine::new();
     if let Err(err) = e.check_available() {
-        panic!("LIGGGHTS is needed for the cross-engine tests: {err}\ninstall it with `{INSTALL_COMMAND}` or set DEMFLOW_SKIP_LIGGGHTS=1");
+        panic!(
+            "LIGGGHTS is needed for the cross-engine tests: {err}\ninstall it with `{INSTALL_COMMAND}` or set DEMFLOW_SKIP_LIGGGHTS=1"
+        );
     }
     Some(e)
 }
@@ -47,15 +51,30 @@ fn params() -> ParamSet {
 }
 
 /// Runs `rig` with `settings` on `engine` (its fill first, when it has one).
-fn run(engine: &dyn Engine, rig: &str, settings: &Value, p: &ParamSet, seed: u64, dir: &Path) -> SimOutput {
+fn run(
+    engine: &dyn Engine,
+    rig: &str,
+    settings: &Value,
+    p: &ParamSet,
+    seed: u64,
+    dir: &Path,
+) -> SimOutput {
     engine.validate_settings(rig, settings).unwrap();
     let state = MaterialState::Dry;
     let fill_dir = dir.join("fill");
     let fill = engine.fill_for(rig, settings, state);
     if let Some(spec) = &fill {
-        let req = FillRequest { fill: spec.clone(), params: p.clone(), material_state: state, particle: ParticleModel::iron_ore_clump(), seed };
+        let req = FillRequest {
+            fill: spec.clone(),
+            params: p.clone(),
+            material_state: state,
+            particle: ParticleModel::iron_ore_clump(),
+            seed,
+        };
         std::fs::create_dir_all(&fill_dir).unwrap();
-        engine.run_fill(&req, &fill_dir, &NoProgress).unwrap_or_else(|e| panic!("{} fill of {rig}: {e}", engine.name()));
+        engine
+            .run_fill(&req, &fill_dir, &NoProgress)
+            .unwrap_or_else(|e| panic!("{} fill of {rig}: {e}", engine.name()));
     }
     let req = SimRequest {
         rig: rig.into(),
@@ -68,7 +87,12 @@ fn run(engine: &dyn Engine, rig: &str, settings: &Value, p: &ParamSet, seed: u64
     };
     let out = dir.join("run");
     engine
-        .run(&req, fill.as_ref().map(|_| fill_dir.as_path()), &out, &NoProgress)
+        .run(
+            &req,
+            fill.as_ref().map(|_| fill_dir.as_path()),
+            &out,
+            &NoProgress,
+        )
         .unwrap_or_else(|e| panic!("{} run of {rig}: {e}", engine.name()))
 }
 
@@ -80,9 +104,23 @@ fn both(rig: &str, settings: Value, response: &str, seeds: &[u64]) -> Option<(f6
     let (mut a, mut b) = (Vec::new(), Vec::new());
     for &seed in seeds {
         let t0 = std::time::Instant::now();
-        let x = run(&EmbeddedEngine::new(), rig, &settings, &p, seed, &tmp.path().join(format!("embedded_{seed}")));
+        let x = run(
+            &EmbeddedEngine::new(),
+            rig,
+            &settings,
+            &p,
+            seed,
+            &tmp.path().join(format!("embedded_{seed}")),
+        );
         let t1 = std::time::Instant::now();
-        let y = run(&lg, rig, &settings, &p, seed, &tmp.path().join(format!("liggghts_{seed}")));
+        let y = run(
+            &lg,
+            rig,
+            &settings,
+            &p,
+            seed,
+            &tmp.path().join(format!("liggghts_{seed}")),
+        );
         let t2 = std::time::Instant::now();
         eprintln!(
             "{rig} seed {seed}: {response} embedded {:.4} ({:.1} s), liggghts {:.4} ({:.1} s)",
@@ -101,14 +139,22 @@ fn both(rig: &str, settings: Value, response: &str, seeds: &[u64]) -> Option<(f6
 #[test]
 fn inclined_plane_dry_onset_agrees_within_one_degree() {
     let s = json!({"preset": "quick"});
-    let Some((a, b)) = both("inclined_plane", s, "sliding_angle", &[1]) else { return };
+    let Some((a, b)) = both("inclined_plane", s, "sliding_angle", &[1]) else {
+        return;
+    };
     // A rigid clump resting on a dry plate starts to slide at
     // atan(μ_pw,s) = atan(0.47) = 25.2° (the wall rolling friction of 1.0
     // keeps it from rolling); a degree covers the onset lag at 3.6 °/s and
     // the clump's two-contact geometry. LIGGGHTS is the reference here.
     let expected = 0.47f64.atan().to_degrees();
-    assert!((b - expected).abs() <= 1.0, "liggghts onset {b}°, expected ≈ {expected}°");
-    assert!((a - b).abs() <= 1.0, "embedded {a}°, liggghts {b}° (expected ≈ {expected}°)");
+    assert!(
+        (b - expected).abs() <= 1.0,
+        "liggghts onset {b}°, expected ≈ {expected}°"
+    );
+    assert!(
+        (a - b).abs() <= 1.0,
+        "embedded {a}°, liggghts {b}° (expected ≈ {expected}°)"
+    );
 }
 
 #[test]
@@ -116,15 +162,22 @@ fn bulk_density_agrees_within_three_percent() {
     // The quick cup holds one or two layers of ×2 clumps, so one run's
     // density varies by ~±6 % with the seed: compare means over seeds.
     let s = json!({"preset": "quick"});
-    let Some((a, b)) = both("bulk_density", s, "bulk_density", &[1, 2, 3]) else { return };
-    assert!((a - b).abs() <= 0.03 * a, "embedded {a}, liggghts {b} kg/m³ (means over seeds)");
+    let Some((a, b)) = both("bulk_density", s, "bulk_density", &[1, 2, 3]) else {
+        return;
+    };
+    assert!(
+        (a - b).abs() <= 0.03 * a,
+        "embedded {a}, liggghts {b} kg/m³ (means over seeds)"
+    );
 }
 
 #[test]
 #[ignore = "slow (~5-8 min for both engines on 2 shared cores): cargo test -p demflow-liggghts -- --include-ignored"]
 fn split_pipe_angle_agrees_within_two_degrees() {
     let s = json!({"preset": "quick"});
-    let Some((a, b)) = both("split_pipe", s, "repose_angle", &[1]) else { return };
+    let Some((a, b)) = both("split_pipe", s, "repose_angle", &[1]) else {
+        return;
+    };
     assert!((a - b).abs() <= 2.0, "embedded {a}°, liggghts {b}°");
 }
 
@@ -132,6 +185,8 @@ fn split_pipe_angle_agrees_within_two_degrees() {
 #[ignore = "slow (~5-8 min for both engines on 2 shared cores): cargo test -p demflow-liggghts -- --include-ignored"]
 fn wall_friction_angle_agrees_within_one_and_a_half_degrees() {
     let s = json!({"preset": "quick"});
-    let Some((a, b)) = both("wall_shear", s, "wall_friction_angle", &[1]) else { return };
+    let Some((a, b)) = both("wall_shear", s, "wall_friction_angle", &[1]) else {
+        return;
+    };
     assert!((a - b).abs() <= 1.5, "embedded {a}°, liggghts {b}°");
 }
