@@ -264,6 +264,12 @@ impl Page<'_> {
         );
     }
 
+    /// Ends a section that has nothing to show but the "not computed yet" note.
+    fn missing_section(&mut self, id: &str, what: &str) {
+        self.missing(id, what);
+        self.section_end();
+    }
+
     fn warnings(&mut self, ws: &[String]) {
         for w in ws {
             let _ = write!(self.out, r#"<div class="warning">⚠ {}</div>"#, esc(w));
@@ -372,8 +378,7 @@ impl Page<'_> {
         let d = self.data;
         self.section_start("parameters", "Calibrated parameter set");
         if d.parameters.is_empty() {
-            self.missing("parameters", "Parameter set");
-            self.section_end();
+            self.missing_section("parameters", "Parameter set");
             return;
         }
         self.out.push_str(
@@ -424,8 +429,7 @@ impl Page<'_> {
         let d = self.data;
         self.section_start("framework", "Calibration framework");
         let Some(fw) = &d.framework else {
-            self.missing("framework", "Framework graph");
-            self.section_end();
+            self.missing_section("framework", "Framework graph");
             return;
         };
         self.out
@@ -574,8 +578,7 @@ impl Page<'_> {
         let d = self.data;
         self.section_start("pair-stage", "Two-parameter stage: response surfaces");
         let Some(p) = &d.pair else {
-            self.missing("pair-stage", "Friction pair (response surfaces)");
-            self.section_end();
+            self.missing_section("pair-stage", "Friction pair (response surfaces)");
             return;
         };
         let _ = write!(self.out, "<h3>{}</h3>", esc(&p.name));
@@ -701,8 +704,7 @@ impl Page<'_> {
         let d = self.data;
         self.section_start("wall-shear", "Wall shear (Jenike)");
         let Some(ws) = &d.wall_shear else {
-            self.missing("wall-shear", "Wall shear detail");
-            self.section_end();
+            self.missing_section("wall-shear", "Wall shear detail");
             return;
         };
         if !ws.title.is_empty() {
@@ -743,8 +745,7 @@ impl Page<'_> {
         let d = self.data;
         self.section_start("verification", "Verification: simulated versus lab");
         if d.verification.is_empty() {
-            self.missing("verification", "Verification");
-            self.section_end();
+            self.missing_section("verification", "Verification");
             return;
         }
         self.out.push_str(
@@ -812,8 +813,7 @@ impl Page<'_> {
         let d = self.data;
         self.section_start("sensitivity", "Sensitivity (one at a time)");
         if d.sensitivity.is_empty() {
-            self.missing("sensitivity", "Sensitivity study");
-            self.section_end();
+            self.missing_section("sensitivity", "Sensitivity study");
             return;
         }
         let ids = self.figs.sensitivity.clone();
@@ -875,8 +875,7 @@ impl Page<'_> {
         let d = self.data;
         self.section_start("validation", "Validation: silo and chute");
         let Some(v) = &d.validation else {
-            self.missing("validation", "Validation");
-            self.section_end();
+            self.missing_section("validation", "Validation");
             return;
         };
         let ids = self.figs.validation.clone();
@@ -1028,8 +1027,7 @@ impl Page<'_> {
         let d = self.data;
         self.section_start("side-views", "Final particle states (side views)");
         if d.side_views.is_empty() {
-            self.missing("side-views", "Particle states");
-            self.section_end();
+            self.missing_section("side-views", "Particle states");
             return;
         }
         let ids = self.figs.side_views.clone();
@@ -1068,8 +1066,7 @@ impl Page<'_> {
         let d = self.data;
         self.section_start("provenance", "Provenance");
         if d.provenance.is_empty() {
-            self.missing("provenance", "Provenance");
-            self.section_end();
+            self.missing_section("provenance", "Provenance");
             return;
         }
         let computed = d

@@ -9,6 +9,7 @@
 use std::error::Error;
 
 use plotters::coord::Shift;
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
@@ -60,6 +61,36 @@ fn svg(w: u32, h: u32, f: impl FnOnce(&Area) -> DynResult<()>) -> Result<String,
         result.map_err(|e| format!("plot could not be drawn: {e}"))?;
     }
     Ok(buf)
+}
+
+/// The x–y chart most plots share: 14 px margin, 52 px under the x axis,
+/// `y_label_area` px beside the y axis, numbers through `fmt_num` and the
+/// light grid.
+fn xy_chart<'a, 'b>(
+    area: &'a Area<'b>,
+    xr: std::ops::Range<f64>,
+    yr: std::ops::Range<f64>,
+    y_label_area: u32,
+    x_desc: &str,
+    y_desc: &str,
+) -> DynResult<ChartContext<'a, SVGBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>> {
+    let mut chart = ChartBuilder::on(area)
+        .margin(14)
+        .x_label_area_size(52)
+        .y_label_area_size(y_label_area)
+        .build_cartesian_2d(xr, yr)?;
+    chart
+        .configure_mesh()
+        .x_label_formatter(&|v| fmt_num(*v))
+        .y_label_formatter(&|v| fmt_num(*v))
+        .x_desc(x_desc)
+        .y_desc(y_desc)
+        .label_style((FONT, LABEL_PX))
+        .axis_desc_style((FONT, DESC_PX))
+        .light_line_style(GRID_LIGHT)
+        .bold_line_style(GRID_BOLD)
+        .draw()?;
+    Ok(chart)
 }
 
 /// Running minimum and maximum of the finite values seen.
@@ -483,22 +514,14 @@ pub(crate) fn one_d(stage: &OneDStage) -> Result<String, String> {
 
     svg(760, PLOT_H + legend_h, |root| {
         let (top, bottom) = root.split_vertically(PLOT_H);
-        let mut chart = ChartBuilder::on(&top)
-            .margin(14)
-            .x_label_area_size(52)
-            .y_label_area_size(74)
-            .build_cartesian_2d(xr.clone(), yr.clone())?;
-        chart
-            .configure_mesh()
-            .x_label_formatter(&|v| fmt_num(*v))
-            .y_label_formatter(&|v| fmt_num(*v))
-            .x_desc(axis_label(&stage.parameter))
-            .y_desc(axis_label(&stage.response))
-            .label_style((FONT, LABEL_PX))
-            .axis_desc_style((FONT, DESC_PX))
-            .light_line_style(GRID_LIGHT)
-            .bold_line_style(GRID_BOLD)
-            .draw()?;
+        let mut chart = xy_chart(
+            &top,
+            xr.clone(),
+            yr.clone(),
+            74,
+            &axis_label(&stage.parameter),
+            &axis_label(&stage.response),
+        )?;
 
         // Outside the design range the fit is not valid: grey it out.
         if let Some(r) = stage.design_range {
@@ -915,22 +938,14 @@ pub(crate) fn shear_series(ws: &WallShear) -> Result<String, String> {
     let xr = xb.padded(0.03);
     let yr = yb.padded(0.08);
     svg(760, 470, |root| {
-        let mut chart = ChartBuilder::on(root)
-            .margin(14)
-            .x_label_area_size(52)
-            .y_label_area_size(80)
-            .build_cartesian_2d(xr.clone(), yr.clone())?;
-        chart
-            .configure_mesh()
-            .x_label_formatter(&|v| fmt_num(*v))
-            .y_label_formatter(&|v| fmt_num(*v))
-            .x_desc("liner displacement [mm]")
-            .y_desc("shear stress τ [Pa]")
-            .label_style((FONT, LABEL_PX))
-            .axis_desc_style((FONT, DESC_PX))
-            .light_line_style(GRID_LIGHT)
-            .bold_line_style(GRID_BOLD)
-            .draw()?;
+        let mut chart = xy_chart(
+            root,
+            xr.clone(),
+            yr.clone(),
+            80,
+            "liner displacement [mm]",
+            "shear stress τ [Pa]",
+        )?;
         if let Some(w) = ws.window_mm {
             let c = RGBColor(120, 120, 120).mix(0.15);
             chart
@@ -1012,22 +1027,14 @@ pub(crate) fn tau_sigma(ws: &WallShear) -> Result<String, String> {
         }
     }
     svg(760, 470, |root| {
-        let mut chart = ChartBuilder::on(root)
-            .margin(14)
-            .x_label_area_size(52)
-            .y_label_area_size(80)
-            .build_cartesian_2d(xr.clone(), yr.clone())?;
-        chart
-            .configure_mesh()
-            .x_label_formatter(&|v| fmt_num(*v))
-            .y_label_formatter(&|v| fmt_num(*v))
-            .x_desc("normal stress σ [Pa]")
-            .y_desc("shear stress τ [Pa]")
-            .label_style((FONT, LABEL_PX))
-            .axis_desc_style((FONT, DESC_PX))
-            .light_line_style(GRID_LIGHT)
-            .bold_line_style(GRID_BOLD)
-            .draw()?;
+        let mut chart = xy_chart(
+            root,
+            xr.clone(),
+            yr.clone(),
+            80,
+            "normal stress σ [Pa]",
+            "shear stress τ [Pa]",
+        )?;
         for (k, f) in ws.fits.iter().enumerate() {
             let c = colour(k);
             let phi = f.slope.atan().to_degrees();
@@ -1277,22 +1284,7 @@ pub(crate) fn mass_time(
         interpolate(&s.time_s, &s.mass_kg, t0).map(|m| (t0, m))
     });
     svg(760, 470, |root| {
-        let mut chart = ChartBuilder::on(root)
-            .margin(14)
-            .x_label_area_size(52)
-            .y_label_area_size(74)
-            .build_cartesian_2d(xr.clone(), yr.clone())?;
-        chart
-            .configure_mesh()
-            .x_label_formatter(&|v| fmt_num(*v))
-            .y_label_formatter(&|v| fmt_num(*v))
-            .x_desc("time [s]")
-            .y_desc(y_desc)
-            .label_style((FONT, LABEL_PX))
-            .axis_desc_style((FONT, DESC_PX))
-            .light_line_style(GRID_LIGHT)
-            .bold_line_style(GRID_BOLD)
-            .draw()?;
+        let mut chart = xy_chart(root, xr.clone(), yr.clone(), 74, "time [s]", y_desc)?;
         if let Some(w) = window {
             let c = RGBColor(120, 120, 120).mix(0.15);
             chart
