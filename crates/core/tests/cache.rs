@@ -24,25 +24,36 @@ fn key_of(s: &str) -> Key {
 fn put_text(cache: &Cache, key: &Key, text: &str) -> CachedOutput {
     let work = cache.new_work_dir().unwrap();
     std::fs::write(work.path().join("f.txt"), text).unwrap();
+    put_work(cache, key, work, "n", json!({"text": text}), "f.txt").unwrap()
+}
+
+/// Seals `work` under `key` as node `node_id` of kind "k" with no inputs;
+/// the output is `value` and the one file `file`.
+fn put_work(
+    cache: &Cache,
+    key: &Key,
+    work: WorkDir,
+    node_id: &str,
+    value: serde_json::Value,
+    file: &str,
+) -> Result<CachedOutput, CacheError> {
     let inputs = BTreeMap::new();
     let entry = NewEntry {
-        node_id: "n",
+        node_id,
         kind: "k",
         inputs: &inputs,
         resolved: &inputs,
         wall_seconds: 0.0,
     };
-    cache
-        .put(
-            key,
-            work,
-            &Output {
-                value: json!({"text": text}),
-                files: vec!["f.txt".into()],
-            },
-            entry,
-        )
-        .unwrap()
+    cache.put(
+        key,
+        work,
+        &Output {
+            value,
+            files: vec![file.into()],
+        },
+        entry,
+    )
 }
 
 fn tmp_count(root: &Path) -> usize {
@@ -106,7 +117,6 @@ fn put_get_and_crash_leftovers() {
 fn reserved_and_escaping_file_names_are_rejected() {
     let dir = tempfile::tempdir().unwrap();
     let cache = Cache::open(dir.path()).unwrap();
-    let inputs = BTreeMap::new();
     for bad in [
         "output.json",
         "meta.json",
@@ -116,24 +126,7 @@ fn reserved_and_escaping_file_names_are_rejected() {
         "",
     ] {
         let work = cache.new_work_dir().unwrap();
-        let entry = NewEntry {
-            node_id: "n",
-            kind: "k",
-            inputs: &inputs,
-            resolved: &inputs,
-            wall_seconds: 0.0,
-        };
-        let err = cache
-            .put(
-                &key_of(bad),
-                work,
-                &Output {
-                    value: json!(1),
-                    files: vec![bad.into()],
-                },
-                entry,
-            )
-            .unwrap_err();
+        let err = put_work(&cache, &key_of(bad), work, "n", json!(1), bad).unwrap_err();
         assert!(
             matches!(err, CacheError::BadOutputFile { .. }),
             "{bad}: {err}"
@@ -145,24 +138,15 @@ fn reserved_and_escaping_file_names_are_rejected() {
     let work = cache.new_work_dir().unwrap();
     std::fs::create_dir_all(work.path().join("frames")).unwrap();
     std::fs::write(work.path().join("frames/0001.csv"), "1").unwrap();
-    let entry = NewEntry {
-        node_id: "n",
-        kind: "k",
-        inputs: &inputs,
-        resolved: &inputs,
-        wall_seconds: 0.0,
-    };
-    let o = cache
-        .put(
-            &key_of("nested"),
-            work,
-            &Output {
-                value: json!(1),
-                files: vec!["frames/0001.csv".into()],
-            },
-            entry,
-        )
-        .unwrap();
+    let o = put_work(
+        &cache,
+        &key_of("nested"),
+        work,
+        "n",
+        json!(1),
+        "frames/0001.csv",
+    )
+    .unwrap();
     assert_eq!(
         std::fs::read_to_string(o.file("frames/0001.csv")).unwrap(),
         "1"
@@ -290,25 +274,7 @@ fn child_process_entry() {
             while !root.join("release").exists() && t0.elapsed() < Duration::from_secs(30) {
                 std::thread::sleep(Duration::from_millis(10));
             }
-            let inputs = BTreeMap::new();
-            let entry = NewEntry {
-                node_id: "c",
-                kind: "k",
-                inputs: &inputs,
-                resolved: &inputs,
-                wall_seconds: 0.0,
-            };
-            cache
-                .put(
-                    &key_of("child"),
-                    work,
-                    &Output {
-                        value: json!(2),
-                        files: vec!["f.txt".into()],
-                    },
-                    entry,
-                )
-                .unwrap();
+            put_work(&cache, &key_of("child"), work, "c", json!(2), "f.txt").unwrap();
         }
         "slow_run" => {
             let toy = Toy::new();
@@ -523,25 +489,7 @@ fn live_work_dirs_survive_tmp_cleaning() {
     let lock = cache.lock_exclusive(false, |_| {}).unwrap();
     assert_eq!(tmp_count(&root), 2, "both live work dirs kept");
     drop(lock);
-    let inputs = BTreeMap::new();
-    let entry = NewEntry {
-        node_id: "n",
-        kind: "k",
-        inputs: &inputs,
-        resolved: &inputs,
-        wall_seconds: 0.0,
-    };
-    let o = cache
-        .put(
-            &key_of("live"),
-            live,
-            &Output {
-                value: json!(1),
-                files: vec!["f.txt".into()],
-            },
-            entry,
-        )
-        .unwrap();
+    let o = put_work(&cache, &key_of("live"), live, "n", json!(1), "f.txt").unwrap();
     assert_eq!(
         std::fs::read_to_string(o.file("f.txt")).unwrap(),
         "building"
