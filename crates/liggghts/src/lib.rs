@@ -153,13 +153,20 @@ impl Engine for LiggghtsEngine {
         "liggghts"
     }
 
-    /// The crate version and the rig files' hash (the rig definitions are
-    /// shared with the embedded engine). The process count is not part of it:
-    /// LIGGGHTS's results with more processes differ only by floating-point
-    /// summation order, like the embedded engine's thread count.
+    /// The crate version, the rig files' hash (the rig definitions are
+    /// shared with the embedded engine) and, above one, the process count:
+    /// the domain decomposition changes the order of force summation, and a
+    /// granular flow amplifies that into different results (the quick bulk
+    /// density: 1001 kg/m³ on one process, 951 on two), so runs with
+    /// different counts must not share cache entries.
     fn version(&self) -> String {
+        let np = if self.launcher.np > 1 {
+            format!("+np{}", self.launcher.np)
+        } else {
+            String::new()
+        };
         format!(
-            "{}+rigs.{}",
+            "{}+rigs.{}{np}",
             env!("CARGO_PKG_VERSION"),
             demflow_rigs::settings::rig_files_hash()
         )
@@ -269,6 +276,11 @@ mod tests {
         assert_eq!(LiggghtsEngine::from_arg(None).unwrap().launcher().np, 1);
         assert!(LiggghtsEngine::from_arg(Some("np=0")).is_err());
         assert!(LiggghtsEngine::from_arg(Some("threads=2")).is_err());
+        // Different process counts give different results: different keys.
+        assert_ne!(
+            LiggghtsEngine::new().version(),
+            LiggghtsEngine::new().with_np(2).version()
+        );
     }
 
     #[test]

@@ -458,7 +458,10 @@ fn inclined_plane(ctx: &Ctx) -> Result<SimOutput, EngineError> {
     ctx.report("tilt", 0.0, ctx.s("settle_time") + max_tilt / omega_deg);
     // One clump gains nothing from MPI, and under `mpirun -np 2` LIGGGHTS 3.8
     // loses it (an empty final dump, zero positions): always one process.
-    let serial = Launcher { binary: ctx.launcher.binary.clone(), np: 1 };
+    let serial = Launcher {
+        binary: ctx.launcher.binary.clone(),
+        np: 1,
+    };
     let log = serial.run(rig, ctx.out_dir, "inclined_plane", &s)?;
     let dump = Dump::read(&ctx.out_dir.join("final.dump")).map_err(dump_err(rig))?;
     let mut ids: Vec<(u64, f64)> = dump.spheres.iter().map(|x| (x.id, x.radius)).collect();
