@@ -30,13 +30,13 @@ fn dry_onset_is_the_friction_angle_and_adhesion_raises_it() {
     );
     // SJKR adhesion pulls the clump into the plate: the elastic normal
     // force, and with it the Coulomb limit, grows by ED·A at a fixed weight.
-    let moist = onset(mu, 60_000.0, MaterialState::Moist);
-    assert!(
-        moist > dry + 1.0,
-        "adhesion 60 kJ/m³: {moist:.2}° vs dry {dry:.2}°"
-    );
+    // At 8 kJ/m³ (inside the stage-4 range) the adhesive pull is a sizeable
+    // fraction of the clump's weight, so the onset moves by degrees, not by
+    // the fraction of a degree the tilt-rate lag could explain.
+    let moist = onset(mu, 8_000.0, MaterialState::Moist);
+    assert!(moist > dry + 2.0, "adhesion 8 kJ/m³: {moist:.2}° vs dry {dry:.2}°");
     // Dry material ignores ED_a entirely.
-    assert_eq!(onset(mu, 60_000.0, MaterialState::Dry), dry);
+    assert_eq!(onset(mu, 8_000.0, MaterialState::Dry), dry);
 }
 
 #[test]
