@@ -1225,28 +1225,18 @@ mod tests {
                 name: "rho_p".into()
             }
         );
+        let free_of_wall_friction = |id: &str| {
+            let n = x.nodes.iter().find(|n| n.id == id).unwrap();
+            assert!(
+                !n.deps.contains(&"fit/wall_friction".to_string()),
+                "{id}: {:?}",
+                n.deps
+            );
+        };
         // ...and one varying mu_pw_s does not depend on the wall-friction stage at all.
-        let n = x
-            .nodes
-            .iter()
-            .find(|n| n.id == "sens/silo/mu_pw_s=0.1")
-            .unwrap();
-        assert!(
-            !n.deps.contains(&"fit/wall_friction".to_string()),
-            "{:?}",
-            n.deps
-        );
+        free_of_wall_friction("sens/silo/mu_pw_s=0.1");
         // The bulk-density rig does not use mu_pw_s on this engine: not a dependency.
-        let n = x
-            .nodes
-            .iter()
-            .find(|n| n.id == "sim/density/bulk_density/p1")
-            .unwrap();
-        assert!(
-            !n.deps.contains(&"fit/wall_friction".to_string()),
-            "{:?}",
-            n.deps
-        );
+        free_of_wall_friction("sim/density/bulk_density/p1");
         assert!(
             x.warnings
                 .iter()
