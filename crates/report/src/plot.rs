@@ -609,37 +609,28 @@ pub(crate) fn one_d(stage: &OneDStage) -> Result<String, String> {
     })
 }
 
+/// Nine evenly spaced stops of matplotlib's viridis map, dark to light.
+const VIRIDIS: [(u8, u8, u8); 9] = [
+    (68, 1, 84),
+    (71, 44, 122),
+    (59, 81, 139),
+    (44, 113, 142),
+    (33, 144, 141),
+    (39, 173, 129),
+    (92, 200, 99),
+    (170, 220, 50),
+    (253, 231, 37),
+];
+
 /// A pale version of viridis, so that lines and points stay readable on it.
 fn pale_viridis(t: f64) -> RGBColor {
-    const STOPS: [(u8, u8, u8); 9] = [
-        (68, 1, 84),
-        (71, 44, 122),
-        (59, 81, 139),
-        (44, 113, 142),
-        (33, 144, 141),
-        (39, 173, 129),
-        (92, 200, 99),
-        (170, 220, 50),
-        (253, 231, 37),
-    ];
-    let c = viridis_raw(&STOPS, t);
+    let c = viridis_raw(&VIRIDIS, t);
     let pale = |v: u8| (v as f64 + 0.62 * (255.0 - v as f64)).round() as u8;
     RGBColor(pale(c.0), pale(c.1), pale(c.2))
 }
 
 fn viridis(t: f64) -> RGBColor {
-    const STOPS: [(u8, u8, u8); 9] = [
-        (68, 1, 84),
-        (71, 44, 122),
-        (59, 81, 139),
-        (44, 113, 142),
-        (33, 144, 141),
-        (39, 173, 129),
-        (92, 200, 99),
-        (170, 220, 50),
-        (253, 231, 37),
-    ];
-    let c = viridis_raw(&STOPS, t);
+    let c = viridis_raw(&VIRIDIS, t);
     RGBColor(c.0, c.1, c.2)
 }
 
