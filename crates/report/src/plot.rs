@@ -63,6 +63,30 @@ fn svg(w: u32, h: u32, f: impl FnOnce(&Area) -> DynResult<()>) -> Result<String,
     Ok(buf)
 }
 
+/// The chart `xy_chart` builds: f64 axes on an SVG canvas.
+type XyChart<'a, 'b> =
+    ChartContext<'a, SVGBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// Shades a window (averaging, rate fit) `lo..hi` over the whole height `yr` in pale
+/// grey, with `label` in the legend.
+fn window_band(
+    chart: &mut XyChart<'_, '_>,
+    lo: f64,
+    hi: f64,
+    yr: &std::ops::Range<f64>,
+    label: String,
+) -> DynResult<()> {
+    let c = RGBColor(120, 120, 120).mix(0.15);
+    chart
+        .draw_series(std::iter::once(Rectangle::new(
+            [(lo, yr.start), (hi, yr.end)],
+            c.filled(),
+        )))?
+        .label(label)
+        .legend(legend_box(c));
+    Ok(())
+}
+
 /// The x–y chart most plots share: 14 px margin, 52 px under the x axis,
 /// `y_label_area` px beside the y axis, numbers through `fmt_num` and the
 /// light grid.
@@ -73,7 +97,7 @@ fn xy_chart<'a, 'b>(
     y_label_area: u32,
     x_desc: &str,
     y_desc: &str,
-) -> DynResult<ChartContext<'a, SVGBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>> {
+) -> DynResult<XyChart<'a, 'b>> {
     let mut chart = ChartBuilder::on(area)
         .margin(14)
         .x_label_area_size(52)
@@ -938,18 +962,13 @@ pub(crate) fn shear_series(ws: &WallShear) -> Result<String, String> {
             "shear stress τ [Pa]",
         )?;
         if let Some(w) = ws.window_mm {
-            let c = RGBColor(120, 120, 120).mix(0.15);
-            chart
-                .draw_series(std::iter::once(Rectangle::new(
-                    [(w.lo, yr.start), (w.hi, yr.end)],
-                    c.filled(),
-                )))?
-                .label(format!(
-                    "averaging window {}–{} mm",
-                    fmt_num(w.lo),
-                    fmt_num(w.hi)
-                ))
-                .legend(legend_box(c));
+            window_band(
+                &mut chart,
+                w.lo,
+                w.hi,
+                &yr,
+                format!("averaging window {}–{} mm", fmt_num(w.lo), fmt_num(w.hi)),
+            )?;
         }
         for (k, s) in ws.series.iter().enumerate() {
             let c = colour(k);
@@ -1277,18 +1296,13 @@ pub(crate) fn mass_time(
     svg(760, 470, |root| {
         let mut chart = xy_chart(root, xr.clone(), yr.clone(), 74, "time [s]", y_desc)?;
         if let Some(w) = window {
-            let c = RGBColor(120, 120, 120).mix(0.15);
-            chart
-                .draw_series(std::iter::once(Rectangle::new(
-                    [(w.lo, yr.start), (w.hi, yr.end)],
-                    c.filled(),
-                )))?
-                .label(format!(
-                    "rate fit window {}–{} s",
-                    fmt_num(w.lo),
-                    fmt_num(w.hi)
-                ))
-                .legend(legend_box(c));
+            window_band(
+                &mut chart,
+                w.lo,
+                w.hi,
+                &yr,
+                format!("rate fit window {}–{} s", fmt_num(w.lo), fmt_num(w.hi)),
+            )?;
         }
         for (s, c) in series {
             let pts: Vec<(f64, f64)> = s
