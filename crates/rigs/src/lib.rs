@@ -39,6 +39,9 @@
 //! when the mean kinetic energy per clump falls below a threshold, or at a
 //! maximum simulated time, which the details report as a warning.
 
+// `!(x >= 0.0)` is meant: it rejects NaN, which `x < 0.0` would let through.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 pub mod bulk_density;
 pub mod common;
 pub mod double_cell;
