@@ -227,3 +227,72 @@ fn a_killed_driver_restarts_and_resubmits_nothing() {
     json(&demflow(&ws, &cluster, &local, &["run", &c, "wall_friction", "--engine", &engine, "--json"], &[]));
     assert_eq!(entries(&cache), entries(&local));
 }
+
+/// A one-stage campaign on the EMBEDDED engine, small enough for a test: the
+/// adhesion stage alone (the single-clump inclined plane, quick preset), with
+/// the wall friction and density given as literature values so nothing
+/// upstream needs a granular rig.
+const TINY_EMBEDDED: &str = r#"
+campaign: tiny-embedded
+engine: embedded
+seed: 10007
+particle:
+  spheres:
+    - {center: [0.0, 0.0, 0.0], radius: 1.5e-3}
+    - {center: [2.0e-3, 0.0, 0.0], radius: 0.5e-3}
+lab:
+  drop_pw:       {kind: drop_test, file: lab/iron-ore/drop_test_particle_wall.csv}
+  incline_dry:   {kind: inclined_plane, file: lab/iron-ore/inclined_plane_dry.csv}
+  incline_moist: {kind: inclined_plane_moist, file: lab/iron-ore/inclined_plane_moist.csv}
+parameters:
+  E_particle:  {literature: 1.0e7}
+  E_wall:      {literature: 1.0e7}
+  nu_particle: {literature: 0.24}
+  nu_wall:     {literature: 0.37}
+  e_pp:        {literature: 0.61}
+  e_pw:        {lab: drop_pw.e}
+  mu_pw_r:     {lab: incline_dry.mu_r}
+  mu_pw_s:     {literature: 0.47}
+  mu_pp_s:     {literature: 0.5}
+  mu_pp_r:     {literature: 0.5}
+  rho_p:       {literature: 3609}
+  ed_a:        {stage: adhesion, provisional: 0}
+  ed_c:        {literature: 0}
+rigs:
+  inclined_plane: {preset: quick}
+stages:
+  - name: adhesion
+    calibrates: [ed_a]
+    material: moist
+    design: {levels: [0, 8000, 16000]}
+    responses:
+      - {rig: inclined_plane, response: sliding_angle, target: {lab: incline_moist.sliding_angle}}
+    fit: {order: 1}
+executor:
+  memory: 500M
+  poll_interval: 0.5
+  submit_window: 0.3
+  marker_grace: 1
+"#;
+
+#[test]
+fn embedded_engine_on_slurm_gives_exactly_the_local_results() {
+    let Some((_g, cluster)) = cluster(None) else { return };
+    let ws = Workspace::new();
+    let campaign = ws.path("tiny-embedded.yaml");
+    std::fs::write(&campaign, TINY_EMBEDDED).unwrap();
+    let c = campaign.display().to_string();
+    let (local, slurm) = (ws.path("cache-local"), ws.path("cache-slurm"));
+    let l = json(&demflow(&ws, &cluster, &local, &["run", &c, "--jobs", "2", "--json"], &[]));
+    assert_eq!(l["success"], true, "{l}");
+    let s = json(&demflow(&ws, &cluster, &slurm, &["run", &c, "--executor", "slurm", "--json"], &[]));
+    assert_eq!(s["success"], true, "{s}");
+    // The embedded engine is deterministic, so the Slurm workers must
+    // reproduce the local results bit for bit: same keys, same output hashes.
+    assert_eq!(entries(&slurm), entries(&local));
+    let sims = sim_keys(&slurm).len();
+    assert_eq!(sims, 3);
+    let lines = cluster.jobcomp();
+    assert_eq!(lines.len(), sims, "{lines:?}");
+    assert!(lines.iter().all(|l| l["JobState"] == "COMPLETED"), "{lines:?}");
+}
