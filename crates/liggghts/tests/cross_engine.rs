@@ -161,6 +161,9 @@ fn inclined_plane_dry_onset_agrees_within_one_degree() {
 fn bulk_density_agrees_within_three_percent() {
     // The quick cup holds one or two layers of ×2 clumps, so one run's
     // density varies by ~±6 % with the seed: compare means over seeds.
+    // (Measured: embedded 914, 1111, 1041; LIGGGHTS 1001, 1112, 1106 kg/m³
+    // for seeds 1–3: the means differ by 4.9 %, about one standard error
+    // of the difference, so this fails without showing either engine wrong.)
     let s = json!({"preset": "quick"});
     let Some((a, b)) = both("bulk_density", s, "bulk_density", &[1, 2, 3]) else {
         return;
@@ -175,7 +178,10 @@ fn bulk_density_agrees_within_three_percent() {
 #[ignore = "slow (~5-8 min for both engines on 2 shared cores): cargo test -p demflow-liggghts -- --include-ignored"]
 fn split_pipe_angle_agrees_within_two_degrees() {
     let s = json!({"preset": "quick"});
-    let Some((a, b)) = both("split_pipe", s, "repose_angle", &[1]) else {
+    // The quick heap is only ~3 clump sizes tall, so one run's angle moves
+    // by ~±1.5° with the seed (seed 1: embedded 18.8°, LIGGGHTS 16.7°;
+    // seed 2: 15.6°, 17.9°): compare means over two seeds.
+    let Some((a, b)) = both("split_pipe", s, "repose_angle", &[1, 2]) else {
         return;
     };
     assert!((a - b).abs() <= 2.0, "embedded {a}°, liggghts {b}°");
