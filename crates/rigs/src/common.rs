@@ -211,6 +211,34 @@ pub fn all_parameters(state: MaterialState) -> Vec<String> {
 }
 
 /// Maps a DEM error to an engine error of `rig`.
+/// A loose fill column taller than its rectangular container gets a
+/// temporary sleeve (`width_x` × `width_y`, from `container_top` to the
+/// column's top plus one clump) so nothing spills before it settles; the
+/// caller removes it after the fill phase. `None` when the column fits.
+pub fn add_sleeve_if_overfull(
+    rig: &str,
+    scene: &mut Scene,
+    width_x: f64,
+    width_y: f64,
+    container_top: f64,
+    column_top: f64,
+) -> Result<Option<demflow_dem::WallId>, EngineError> {
+    if column_top <= container_top {
+        return Ok(None);
+    }
+    let sleeve = demflow_dem::mesh::rect_tube(
+        demflow_dem::Vec3::new(0.0, 0.0, container_top),
+        width_x,
+        width_y,
+        column_top + scene.clump_length - container_top,
+    );
+    let id = scene
+        .world
+        .add_wall(demflow_dem::Wall::mesh("sleeve", sleeve, scene.wall))
+        .map_err(dem_err(rig))?;
+    Ok(Some(id))
+}
+
 pub fn dem_err(rig: &str) -> impl Fn(DemError) -> EngineError + '_ {
     move |e| EngineError::Failed {
         rig: rig.into(),

@@ -16,7 +16,8 @@ use demflow_measure::{DoubleCellLayout, PlanarConfig, PlanarRegion, double_cell_
 use serde_json::json;
 
 use crate::common::{
-    Footprint, Runner, Scene, Settle, base_details, dem_err, insert_column, sub_seed, write_final,
+    Footprint, Runner, Scene, Settle, add_sleeve_if_overfull, base_details, dem_err, insert_column,
+    sub_seed, write_final,
 };
 use crate::{RunCtx, failed};
 
@@ -162,22 +163,7 @@ pub fn fill(ctx: &RunCtx) -> Result<(), EngineError> {
     )?;
     // A loose column taller than the cell gets a sleeve, as above the pipe.
     let cell_top = g.lower_h + g.upper_h;
-    let sleeve_id = if top > cell_top {
-        let sleeve = demflow_dem::mesh::rect_tube(
-            Vec3::new(0.0, 0.0, cell_top),
-            g.upper_w,
-            g.depth,
-            top + scene.clump_length - cell_top,
-        );
-        Some(
-            scene
-                .world
-                .add_wall(Wall::mesh("sleeve", sleeve, scene.wall))
-                .map_err(&e)?,
-        )
-    } else {
-        None
-    };
+    let sleeve_id = add_sleeve_if_overfull(rig, &mut scene, g.upper_w, g.depth, cell_top, top)?;
     let max_time = s.f64("fill_max_time");
     let settle = Settle {
         ke_per_clump: s.f64("fill_settle_ke_per_clump"),
@@ -258,7 +244,10 @@ pub fn run(ctx: &RunCtx) -> Result<SimOutput, EngineError> {
         },
         lower_floor_z: 0.0,
     };
-    let mut cfg = PlanarConfig { particle_size: Some(scene.clump_length), ..PlanarConfig::default() };
+    let mut cfg = PlanarConfig {
+        particle_size: Some(scene.clump_length),
+        ..PlanarConfig::default()
+    };
     let cell = s.f64("surface_cell_mm") * 1e-3;
     if cell > 0.0 {
         cfg.surface.cell_size = Some(cell);

@@ -69,12 +69,26 @@ fn place_clump(ctx: &RunCtx, scene: &mut Scene) -> Result<(), EngineError> {
             let wb = rot * (cb - com_local);
             // Both bottoms at z = 0 (equal by construction), plus 0.1 µm.
             let z = -(wa.z - ra).min(wb.z - rb) + 1e-7;
-            scene.world.add_body(scene.template, Vec3::new(0.0, 0.0, z), q, Vec3::zeros(), Vec3::zeros()).map_err(&e)?;
+            scene
+                .world
+                .add_body(
+                    scene.template,
+                    Vec3::new(0.0, 0.0, z),
+                    q,
+                    Vec3::zeros(),
+                    Vec3::zeros(),
+                )
+                .map_err(&e)?;
             return Ok(());
         }
     }
     let l = scene.clump_length;
-    let region = Region::Cylinder { center: Vec3::zeros(), radius: 0.6 * l, z_min: 0.05 * l, z_max: 1.4 * l };
+    let region = Region::Cylinder {
+        center: Vec3::zeros(),
+        radius: 0.6 * l,
+        z_min: 0.05 * l,
+        z_max: 1.4 * l,
+    };
     let mut spec = InsertionSpec::all_at_once(scene.template, region, 1, sub_seed(ctx.seed, 7));
     spec.max_attempts = 100_000;
     scene.world.insert_now(spec).map_err(&e)?;
@@ -197,7 +211,11 @@ pub fn run(ctx: &RunCtx) -> Result<SimOutput, EngineError> {
         ],
         &rows,
     )?;
-    let cfg = SlidingConfig { threshold, start_fraction: s.f64("start_fraction"), ..SlidingConfig::default() };
+    let cfg = SlidingConfig {
+        threshold,
+        start_fraction: s.f64("start_fraction"),
+        ..SlidingConfig::default()
+    };
     let onset = sliding_onset(&series, &cfg)
         .map_err(|m| failed(rig, format!("sliding onset: {m}")))?
         .ok_or_else(|| {

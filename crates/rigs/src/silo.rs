@@ -20,8 +20,8 @@ use demflow_measure::{
 use serde_json::json;
 
 use crate::common::{
-    Footprint, Runner, Scene, Settle, base_details, dem_err, insert_column, sub_seed, write_csv,
-    write_final,
+    Footprint, Runner, Scene, Settle, add_sleeve_if_overfull, base_details, dem_err, insert_column,
+    sub_seed, write_csv, write_final,
 };
 use crate::{RunCtx, failed};
 
@@ -131,22 +131,7 @@ pub fn fill(ctx: &RunCtx) -> Result<(), EngineError> {
         sub_seed(ctx.seed, 5),
     )?;
     let bin_top = g.hopper_h + g.bin_h;
-    let sleeve_id = if top > bin_top {
-        let sleeve = demflow_dem::mesh::rect_tube(
-            Vec3::new(0.0, 0.0, bin_top),
-            g.bin_x,
-            g.bin_y,
-            top + scene.clump_length - bin_top,
-        );
-        Some(
-            scene
-                .world
-                .add_wall(Wall::mesh("sleeve", sleeve, scene.wall))
-                .map_err(&e)?,
-        )
-    } else {
-        None
-    };
+    let sleeve_id = add_sleeve_if_overfull(rig, &mut scene, g.bin_x, g.bin_y, bin_top, top)?;
     let max_time = s.f64("fill_max_time");
     let settle = Settle {
         ke_per_clump: s.f64("fill_settle_ke_per_clump"),

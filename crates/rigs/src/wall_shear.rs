@@ -175,15 +175,28 @@ pub fn run(ctx: &RunCtx) -> Result<SimOutput, EngineError> {
     let lid_material = if lid_mu >= 0.0 {
         let m = scene
             .world
-            .add_material(demflow_dem::Material { name: "lid".into(), young: ctx.params.e_particle, poisson: ctx.params.nu_particle })
+            .add_material(demflow_dem::Material {
+                name: "lid".into(),
+                young: ctx.params.e_particle,
+                poisson: ctx.params.nu_particle,
+            })
             .map_err(&e)?;
         let mut it = ctx.params.pp();
         it.friction = lid_mu;
         it.rolling_friction = it.rolling_friction.max(s.f64("lid_rolling_friction"));
         it.cohesion_energy_density = 0.0;
-        scene.world.set_interaction(scene.particle, m, it).map_err(&e)?;
-        scene.world.set_interaction(scene.wall, m, ctx.params.pw()).map_err(&e)?;
-        scene.world.set_interaction(m, m, ctx.params.pp()).map_err(&e)?;
+        scene
+            .world
+            .set_interaction(scene.particle, m, it)
+            .map_err(&e)?;
+        scene
+            .world
+            .set_interaction(scene.wall, m, ctx.params.pw())
+            .map_err(&e)?;
+        scene
+            .world
+            .set_interaction(m, m, ctx.params.pp())
+            .map_err(&e)?;
         m
     } else {
         scene.particle

@@ -91,11 +91,29 @@ fn repose_angles_grow_with_friction_and_the_full_pipe_is_steeper() {
     let full_s = json!({"preset": "quick", "scale": 0.45, "settle_time": 0.5, "lift_speed": 0.05});
     let dir = tempfile::tempdir().unwrap();
     // The shared fill (made with the provisional frictions of fill_params).
-    let fill = common::fill("split_pipe", &split_s, &common::params(&[]), DRY, dir.path());
+    let fill = common::fill(
+        "split_pipe",
+        &split_s,
+        &common::params(&[]),
+        DRY,
+        dir.path(),
+    );
     let angle = |rig: &str, mus: f64, mur: f64| {
         let p = common::params(&[("mu_pp_s", mus), ("mu_pp_r", mur)]);
-        let s = if rig == "full_pipe" { &full_s } else { &split_s };
-        let out = common::run_from(rig, s, &p, DRY, fill.as_deref(), dir.path(), &format!("{mus}-{mur}"));
+        let s = if rig == "full_pipe" {
+            &full_s
+        } else {
+            &split_s
+        };
+        let out = common::run_from(
+            rig,
+            s,
+            &p,
+            DRY,
+            fill.as_deref(),
+            dir.path(),
+            &format!("{mus}-{mur}"),
+        );
         out.responses["repose_angle"]
     };
     let split_low = angle("split_pipe", 0.1, 0.1);

@@ -34,7 +34,10 @@ fn dry_onset_is_the_friction_angle_and_adhesion_raises_it() {
     // fraction of the clump's weight, so the onset moves by degrees, not by
     // the fraction of a degree the tilt-rate lag could explain.
     let moist = onset(mu, 8_000.0, MaterialState::Moist);
-    assert!(moist > dry + 2.0, "adhesion 8 kJ/m³: {moist:.2}° vs dry {dry:.2}°");
+    assert!(
+        moist > dry + 2.0,
+        "adhesion 8 kJ/m³: {moist:.2}° vs dry {dry:.2}°"
+    );
     // Dry material ignores ED_a entirely.
     assert_eq!(onset(mu, 8_000.0, MaterialState::Dry), dry);
 }
