@@ -629,8 +629,12 @@ impl<'a> Expander<'a> {
             point_label,
         )?;
         let mut inputs = BTreeMap::new();
+        let keyed_settings = self
+            .engine
+            .effective_settings(rig, settings)
+            .map_err(|e| invalid(self.c, format!("rigs.{rig}"), format!("{e}")))?;
         inputs.insert("rig".into(), rig.into());
-        inputs.insert("settings".into(), settings.clone());
+        inputs.insert("settings".into(), keyed_settings);
         inputs.insert(
             "material".into(),
             serde_json::to_value(material).expect("serialises"),

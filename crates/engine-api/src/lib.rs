@@ -308,6 +308,21 @@ pub trait Engine: Send + Sync {
     /// Check a rig's settings (unknown keys, ranges) before anything runs.
     fn validate_settings(&self, rig: &str, settings: &serde_json::Value) -> Result<(), EngineError>;
 
+    /// The settings as the cache key sees them. Default: as given.
+    ///
+    /// Engines whose rigs have definition files with defaults and presets
+    /// return them resolved (defaults, then preset, then the campaign's
+    /// values), so that a default changed in one rig's file changes only that
+    /// rig's keys, while a comment or reformat of the file changes none.
+    fn effective_settings(
+        &self,
+        rig: &str,
+        settings: &serde_json::Value,
+    ) -> Result<serde_json::Value, EngineError> {
+        let _ = rig;
+        Ok(settings.clone())
+    }
+
     /// The parameters this rig's result can depend on. A simulation node is
     /// keyed by exactly these values. Default: every parameter.
     fn parameters_used(&self, rig: &str, state: MaterialState) -> Vec<String> {

@@ -142,14 +142,11 @@ impl Engine for EmbeddedEngine {
         "embedded"
     }
 
-    /// Crate version + a hash of every rig file: a changed default or preset
-    /// must not be answered from results cached with the old one.
+    /// The crate version. The rig files are not hashed in here: a changed
+    /// default or preset reaches the key through [`Engine::effective_settings`],
+    /// so it invalidates only that rig's results.
     fn version(&self) -> String {
-        format!(
-            "{}+rigs.{}",
-            env!("CARGO_PKG_VERSION"),
-            settings::rig_files_hash()
-        )
+        env!("CARGO_PKG_VERSION").to_string()
     }
 
     fn validate_settings(
@@ -159,6 +156,21 @@ impl Engine for EmbeddedEngine {
     ) -> Result<(), EngineError> {
         check_rig(rig)?;
         Settings::resolve(rig, settings).map(|_| ())
+    }
+
+    /// Every setting of the rig, resolved (defaults, preset, campaign), without
+    /// the preset's name: a preset and the same values spelled out are one key.
+    fn effective_settings(
+        &self,
+        rig: &str,
+        settings: &serde_json::Value,
+    ) -> Result<serde_json::Value, EngineError> {
+        check_rig(rig)?;
+        let mut resolved = Settings::resolve(rig, settings)?.to_json();
+        if let Some(m) = resolved.as_object_mut() {
+            m.remove("preset");
+        }
+        Ok(resolved)
     }
 
     fn parameters_used(&self, rig: &str, state: MaterialState) -> Vec<String> {
