@@ -145,8 +145,9 @@ pub enum FitError {
     /// The two-response solve did not converge inside the box.
     #[error(
         "the two-response solve did not converge after {iterations} iterations (residual \
-         {residual:.4} at [{x0}, {x1}]); the surfaces may be nearly flat or their target contours \
-         nearly parallel: check the identifiability report and the design"
+         {residual:.4} at [{x0}, {x1}], more than the fits' noise allows for a compromise); the \
+         surfaces may be nearly flat or their target contours nearly parallel: check the \
+         identifiability report and the design"
     )]
     PairNotConverged {
         /// Last iterate, first variable.

@@ -28,7 +28,9 @@ pub mod uncertainty;
 pub use ccd::{CCD_ALPHA, central_composite};
 pub use error::FitError;
 pub use inverse::{EDGE_FRACTION, InverseSolution, solve_inverse};
-pub use pair::{PAIR_MAX_ITERATIONS, PairSolution, solve_pair, solve_pair_from};
+pub use pair::{
+    CHI2_2DOF_95, PAIR_MAX_ITERATIONS, PairCompromise, PairSolution, solve_pair, solve_pair_from,
+};
 pub use poly::{PolyFit, fit_polynomial};
 pub use pure_error::{PureError, pure_error};
 pub use surface::{Surface2, fit_surface2, fit_surface2_first_order};

@@ -51,7 +51,9 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::FitError;
 use crate::inverse::{InverseSolution, solve_inverse};
-use crate::pair::{PairSolution, condition2, jacobian, solve_pair, solve_pair_multistart};
+use crate::pair::{
+    PairSolution, compromise_warning, condition2, jacobian, solve_pair, solve_pair_multistart,
+};
 use crate::poly::{PolyFit, fit_polynomial};
 use crate::stats;
 use crate::surface::Surface2;
@@ -635,7 +637,18 @@ pub fn pair_monte_carlo_labeled(
         }
     }
     let ident = pair_identifiability_labeled(s1, s2, nominal.x, sigma1, sigma2, labels);
-    let mut warnings = ident.warnings.clone();
+    let mut warnings = Vec::new();
+    // A compromise is the calibration only with its warning attached.
+    if let Some(c) = &nominal.compromise {
+        warnings.push(compromise_warning(
+            c,
+            nominal.x,
+            [&labels.x[0], &labels.x[1]],
+            [&labels.responses[0], &labels.responses[1]],
+            &labels.unit,
+        ));
+    }
+    warnings.extend(ident.warnings.iter().cloned());
     if failed > 0 {
         warnings.push(format!(
             "{failed} of {draws} Monte Carlo draws found no solution inside the design box; the targets \

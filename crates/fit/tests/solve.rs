@@ -197,3 +197,99 @@ fn pair_retries_other_starts_when_the_centre_stalls() {
         p.x
     );
 }
+
+/// A surface fitted to `f` on the CCD of `surface` with a fixed ±`noise`
+/// pattern added, so that the fit has a nonzero residual standard error.
+fn noisy_surface(f: impl Fn([f64; 2]) -> f64, noise: f64) -> demflow_fit::Surface2 {
+    let pts = central_composite([0.3, 0.3], [0.9, 0.9], None);
+    let pattern = [1.0, -1.0, -1.0, 1.0, 0.5, -0.5, 0.5, -0.5, 0.0];
+    let y: Vec<f64> = pts
+        .iter()
+        .zip(pattern)
+        .map(|(&x, p)| f(x) + noise * p)
+        .collect();
+    fit_surface2(&pts, &y).unwrap()
+}
+
+/// The pair solve on a circle (s1 = |x − c|², target 0.04: radius 0.2
+/// about c = (0.6, 0.6)) and the line s2 = x1 with target 0.8 + `gap`: for
+/// gap > 0 (beyond the fits' own shifts) the contours do not cross, and the
+/// least-squares point lies just outside the circle's rightmost point.
+fn circle_and_line(gap: f64) -> Result<demflow_fit::PairSolution, FitError> {
+    let s1 = noisy_surface(|x| (x[0] - 0.6).powi(2) + (x[1] - 0.6).powi(2), 0.002);
+    let s2 = noisy_surface(|x| x[0], 0.002);
+    solve_pair(&s1, 0.04, &s2, 0.8 + gap, LO, HI)
+}
+
+#[test]
+fn pair_accepts_a_compromise_only_within_the_fits_noise() {
+    // Contours that cross: an exact solution, no compromise.
+    let exact = circle_and_line(-0.05).unwrap();
+    assert!(exact.converged && exact.compromise.is_none(), "{exact:?}");
+
+    // A small gap: the miss at the least-squares point is a fraction of
+    // the fits' standard errors (~1e-3 here), so the point is accepted and
+    // flagged, with both misses in the warning.
+    let p = circle_and_line(0.004).unwrap();
+    let c = p.compromise.as_ref().expect("a flagged compromise");
+    assert!(!p.converged && !p.on_boundary, "{p:?}");
+    assert!(c.chi2 <= demflow_fit::CHI2_2DOF_95 && c.chi2 > 0.0, "{c:?}");
+    assert!(
+        (p.x[0] - 0.8).abs() < 0.01 && (p.x[1] - 0.6).abs() < 0.01,
+        "{:?}",
+        p.x
+    );
+    // Both misses are nonzero and of the sign the geometry gives: the
+    // point lies outside the circle (s1 > t1) and left of the line (s2 < t2).
+    assert!(c.misses[0] > 0.0 && c.misses[1] < 0.0, "{c:?}");
+    assert!((p.residual - c.misses[0].hypot(c.misses[1])).abs() < 1e-12);
+    for m in c.misses {
+        assert!(c.warning.contains(&format!("{m:+.3}")), "{}", c.warning);
+    }
+    // It is a stationary point of the residual: Jᵀ r ≈ 0 relative to |J| |r|.
+    let j = p.jacobian;
+    let g = [
+        j[0][0] * c.misses[0] + j[1][0] * c.misses[1],
+        j[0][1] * c.misses[0] + j[1][1] * c.misses[1],
+    ];
+    let jn = (j[0][0].powi(2) + j[0][1].powi(2) + j[1][0].powi(2) + j[1][1].powi(2)).sqrt();
+    assert!(
+        g[0].hypot(g[1]) < 1e-6 * jn * p.residual,
+        "{g:?} {jn} {p:?}"
+    );
+
+    // A gap of 0.1 misses by far more than the noise: still an error.
+    let e = circle_and_line(0.1).unwrap_err();
+    assert!(matches!(e, FitError::PairNotConverged { .. }), "{e:?}");
+}
+
+#[test]
+fn pair_monte_carlo_carries_the_compromise_warning() {
+    let s1 = noisy_surface(|x| (x[0] - 0.6).powi(2) + (x[1] - 0.6).powi(2), 0.002);
+    let s2 = noisy_surface(|x| x[0], 0.002);
+    let u = demflow_fit::uncertainty::pair_monte_carlo(
+        &s1, 0.04, 0.001, &s2, 0.804, 0.001, LO, HI, 400, 7,
+    )
+    .unwrap();
+    let c = u.nominal.compromise.as_ref().expect("nominal compromise");
+    assert!(
+        u.warnings.iter().any(|w| w.contains("compromise")
+            && w.contains(&format!("{:+.3}", c.misses[0]))
+            && w.contains(&format!("{:+.3}", c.misses[1]))),
+        "{:?}",
+        u.warnings
+    );
+    // The draws scatter about the compromise (each is solved or accepted
+    // the same way), so most of them succeed and the spread is finite.
+    assert!(
+        u.failed_draws < u.draws / 2,
+        "{} of {}",
+        u.failed_draws,
+        u.draws
+    );
+    assert!(
+        u.std.iter().all(|s| s.is_finite() && *s > 0.0),
+        "{:?}",
+        u.std
+    );
+}
