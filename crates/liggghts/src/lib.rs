@@ -25,7 +25,7 @@
 //! | rig | status |
 //! | --- | --- |
 //! | `inclined_plane`, `bulk_density`, `split_pipe`, `full_pipe`, `wall_shear` (+ `pipe_fill`, `ring_fill`) | implemented |
-//! | `double_cell`, `silo`, `chute` | not yet: [`EngineError::UnknownRig`] |
+//! | `double_cell` (+ `double_cell_fill`), `silo`, `chute` (+ `silo_fill`) | implemented |
 
 #![warn(missing_docs)]
 
@@ -50,12 +50,15 @@ pub const INSTALL_COMMAND: &str = "apt-get install -y liggghts";
 pub const DEFAULT_BINARY: &str = "/usr/bin/liggghts";
 
 /// Rigs this backend runs.
-pub const SUPPORTED_RIGS: [&str; 5] = [
+pub const SUPPORTED_RIGS: [&str; 8] = [
     "inclined_plane",
     "bulk_density",
     "wall_shear",
     "full_pipe",
     "split_pipe",
+    "double_cell",
+    "silo",
+    "chute",
 ];
 
 /// The `liggghts` engine.
@@ -286,7 +289,7 @@ mod tests {
     #[test]
     fn unsupported_rigs_are_refused_at_validation() {
         let e = LiggghtsEngine::new()
-            .validate_settings("silo", &serde_json::Value::Null)
+            .validate_settings("vibrating_table", &serde_json::Value::Null)
             .unwrap_err();
         assert!(matches!(e, EngineError::UnknownRig { .. }), "{e}");
         LiggghtsEngine::new()

@@ -15,6 +15,10 @@
 //! - the bulk-density blade reaches to the top of the pour region instead of
 //!   the heap top measured at run time (it only has to be taller).
 
+mod bins;
+
+pub use bins::{chute_geometry, double_cell_meshes, silo_meshes};
+
 use std::path::{Path, PathBuf};
 
 use demflow_dem::{TriMesh, Vec3};
@@ -260,10 +264,12 @@ pub fn run_fill(
     let rig = match name {
         "pipe_fill" => "split_pipe",
         "ring_fill" => "wall_shear",
+        "double_cell_fill" => "double_cell",
+        "silo_fill" => "silo",
         other => {
             return Err(failed(
                 other,
-                "the liggghts engine computes the fills pipe_fill and ring_fill only",
+                "the liggghts engine computes the fills pipe_fill, ring_fill, double_cell_fill and silo_fill only",
             ));
         }
     };
@@ -284,6 +290,8 @@ pub fn run_fill(
     )?;
     match name {
         "pipe_fill" => column_fill(&ctx, FillKind::Pipe),
+        "double_cell_fill" => bins::double_cell_fill(&ctx),
+        "silo_fill" => bins::silo_fill(&ctx),
         _ => column_fill(&ctx, FillKind::Ring),
     }
 }
@@ -329,6 +337,9 @@ pub fn run(
         "split_pipe" => pipe(&ctx, need_fill()?, false),
         "full_pipe" => pipe(&ctx, need_fill()?, true),
         "wall_shear" => wall_shear(&ctx, need_fill()?),
+        "double_cell" => bins::double_cell(&ctx, need_fill()?),
+        "silo" => bins::silo(&ctx, need_fill()?, false),
+        "chute" => bins::silo(&ctx, need_fill()?, true),
         other => Err(EngineError::UnknownRig {
             engine: "liggghts".into(),
             rig: other.into(),
