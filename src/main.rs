@@ -29,7 +29,7 @@ pub struct CacheArgs {
 /// `--engine NAME[:ARG]`.
 #[derive(clap::Args, Debug, Clone)]
 pub struct EngineArgs {
-    /// Override the campaign's engine: `embedded`, `import:FILE.csv`.
+    /// Override the campaign's engine: `embedded`, `liggghts`, `liggghts:np=N` (N MPI processes), `import:FILE.csv`.
     #[arg(long, value_name = "NAME[:ARG]")]
     pub engine: Option<String>,
 }
