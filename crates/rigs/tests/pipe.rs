@@ -1,12 +1,14 @@
 //! The stage-2 acceptance directions of the two pipe rigs, one friction at a
 //! time: the full pipe's angle rises with μ_pp,s alone and with μ_pp,r
-//! alone, and at each parameter pair the full pipe's heap is steeper than the
-//! split pipe's (tests/bulk.rs covers the split pipe's two directions).
+//! alone, and at those frictional points the full pipe's heap is steeper than
+//! the split pipe's (tests/bulk.rs covers the split pipe's two directions).
 //!
 //! Tiny rigs (pipe scale 0.45 at particle scale 2: ~400 clumps, heaps two to
 //! four particles tall) so the test takes seconds; both rigs start from one
 //! shared fill, as in the pipeline.
 
+// Not every helper is used here.
+#[allow(dead_code)]
 mod common;
 
 use demflow_engine_api::MaterialState;
@@ -59,14 +61,12 @@ fn full_pipe_angle_rises_with_each_friction_and_stays_above_the_split_pipe() {
         "full pipe, μ_pp,r 0.1 → 0.9 at μ_pp,s 0.1: {full_low:.1}° → {full_r_only:.1}°"
     );
     // The split pipe's column collapses dynamically and spreads further, so
-    // its heap is flatter at the same frictions (lab: 21° against 36°). At
-    // the frictional points the gap is many degrees; at (0.1, 0.1) both are
-    // low and only the ordering is asserted.
-    for (mus, mur, full) in [
-        (0.1, 0.1, full_low),
-        (0.9, 0.1, full_s_only),
-        (0.1, 0.9, full_r_only),
-    ] {
+    // its heap is flatter at the same frictions (lab: 21° against 36°).
+    // Measured (2026-12-13): full 8.1° / 19.1° / 13.8° at (0.1, 0.1) /
+    // (0.9, 0.1) / (0.1, 0.9), split 7.1° / 13.2° / 10.9°. At (0.1, 0.1)
+    // the 1° gap is within the tiny heaps' ~1.5° scatter, so only the two
+    // frictional points, 3–6° apart, are compared.
+    for (mus, mur, full) in [(0.9, 0.1, full_s_only), (0.1, 0.9, full_r_only)] {
         let split = angle("split_pipe", mus, mur);
         eprintln!("({mus}, {mur}): split pipe {split:.2}°");
         assert!(
