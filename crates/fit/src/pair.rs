@@ -366,7 +366,9 @@ pub(crate) fn compromise_warning(
          the least-squares compromise: {} misses its target {:.3}{unit} by {:+.3}{unit} (standard \
          error of the fit there {:.3}{unit}), {} misses {:.3}{unit} by {:+.3}{unit} (standard \
          error {:.3}{unit}); χ² = {:.2} ≤ {:.2}, within the fits' noise at 95 %, so it is accepted \
-         as the calibration: replicate or refine the design to separate the contours",
+         as the calibration. At such a point the two contours touch (their gradients are \
+         parallel), so linearised sensitivities there are unbounded: the Monte Carlo spread is the \
+         uncertainty. Replicate or refine the design to separate the contours",
         xnames[0],
         x[0],
         xnames[1],
