@@ -257,6 +257,11 @@ fn pair_accepts_a_compromise_only_within_the_fits_noise() {
         g[0].hypot(g[1]) < 1e-6 * jn * p.residual,
         "{g:?} {jn} {p:?}"
     );
+    // Jᵀ r = 0 with r ≠ 0 makes J singular: the contours touch there, as
+    // the warning says.
+    let det = j[0][0] * j[1][1] - j[0][1] * j[1][0];
+    assert!(det.abs() < 1e-5 * jn * jn, "det J = {det}");
+    assert!(c.warning.contains("touch"), "{}", c.warning);
 
     // A gap of 0.1 misses by far more than the noise: still an error.
     let e = circle_and_line(0.1).unwrap_err();
