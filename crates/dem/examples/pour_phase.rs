@@ -49,4 +49,13 @@ fn main() {
         w.time() - steps as f64 * w.config().dt
     );
     println!("{:#?}", w.counters());
+    // FNV-1a over the bits of every sphere centre: equal hashes mean a code
+    // change kept the trajectory bitwise (a physics-preserving refactor).
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for x in w.sphere_positions() {
+        for v in x.iter() {
+            h = (h ^ v.to_bits()).wrapping_mul(0x0000_0100_0000_01b3);
+        }
+    }
+    println!("state hash {h:016x}");
 }

@@ -5,6 +5,8 @@
 //! `fix multisphere`) so that the embedded engine integrates rotation the same
 //! way LIGGGHTS does (contact-model.md, "Clumps": Richardson scheme).
 
+use std::ops::{Add, Div, Mul, Neg, Sub};
+
 use nalgebra::{Matrix3, Vector3};
 
 /// The vector type used throughout the engine (SI units).
@@ -225,6 +227,217 @@ pub fn richardson(q: &mut Quat, m: &Vec3, w: &Vec3, moments: &Vec3, dtq: f64) ->
     q[3] = 2.0 * qhalf[3] - qfull[3];
     qnormalize(q);
     w_half
+}
+
+/// The arithmetic the rotation kernel needs: implemented by `f64` and by
+/// [`Lanes`], so that the one kernel [`rotate_first_half`] serves a single
+/// body and several bodies at once with the same operations in the same order.
+pub trait Real:
+    Copy
+    + Add<Output = Self>
+    + Sub<Output = Self>
+    + Mul<Output = Self>
+    + Div<Output = Self>
+    + Neg<Output = Self>
+{
+    /// The value `v` in every lane.
+    fn splat(v: f64) -> Self;
+    /// Correctly rounded square root (IEEE 754, the same bits in every lane form).
+    fn sqrt(self) -> Self;
+    /// |x|.
+    fn abs(self) -> Self;
+    /// Per-lane truth values.
+    type Mask: Copy;
+    /// `self > o` per lane.
+    fn gt(self, o: Self) -> Self::Mask;
+    /// `self != o` per lane.
+    fn ne(self, o: Self) -> Self::Mask;
+    /// `a && b` per lane.
+    fn mask_and(a: Self::Mask, b: Self::Mask) -> Self::Mask;
+    /// `if m { a } else { b }` per lane.
+    fn select(m: Self::Mask, a: Self, b: Self) -> Self;
+}
+
+impl Real for f64 {
+    #[inline(always)]
+    fn splat(v: f64) -> f64 {
+        v
+    }
+    #[inline(always)]
+    fn sqrt(self) -> f64 {
+        f64::sqrt(self)
+    }
+    #[inline(always)]
+    fn abs(self) -> f64 {
+        f64::abs(self)
+    }
+    type Mask = bool;
+    #[inline(always)]
+    fn gt(self, o: f64) -> bool {
+        self > o
+    }
+    #[inline(always)]
+    fn ne(self, o: f64) -> bool {
+        self != o
+    }
+    #[inline(always)]
+    fn mask_and(a: bool, b: bool) -> bool {
+        a && b
+    }
+    #[inline(always)]
+    fn select(m: bool, a: f64, b: f64) -> f64 {
+        if m { a } else { b }
+    }
+}
+
+/// `N` independent f64 values operated on together, lane by lane.
+///
+/// The Richardson update of one body is a long chain of dependent square
+/// roots and divisions (four normalisations), so one body at a time leaves
+/// the CPU waiting on latency; `N` bodies side by side give it `N`
+/// independent chains (and let the compiler use packed SIMD instructions).
+/// Each lane computes exactly what the scalar code computes.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Lanes<const N: usize>(pub [f64; N]);
+
+macro_rules! lanes_binop {
+    ($tr:ident, $f:ident, $op:tt) => {
+        impl<const N: usize> $tr for Lanes<N> {
+            type Output = Lanes<N>;
+            #[inline(always)]
+            fn $f(self, o: Lanes<N>) -> Lanes<N> {
+                Lanes(std::array::from_fn(|l| self.0[l] $op o.0[l]))
+            }
+        }
+    };
+}
+lanes_binop!(Add, add, +);
+lanes_binop!(Sub, sub, -);
+lanes_binop!(Mul, mul, *);
+lanes_binop!(Div, div, /);
+
+impl<const N: usize> Neg for Lanes<N> {
+    type Output = Lanes<N>;
+    #[inline(always)]
+    fn neg(self) -> Lanes<N> {
+        Lanes(std::array::from_fn(|l| -self.0[l]))
+    }
+}
+
+impl<const N: usize> Real for Lanes<N> {
+    #[inline(always)]
+    fn splat(v: f64) -> Lanes<N> {
+        Lanes([v; N])
+    }
+    #[inline(always)]
+    fn sqrt(self) -> Lanes<N> {
+        Lanes(std::array::from_fn(|l| self.0[l].sqrt()))
+    }
+    #[inline(always)]
+    fn abs(self) -> Lanes<N> {
+        Lanes(std::array::from_fn(|l| self.0[l].abs()))
+    }
+    type Mask = [bool; N];
+    #[inline(always)]
+    fn gt(self, o: Lanes<N>) -> [bool; N] {
+        std::array::from_fn(|l| self.0[l] > o.0[l])
+    }
+    #[inline(always)]
+    fn ne(self, o: Lanes<N>) -> [bool; N] {
+        std::array::from_fn(|l| self.0[l] != o.0[l])
+    }
+    #[inline(always)]
+    fn mask_and(a: [bool; N], b: [bool; N]) -> [bool; N] {
+        std::array::from_fn(|l| a[l] && b[l])
+    }
+    #[inline(always)]
+    fn select(m: [bool; N], a: Lanes<N>, b: Lanes<N>) -> Lanes<N> {
+        Lanes(std::array::from_fn(|l| if m[l] { a.0[l] } else { b.0[l] }))
+    }
+}
+
+/// A column-major 3×3 matrix of [`Real`]s (nalgebra's storage order:
+/// element (r, c) at `3 c + r`).
+pub type RMat<T> = [T; 9];
+
+#[inline(always)]
+fn r_qnormalize<T: Real>(q: [T; 4]) -> [T; 4] {
+    let norm = T::splat(1.0) / (q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]).sqrt();
+    [q[0] * norm, q[1] * norm, q[2] * norm, q[3] * norm]
+}
+
+/// [`quat_to_mat`] on [`Real`]s.
+#[inline(always)]
+pub fn r_quat_to_mat<T: Real>(q: &[T; 4]) -> RMat<T> {
+    let two = T::splat(2.0);
+    let w2 = q[0] * q[0];
+    let i2 = q[1] * q[1];
+    let j2 = q[2] * q[2];
+    let k2 = q[3] * q[3];
+    let twoij = two * q[1] * q[2];
+    let twoik = two * q[1] * q[3];
+    let twojk = two * q[2] * q[3];
+    let twoiw = two * q[1] * q[0];
+    let twojw = two * q[2] * q[0];
+    let twokw = two * q[3] * q[0];
+    [
+        w2 + i2 - j2 - k2,
+        twoij + twokw,
+        twoik - twojw,
+        twoij - twokw,
+        w2 - i2 + j2 - k2,
+        twojk + twoiw,
+        twojw + twoik,
+        twojk - twoiw,
+        w2 - i2 - j2 + k2,
+    ]
+}
+
+/// [`mq_to_omega_inv`] on [`Real`]s, with nalgebra's summation order
+/// (column by column) so that both give the same bits.
+#[inline(always)]
+fn r_mq_to_omega_inv<T: Real>(m: &[T; 3], rot: &RMat<T>, inv: &[T; 3]) -> [T; 3] {
+    // Rᵀ m: component i is column i of R dotted with m.
+    let wb: [T; 3] = std::array::from_fn(|i| {
+        (rot[3 * i] * m[0] + rot[3 * i + 1] * m[1] + rot[3 * i + 2] * m[2]) * inv[i]
+    });
+    std::array::from_fn(|r| rot[r] * wb[0] + rot[3 + r] * wb[1] + rot[6 + r] * wb[2])
+}
+
+#[inline(always)]
+fn r_vecquat<T: Real>(a: &[T; 3], b: &[T; 4]) -> [T; 4] {
+    [
+        -a[0] * b[1] - a[1] * b[2] - a[2] * b[3],
+        b[0] * a[0] + a[1] * b[3] - a[2] * b[2],
+        b[0] * a[1] + a[2] * b[1] - a[0] * b[3],
+        b[0] * a[2] + a[0] * b[2] - a[1] * b[1],
+    ]
+}
+
+/// The rotational part of LIGGGHTS `fix multisphere` initial_integrate for a
+/// body whose angular momentum `l` has already received its half kick:
+/// ω from L with the old rotation matrix `rot` (`mq_to_omega`), the
+/// Richardson update of `q` over `dtq` = Δt/2 ([`richardson`]), and the new
+/// rotation matrix. Returns (new q, ω at the half step, new rotation matrix).
+#[inline(always)]
+pub fn rotate_first_half<T: Real>(
+    q: &[T; 4],
+    l: &[T; 3],
+    rot: &RMat<T>,
+    inv: &[T; 3],
+    dtq: T,
+) -> ([T; 4], [T; 3], RMat<T>) {
+    let w = r_mq_to_omega_inv(l, rot, inv);
+    let wq = r_vecquat(&w, q);
+    let half = T::splat(0.5) * dtq;
+    let qfull = r_qnormalize(std::array::from_fn(|k| q[k] + dtq * wq[k]));
+    let qhalf = r_qnormalize(std::array::from_fn(|k| q[k] + half * wq[k]));
+    let w_half = r_mq_to_omega_inv(l, &r_quat_to_mat(&qhalf), inv);
+    let wq = r_vecquat(&w_half, &qhalf);
+    let qhalf = r_qnormalize(std::array::from_fn(|k| qhalf[k] + half * wq[k]));
+    let two = T::splat(2.0);
+    let qn = r_qnormalize(std::array::from_fn(|k| two * qhalf[k] - qfull[k]));
+    (qn, w_half, r_quat_to_mat(&qn))
 }
 
 #[cfg(test)]

@@ -20,13 +20,13 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::clump::{ClumpTemplate, PreparedTemplate};
-use crate::contact::{ContactInput, contact_force, pair_contact};
+use crate::contact::{CoeffsR, ContactInput, contact_force, contact_force_r, pair_input_r};
 use crate::error::DemError;
 use crate::insert::{InsertionSpec, InsertionState};
 use crate::material::{Interaction, Material, MaterialId, MaterialTable};
 use crate::math::{
-    Mat3, QUAT_IDENTITY, Quat, Vec3, inverse_moments, mq_to_omega, mq_to_omega_inv, qmul,
-    qnormalize, quat_to_mat, richardson_inv,
+    Lanes, Mat3, QUAT_IDENTITY, Quat, Real, Vec3, inverse_moments, mq_to_omega, mq_to_omega_inv,
+    qmul, qnormalize, quat_to_mat, rotate_first_half,
 };
 use crate::mesh::{Feature, TriMesh, closest_point_on_triangle};
 use crate::wall::{Wall, WallGeometry, WallId, WallLoad, WallMotion, WallState};
@@ -261,23 +261,34 @@ pub(crate) struct Core {
     pub timestep_checked: bool,
 }
 
+/// What a touching pair leaves for its sphere j: the force on i (j gets
+/// −f) and the torque on j.
 #[derive(Clone, Copy, Debug, Default)]
-struct PairOut {
+struct JOut {
     f: Vec3,
-    ti: Vec3,
     tj: Vec3,
 }
 
 /// Reusable buffers (not part of the state).
 #[derive(Default)]
 struct Workspace {
-    pair_out: Vec<PairOut>,
-    /// Where in `pair_out` a touching pair's output lies (u32::MAX: not
-    /// touching); the gather reads this small array for every listed pair and
-    /// `pair_out` only for the ~¼ that touch.
+    /// The j-side outputs of the touching pairs, packed per chunk of spheres;
+    /// the last entry is always zero (see `pair_slot`).
+    j_out: Vec<JOut>,
+    /// Where in `j_out` each listed pair's output lies; pairs that do not
+    /// touch point at the zero entry at the end, so the gather adds without
+    /// a (badly predicted) branch.
     pair_slot: Vec<u32>,
-    gather_start: Vec<u32>,
-    gather: Vec<u32>,
+    /// Sum of the pair forces and torques on each sphere from the pairs where
+    /// it is sphere i, in pair order (written by the pair pass).
+    s_pair_ft: Vec<(Vec3, Vec3)>,
+    /// The pairs of sphere s as sphere i: `pair_start[s]..pair_start[s + 1]`
+    /// (the pair list is sorted by i).
+    pair_start: Vec<u32>,
+    /// The pairs where sphere s is sphere j, in pair order:
+    /// `j_pairs[j_start[s]..j_start[s + 1]]`.
+    j_start: Vec<u32>,
+    j_pairs: Vec<u32>,
     b_rot: Vec<Mat3>,
     cell_start: Vec<u32>,
     cell_items: Vec<u32>,
@@ -290,11 +301,26 @@ struct Workspace {
     id_index: Vec<u32>,
 }
 
-/// Pairs per parallel chunk in the pair pass.
-const PCH: usize = 512;
+/// Spheres (as sphere i of their pairs) per parallel chunk in the pair pass.
+const PCH: usize = 256;
+
+/// Pairs whose overlap test runs before their contacts are computed (see `pair_pass`).
+const PAIR_BLOCK: usize = 64;
+
+/// Touching pairs computed side by side (see [`Lanes`]).
+const PAIR_LANES: usize = 2;
 
 /// Bodies per parallel chunk in the body passes.
 const BCH: usize = 64;
+
+/// Bodies rotated side by side in the first half step (see [`Lanes`]).
+const LANES: usize = 4;
+
+/// Three [`Lanes`] (a vector per lane) from `f(lane, component)`.
+#[inline(always)]
+fn lanes3<const N: usize>(f: impl Fn(usize, usize) -> f64) -> [Lanes<N>; 3] {
+    std::array::from_fn(|k| Lanes(std::array::from_fn(|l| f(l, k))))
+}
 
 /// A raw pointer that parallel chunks use to write disjoint elements.
 #[derive(Clone, Copy)]
@@ -312,6 +338,14 @@ impl<T> SyncPtr<T> {
     unsafe fn at(&self, i: usize) -> &mut T {
         assert!(i < self.1);
         unsafe { &mut *self.0.add(i) }
+    }
+    /// Elements `start..end` as one slice.
+    /// # Safety
+    /// No other reference to these elements may exist while the result lives.
+    #[allow(clippy::mut_from_ref)]
+    unsafe fn slice(&self, start: usize, end: usize) -> &mut [T] {
+        assert!(start <= end && end <= self.1);
+        unsafe { std::slice::from_raw_parts_mut(self.0.add(start), end - start) }
     }
 }
 
@@ -1272,26 +1306,59 @@ impl World {
             .into_par_iter()
             .map(|k| {
                 let mut d2: f64 = 0.0;
-                for b in k * BCH..((k + 1) * BCH).min(nb) {
-                    // SAFETY: chunk k owns bodies [k·BCH, (k+1)·BCH) and their
-                    // spheres, a range no other chunk touches.
-                    let (x, v, q, l, w, rot) =
-                        unsafe { (px.at(b), pv.at(b), pq.at(b), pl.at(b), pw.at(b), prot.at(b)) };
-                    let mom = &b_mom[b];
-                    *v += b_f[b] * (dtf / b_mass[b]);
-                    *x += *v * dt;
-                    *l += b_t[b] * dtf;
-                    let w0 = mq_to_omega_inv(l, rot, mom);
-                    *w = richardson_inv(q, l, &w0, mom, 0.5 * dt);
-                    *rot = quat_to_mat(q);
-                    for s in b_sph[b] as usize..b_sph[b + 1] as usize {
-                        let d = *rot * s_local[s];
-                        let (sx, sv, sw) = unsafe { (psx.at(s), psv.at(s), psw.at(s)) };
-                        *sx = *x + d;
-                        *sv = *v + w.cross(&d);
-                        *sw = *w;
-                        if let Some(r) = x_ref.get(s) {
-                            d2 = d2.max((*sx - r).norm_squared());
+                let end = ((k + 1) * BCH).min(nb);
+                for b0 in (k * BCH..end).step_by(LANES) {
+                    // SAFETY (all `at` calls): chunk k owns bodies [k·BCH, (k+1)·BCH)
+                    // and their spheres, a range no other chunk touches.
+                    // Translation and angular-momentum half kick, one body at a time.
+                    for b in b0..(b0 + LANES).min(end) {
+                        let (x, v, l) = unsafe { (px.at(b), pv.at(b), pl.at(b)) };
+                        *v += b_f[b] * (dtf / b_mass[b]);
+                        *x += *v * dt;
+                        *l += b_t[b] * dtf;
+                    }
+                    // Rotation of LANES bodies side by side (a short last group
+                    // repeats its last body in the spare lanes, results unused).
+                    let idx: [usize; LANES] = std::array::from_fn(|l| (b0 + l).min(end - 1));
+                    let (qs, ls, rs): ([Quat; LANES], [Vec3; LANES], [Mat3; LANES]) = unsafe {
+                        (
+                            std::array::from_fn(|l| *pq.at(idx[l])),
+                            std::array::from_fn(|l| *pl.at(idx[l])),
+                            std::array::from_fn(|l| *prot.at(idx[l])),
+                        )
+                    };
+                    let q: [Lanes<LANES>; 4] =
+                        std::array::from_fn(|c| Lanes(std::array::from_fn(|l| qs[l][c])));
+                    let lm: [Lanes<LANES>; 3] =
+                        std::array::from_fn(|c| Lanes(std::array::from_fn(|l| ls[l][c])));
+                    let rm: [Lanes<LANES>; 9] =
+                        std::array::from_fn(|c| Lanes(std::array::from_fn(|l| rs[l][c])));
+                    let inv: [Lanes<LANES>; 3] =
+                        std::array::from_fn(|c| Lanes(std::array::from_fn(|l| b_mom[idx[l]][c])));
+                    let (qn, wn, rn) = rotate_first_half::<Lanes<LANES>>(
+                        &q,
+                        &lm,
+                        &rm,
+                        &inv,
+                        Lanes::splat(0.5 * dt),
+                    );
+                    for (l, b) in (b0..(b0 + LANES).min(end)).enumerate() {
+                        let (x, v, q, w, rot) =
+                            unsafe { (px.at(b), pv.at(b), pq.at(b), pw.at(b), prot.at(b)) };
+                        *q = std::array::from_fn(|c| qn[c].0[l]);
+                        *w = Vec3::from_fn(|c, _| wn[c].0[l]);
+                        *rot = Mat3::from_column_slice(&std::array::from_fn::<f64, 9, _>(|c| {
+                            rn[c].0[l]
+                        }));
+                        for s in b_sph[b] as usize..b_sph[b + 1] as usize {
+                            let d = *rot * s_local[s];
+                            let (sx, sv, sw) = unsafe { (psx.at(s), psv.at(s), psw.at(s)) };
+                            *sx = *x + d;
+                            *sv = *v + w.cross(&d);
+                            *sw = *w;
+                            if let Some(r) = x_ref.get(s) {
+                                d2 = d2.max((*sx - r).norm_squared());
+                            }
                         }
                     }
                 }
@@ -1669,40 +1736,48 @@ impl World {
         self.build_gather();
     }
 
-    /// Per-sphere list of (pair index, side) in pair order: each body sums its
-    /// contributions in this fixed order, independent of thread count.
+    /// Per-sphere pair ranges as sphere i and lists of pairs as sphere j (in
+    /// pair order): each sphere sums its contributions in this fixed order,
+    /// independent of thread count.
     fn build_gather(&mut self) {
         let c = &self.core;
         let ns = c.s_body.len();
         let ws = &mut self.ws;
-        ws.gather_start.clear();
-        ws.gather_start.resize(ns + 1, 0);
+        ws.pair_start.clear();
+        ws.pair_start.resize(ns + 1, 0);
+        ws.j_start.clear();
+        ws.j_start.resize(ns + 1, 0);
         for p in 0..c.pair_i.len() {
-            ws.gather_start[c.pair_i[p] as usize + 1] += 1;
-            ws.gather_start[c.pair_j[p] as usize + 1] += 1;
+            ws.pair_start[c.pair_i[p] as usize + 1] += 1;
+            ws.j_start[c.pair_j[p] as usize + 1] += 1;
         }
         for s in 0..ns {
-            ws.gather_start[s + 1] += ws.gather_start[s];
+            ws.pair_start[s + 1] += ws.pair_start[s];
+            ws.j_start[s + 1] += ws.j_start[s];
         }
-        ws.gather.resize(2 * c.pair_i.len(), 0);
-        let mut fill: Vec<u32> = ws.gather_start[..ns].to_vec();
+        ws.j_pairs.resize(c.pair_i.len(), 0);
+        let mut fill: Vec<u32> = ws.j_start[..ns].to_vec();
         for p in 0..c.pair_i.len() {
-            let i = c.pair_i[p] as usize;
-            ws.gather[fill[i] as usize] = (p as u32) << 1;
-            fill[i] += 1;
             let j = c.pair_j[p] as usize;
-            ws.gather[fill[j] as usize] = ((p as u32) << 1) | 1;
+            ws.j_pairs[fill[j] as usize] = p as u32;
             fill[j] += 1;
         }
     }
 
-    /// Sphere–sphere forces, once per listed pair, into the pair buffer.
+    /// Sphere–sphere forces, once per listed pair, in parallel over chunks
+    /// of spheres i: the i side is summed per sphere at once, the j side is
+    /// left in `j_out` for the body pass.
     fn pair_pass(&mut self) {
         let dt = self.core.config.dt;
         let c = &mut self.core;
+        let ns = c.s_body.len();
         let np = c.pair_i.len();
-        self.ws.pair_out.resize(np, PairOut::default());
-        self.ws.pair_slot.resize(np, u32::MAX);
+        let ws = &mut self.ws;
+        ws.j_out.resize(np + 1, JOut::default());
+        ws.j_out[np] = JOut::default();
+        ws.pair_slot.resize(np, 0);
+        ws.s_pair_ft.resize(ns, (Vec3::zeros(), Vec3::zeros()));
+        let zero_slot = np as u32;
         let mats = &c.materials;
         let (s_x, s_v, s_w, s_r, s_mass, s_mat) = (
             &c.s_x[..],
@@ -1712,52 +1787,110 @@ impl World {
             &c.s_mass[..],
             &c.s_mat[..],
         );
-        // Each chunk of PCH pairs packs the outputs of its touching pairs at
-        // the start of its own region of `pair_out` (dense, cache friendly)
-        // and records where in `pair_slot`.
-        let pout = SyncPtr::new(&mut self.ws.pair_out);
-        let (pi, pj) = (&c.pair_i[..], &c.pair_j[..]);
-        let pair_contacts: usize = (
-            self.ws.pair_slot.par_chunks_mut(PCH),
-            c.pair_hist.par_chunks_mut(PCH),
-        )
+        let (pi, pj, pair_start) = (&c.pair_i[..], &c.pair_j[..], &ws.pair_start[..]);
+        let (pjout, pslot, phist, pft) = (
+            SyncPtr::new(&mut ws.j_out),
+            SyncPtr::new(&mut ws.pair_slot),
+            SyncPtr::new(&mut c.pair_hist),
+            SyncPtr::new(&mut ws.s_pair_ft),
+        );
+        let pair_contacts: usize = (0..ns.div_ceil(PCH))
             .into_par_iter()
-            .enumerate()
-            .map(|(k, (slot, hist))| {
-                let base = k * PCH;
-                let mut n = 0;
-                for (q, (sl, h)) in slot.iter_mut().zip(hist.iter_mut()).enumerate() {
-                    let (i, j) = (pi[base + q] as usize, pj[base + q] as usize);
-                    // Cheap rejection first: ~¾ of the listed pairs do not touch.
-                    let rs = s_r[i] + s_r[j];
-                    if (s_x[i] - s_x[j]).norm_squared() >= rs * rs {
-                        if *h != Vec3::zeros() {
-                            *h = Vec3::zeros();
-                        }
-                        *sl = u32::MAX;
-                        continue;
-                    }
-                    let kc = mats.coeffs(s_mat[i], s_mat[j]);
-                    match pair_contact(
-                        &s_x[i], &s_x[j], &s_v[i], &s_v[j], &s_w[i], &s_w[j], s_r[i], s_r[j],
-                        s_mass[i], s_mass[j], kc, h, dt,
-                    ) {
-                        Some(o) => {
-                            // SAFETY: chunk k alone writes pair_out[base..base + PCH).
-                            unsafe {
-                                *pout.at(base + n) = PairOut {
-                                    f: o.force,
-                                    ti: o.torque_i,
-                                    tj: o.torque_j,
-                                }
+            .map(|k| {
+                // SAFETY (all `at` calls): chunk k alone owns spheres
+                // [k·PCH, (k+1)·PCH), their pairs as sphere i (a contiguous
+                // range of the sorted list) and that range of `j_out`.
+                let (s0, s1) = (k * PCH, ((k + 1) * PCH).min(ns));
+                for s in s0..s1 {
+                    *unsafe { pft.at(s) } = (Vec3::zeros(), Vec3::zeros());
+                }
+                let (p0, p1) = (pair_start[s0] as usize, pair_start[s1] as usize);
+                let mut n = p0;
+                let (slot, hist) = unsafe { (pslot.slice(p0, p1), phist.slice(p0, p1)) };
+                let mut touching = [0u32; PAIR_BLOCK];
+                for b0 in (p0..p1).step_by(PAIR_BLOCK) {
+                    // First the overlap test of a block of pairs, without
+                    // branches (¾ of the listed pairs do not touch, in no
+                    // predictable pattern), then the contacts of those that do.
+                    let b1 = (b0 + PAIR_BLOCK).min(p1);
+                    let nt = overlap_block(
+                        b0,
+                        &pi[b0..b1],
+                        &pj[b0..b1],
+                        s_x,
+                        s_r,
+                        &mut slot[b0 - p0..b1 - p0],
+                        &mut hist[b0 - p0..b1 - p0],
+                        zero_slot,
+                        &mut touching,
+                    );
+                    // The touching pairs PAIR_LANES at a time (see `Lanes`); a short
+                    // last group repeats its last pair in the spare lanes, unused.
+                    for g in (0..nt).step_by(PAIR_LANES) {
+                        let m = (nt - g).min(PAIR_LANES);
+                        let ps: [usize; PAIR_LANES] =
+                            std::array::from_fn(|l| touching[g + l.min(m - 1)] as usize);
+                        let is: [usize; PAIR_LANES] = std::array::from_fn(|l| pi[ps[l]] as usize);
+                        let js: [usize; PAIR_LANES] = std::array::from_fn(|l| pj[ps[l]] as usize);
+                        let (xi, xj): ([Vec3; PAIR_LANES], [Vec3; PAIR_LANES]) = (
+                            std::array::from_fn(|l| s_x[is[l]]),
+                            std::array::from_fn(|l| s_x[js[l]]),
+                        );
+                        let (vi, vj): ([Vec3; PAIR_LANES], [Vec3; PAIR_LANES]) = (
+                            std::array::from_fn(|l| s_v[is[l]]),
+                            std::array::from_fn(|l| s_v[js[l]]),
+                        );
+                        let (wi, wj): ([Vec3; PAIR_LANES], [Vec3; PAIR_LANES]) = (
+                            std::array::from_fn(|l| s_w[is[l]]),
+                            std::array::from_fn(|l| s_w[js[l]]),
+                        );
+                        let d = lanes3(|l, k| xi[l][k] - xj[l][k]);
+                        let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+                        let input = pair_input_r(
+                            d,
+                            r2,
+                            lanes3(|l, k| vi[l][k] - vj[l][k]),
+                            lanes3(|l, k| wi[l][k]),
+                            lanes3(|l, k| wj[l][k]),
+                            Lanes(std::array::from_fn(|l| s_r[is[l]])),
+                            Lanes(std::array::from_fn(|l| s_r[js[l]])),
+                            Lanes(std::array::from_fn(|l| s_mass[is[l]])),
+                            Lanes(std::array::from_fn(|l| s_mass[js[l]])),
+                        );
+                        let kc = CoeffsR::gather(std::array::from_fn(|l| {
+                            mats.coeffs(s_mat[is[l]], s_mat[js[l]])
+                        }));
+                        let hs: [Vec3; PAIR_LANES] = std::array::from_fn(|l| hist[ps[l] - p0]);
+                        let mut h = lanes3(|l, k| hs[l][k]);
+                        let o = contact_force_r::<_, false>(&input, &kc, &mut h, Lanes::splat(dt));
+                        for l in 0..m {
+                            // Coincident centres have no normal; the spheres of one
+                            // body never meet and insertion prevents overlap, so skip
+                            // rather than divide by zero (as `pair_contact`).
+                            if r2.0[l] == 0.0 {
+                                continue;
+                            }
+                            let (p, i) = (ps[l], is[l]);
+                            let get = |a: &[Lanes<PAIR_LANES>; 3]| {
+                                Vec3::new(a[0].0[l], a[1].0[l], a[2].0[l])
                             };
-                            *sl = (base + n) as u32;
+                            let f = get(&o.force);
+                            hist[p - p0] = get(&h);
+                            slot[p - p0] = n as u32;
+                            unsafe {
+                                *pjout.at(n) = JOut {
+                                    f,
+                                    tj: get(&o.torque_j),
+                                };
+                                let ft = pft.at(i);
+                                ft.0 += f;
+                                ft.1 += get(&o.torque_i);
+                            }
                             n += 1;
                         }
-                        None => *sl = u32::MAX,
                     }
                 }
-                n
+                n - p0
             })
             .sum();
         self.counters.pair_contacts = pair_contacts as u64;
@@ -1793,11 +1926,12 @@ impl World {
         );
         let pslots = SyncPtr::new(&mut c.wall_slots);
         let pwn = SyncPtr::new(&mut c.wall_n);
-        let (pair_out, pair_slot, gather, gather_start) = (
-            &self.ws.pair_out[..],
+        let (j_out, pair_slot, j_pairs, j_start, s_pair_ft) = (
+            &self.ws.j_out[..],
             &self.ws.pair_slot[..],
-            &self.ws.gather[..],
-            &self.ws.gather_start[..],
+            &self.ws.j_pairs[..],
+            &self.ws.j_start[..],
+            &self.ws.s_pair_ft[..],
         );
         let (s_x, s_v, s_w, s_r, s_mass, s_mat) = (
             &c.s_x[..],
@@ -1832,19 +1966,12 @@ impl World {
                             s, s_x, s_v, s_w, s_r, s_mass, s_mat, walls, planes, cands, mats,
                             slots, n_out, &mut fs, &mut ts, dt,
                         );
-                        for &e in &gather[gather_start[s] as usize..gather_start[s + 1] as usize] {
-                            let slot = pair_slot[(e >> 1) as usize];
-                            if slot == u32::MAX {
-                                continue;
-                            }
-                            let o = &pair_out[slot as usize];
-                            if e & 1 == 0 {
-                                fs += o.f;
-                                ts += o.ti;
-                            } else {
-                                fs -= o.f;
-                                ts += o.tj;
-                            }
+                        fs += s_pair_ft[s].0;
+                        ts += s_pair_ft[s].1;
+                        for &p in &j_pairs[j_start[s] as usize..j_start[s + 1] as usize] {
+                            let o = &j_out[pair_slot[p as usize] as usize];
+                            fs -= o.f;
+                            ts += o.tj;
                         }
                         fb += fs;
                         tb += (s_x[s] - b_x[b]).cross(&fs) + ts;
@@ -1971,6 +2098,51 @@ impl World {
 
     /// Default orientation for `add_body`.
     pub const IDENTITY: Quat = QUAT_IDENTITY;
+}
+
+/// The overlap test of one block of listed pairs (pair indices `first..`,
+/// spheres `pi`, `pj`): writes the indices of the touching pairs to
+/// `touching` and returns how many; points every pair's slot at the zero
+/// output and resets the history of the pairs that do not touch.
+///
+/// Kept out of line and free of branches on the test (¾ of the listed pairs
+/// do not touch, in no predictable pattern) so that this loop over every
+/// listed pair stays small; the contacts follow for the touching ones only.
+#[allow(clippy::too_many_arguments)]
+#[inline(never)]
+fn overlap_block(
+    first: usize,
+    pi: &[u32],
+    pj: &[u32],
+    s_x: &[Vec3],
+    s_r: &[f64],
+    slot: &mut [u32],
+    hist: &mut [Vec3],
+    zero_slot: u32,
+    touching: &mut [u32; PAIR_BLOCK],
+) -> usize {
+    debug_assert!(pi.len() <= PAIR_BLOCK);
+    let mut nt = 0;
+    for (q, ((&i, &j), (sl, h))) in pi
+        .iter()
+        .zip(pj)
+        .zip(slot.iter_mut().zip(hist.iter_mut()))
+        .enumerate()
+    {
+        let (i, j) = (i as usize, j as usize);
+        let rs = s_r[i] + s_r[j];
+        let touch = (s_x[i] - s_x[j]).norm_squared() < rs * rs;
+        touching[nt & (PAIR_BLOCK - 1)] = (first + q) as u32;
+        nt += touch as usize;
+        *sl = zero_slot;
+        // Reset a history only when set: most listed pairs never touch, and
+        // not writing keeps their cache lines clean. `&`, not `&&`: a branch
+        // on `touch` would be mispredicted; this one is rarely taken.
+        if (*h != Vec3::zeros()) & !touch {
+            *h = Vec3::zeros();
+        }
+    }
+    nt
 }
 
 /// One raw sphere–feature contact before de-duplication.
