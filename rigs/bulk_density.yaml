@@ -34,6 +34,18 @@ presets:
   quick:
     particle_scale: 2.0
     dt_factor: 0.19
+    # The small cup is 8.49 mm deep: about one ×2 clump (8 mm), a
+    # wall-dominated single layer that packs at ~0.3. The quick cup keeps the
+    # calibration cup's 95 mm diameter (12 clump lengths) and is 32 mm deep
+    # (4 lengths), so floor, wall and the scraped surface bound a bulk.
+    # Measured at ρ_p = 3609 (three seeds): 1757 ± 18 kg/m³, packing 0.49.
+    small_depth_mm: 32.0
+    # The deeper cup needs less excess to stand above its rim everywhere
+    # after the pour (B.1's 1.9 is for a cup one to two clumps deep).
+    small_overfill: 1.3
+    # B.1's pour time (~0.4 s) for the ×3.8 larger cup volume: 30 000/s
+    # at scale 1 is 3 750 ×2 clumps per second.
+    insert_rate: 30000.0
     settle_time: 0.3
     blade_speed: 0.4
     final_settle_time: 0.2

@@ -26,7 +26,7 @@ settings:
   # --- the discharge ---
   max_time: {default: 15.0, unit: s, min: 0.01, doc: "maximum simulated time after the gate opens (physical dry discharge ~7 s)"}
   empty_fraction: {default: 0.02, unit: "-", min: 0.0, max: 1.0, doc: "the silo counts as empty below this fraction of its initial mass"}
-  sample_every: {default: 0.01, unit: s, min: 1.0e-5, doc: "interval of the silo-mass record"}
+  sample_every: {default: 0.01, unit: s, min: 1.0e-5, doc: "interval of the time series (discharge.csv: silo mass, kinetic energy, wall forces)"}
   flow_window_lo: {default: 0.2, unit: "-", min: 0.0, max: 1.0, doc: "the mass flow rate is the slope between these fractions of the discharged mass"}
   flow_window_hi: {default: 0.8, unit: "-", min: 0.0, max: 1.0, doc: "upper end of the flow-rate window"}
   # --- the chute (its dimensions are not in the text) ---
@@ -38,7 +38,7 @@ settings:
   chute_back_mm: {default: 40.0, unit: mm, min: 0.0, doc: "the chute's upper end lies this far behind the slot centre (not in the text)"}
   ledge_mm: {default: 8.0, unit: mm, min: 0.1, doc: "ledge protrusion (rigs.md: 8 mm)"}
   ledge_spacing_mm: {default: 30.0, unit: mm, min: 1.0, doc: "distance of the second ledge up-slope from the one at the lower end (not in the text)"}
-  settle_ke_per_clump: {default: 2.8e-13, unit: J, min: 0.0, doc: "once the silo is empty, the run ends when the mean kinetic energy per clump is below this"}
+  settle_ke_per_clump: {default: 2.8e-13, unit: J, min: 0.0, doc: "the silo counts as empty once it holds less than empty_fraction and its last clumps have left it (or lie at rest in it below this mean translational kinetic energy per clump); the run then ends when the mean kinetic energy per clump is below this (the chute at rest)"}
 presets:
   full: {}
   quick:
@@ -48,6 +48,9 @@ presets:
     slot_mm: 100.0
     fill_max_time: 0.5
     fill_settle_ke_per_clump: 2.0e-10
+    # The quick silo empties in ~0.3 s: 5 ms samples put ~30 points in the
+    # 20–80 % window of the flow-rate fit.
+    sample_every: 0.005
     max_time: 4.0
     # The ledges must still trap a ×2 clump: 8 mm × 0.4 would be 3.2 mm.
     ledge_mm: 25.0

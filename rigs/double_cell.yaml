@@ -41,7 +41,11 @@ presets:
     gate_width_mm: 100.0
     fill_max_time: 0.6
     fill_settle_ke_per_clump: 2.0e-10
-    settle_time: 1.5
+    # The gate-open run drains in ~1 s, but a tail of single clumps rolls
+    # off the drained flanks and through the gate until ~1.7 s (upper-cell
+    # mass still changing by ~a clump per 0.1 s at 1.5 s, the old maximum):
+    # 2.5 s lets it settle; it stops when settled, not at the maximum.
+    settle_time: 2.5
     settle_ke_per_clump: 2.0e-10
     # The drained flanks span ~35 mm of the 20–80 % height window: 4 mm bins
     # (half a ×2 clump) give them 8 points.

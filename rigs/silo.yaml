@@ -28,9 +28,10 @@ settings:
   # --- the discharge ---
   max_time: {default: 15.0, unit: s, min: 0.01, doc: "maximum simulated time after the gate opens (physical dry discharge ~7 s)"}
   empty_fraction: {default: 0.02, unit: "-", min: 0.0, max: 1.0, doc: "the silo counts as empty below this fraction of its initial mass"}
-  sample_every: {default: 0.01, unit: s, min: 1.0e-5, doc: "interval of the silo-mass record"}
+  sample_every: {default: 0.01, unit: s, min: 1.0e-5, doc: "interval of the time series (discharge.csv: silo mass, kinetic energy, wall forces)"}
   flow_window_lo: {default: 0.2, unit: "-", min: 0.0, max: 1.0, doc: "the mass flow rate is the slope between these fractions of the discharged mass"}
   flow_window_hi: {default: 0.8, unit: "-", min: 0.0, max: 1.0, doc: "upper end of the flow-rate window"}
+  settle_ke_per_clump: {default: 2.8e-13, unit: J, min: 0.0, doc: "once the silo holds less than empty_fraction, clumps left in it count as hung up (at rest) below this mean translational kinetic energy per clump; the run ends when the silo holds nothing or only such clumps and nothing is still falling from the outlet"}
 presets:
   full: {}
   quick:
@@ -42,4 +43,8 @@ presets:
     slot_mm: 100.0
     fill_max_time: 0.5
     fill_settle_ke_per_clump: 2.0e-10
+    # The quick silo empties in ~0.3 s: 5 ms samples put ~30 points in the
+    # 20–80 % window of the flow-rate fit.
+    sample_every: 0.005
     max_time: 3.0
+    settle_ke_per_clump: 2.0e-10

@@ -93,6 +93,32 @@ pub fn run(ctx: &RunCtx) -> Result<SimOutput, EngineError> {
         pour_time + s.f64("settle_time") + sweep / blade_speed + s.f64("final_settle_time");
     let mut runner = Runner::new(rig, ctx.progress, target);
     runner.kill_below = Some(-depth - 2.0 * scene.clump_length);
+    // The time series tracks what the procedure is about: the mass whose
+    // centre lies in the cup (the response, as it builds up and is
+    // scraped), the top of the pile above the rim and the blade's edge.
+    let (r2, cup_floor) = (radius * radius, -depth);
+    runner.series.track("cup_mass_kg", move |w| {
+        w.bodies()
+            .filter(|b| {
+                let p = b.position;
+                p.x * p.x + p.y * p.y <= r2 && p.z >= cup_floor && p.z <= 0.0
+            })
+            .map(|b| b.mass)
+            .sum()
+    });
+    runner.series.track("pile_top_m", |w| {
+        w.spheres()
+            .map(|p| p.position.z + p.radius)
+            .fold(f64::NAN, f64::max)
+    });
+    let blade_start = -radius - margin;
+    runner.series.track("blade_x_m", move |w| {
+        w.live_walls()
+            .into_iter()
+            .find(|&id| w.wall_name(id) == Some("blade"))
+            .and_then(|id| w.wall_displacement(id))
+            .map_or(f64::NAN, |d| blade_start + d.x)
+    });
     runner.phase(&mut scene.world, "pour", pour_time + 0.02, None, 0, |_| {
         ControlFlow::Continue(())
     })?;
@@ -158,6 +184,7 @@ pub fn run(ctx: &RunCtx) -> Result<SimOutput, EngineError> {
     let bd = bulk_density(&coms, &masses, &cyl)
         .map_err(|m| failed(rig, format!("bulk density: {m}")))?;
     let files = write_final(rig, &scene, ctx.out_dir, &[])?;
+    let series = runner.write_series(ctx.out_dir, "time_series")?;
     let mut details = base_details(&scene, &runner, s);
     details["bulk_density"] = serde_json::to_value(&bd).expect("serialises");
     details["container"] =
@@ -167,7 +194,7 @@ pub fn run(ctx: &RunCtx) -> Result<SimOutput, EngineError> {
         responses: [("bulk_density".to_string(), bd.value)]
             .into_iter()
             .collect(),
-        series: Default::default(),
+        series,
         files,
         details,
     })

@@ -191,6 +191,8 @@ pub fn fill(ctx: &RunCtx) -> Result<(), EngineError> {
         "fill": "double_cell_fill", "inserted": count, "levelled_off": removed, "clumps": scene.world.body_count(),
         "phases": runner.phases, "warnings": runner.warnings, "settings": s.to_json(),
     });
+    // The fill's own record (collapse of the loose column, settling).
+    runner.write_series(ctx.out_dir, "fill_series")?;
     scene.save(rig, ctx.out_dir, meta)
 }
 
@@ -213,6 +215,21 @@ pub fn run(ctx: &RunCtx) -> Result<SimOutput, EngineError> {
         ke_per_clump: s.f64("settle_ke_per_clump"),
         min_duration: 0.2,
     };
+    // The series tracks the drainage: mass left in the upper cell and
+    // mass arrived in the lower one (centres of mass in each chamber).
+    let (zl, uw, lw) = (g.lower_h, 0.5 * g.upper_w, 0.5 * g.lower_w);
+    runner.series.track("upper_cell_mass_kg", move |w| {
+        w.bodies()
+            .filter(|b| b.position.z >= zl && b.position.x.abs() <= uw)
+            .map(|b| b.mass)
+            .sum()
+    });
+    runner.series.track("lower_cell_mass_kg", move |w| {
+        w.bodies()
+            .filter(|b| b.position.z >= 0.0 && b.position.z < zl && b.position.x.abs() <= lw)
+            .map(|b| b.mass)
+            .sum()
+    });
     runner.phase(
         &mut scene.world,
         "drain",
@@ -257,6 +274,7 @@ pub fn run(ctx: &RunCtx) -> Result<SimOutput, EngineError> {
         .map_err(|m| failed(rig, format!("double cell angles: {m}")))?;
     let extra: Vec<(&str, TriMesh)> = gate_mesh.into_iter().map(|m| ("gate_removed", m)).collect();
     let files = write_final(rig, &scene, ctx.out_dir, &extra)?;
+    let series = runner.write_series(ctx.out_dir, "time_series")?;
     let mut details = base_details(&scene, &runner, s);
     details["angles"] = serde_json::to_value(&angles).expect("serialises");
     details["angle_warnings"] = json!(
@@ -276,7 +294,7 @@ pub fn run(ctx: &RunCtx) -> Result<SimOutput, EngineError> {
     }
     Ok(SimOutput {
         responses,
-        series: Default::default(),
+        series,
         files,
         details,
     })

@@ -38,6 +38,15 @@
 //! the smallest (scaled) sphere unless `dt` fixes it; settling phases stop
 //! when the mean kinetic energy per clump falls below a threshold, or at a
 //! maximum simulated time, which the details report as a warning.
+//!
+//! **Time series.** Every run records one CSV through
+//! [`common::TimeSeries`], sampled by [`common::Runner::phase`] in every
+//! phase: time, phase, clump count and mass, kinetic energy, the rig's
+//! tracked quantities (mass in the cup or in each chamber, mass in the silo
+//! and on the chute, …) and the force on every wall by name. Bulk density
+//! and double cell write it as `time_series.csv` (series `time_series`), the
+//! silo and chute as `discharge.csv` (series `discharge`); the double-cell
+//! and silo fills add `fill_series.csv` to the fill state.
 
 // `!(x >= 0.0)` is meant: it rejects NaN, which `x < 0.0` would let through.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]

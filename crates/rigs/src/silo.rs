@@ -21,7 +21,7 @@ use serde_json::json;
 
 use crate::common::{
     Footprint, Runner, Scene, Settle, add_sleeve_if_overfull, base_details, dem_err, insert_column,
-    sub_seed, write_csv, write_final,
+    sub_seed, write_final,
 };
 use crate::{RunCtx, failed};
 
@@ -159,6 +159,8 @@ pub fn fill(ctx: &RunCtx) -> Result<(), EngineError> {
         "fill": "silo_fill", "inserted": count, "levelled_off": removed, "clumps": scene.world.body_count(), "mass": mass,
         "phases": runner.phases, "warnings": runner.warnings, "settings": s.to_json(),
     });
+    // The fill's own record (collapse of the loose column, settling).
+    runner.write_series(ctx.out_dir, "fill_series")?;
     scene.save(rig, ctx.out_dir, meta)
 }
 
@@ -248,15 +250,30 @@ pub fn run(ctx: &RunCtx, with_chute: bool) -> Result<SimOutput, EngineError> {
     scene.world.remove_wall(GATE).map_err(&e)?;
     let t_open = scene.world.time();
     let (hx, hy) = (0.5 * g.bin_x, 0.5 * g.bin_y);
-    let in_silo = |p: &Vec3| p.z > 0.0 && p.x.abs() <= hx && p.y.abs() <= hy;
+    let in_silo = move |p: &Vec3| p.z > 0.0 && p.x.abs() <= hx && p.y.abs() <= hy;
     let initial: f64 = scene
         .world
         .bodies()
         .filter(|b| in_silo(&b.position))
         .map(|b| b.mass)
         .sum();
-    let mut series: Vec<(f64, f64)> = vec![(0.0, initial)];
-    let mut rows: Vec<Vec<f64>> = vec![vec![0.0, initial, 0.0]];
+    // The node's time series (discharge.csv): the shared per-interval
+    // scalars plus the mass in the silo and, for the chute, on the chute.
+    runner.series.interval = s.f64("sample_every");
+    runner.series.track("silo_mass_kg", move |w| {
+        w.bodies()
+            .filter(|b| in_silo(&b.position))
+            .map(|b| b.mass)
+            .sum()
+    });
+    if let Some(r) = chute_region {
+        runner.series.track("chute_mass_kg", move |w| {
+            w.bodies()
+                .filter(|b| r.contains([b.position.x, b.position.y, b.position.z]))
+                .map(|b| b.mass)
+                .sum()
+        });
+    }
     let every = ((s.f64("sample_every") / scene.dt).round() as u64).max(1);
     let mut snap_next = 1usize; // fraction 1.0 is the state at opening
     let fractions = DEFAULT_SNAPSHOT_FRACTIONS;
@@ -266,23 +283,22 @@ pub fn run(ctx: &RunCtx, with_chute: bool) -> Result<SimOutput, EngineError> {
     demflow_dem::write_vtk_particles(&first, &scene.world).map_err(&e)?;
     files.push("particles_frac_1.000.vtk".into());
     let empty_frac = s.f64("empty_fraction");
+    let ke_rest = s.f64("settle_ke_per_clump");
     let mut snap_err = None;
     let mut empty_at = None;
+    let mut drained_at = None;
     runner.phase(&mut scene.world, "discharge", max_time, None, every, |w| {
-        let m: f64 = w
-            .bodies()
-            .filter(|b| in_silo(&b.position))
-            .map(|b| b.mass)
-            .sum();
+        let (mut m, mut n_silo, mut ke_silo, mut in_flight) = (0.0, 0usize, 0.0, 0usize);
+        for b in w.bodies() {
+            if in_silo(&b.position) {
+                m += b.mass;
+                n_silo += 1;
+                ke_silo += 0.5 * b.mass * b.velocity.norm_squared();
+            } else if b.position.z > kill {
+                in_flight += 1;
+            }
+        }
         let t = w.time() - t_open;
-        let on_chute = chute_region.map_or(0.0, |r| {
-            w.bodies()
-                .filter(|b| r.contains([b.position.x, b.position.y, b.position.z]))
-                .map(|b| b.mass)
-                .sum()
-        });
-        series.push((t, m));
-        rows.push(vec![t, m, on_chute]);
         while snap_next < fractions.len() && m <= fractions[snap_next] * initial {
             let name = format!("particles_frac_{:.3}.vtk", fractions[snap_next]);
             if let Err(err) = demflow_dem::write_vtk_particles(&out_dir.join(&name), w) {
@@ -293,15 +309,25 @@ pub fn run(ctx: &RunCtx, with_chute: bool) -> Result<SimOutput, EngineError> {
         }
         if empty_at.is_none() && m <= empty_frac * initial {
             empty_at = Some(t);
-            if !with_chute {
-                return ControlFlow::Break(());
-            }
         }
-        // The chute run goes on until the flow on the chute has stopped.
-        if with_chute
+        // Empty means nothing left in the silo, or only clumps that have
+        // come to rest there (a hang-up, reported as the retained mass),
+        // and, without a chute, nothing still falling from the outlet:
+        // stopping at `empty_fraction` alone ended the run with the last
+        // clumps leaving the hopper and a stream of them in the air. (With
+        // the chute, the at-rest criterion below covers what is in flight;
+        // a clump may also come to rest off the chute's counting box.)
+        if drained_at.is_none()
             && empty_at.is_some()
-            && w.kinetic_energy() < s.f64("settle_ke_per_clump") * w.body_count().max(1) as f64
+            && (n_silo == 0 || ke_silo < ke_rest * n_silo as f64)
+            && (with_chute || in_flight == 0)
         {
+            drained_at = Some(t);
+        }
+        if drained_at.is_some()
+            && (!with_chute || w.kinetic_energy() < ke_rest * w.body_count().max(1) as f64)
+        {
+            // The chute run goes on until the flow on the chute has stopped.
             return ControlFlow::Break(());
         }
         ControlFlow::Continue(())
@@ -313,12 +339,22 @@ pub fn run(ctx: &RunCtx, with_chute: bool) -> Result<SimOutput, EngineError> {
         runner.warnings.push(format!(
             "the silo did not empty to {empty_frac} of its mass within max_time = {max_time} s (the outlet may have arched)"
         ));
+    } else if drained_at.is_none() {
+        runner.warnings.push(format!(
+            "the silo emptied to {empty_frac} of its mass but its last clumps were still moving at max_time = {max_time} s"
+        ));
     }
-    write_csv(
-        &out_dir.join("discharge.csv"),
-        &["time_s", "silo_mass_kg", "chute_mass_kg"],
-        &rows,
-    )?;
+    let series: Vec<(f64, f64)> = runner
+        .series
+        .column("silo_mass_kg", Some("discharge"))
+        .expect("tracked above");
+    let retained: f64 = scene
+        .world
+        .bodies()
+        .filter(|b| in_silo(&b.position))
+        .map(|b| b.mass)
+        .sum();
+    let series_files = runner.write_series(out_dir, "discharge")?;
     let mut responses = std::collections::BTreeMap::new();
     let mut details_extra = json!({});
     match mass_flow_rate(&series, s.f64("flow_window_lo"), s.f64("flow_window_hi")) {
@@ -345,12 +381,12 @@ pub fn run(ctx: &RunCtx, with_chute: bool) -> Result<SimOutput, EngineError> {
     details["discharge"] = details_extra;
     details["initial_mass"] = json!(initial);
     details["empty_at"] = json!(empty_at);
+    details["drained_at"] = json!(drained_at);
+    details["retained_in_silo_kg"] = json!(retained);
     details["fill"] = json!({"clumps": fill_meta["clumps"], "mass": fill_meta["mass"], "warnings": fill_meta["warnings"]});
     Ok(SimOutput {
         responses,
-        series: [("discharge".to_string(), "discharge.csv".to_string())]
-            .into_iter()
-            .collect(),
+        series: series_files,
         files,
         details,
     })

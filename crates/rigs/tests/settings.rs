@@ -183,8 +183,9 @@ fn the_pipe_fill_is_shared_and_made_with_its_own_frictions() {
 }
 
 #[test]
-fn the_version_carries_the_rig_files() {
+fn the_version_is_the_crate_version() {
+    // The rig files reach the cache key through the resolved settings
+    // (Engine::effective_settings, tests/keys.rs), no longer the version.
     let v = EmbeddedEngine::new().version();
-    assert!(v.contains("+rigs."), "{v}");
-    assert_eq!(v, EmbeddedEngine::new().version());
+    assert_eq!(v, env!("CARGO_PKG_VERSION"));
 }
