@@ -80,12 +80,14 @@ stages:
   - name: friction
     calibrates: [mu_pp_s, mu_pp_r]
     material: dry
-    # The quick split pipe comes out flatter than the full rigs' (its heap
-    # is ~3.5 particles tall): its 21° needs a higher μ_pp,s than the printed
-    # design reaches (quick runs found the two-response optimum near
-    # μ_pp,s = 1.2, μ_pp,r = 1.0), so the CCD is centred there: ±1 levels
-    # 0.9–1.5 for μ_pp,s and 0.6–1.4 for μ_pp,r.
-    design: {ccd: {lower: [0.9, 0.6], upper: [1.5, 1.4], round: 2}}
+    # The dissertation's CCD (±1 levels 0.3–0.9, axial 0.18–1.02). On the
+    # quick pipes (0.8 scale, heaps ~7 and ~5 particle sizes tall) a CCD
+    # centred at μ_pp,s = 1.2, μ_pp,r = 1.0 gave full pipe 37.7–42.1° and
+    # split pipe 19.4–25.3°, both rising with μ_pp,r (3.3° and 4.0° per
+    # unit) and flat in μ_pp,s (sliding friction saturated above ~0.8): the
+    # 36° full-pipe target lay below the design and μ_pp,s was not
+    # identifiable there, so the design moves to where sliding matters.
+    design: {ccd: {lower: [0.3, 0.3], upper: [0.9, 0.9], round: 2}}
     responses:
       - {rig: full_pipe, response: repose_angle, target: {lab: full_pipe.repose_angle}}
       - {rig: split_pipe, response: repose_angle, target: {lab: split_dry.repose_angle}}
@@ -94,8 +96,9 @@ stages:
   - name: density
     calibrates: [rho_p]
     material: dry
-    # The quick cup is about one ×2 clump deep: packing ~0.32, so the
-    # 1833 kg/m³ target needs denser particles than the full cup.
+    # The quick cup's packing has been measured between 0.23 (one ×2 clump
+    # deep, μ_pp = 1.2/1.0) and 0.47 (μ_pp = 0.5/0.75): these levels reach
+    # the 1833 kg/m³ target for any packing in 0.24–0.61.
     design: {levels: [3000, 4500, 6000, 7500]}
     responses:
       - {rig: bulk_density, response: bulk_density, target: {lab: bulk_small.bulk_density}}
@@ -112,7 +115,13 @@ stages:
   - name: cohesion
     calibrates: [ed_c]
     material: moist
-    design: {levels: [75000, 150000, 225000]}
+    # On the 0.8-scale quick split pipe the moist angle is flat within its
+    # ±1.5° run-to-run noise up to 200 kJ/m³ (measured 23.0°, 24.4°, 25.5°,
+    # 23.6°, 23.0° at 25, 100, 150, 175, 200 kJ/m³) and at 250 kJ/m³ the
+    # column no longer slumps (a 12-particle stump, 20° spread between
+    # sectors): the line through all five levels is what this fidelity
+    # supports (R² ~0.67); the quick ED_c is weakly determined.
+    design: {levels: [25000, 100000, 150000, 200000, 250000]}
     responses:
       - {rig: split_pipe, response: repose_angle, target: {lab: split_moist.repose_angle}}
     fit: {order: 1}

@@ -30,17 +30,28 @@ settings:
 presets:
   full: {}
   quick:
+    # ×2 clumps in a 0.8-scale pipe (75 mm × 112 mm, ~2 200 clumps): the
+    # heap is ~7 particle sizes tall. At 0.6 scale (~900 clumps) it was 5,
+    # with a 2–8° spread between sectors, and the friction pair's two noisy
+    # surfaces never met; 0.8 costs ~2.4× the clumps. Larger (≥ 10 sizes,
+    # rigs.md's floor) would be ≥ 6× the clumps: beyond the quick budget.
     particle_scale: 2.0
-    scale: 0.6
+    scale: 0.8
     dt_factor: 0.19
     fill_max_time: 0.6
     # The ×8 heavier clumps: ×8 the dissertation's per-clump energy at the
     # same speeds, ×100 accepted for a quick run.
     fill_settle_ke_per_clump: 2.0e-10
     pipe_segments: 48
-    # 5× the dissertation's 5 mm/s: at 80 mm/s the quick heap came out 8°
-    # flatter (29.8° against 37.5° at 20 mm/s, μ_pp = 0.6/0.6), the lift
-    # speed is a fidelity knob.
-    lift_speed: 0.025
-    settle_time: 0.3
+    # 6× the dissertation's 5 mm/s, for cost: the lift is ~85 % of a quick
+    # full-pipe run (the pipe must clear a ~50 mm heap), and the quick
+    # campaign's 10 full-pipe runs are over half its CPU time; at 20 mm/s
+    # they alone took ~130 CPU-s each. Measured at 0.6 scale, μ_pp =
+    # 0.6/0.6: 40.0° at 10 mm/s, 37.5° at 20 mm/s, 29.8° at 80 mm/s
+    # (−0.25° per mm/s, then −0.13°): 30 mm/s flattens the heap by ~4–5°
+    # against 5 mm/s, a bias the calibration absorbs (a fidelity knob).
+    lift_speed: 0.03
+    settle_time: 0.5
     settle_ke_per_clump: 2.0e-10
+    # 16 sectors of ~22°: the mean over more, narrower flank fits.
+    sectors: 16

@@ -28,11 +28,14 @@ settings:
 presets:
   full: {}
   quick:
+    # The pipe fill of full_pipe.yaml's quick preset (see there: ×2 clumps,
+    # 0.8 scale, ~2 200 clumps; the slumped heap is ~5 particle sizes tall).
     particle_scale: 2.0
-    scale: 0.6
+    scale: 0.8
     dt_factor: 0.19
     fill_max_time: 0.6
     fill_settle_ke_per_clump: 2.0e-10
     pipe_segments: 48
     settle_time: 0.8
     settle_ke_per_clump: 2.0e-10
+    sectors: 16
