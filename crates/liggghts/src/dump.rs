@@ -37,13 +37,13 @@ pub struct DumpSphere {
     pub id: u64,
     /// Clump (`id_multisphere`) id; 0 or negative for a lone sphere.
     pub body: i64,
-    /// Centre [m].
+    /// Centre \[m\].
     pub position: [f64; 3],
-    /// Velocity [m/s].
+    /// Velocity \[m/s\].
     pub velocity: [f64; 3],
-    /// Radius [m].
+    /// Radius \[m\].
     pub radius: f64,
-    /// Mass [kg]: LIGGGHTS gives every sphere of a clump the whole clump's mass.
+    /// Mass \[kg\]: LIGGGHTS gives every sphere of a clump the whole clump's mass.
     pub mass: f64,
 }
 
@@ -52,11 +52,11 @@ pub struct DumpSphere {
 pub struct DumpBody {
     /// Clump id.
     pub id: i64,
-    /// Centre of mass [m]: the sphere-volume-weighted mean of the sphere
+    /// Centre of mass \[m\]: the sphere-volume-weighted mean of the sphere
     /// centres, exact for clumps whose spheres do not overlap (the
     /// campaign's clump: two touching spheres).
     pub com: [f64; 3],
-    /// Clump mass [kg].
+    /// Clump mass \[kg\].
     pub mass: f64,
     /// Number of spheres found.
     pub spheres: usize,
@@ -249,7 +249,7 @@ pub struct PhaseRecord {
     pub phase: String,
     /// Whether it ended by the kinetic-energy criterion (not the time limit).
     pub settled: bool,
-    /// Simulated time at its end [s].
+    /// Simulated time at its end \[s\].
     pub time: f64,
 }
 

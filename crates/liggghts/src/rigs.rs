@@ -14,8 +14,13 @@
 //!   their atoms by id (`delete_atoms group`) and settles;
 //! - the bulk-density blade reaches to the top of the pour region instead of
 //!   the heap top measured at run time (it only has to be taller).
+//! - the double-cell and silo fills level the same way (two invocations);
+//!   opening a gate is restarting without its mesh; the silo's mass record
+//!   comes from a dump per sampling interval (see [`bins`]);
+//! - the chute's walls reach below the shared silo fill's box: the run
+//!   widens it with `change_box` after a `run 0`.
 
-mod bins;
+pub mod bins;
 
 pub use bins::{chute_geometry, double_cell_meshes, silo_meshes};
 

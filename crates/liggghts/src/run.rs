@@ -24,7 +24,7 @@ pub struct Launcher {
 pub struct RunLog {
     /// The log (`log.liggghts`; the screen output when the log is missing).
     pub log: String,
-    /// Wall time of the invocation [s].
+    /// Wall time of the invocation \[s\].
     pub wall_seconds: f64,
 }
 

@@ -116,7 +116,7 @@ impl Script {
             .cmd("units si")
     }
 
-    /// A new simulation box `lo`–`hi` [m] with two atom types.
+    /// A new simulation box `lo`–`hi` \[m\] with two atom types.
     pub fn create_box(&mut self, lo: [f64; 3], hi: [f64; 3]) -> &mut Script {
         self.cmd(format!(
             "region domain block {} {} {} {} {} {} units box",

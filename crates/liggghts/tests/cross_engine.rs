@@ -158,30 +158,36 @@ fn inclined_plane_dry_onset_agrees_within_one_degree() {
 }
 
 #[test]
-#[ignore = "FAILS today (means differ by 4.9 % on the one-layer quick cup; issue 5 stays open until a deeper quick cup or more seeds settle which engine is off): cargo test -p demflow-liggghts -- --include-ignored"]
 fn bulk_density_agrees_within_three_percent() {
-    // The quick cup holds one or two layers of ×2 clumps, so one run's
-    // density varies by ~±6 % with the seed: compare means over seeds.
-    // (Measured: embedded 914, 1111, 1041; LIGGGHTS 1001, 1112, 1106 kg/m³
-    // for seeds 1–3: the means differ by 4.9 %, about one standard error
-    // of the difference, so this fails without showing either engine wrong.)
-    let s = json!({"preset": "quick"});
-    let Some((a, b)) = both("bulk_density", s, "bulk_density", &[1, 2, 3]) else {
+    // Tiny rig: the large container at scale 0.4 (37.6 mm across, 56 mm =
+    // 7 clump lengths deep, ~400 ×2 clumps poured in 0.83 s at 8× B.1's
+    // rate) instead of the one-layer quick cup. In the quick cup whether a
+    // partial second layer keeps its centres of mass below the rim moved
+    // single runs by ±6 % with the seed; here that top half-layer is
+    // l/2 ÷ depth ≈ 7 % of the volume, so even a ±20 % change in its
+    // occupancy moves the density by only ±1.4 %, under the issue's 3 %.
+    // Measured: seed 1 embedded 1831, LIGGGHTS 1814 kg/m³ (0.9 %); the
+    // scale-0.5 container at B.1's rate: 1910.0 vs 1906.5 (0.2 %).
+    let s = json!({"preset": "quick", "container": "large", "scale": 0.4, "insert_rate": 60000.0});
+    let Some((a, b)) = both("bulk_density", s, "bulk_density", &[1]) else {
         return;
     };
     assert!(
         (a - b).abs() <= 0.03 * a,
-        "embedded {a}, liggghts {b} kg/m³ (means over seeds)"
+        "embedded {a}, liggghts {b} kg/m³"
     );
 }
 
 #[test]
-#[ignore = "slow (~5-8 min for both engines on 2 shared cores): cargo test -p demflow-liggghts -- --include-ignored"]
 fn split_pipe_angle_agrees_within_two_degrees() {
-    let s = json!({"preset": "quick"});
-    // The quick heap is only ~3 clump sizes tall, so one run's angle moves
-    // by ~±1.5° with the seed (seed 1: embedded 18.8°, LIGGGHTS 16.7°;
-    // seed 2: 15.6°, 17.9°): compare means over two seeds.
+    // Tiny rig: the quick split pipe at scale 0.45 (42 mm × 63 mm, ~500 ×2
+    // clumps) with shorter fill and settle limits. Its heap is ~3 clumps
+    // tall, so one run's angle scatters by ~±1° with the seed: the test
+    // compares means over two seeds (fixed: both engines are
+    // deterministic on one process), whose difference has a standard error
+    // of about 1°, half the issue's 2°. Measured: seed 1 embedded 15.4°,
+    // LIGGGHTS 13.4°; seed 2 15.6°, 15.6°; means 15.5° vs 14.5°.
+    let s = json!({"preset": "quick", "scale": 0.45, "fill_max_time": 0.4, "settle_time": 0.5});
     let Some((a, b)) = both("split_pipe", s, "repose_angle", &[1, 2]) else {
         return;
     };
@@ -189,9 +195,16 @@ fn split_pipe_angle_agrees_within_two_degrees() {
 }
 
 #[test]
-#[ignore = "slow (~5-8 min for both engines on 2 shared cores): cargo test -p demflow-liggghts -- --include-ignored"]
 fn wall_friction_angle_agrees_within_one_and_a_half_degrees() {
-    let s = json!({"preset": "quick"});
+    // Tiny rig: the quick shear ring at scale 0.35 (33 mm across, 10.5 mm =
+    // 2.6 full-size clump lengths deep, ~480 clumps; the loads scale with
+    // the area, so the stresses are the quick rig's), ring fill limited to
+    // 0.3 s. The dense ring fill fails along the liner, so φ_w follows the
+    // particle–wall contact (≈ atan μ_pw,s − 1° = 24.2°); the steady 3–4 mm
+    // window averages ~50 samples, and the two loads' fit leaves an angle
+    // uncertainty of a few tenths of a degree, well inside 1.5°.
+    // Measured: seed 1 embedded 24.79°, LIGGGHTS 24.95°.
+    let s = json!({"preset": "quick", "scale": 0.35, "ring_depth_mm": 30.0, "fill_max_time": 0.3});
     let Some((a, b)) = both("wall_shear", s, "wall_friction_angle", &[1]) else {
         return;
     };

@@ -662,6 +662,7 @@ pub(super) fn silo(ctx: &Ctx, fill_dir: &Path, with_chute: bool) -> Result<SimOu
     s.write_dump("final.dump");
     ctx.report("discharge", 0.0, max_time);
     let log = ctx.run(rig, &s)?;
+    let last = Dump::read(&ctx.out_dir.join("final.dump")).map_err(dump_err(rig))?;
 
     // The record, from the opening state and every sample dump.
     let region = chute.as_ref().map(|c| c.1);
@@ -754,7 +755,6 @@ pub(super) fn silo(ctx: &Ctx, fill_dir: &Path, with_chute: bool) -> Result<SimOu
     if let Ok(snaps) = snapshot_times(&series, &fractions) {
         extra["snapshots"] = serde_json::to_value(&snaps).expect("serialises");
     }
-    let last = Dump::read(&ctx.out_dir.join("final.dump")).map_err(dump_err(rig))?;
     details["clumps"] = json!(last.bodies().len());
     if let Some(region) = region {
         let (coms, masses) = last.body_arrays();
