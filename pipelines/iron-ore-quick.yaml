@@ -2,12 +2,13 @@
 # of iron-ore.yaml with every rig on its `quick` preset (rigs/<rig>.yaml:
 # scaled geometry and particles, faster procedures, looser stop criteria),
 # so that the whole campaign (five stages, verification of each, silo and
-# chute validation) runs end to end in minutes on 2 cores. The quick rigs
-# are coarse (heaps a few particles tall, a 2-layer shear sample would be
-# worse, so the shear ring keeps full-size particles): their responses are
-# offset from the full rigs', so some designs below are shifted or widened
-# so that the lab targets lie inside the simulated response ranges, and the
-# one-at-a-time sensitivity study is left to iron-ore.yaml.
+# chute validation) runs end to end in minutes on 2 cores (`-j 2`). The
+# quick rigs are coarse (pipe heaps 5–7 particles tall against rigs.md's
+# ~10, a 2-layer shear sample would be worse, so the shear ring keeps
+# full-size particles): their responses are offset from the full rigs', so
+# some designs below are shifted or widened so that the lab targets lie
+# inside the simulated response ranges, and the one-at-a-time sensitivity
+# study is left to iron-ore.yaml.
 # Schema: docs/campaign.md. Paths are relative to this file.
 campaign: iron-ore-quick
 engine: embedded
@@ -81,12 +82,12 @@ stages:
     calibrates: [mu_pp_s, mu_pp_r]
     material: dry
     # The dissertation's CCD (±1 levels 0.3–0.9, axial 0.18–1.02). On the
-    # quick pipes (0.8 scale, heaps ~7 and ~5 particle sizes tall) a CCD
+    # quick pipes (0.8 scale, heaps ~6 and ~5 particle sizes tall) a CCD
     # centred at μ_pp,s = 1.2, μ_pp,r = 1.0 gave full pipe 37.7–42.1° and
-    # split pipe 19.4–25.3°, both rising with μ_pp,r (3.3° and 4.0° per
-    # unit) and flat in μ_pp,s (sliding friction saturated above ~0.8): the
-    # 36° full-pipe target lay below the design and μ_pp,s was not
-    # identifiable there, so the design moves to where sliding matters.
+    # split pipe 19.4–25.3°, both rising with μ_pp,r only (sliding friction
+    # saturated above ~0.8): the 36° target lay below that design and
+    # μ_pp,s was not identifiable there. Over this design the full pipe
+    # spans 25–41° and the split pipe 15–23°, both targets inside.
     design: {ccd: {lower: [0.3, 0.3], upper: [0.9, 0.9], round: 2}}
     responses:
       - {rig: full_pipe, response: repose_angle, target: {lab: full_pipe.repose_angle}}
@@ -115,12 +116,12 @@ stages:
   - name: cohesion
     calibrates: [ed_c]
     material: moist
-    # On the 0.8-scale quick split pipe the moist angle is flat within its
-    # ±1.5° run-to-run noise up to 200 kJ/m³ (measured 23.0°, 24.4°, 25.5°,
-    # 23.6°, 23.0° at 25, 100, 150, 175, 200 kJ/m³) and at 250 kJ/m³ the
-    # column no longer slumps (a 12-particle stump, 20° spread between
-    # sectors): the line through all five levels is what this fidelity
-    # supports (R² ~0.67); the quick ED_c is weakly determined.
+    # The quick moist split pipe is noisy here: at the calibrated frictions
+    # it gave 23.7°, 28.1°, 25.4°, 25.1° at 25, 100, 150, 200 kJ/m³ (±2°
+    # run to run), and at 250 kJ/m³ the column no longer slumps (a stump
+    # ~13 particles tall, 16° spread between sectors). The line through all
+    # five levels is what this fidelity supports (R² ~0.5): the quick ED_c
+    # is weakly determined; the full rigs or replicates are needed for more.
     design: {levels: [25000, 100000, 150000, 200000, 250000]}
     responses:
       - {rig: split_pipe, response: repose_angle, target: {lab: split_moist.repose_angle}}
