@@ -289,6 +289,14 @@ struct Workspace {
     /// `j_pairs[j_start[s]..j_start[s + 1]]`.
     j_start: Vec<u32>,
     j_pairs: Vec<u32>,
+    /// (r_i + r_j)² of each listed pair: the overlap test streams this
+    /// instead of looking up both radii.
+    pair_cut2: Vec<f64>,
+    /// Whether each sphere was within its radius plus the skin of a fixed
+    /// plane when the lists were last built (see `build_gather`).
+    s_near_plane: Vec<bool>,
+    /// The live planes that move (checked for every sphere).
+    moving_planes: Vec<(u32, Vec3, Vec3)>,
     b_rot: Vec<Mat3>,
     cell_start: Vec<u32>,
     cell_items: Vec<u32>,
@@ -639,6 +647,8 @@ impl World {
         let time = self.core.time;
         let w = self.wall_mut(id)?;
         w.set_motion(motion, time);
+        // The spheres' near-plane flags assume fixed planes stay fixed.
+        self.core.nb_valid = false;
         Ok(())
     }
 
@@ -1755,6 +1765,31 @@ impl World {
             ws.pair_start[s + 1] += ws.pair_start[s];
             ws.j_start[s + 1] += ws.j_start[s];
         }
+        ws.pair_cut2.clear();
+        ws.pair_cut2
+            .extend(c.pair_i.iter().zip(&c.pair_j).map(|(&i, &j)| {
+                let rs = c.s_r[i as usize] + c.s_r[j as usize];
+                rs * rs
+            }));
+        // A sphere at more than r + skin from a fixed plane cannot touch it
+        // before the next rebuild: every position until then lies within
+        // skin/2 of the rebuild position, as does the current one, so the
+        // sphere moves less than the skin from here. The body pass then
+        // checks such a sphere against the moving planes only.
+        let skin = c.config.skin;
+        let fixed: Vec<(Vec3, Vec3)> = c
+            .walls
+            .iter()
+            .filter(|w| w.alive && matches!(w.wall.motion, WallMotion::Fixed))
+            .filter_map(|w| w.plane_world())
+            .collect();
+        ws.s_near_plane.clear();
+        ws.s_near_plane
+            .extend(c.s_x.iter().zip(&c.s_r).map(|(x, &r)| {
+                fixed
+                    .iter()
+                    .any(|(p0, n)| !((x - p0).dot(n).abs() >= r + skin))
+            }));
         ws.j_pairs.resize(c.pair_i.len(), 0);
         let mut fill: Vec<u32> = ws.j_start[..ns].to_vec();
         for p in 0..c.pair_i.len() {
@@ -1787,7 +1822,12 @@ impl World {
             &c.s_mass[..],
             &c.s_mat[..],
         );
-        let (pi, pj, pair_start) = (&c.pair_i[..], &c.pair_j[..], &ws.pair_start[..]);
+        let (pi, pj, pair_start, cut2) = (
+            &c.pair_i[..],
+            &c.pair_j[..],
+            &ws.pair_start[..],
+            &ws.pair_cut2[..],
+        );
         let (pjout, pslot, phist, pft) = (
             SyncPtr::new(&mut ws.j_out),
             SyncPtr::new(&mut ws.pair_slot),
@@ -1817,8 +1857,8 @@ impl World {
                         b0,
                         &pi[b0..b1],
                         &pj[b0..b1],
+                        &cut2[b0..b1],
                         s_x,
-                        s_r,
                         &mut slot[b0 - p0..b1 - p0],
                         &mut hist[b0 - p0..b1 - p0],
                         zero_slot,
@@ -1909,14 +1949,20 @@ impl World {
         let g = c.config.gravity;
         let walls = &c.walls;
         self.ws.planes.clear();
+        self.ws.moving_planes.clear();
         for (w, ws) in walls.iter().enumerate() {
             if ws.alive
                 && let Some((p, n)) = ws.plane_world()
             {
                 self.ws.planes.push((w as u32, p, n));
+                if !matches!(ws.wall.motion, WallMotion::Fixed) {
+                    self.ws.moving_planes.push((w as u32, p, n));
+                }
             }
         }
-        let planes = &self.ws.planes;
+        let (planes, moving_planes) = (&self.ws.planes[..], &self.ws.moving_planes[..]);
+        // Flags missing (lists not built since a load): check every plane.
+        let near_plane = &self.ws.s_near_plane[..];
         let (pf, pt, pv, pl, pw) = (
             SyncPtr::new(&mut c.b_f),
             SyncPtr::new(&mut c.b_t),
@@ -1962,9 +2008,14 @@ impl World {
                         let cands = &cand[cand_start[s] as usize..cand_start[s + 1] as usize];
                         let mut fs = Vec3::zeros();
                         let mut ts = Vec3::zeros();
+                        let check = if near_plane.get(s).copied().unwrap_or(true) {
+                            planes
+                        } else {
+                            moving_planes
+                        };
                         nwc += sphere_wall_forces(
-                            s, s_x, s_v, s_w, s_r, s_mass, s_mat, walls, planes, cands, mats,
-                            slots, n_out, &mut fs, &mut ts, dt,
+                            s, s_x, s_v, s_w, s_r, s_mass, s_mat, walls, planes, check, cands,
+                            mats, slots, n_out, &mut fs, &mut ts, dt,
                         );
                         fs += s_pair_ft[s].0;
                         ts += s_pair_ft[s].1;
@@ -2114,8 +2165,8 @@ fn overlap_block(
     first: usize,
     pi: &[u32],
     pj: &[u32],
+    cut2: &[f64],
     s_x: &[Vec3],
-    s_r: &[f64],
     slot: &mut [u32],
     hist: &mut [Vec3],
     zero_slot: u32,
@@ -2123,22 +2174,27 @@ fn overlap_block(
 ) -> usize {
     debug_assert!(pi.len() <= PAIR_BLOCK);
     let mut nt = 0;
-    for (q, ((&i, &j), (sl, h))) in pi
+    for (q, (((&i, &j), &c2), (sl, h))) in pi
         .iter()
         .zip(pj)
+        .zip(cut2)
         .zip(slot.iter_mut().zip(hist.iter_mut()))
         .enumerate()
     {
         let (i, j) = (i as usize, j as usize);
-        let rs = s_r[i] + s_r[j];
-        let touch = (s_x[i] - s_x[j]).norm_squared() < rs * rs;
+        assert!(i < s_x.len() && j < s_x.len());
+        // SAFETY: just checked (one branch instead of one per component load).
+        let (xi, xj) = unsafe { (s_x.get_unchecked(i), s_x.get_unchecked(j)) };
+        let touch = (xi - xj).norm_squared() < c2;
         touching[nt & (PAIR_BLOCK - 1)] = (first + q) as u32;
         nt += touch as usize;
         *sl = zero_slot;
-        // Reset a history only when set: most listed pairs never touch, and
-        // not writing keeps their cache lines clean. `&`, not `&&`: a branch
-        // on `touch` would be mispredicted; this one is rarely taken.
-        if (*h != Vec3::zeros()) & !touch {
+        // Reset a history only when set (any component ≠ ±0, or NaN): most
+        // listed pairs never touch, and not writing keeps their cache lines
+        // clean. Tested on the bits and with `&`, not `&&`, so that the only
+        // branch is the rarely taken one.
+        let set = ((h.x.to_bits() | h.y.to_bits() | h.z.to_bits()) << 1) != 0;
+        if set & !touch {
             *h = Vec3::zeros();
         }
     }
@@ -2173,6 +2229,7 @@ fn sphere_wall_forces(
     s_mat: &[u32],
     walls: &[WallState],
     planes: &[(u32, Vec3, Vec3)],
+    check_planes: &[(u32, Vec3, Vec3)],
     cands: &[(u32, u32)],
     mats: &MaterialTable,
     slots: &mut WallSlots,
@@ -2183,8 +2240,13 @@ fn sphere_wall_forces(
 ) -> usize {
     let x = s_x[s];
     let r = s_r[s];
-    // Fast path: most spheres touch no wall.
-    if cands.is_empty() && planes.iter().all(|(_, p0, n)| (x - p0).dot(n).abs() >= r) {
+    // Fast path: most spheres touch no wall (`check_planes`: the planes this
+    // sphere may touch, a subset of `planes`).
+    if cands.is_empty()
+        && check_planes
+            .iter()
+            .all(|(_, p0, n)| (x - p0).dot(n).abs() >= r)
+    {
         if *n_out != 0 {
             slots.n = 0;
             *n_out = 0;
