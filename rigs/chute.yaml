@@ -52,6 +52,16 @@ presets:
     # 20–80 % window of the flow-rate fit.
     sample_every: 0.005
     max_time: 4.0
-    # The ledges must still trap a ×2 clump: 8 mm × 0.4 would be 3.2 mm.
-    ledge_mm: 25.0
+    # What stays on the chute is a wedge behind the ledges whose surface
+    # stands at the material's angle of repose θ_r: it reaches h/tan(37° − θ_r)
+    # up-slope of a ledge h high, ~19 h for the ~34° of the default quick
+    # material. The ledges must trap a ×2 clump (8 mm × 0.4 = 3.2 mm would
+    # not), so the quick chute keeps the full chute's 8 mm ledges, 30 mm
+    # apart, on its full 300 mm length (× 0.4 = 750, 20, 75 below): the wedge
+    # (measured: ~190 mm, retained 0.20 of 0.46 kg) then ends on the chute.
+    # A 120 mm chute with 10 mm ledges filled up to its closed upper end, so
+    # the chute's length and end wall, not the ledges, set the remaining mass.
+    chute_length_mm: 750.0
+    ledge_mm: 20.0
+    ledge_spacing_mm: 75.0
     settle_ke_per_clump: 2.0e-10

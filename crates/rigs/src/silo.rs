@@ -382,7 +382,7 @@ pub fn run(ctx: &RunCtx, with_chute: bool) -> Result<SimOutput, EngineError> {
     details["initial_mass"] = json!(initial);
     details["empty_at"] = json!(empty_at);
     details["drained_at"] = json!(drained_at);
-    details["retained_in_silo_kg"] = json!(retained);
+    details["retained_in_silo_kg"] = json!(retained + 0.0); // + 0.0: no −0 of an empty sum
     details["fill"] = json!({"clumps": fill_meta["clumps"], "mass": fill_meta["mass"], "warnings": fill_meta["warnings"]});
     Ok(SimOutput {
         responses,

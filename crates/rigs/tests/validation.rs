@@ -100,10 +100,11 @@ fn silo_discharges_and_the_chute_keeps_some_material() {
         "drained at {}, {retained} kg of {initial} kg retained",
         silo.details["drained_at"]
     );
-    assert_eq!(
-        silo.details["clumps"].as_f64().unwrap() * silo.details["clump_mass"].as_f64().unwrap(),
-        retained,
-        "only retained clumps are left"
+    let left =
+        silo.details["clumps"].as_f64().unwrap() * silo.details["clump_mass"].as_f64().unwrap();
+    assert!(
+        (left - retained).abs() <= 1e-9 * initial,
+        "only retained clumps are left: {left} kg vs {retained} kg"
     );
     // The series starts with the full silo at the gate opening and records
     // its mass every `sample_every` (0.005 s in the quick preset).
