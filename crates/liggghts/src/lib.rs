@@ -46,6 +46,12 @@ pub use run::Launcher;
 /// The command that installs LIGGGHTS (named in every "not available" error).
 pub const INSTALL_COMMAND: &str = "apt-get install -y liggghts";
 
+/// Revision of the generated scripts: raise it whenever a change to this
+/// crate changes what LIGGGHTS computes, so that cached results of the old
+/// scripts are not reused (the crate version stays fixed in this workspace).
+/// 2: the double cell, silo and chute; the silo's drained stop rule.
+pub const SCRIPT_REVISION: u32 = 2;
+
 /// The default binary.
 pub const DEFAULT_BINARY: &str = "/usr/bin/liggghts";
 
@@ -156,12 +162,14 @@ impl Engine for LiggghtsEngine {
         "liggghts"
     }
 
-    /// The crate version, the rig files' hash (the rig definitions are
-    /// shared with the embedded engine) and, above one, the process count:
-    /// the domain decomposition changes the order of force summation, and a
-    /// granular flow amplifies that into different results (the quick bulk
-    /// density: 1001 kg/m³ on one process, 951 on two), so runs with
-    /// different counts must not share cache entries.
+    /// The crate version, the script revision ([`SCRIPT_REVISION`]) and,
+    /// above one, the process count: the domain decomposition changes the
+    /// order of force summation, and a granular flow amplifies that into
+    /// different results (the quick bulk density: 1001 kg/m³ on one
+    /// process, 951 on two), so runs with different counts must not share
+    /// cache entries. The rig files are not hashed in: as for the embedded
+    /// engine, their settings reach the key resolved
+    /// ([`Engine::effective_settings`]).
     fn version(&self) -> String {
         let np = if self.launcher.np > 1 {
             format!("+np{}", self.launcher.np)
@@ -169,10 +177,19 @@ impl Engine for LiggghtsEngine {
             String::new()
         };
         format!(
-            "{}+rigs.{}{np}",
-            env!("CARGO_PKG_VERSION"),
-            demflow_rigs::settings::rig_files_hash()
+            "{}+scripts.{SCRIPT_REVISION}{np}",
+            env!("CARGO_PKG_VERSION")
         )
+    }
+
+    /// The embedded engine's resolution: one rig definition, one key rule.
+    fn effective_settings(
+        &self,
+        rig: &str,
+        settings: &serde_json::Value,
+    ) -> Result<serde_json::Value, EngineError> {
+        check_rig(rig)?;
+        EmbeddedEngine::new().effective_settings(rig, settings)
     }
 
     fn check_available(&self) -> Result<(), EngineError> {
@@ -295,5 +312,39 @@ mod tests {
         LiggghtsEngine::new()
             .validate_settings("split_pipe", &serde_json::json!({"preset": "quick"}))
             .unwrap();
+        assert!(
+            LiggghtsEngine::new()
+                .effective_settings("vibrating_table", &serde_json::Value::Null)
+                .is_err()
+        );
+    }
+
+    #[test]
+    fn keys_use_the_rig_definitions_resolved_settings() {
+        // One rig definition: a preset and its values spelled out are one
+        // key on both engines, and the key follows a changed setting.
+        let q = serde_json::json!({"preset": "quick"});
+        let a = LiggghtsEngine::new()
+            .effective_settings("chute", &q)
+            .unwrap();
+        assert_eq!(
+            a,
+            EmbeddedEngine::new()
+                .effective_settings("chute", &q)
+                .unwrap()
+        );
+        assert_eq!(
+            LiggghtsEngine::new()
+                .effective_settings("chute", &a)
+                .unwrap(),
+            a
+        );
+        let b = LiggghtsEngine::new()
+            .effective_settings(
+                "chute",
+                &serde_json::json!({"preset": "quick", "ledge_mm": 12.0}),
+            )
+            .unwrap();
+        assert_ne!(a, b);
     }
 }

@@ -600,8 +600,8 @@ pub(super) fn silo(ctx: &Ctx, fill_dir: &Path, with_chute: bool) -> Result<SimOu
         ids.push("cad_chute");
         s.unwalls().walls(m, &ids);
     }
-    // The stop test counts atoms in the silo (LIGGGHTS's `count` is per
-    // atom): it only decides when the record may end, well after the
+    // The stop tests count atoms in the silo (LIGGGHTS's `count` is per
+    // atom): they only decide when the record may end, well after the
     // flow-rate window; the record itself counts clumps by centre of mass.
     let atoms0 = opening
         .spheres
@@ -617,6 +617,25 @@ pub(super) fn silo(ctx: &Ctx, fill_dir: &Path, with_chute: bool) -> Result<SimOu
         num(hy)
     ));
     s.cmd("variable nsilo equal count(all,silo)");
+    // The embedded rule for "drained": the silo holds less than
+    // empty_fraction of its mass and either nothing or only clumps at rest
+    // (mean translational kinetic energy per clump below
+    // settle_ke_per_clump: a hang-up), and, without a chute, nothing is
+    // still falling from the outlet. LIGGGHTS gives every sphere its whole
+    // clump's mass, so the per-atom kinetic energy summed over the silo,
+    // against the threshold times the atoms there, is the per-clump test
+    // (the factor of spheres per clump cancels; the spheres' orbital speed
+    // about a turning clump's centre makes it slightly stricter).
+    let ke_rest = ctx.s("settle_ke_per_clump");
+    s.cmd("compute kea all ke/atom");
+    s.cmd("compute kesilo all reduce/region silo sum c_kea");
+    s.cmd("variable kesilo equal c_kesilo");
+    s.cmd(format!("variable kelim equal {}*v_nsilo", num(ke_rest)));
+    s.cmd("variable nout equal atoms-v_nsilo");
+    // The thermo line of every run's last step makes the computes current
+    // for the tests between runs.
+    s.cmd("thermo_style custom step atoms v_simtime v_ke v_kesilo cpu")
+        .cmd("thermo_modify lost ignore norm no");
     let max_time = ctx.s("max_time");
     let every = ((ctx.s("sample_every") / dt).round() as u64).max(1);
     let n = ((max_time / dt).round() as u64).div_ceil(every);
@@ -626,10 +645,16 @@ pub(super) fn silo(ctx: &Ctx, fill_dir: &Path, with_chute: bool) -> Result<SimOu
     s.cmd(format!(
         "write_dump all custom sample_${{k}}.dump {SAMPLE_COLUMNS}"
     ));
-    s.cmd(format!(
-        "if \"${{nsilo}} <= {}\" then \"jump SELF empty\"",
+    let drained = format!(
+        "${{nsilo}} <= {} && (${{nsilo}} == 0 || ${{kesilo}} < ${{kelim}})",
         num(empty_frac * atoms0 as f64)
-    ));
+    );
+    let drained = if with_chute {
+        drained
+    } else {
+        format!("{drained} && ${{nout}} == 0")
+    };
+    s.cmd(format!("if \"{drained}\" then \"jump SELF empty\""));
     s.cmd("next k");
     s.cmd("jump SELF discharge");
     s.cmd("print \"demflow-phase discharge 0 ${simtime}\"");
@@ -643,7 +668,7 @@ pub(super) fn silo(ctx: &Ctx, fill_dir: &Path, with_chute: bool) -> Result<SimOu
         s.cmd("label rest");
         s.cmd(format!(
             "if \"${{keclump}} < {}\" then \"jump SELF rested\"",
-            num(ctx.s("settle_ke_per_clump"))
+            num(ke_rest)
         ));
         s.cmd("next k");
         s.cmd("jump SELF rest_run");
@@ -734,13 +759,25 @@ pub(super) fn silo(ctx: &Ctx, fill_dir: &Path, with_chute: bool) -> Result<SimOu
     let empty = phases.iter().any(|p| p.phase == "discharge" && p.settled);
     let mut details = ctx.details(&log, 0);
     details["dt"] = json!(dt);
+    // The first sample at or below empty_fraction of the initial mass (the
+    // embedded `empty_at`, by centre of mass).
+    let empty_at = series
+        .iter()
+        .find(|(_, m)| *m <= empty_frac * m0)
+        .map(|(t, _)| *t);
     if !empty {
+        let w = match empty_at {
+            None => format!(
+                "the silo did not empty to {empty_frac} of its mass within max_time = {max_time} s (the outlet may have arched)"
+            ),
+            Some(_) => format!(
+                "the silo emptied to {empty_frac} of its mass but its last clumps were still moving at max_time = {max_time} s"
+            ),
+        };
         details["warnings"]
             .as_array_mut()
             .expect("array")
-            .push(json!(format!(
-                "the silo did not empty to {empty_frac} of its mass within max_time = {max_time} s (the outlet may have arched)"
-            )));
+            .push(json!(w));
     }
     let mut responses = std::collections::BTreeMap::new();
     let mut extra = json!({});
@@ -765,11 +802,19 @@ pub(super) fn silo(ctx: &Ctx, fill_dir: &Path, with_chute: bool) -> Result<SimOu
     }
     details["discharge"] = extra;
     details["initial_mass"] = json!(m0);
-    details["empty_at"] = json!(
+    details["empty_at"] = json!(empty_at);
+    details["drained_at"] = json!(
         phases
             .iter()
             .find(|p| p.phase == "discharge" && p.settled)
             .map(|p| p.time - step0 as f64 * dt)
+    );
+    details["retained_in_silo_kg"] = json!(
+        last.bodies()
+            .iter()
+            .filter(|b| in_silo(&b.com))
+            .map(|b| b.mass)
+            .sum::<f64>()
     );
     details["fill"] = json!({"clumps": meta["clumps"], "mass": meta["mass"], "phases": meta["phases"], "warnings": meta["warnings"]});
     let mut all_files = vec![
