@@ -38,7 +38,8 @@ presets:
     # wall-dominated single layer that packs at ~0.3. The quick cup keeps the
     # calibration cup's 95 mm diameter (12 clump lengths) and is 32 mm deep
     # (4 lengths), so floor, wall and the scraped surface bound a bulk.
-    # Measured at ρ_p = 3609 (three seeds): 1757 ± 18 kg/m³, packing 0.49.
+    # Measured at ρ_p = 3609: 1741, 1743, 1745 kg/m³ (seeds 10007, 1, 2),
+    # packing 0.483 (the one-layer cup: ~1013–1048, 0.28).
     small_depth_mm: 32.0
     # The deeper cup needs less excess to stand above its rim everywhere
     # after the pour (B.1's 1.9 is for a cup one to two clumps deep).

@@ -2,6 +2,8 @@
 //! columns, its sampling, and that its numbers agree with the response
 //! and with a force balance.
 
+// Each test binary uses a part of the shared helpers.
+#[allow(dead_code)]
 mod common;
 mod csv;
 

@@ -1,6 +1,8 @@
 //! Tiny double cell, silo and chute: they run, record their series and
 //! files, and give physically bounded responses.
 
+// Each test binary uses a part of the shared helpers.
+#[allow(dead_code)]
 mod common;
 mod csv;
 
