@@ -8,9 +8,10 @@
 //! servo update. Every stage is timed in [`StepCounters`].
 //!
 //! Determinism: every parallel pass writes only to its own index (a pair, a
-//! sphere or a body), and every sum is taken in a fixed order (each body
-//! gathers its spheres' pair contributions in pair-list order), so a run is
-//! bitwise identical whatever the thread count.
+//! sphere or a body), parallel chunks are fixed ranges (not thread-count
+//! dependent), and every sum is taken in a fixed order (a sphere sums its
+//! pairs as sphere i in pair-list order, then its pairs as sphere j in
+//! pair-list order), so a run is bitwise identical whatever the thread count.
 
 use std::ops::ControlFlow;
 use std::sync::Arc;
