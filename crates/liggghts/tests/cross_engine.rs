@@ -166,8 +166,12 @@ fn bulk_density_agrees_within_three_percent() {
     // single runs by ±6 % with the seed; here that top half-layer is
     // l/2 ÷ depth ≈ 7 % of the volume, so even a ±20 % change in its
     // occupancy moves the density by only ±1.4 %, under the 3 %.
-    // Measured: seed 1 embedded 1831, LIGGGHTS 1814 kg/m³ (0.9 %); the
-    // scale-0.5 container at B.1's rate: 1910.0 vs 1906.5 (0.2 %).
+    // Measured: seed 1 embedded 1804, LIGGGHTS 1814 kg/m³ (0.6 %; 1831 on
+    // the embedded engine before its kill_below chunks were aligned with
+    // the sampling grid); the scale-0.5 container at B.1's rate: 1910.0 vs
+    // 1906.5 (0.2 %); the 32 mm deep quick cup (seeds 1, 2): 1737, 1719 vs
+    // 1748, 1739 (0.9 %). So neither engine is off: the 4.9 % once seen on
+    // the 8.5 mm one-layer cup was its seed scatter.
     let s = json!({"preset": "quick", "container": "large", "scale": 0.4, "insert_rate": 60000.0});
     let Some((a, b)) = both("bulk_density", s, "bulk_density", &[1]) else {
         return;
@@ -185,8 +189,9 @@ fn split_pipe_angle_agrees_within_two_degrees() {
     // tall, so one run's angle scatters by ~±1° with the seed: the test
     // compares means over two seeds (fixed: both engines are
     // deterministic on one process), whose difference has a standard error
-    // of about 1°, half the 2°. Measured: seed 1 embedded 15.4°,
-    // LIGGGHTS 13.4°; seed 2 15.6°, 15.6°; means 15.5° vs 14.5°.
+    // of about 1°, half the 2°. Measured (16 sectors): seed 1
+    // embedded 14.0°, LIGGGHTS 11.8°; seed 2 15.5°, 15.5°; means 14.7° vs
+    // 13.6° (with 8 sectors: 15.4/13.4° and 15.6/15.6°).
     let s = json!({"preset": "quick", "scale": 0.45, "fill_max_time": 0.4, "settle_time": 0.5});
     let Some((a, b)) = both("split_pipe", s, "repose_angle", &[1, 2]) else {
         return;
