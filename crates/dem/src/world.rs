@@ -2316,7 +2316,9 @@ fn sphere_wall_forces(
     // Match histories and compute forces.
     // Histories are read from the old slots in place; only the used new
     // slots are copied back (the slot array is large, most of it unused).
-    let old_n = slots.n as usize;
+    // `n_out` mirrors `slots.n` in a packed array: reading it instead spares
+    // a cache miss on the large slot record of a sphere that had no contacts.
+    let old_n = *n_out as usize;
     let mut used = [false; MAX_WALL_CONTACTS];
     let mut new = [WallSlot::default(); MAX_WALL_CONTACTS];
     let mut new_n = 0usize;
