@@ -151,11 +151,17 @@ impl Engine for EmbeddedEngine {
         "embedded"
     }
 
-    /// The crate version. The rig files are not hashed in here: a changed
-    /// default or preset reaches the key through [`Engine::effective_settings`],
-    /// so it invalidates only that rig's results.
+    /// The crate version and a hash of the engine's, the measurements' and
+    /// the rigs' source code (`build.rs`): results computed by different
+    /// physics or procedure code are never reused. The rig files are not
+    /// hashed in here: a changed default or preset reaches the key through
+    /// [`Engine::effective_settings`], so it invalidates only that rig's results.
     fn version(&self) -> String {
-        env!("CARGO_PKG_VERSION").to_string()
+        format!(
+            "{}+code.{}",
+            env!("CARGO_PKG_VERSION"),
+            env!("DEMFLOW_RESULTS_CODE_HASH")
+        )
     }
 
     fn validate_settings(

@@ -183,9 +183,14 @@ fn the_pipe_fill_is_shared_and_made_with_its_own_frictions() {
 }
 
 #[test]
-fn the_version_is_the_crate_version() {
+fn the_version_is_the_crate_version_and_the_code_hash() {
     // The rig files reach the cache key through the resolved settings
-    // (Engine::effective_settings, tests/keys.rs), no longer the version.
+    // (Engine::effective_settings, tests/keys.rs), not the version; the
+    // engine, measurement and rig source code reaches it through the hash
+    // build.rs computes.
     let v = EmbeddedEngine::new().version();
-    assert_eq!(v, env!("CARGO_PKG_VERSION"));
+    let (crate_version, code) = v.split_once("+code.").expect("version+code.HASH");
+    assert_eq!(crate_version, env!("CARGO_PKG_VERSION"));
+    assert_eq!(code.len(), 16, "{v}");
+    assert!(code.chars().all(|c| c.is_ascii_hexdigit()), "{v}");
 }

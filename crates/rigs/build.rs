@@ -1,0 +1,54 @@
+//! Hashes the source code whose behaviour decides a simulation's result (the
+//! DEM engine, the measurements and these rigs) into `DEMFLOW_RESULTS_CODE_HASH`,
+//! which `EmbeddedEngine::version` puts into every cache key: a build whose
+//! physics, procedure or measurement code differs never answers from results
+//! computed by another. The rig files are not hashed here; their resolved
+//! settings are keyed per simulation (`Engine::effective_settings`).
+
+use std::path::{Path, PathBuf};
+
+fn rust_files(dir: &Path, out: &mut Vec<PathBuf>) {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return;
+    };
+    for e in entries.flatten() {
+        let p = e.path();
+        if p.is_dir() {
+            rust_files(&p, out);
+        } else if p.extension().is_some_and(|x| x == "rs") {
+            out.push(p);
+        }
+    }
+}
+
+fn main() {
+    let here = PathBuf::from(std::env::var("CARGO_MANIFEST_DIR").expect("set by cargo"));
+    // Sibling crates in the workspace; a published build without them hashes
+    // only what it has, which is still a fixed value per source tree.
+    let roots = [here.join("src"), here.join("../dem/src"), here.join("../measure/src")];
+    let mut files = Vec::new();
+    for r in &roots {
+        println!("cargo:rerun-if-changed={}", r.display());
+        rust_files(r, &mut files);
+    }
+    // Relative names, sorted: the hash must not depend on the checkout path
+    // or the directory listing order.
+    let mut named: Vec<(String, PathBuf)> = files
+        .into_iter()
+        .map(|p| {
+            let rel = p.strip_prefix(&here).unwrap_or(&p).to_string_lossy().replace('\\', "/");
+            (rel, p)
+        })
+        .collect();
+    named.sort();
+    let mut h = blake3::Hasher::new();
+    for (rel, p) in &named {
+        let text = std::fs::read(p).expect("readable source file");
+        h.update(rel.as_bytes());
+        h.update(&[0]);
+        h.update(&(text.len() as u64).to_le_bytes());
+        h.update(&text);
+    }
+    let hex = h.finalize().to_hex();
+    println!("cargo:rustc-env=DEMFLOW_RESULTS_CODE_HASH={}", &hex[..16]);
+}
