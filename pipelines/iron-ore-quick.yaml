@@ -81,14 +81,16 @@ stages:
   - name: friction
     calibrates: [mu_pp_s, mu_pp_r]
     material: dry
-    # The dissertation's CCD (±1 levels 0.3–0.9, axial 0.18–1.02). On the
-    # quick pipes (0.8 scale, heaps ~6 and ~5 particle sizes tall) a CCD
-    # centred at μ_pp,s = 1.2, μ_pp,r = 1.0 gave full pipe 37.7–42.1° and
-    # split pipe 19.4–25.3°, both rising with μ_pp,r only (sliding friction
-    # saturated above ~0.8): the 36° target lay below that design and
-    # μ_pp,s was not identifiable there. Over this design the full pipe
-    # spans 25–41° and the split pipe 15–23°, both targets inside.
-    design: {ccd: {lower: [0.3, 0.3], upper: [0.9, 0.9], round: 2}}
+    # On the quick pipes (0.8 scale, heaps ~6 and ~5 particle sizes tall) a
+    # CCD centred at μ_pp,s = 1.2, μ_pp,r = 1.0 gave full pipe 37.7–42.1°
+    # and split pipe 19.4–25.3°, both rising with μ_pp,r only (sliding
+    # friction saturated above ~0.8): the 36° target lay below it and
+    # μ_pp,s was not identifiable there. The dissertation's CCD (0.18–1.02
+    # in both) put both targets inside, but the solution came out at
+    # μ_pp,r = 0.86 ± 0.19 in one realisation and just beyond 1.02 in
+    # another (the heaps' run-to-run noise is ~1.5–2.5°), so μ_pp,r's range
+    # is widened upwards: ±1 levels 0.45–1.25, axial 0.28–1.42.
+    design: {ccd: {lower: [0.3, 0.45], upper: [0.9, 1.25], round: 2}}
     responses:
       - {rig: full_pipe, response: repose_angle, target: {lab: full_pipe.repose_angle}}
       - {rig: split_pipe, response: repose_angle, target: {lab: split_dry.repose_angle}}
