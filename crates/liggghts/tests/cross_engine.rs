@@ -169,9 +169,10 @@ fn bulk_density_agrees_within_three_percent() {
     // Measured: seed 1 embedded 1804, LIGGGHTS 1814 kg/m³ (0.6 %; 1831 on
     // the embedded engine before its kill_below chunks were aligned with
     // the sampling grid); the scale-0.5 container at B.1's rate: 1910.0 vs
-    // 1906.5 (0.2 %); the 32 mm deep quick cup (seeds 1, 2): 1737, 1719 vs
-    // 1748, 1739 (0.9 %). So neither engine is off: the 4.9 % once seen on
-    // the 8.5 mm one-layer cup was its seed scatter.
+    // 1906.5 (0.2 %); the 32 mm deep quick cup (seeds 1–3): embedded 1737,
+    // 1719, 1691, LIGGGHTS 1748, 1739, 1734 (means 1716 vs 1740, 1.4 %,
+    // 1.7 standard errors). So neither engine is off: the 4.9 % once seen
+    // on the 8.5 mm one-layer cup was its seed scatter.
     let s = json!({"preset": "quick", "container": "large", "scale": 0.4, "insert_rate": 60000.0});
     let Some((a, b)) = both("bulk_density", s, "bulk_density", &[1]) else {
         return;
