@@ -167,18 +167,21 @@ impl Engine for LiggghtsEngine {
     /// order of force summation, and a granular flow amplifies that into
     /// different results (the quick bulk density: 1001 kg/m³ on one
     /// process, 951 on two), so runs with different counts must not share
-    /// cache entries. The rig files are not hashed in: as for the embedded
-    /// engine, their settings reach the key resolved
-    /// ([`Engine::effective_settings`]).
+    /// cache entries; plus the embedded engine's version, whose code hash
+    /// covers the rig and measurement code shared with it. The rig files'
+    /// settings reach the key resolved ([`Engine::effective_settings`]).
     fn version(&self) -> String {
         let np = if self.launcher.np > 1 {
             format!("+np{}", self.launcher.np)
         } else {
             String::new()
         };
+        // The embedded engine's version hashes the rig and measurement code
+        // this backend also runs (settings, timestep, measurements).
         format!(
-            "{}+scripts.{SCRIPT_REVISION}{np}",
-            env!("CARGO_PKG_VERSION")
+            "{}+scripts.{SCRIPT_REVISION}+rigs.{}{np}",
+            env!("CARGO_PKG_VERSION"),
+            EmbeddedEngine::new().version()
         )
     }
 
