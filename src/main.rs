@@ -74,8 +74,8 @@ enum Command {
         campaign: PathBuf,
         /// Stage names or node ids (default: everything).
         targets: Vec<String>,
-        /// Parallel worker threads.
-        #[arg(long, short = 'j', default_value_t = 1)]
+        /// Simulations run at once (each on one core); 0 = one per CPU core.
+        #[arg(long, short = 'j', default_value_t = 0)]
         jobs: usize,
         /// After a failure, keep running everything that does not depend on it.
         #[arg(long)]
@@ -252,7 +252,11 @@ fn main() -> ExitCode {
             &campaign,
             &targets,
             commands::RunArgs {
-                jobs,
+                jobs: if jobs == 0 {
+                    std::thread::available_parallelism().map_or(1, |n| n.get())
+                } else {
+                    jobs
+                },
                 keep_going,
                 wait: !no_wait,
                 json,
