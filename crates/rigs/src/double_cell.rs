@@ -19,7 +19,7 @@ use crate::common::{
     Footprint, Runner, Scene, Settle, add_sleeve_if_overfull, base_details, dem_err, insert_column,
     sub_seed, write_final,
 };
-use crate::{RunCtx, failed};
+use crate::{RunCtx, Settings, failed};
 
 /// Settings that determine the double-cell fill (the fill node's key).
 pub const FILL_SETTINGS: &[&str] = &[
@@ -42,18 +42,27 @@ pub const FILL_SETTINGS: &[&str] = &[
 
 const GATE: WallId = WallId(2);
 
-struct Geometry {
-    upper_w: f64,
-    lower_w: f64,
-    upper_h: f64,
-    lower_h: f64,
-    depth: f64,
-    gate: f64,
-    fill_h: f64,
+/// Double-cell dimensions [m] from the rig settings (shared with the
+/// LIGGGHTS backend, which builds the same cell).
+pub struct Geometry {
+    /// Width of the upper cell.
+    pub upper_w: f64,
+    /// Width of the lower cell.
+    pub lower_w: f64,
+    /// Height of the upper cell.
+    pub upper_h: f64,
+    /// Height of the lower cell.
+    pub lower_h: f64,
+    /// Depth (y extent) of both cells.
+    pub depth: f64,
+    /// Width of the gate in the upper cell's floor.
+    pub gate: f64,
+    /// Fill height of the upper cell.
+    pub fill_h: f64,
 }
 
-fn geometry(ctx: &RunCtx) -> Geometry {
-    let s = &ctx.settings;
+/// The cell's dimensions from resolved double-cell settings.
+pub fn geometry(s: &Settings) -> Geometry {
     let k = 1e-3 * s.f64("scale");
     Geometry {
         upper_w: s.f64("upper_width_mm") * k,
@@ -100,7 +109,7 @@ fn xy_rect(x0: f64, x1: f64, y0: f64, y1: f64, z: f64) -> TriMesh {
 }
 
 /// Lower cell (walls 0), upper cell with its gated floor (1), gate (2).
-fn meshes(g: &Geometry) -> (TriMesh, TriMesh, TriMesh) {
+pub fn meshes(g: &Geometry) -> (TriMesh, TriMesh, TriMesh) {
     let (hy, zl, zu) = (0.5 * g.depth, g.lower_h, g.lower_h + g.upper_h);
     let (lw, uw, hg) = (0.5 * g.lower_w, 0.5 * g.upper_w, 0.5 * g.gate);
     let mut lower = xy_rect(-lw, lw, -hy, hy, 0.0);
@@ -131,7 +140,7 @@ pub fn fill(ctx: &RunCtx) -> Result<(), EngineError> {
     let s = &ctx.settings;
     let rig = ctx.rig;
     let e = dem_err(rig);
-    let g = geometry(ctx);
+    let g = geometry(&ctx.settings);
     let mut scene = Scene::new(rig, &ctx.params, ctx.particle, s)?;
     let (lower, upper, gate) = meshes(&g);
     scene
@@ -201,7 +210,7 @@ pub fn run(ctx: &RunCtx) -> Result<SimOutput, EngineError> {
     let s = &ctx.settings;
     let rig = ctx.rig;
     let e = dem_err(rig);
-    let g = geometry(ctx);
+    let g = geometry(&ctx.settings);
     let fill_dir = ctx
         .fill_dir
         .ok_or_else(|| failed(rig, "no double-cell fill"))?;

@@ -24,6 +24,7 @@ use demflow_measure::{
     double_cell_angles, mass_flow_rate, mass_in_region, snapshot_times,
 };
 use demflow_rigs::Settings;
+use demflow_rigs::double_cell::{self, geometry as cell};
 use serde_json::{Value, json};
 
 use super::{Ctx, delete_atoms, dump_err, failed, read_meta, write_meta};
@@ -32,87 +33,10 @@ use crate::script::{WALL_TYPE, num, prime_seed};
 
 // ---------------------------------------------------------------- geometry
 
-/// Double-cell dimensions [m] (the embedded `double_cell::geometry`).
-struct Cell {
-    upper_w: f64,
-    lower_w: f64,
-    upper_h: f64,
-    lower_h: f64,
-    depth: f64,
-    gate: f64,
-    fill_h: f64,
-}
-
-fn cell(s: &Settings) -> Cell {
-    let k = 1e-3 * s.f64("scale");
-    Cell {
-        upper_w: s.f64("upper_width_mm") * k,
-        lower_w: s.f64("lower_width_mm") * k,
-        upper_h: s.f64("upper_height_mm") * k,
-        lower_h: s.f64("lower_height_mm") * k,
-        depth: s.f64("depth_mm") * k,
-        gate: s.f64("gate_width_mm") * k,
-        fill_h: s.f64("fill_height_mm") * k,
-    }
-}
-
-fn xz_rect(x0: f64, x1: f64, z0: f64, z1: f64, y: f64) -> TriMesh {
-    demflow_dem::mesh::rectangle(
-        Vec3::new(x0, y, z0),
-        Vec3::new(x1 - x0, 0.0, 0.0),
-        Vec3::new(0.0, 0.0, z1 - z0),
-        4,
-        2,
-    )
-}
-
-fn yz_rect(y0: f64, y1: f64, z0: f64, z1: f64, x: f64) -> TriMesh {
-    demflow_dem::mesh::rectangle(
-        Vec3::new(x, y0, z0),
-        Vec3::new(0.0, y1 - y0, 0.0),
-        Vec3::new(0.0, 0.0, z1 - z0),
-        1,
-        2,
-    )
-}
-
-fn xy_rect(x0: f64, x1: f64, y0: f64, y1: f64, z: f64) -> TriMesh {
-    demflow_dem::mesh::rectangle(
-        Vec3::new(x0, y0, z),
-        Vec3::new(x1 - x0, 0.0, 0.0),
-        Vec3::new(0.0, y1 - y0, 0.0),
-        4,
-        1,
-    )
-}
-
 /// Lower cell, upper cell with its gated floor, gate: the embedded
-/// `double_cell::meshes`, facet for facet.
+/// engine's own builder, so both engines simulate one geometry.
 pub fn double_cell_meshes(s: &Settings) -> (TriMesh, TriMesh, TriMesh) {
-    let g = cell(s);
-    let (hy, zl, zu) = (0.5 * g.depth, g.lower_h, g.lower_h + g.upper_h);
-    let (lw, uw, hg) = (0.5 * g.lower_w, 0.5 * g.upper_w, 0.5 * g.gate);
-    let mut lower = xy_rect(-lw, lw, -hy, hy, 0.0);
-    for m in [
-        xz_rect(-lw, lw, 0.0, zl, -hy),
-        xz_rect(-lw, lw, 0.0, zl, hy),
-        yz_rect(-hy, hy, 0.0, zl, -lw),
-        yz_rect(-hy, hy, 0.0, zl, lw),
-    ] {
-        lower.merge(&m);
-    }
-    let mut upper = xy_rect(-uw, -hg, -hy, hy, zl);
-    for m in [
-        xy_rect(hg, uw, -hy, hy, zl),
-        xz_rect(-uw, uw, zl, zu, -hy),
-        xz_rect(-uw, uw, zl, zu, hy),
-        yz_rect(-hy, hy, zl, zu, -uw),
-        yz_rect(-hy, hy, zl, zu, uw),
-    ] {
-        upper.merge(&m);
-    }
-    let gate = xy_rect(-hg - 1e-4, hg + 1e-4, -hy, hy, zl);
-    (lower, upper, gate)
+    double_cell::meshes(&cell(s))
 }
 
 /// Silo dimensions [m] (the embedded `silo::geometry`).
