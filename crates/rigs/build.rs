@@ -25,7 +25,11 @@ fn main() {
     let here = PathBuf::from(std::env::var("CARGO_MANIFEST_DIR").expect("set by cargo"));
     // Sibling crates in the workspace; a published build without them hashes
     // only what it has, which is still a fixed value per source tree.
-    let roots = [here.join("src"), here.join("../dem/src"), here.join("../measure/src")];
+    let roots = [
+        here.join("src"),
+        here.join("../dem/src"),
+        here.join("../measure/src"),
+    ];
     let mut files = Vec::new();
     for r in &roots {
         println!("cargo:rerun-if-changed={}", r.display());
@@ -36,7 +40,11 @@ fn main() {
     let mut named: Vec<(String, PathBuf)> = files
         .into_iter()
         .map(|p| {
-            let rel = p.strip_prefix(&here).unwrap_or(&p).to_string_lossy().replace('\\', "/");
+            let rel = p
+                .strip_prefix(&here)
+                .unwrap_or(&p)
+                .to_string_lossy()
+                .replace('\\', "/");
             (rel, p)
         })
         .collect();
