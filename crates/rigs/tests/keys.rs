@@ -15,13 +15,18 @@ fn a_preset_and_its_values_spelled_out_are_one_key() {
     assert_eq!(quick, spelled);
     let full = e.effective_settings("split_pipe", &json!({})).unwrap();
     assert_ne!(quick, full, "the quick preset changes settings");
-    assert!(quick.get("preset").is_none(), "the preset name is not keyed");
+    assert!(
+        quick.get("preset").is_none(),
+        "the preset name is not keyed"
+    );
 }
 
 #[test]
 fn every_default_is_keyed_so_a_changed_default_changes_only_its_rig() {
     let e = EmbeddedEngine::new();
-    let s = e.effective_settings("inclined_plane", &json!(null)).unwrap();
+    let s = e
+        .effective_settings("inclined_plane", &json!(null))
+        .unwrap();
     let m = s.as_object().unwrap();
     assert!(m.len() > 3, "resolved defaults, not the empty request: {s}");
     // The version no longer carries a hash of all rig files.
