@@ -368,7 +368,7 @@ fn r_qnormalize<T: Real>(q: [T; 4]) -> [T; 4] {
 
 /// [`quat_to_mat`] on [`Real`]s.
 #[inline(always)]
-pub fn r_quat_to_mat<T: Real>(q: &[T; 4]) -> RMat<T> {
+pub(crate) fn r_quat_to_mat<T: Real>(q: &[T; 4]) -> RMat<T> {
     let two = T::splat(2.0);
     let w2 = q[0] * q[0];
     let i2 = q[1] * q[1];

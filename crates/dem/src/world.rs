@@ -27,7 +27,7 @@ use crate::insert::{InsertionSpec, InsertionState};
 use crate::material::{Interaction, Material, MaterialId, MaterialTable};
 use crate::math::{
     Lanes, Mat3, QUAT_IDENTITY, Quat, Real, Vec3, inverse_moments, mq_to_omega, mq_to_omega_inv,
-    qmul, qnormalize, quat_to_mat, rotate_first_half,
+    qmul, qnormalize, quat_to_mat, r_quat_to_mat, rotate_first_half,
 };
 use crate::mesh::{Feature, TriMesh, closest_point_on_triangle};
 use crate::wall::{Wall, WallGeometry, WallId, WallLoad, WallMotion, WallState};
@@ -298,13 +298,21 @@ struct Workspace {
     s_near_plane: Vec<bool>,
     /// The live planes that move (checked for every sphere).
     moving_planes: Vec<(u32, Vec3, Vec3)>,
-    b_rot: Vec<Mat3>,
     cell_start: Vec<u32>,
     cell_items: Vec<u32>,
+    /// Position and radius of the spheres in `cell_items` order.
+    cell_pos: Vec<[f64; 4]>,
+    /// Body of the spheres in `cell_items` order.
+    cell_body: Vec<u32>,
+    /// Fill cursor per cell (scratch for the counting sort).
+    cell_fill: Vec<u32>,
     s_cell: Vec<u32>,
-    rot_valid: bool,
+    inv_mom_valid: bool,
     planes: Vec<(u32, Vec3, Vec3)>,
-    /// Inverse principal moments of each body (valid with `b_rot`).
+    /// Per body-pass chunk, in sphere order: (wall, force on the sphere,
+    /// its torque about the origin) of each wall contact, for `wall_loads`.
+    wall_contrib: Vec<Vec<(u32, Vec3, Vec3)>>,
+    /// Inverse principal moments of each body.
     b_inv_mom: Vec<Vec3>,
     /// Body index of each body id (u32::MAX when removed).
     id_index: Vec<u32>,
@@ -561,7 +569,7 @@ impl World {
         c.b_sph.push(c.s_body.len() as u32);
         self.ws.id_index.resize(c.next_body_id as usize, u32::MAX);
         self.ws.id_index[id as usize] = b;
-        self.ws.rot_valid = false;
+        self.ws.inv_mom_valid = false;
         c.nb_valid = false;
         c.forces_valid = false;
         c.timestep_checked = false;
@@ -818,7 +826,7 @@ impl World {
         c.pair_hist.truncate(k);
         self.build_gather();
         self.rebuild_id_index();
-        self.ws.rot_valid = false;
+        self.ws.inv_mom_valid = false;
         self.core.forces_valid = false;
     }
 
@@ -1268,16 +1276,14 @@ impl World {
         Ok(())
     }
 
-    fn ensure_rot(&mut self) {
+    fn ensure_inv_moments(&mut self) {
         let nb = self.core.b_id.len();
-        if self.ws.b_rot.len() != nb || !self.ws.rot_valid {
-            self.ws.b_rot.clear();
-            self.ws.b_rot.extend(self.core.b_q.iter().map(quat_to_mat));
+        if self.ws.b_inv_mom.len() != nb || !self.ws.inv_mom_valid {
             self.ws.b_inv_mom.clear();
             self.ws
                 .b_inv_mom
                 .extend(self.core.b_moments.iter().map(inverse_moments));
-            self.ws.rot_valid = true;
+            self.ws.inv_mom_valid = true;
         }
     }
 
@@ -1286,18 +1292,17 @@ impl World {
     /// initial_integrate). Returns the largest sphere displacement since the
     /// last rebuild.
     fn integrate_first_half(&mut self) -> f64 {
-        self.ensure_rot();
+        self.ensure_inv_moments();
         let c = &mut self.core;
         let dt = c.config.dt;
         let dtf = 0.5 * dt;
         let nb = c.b_id.len();
-        let (px, pv, pq, pl, pw, prot) = (
+        let (px, pv, pq, pl, pw) = (
             SyncPtr::new(&mut c.b_x),
             SyncPtr::new(&mut c.b_v),
             SyncPtr::new(&mut c.b_q),
             SyncPtr::new(&mut c.b_l),
             SyncPtr::new(&mut c.b_w),
-            SyncPtr::new(&mut self.ws.b_rot),
         );
         let (psx, psv, psw) = (
             SyncPtr::new(&mut c.s_x),
@@ -1331,19 +1336,20 @@ impl World {
                     // Rotation of LANES bodies side by side (a short last group
                     // repeats its last body in the spare lanes, results unused).
                     let idx: [usize; LANES] = std::array::from_fn(|l| (b0 + l).min(end - 1));
-                    let (qs, ls, rs): ([Quat; LANES], [Vec3; LANES], [Mat3; LANES]) = unsafe {
+                    let (qs, ls): ([Quat; LANES], [Vec3; LANES]) = unsafe {
                         (
                             std::array::from_fn(|l| *pq.at(idx[l])),
                             std::array::from_fn(|l| *pl.at(idx[l])),
-                            std::array::from_fn(|l| *prot.at(idx[l])),
                         )
                     };
                     let q: [Lanes<LANES>; 4] =
                         std::array::from_fn(|c| Lanes(std::array::from_fn(|l| qs[l][c])));
                     let lm: [Lanes<LANES>; 3] =
                         std::array::from_fn(|c| Lanes(std::array::from_fn(|l| ls[l][c])));
-                    let rm: [Lanes<LANES>; 9] =
-                        std::array::from_fn(|c| Lanes(std::array::from_fn(|l| rs[l][c])));
+                    // The rotation matrix of q, recomputed rather than stored: the
+                    // same arithmetic as `quat_to_mat`, so the same bits, for
+                    // 32 bytes read per body instead of 72 read and written.
+                    let rm = r_quat_to_mat(&q);
                     let inv: [Lanes<LANES>; 3] =
                         std::array::from_fn(|c| Lanes(std::array::from_fn(|l| b_mom[idx[l]][c])));
                     let (qn, wn, rn) = rotate_first_half::<Lanes<LANES>>(
@@ -1354,15 +1360,14 @@ impl World {
                         Lanes::splat(0.5 * dt),
                     );
                     for (l, b) in (b0..(b0 + LANES).min(end)).enumerate() {
-                        let (x, v, q, w, rot) =
-                            unsafe { (px.at(b), pv.at(b), pq.at(b), pw.at(b), prot.at(b)) };
+                        let (x, v, q, w) = unsafe { (px.at(b), pv.at(b), pq.at(b), pw.at(b)) };
                         *q = std::array::from_fn(|c| qn[c].0[l]);
                         *w = Vec3::from_fn(|c, _| wn[c].0[l]);
-                        *rot = Mat3::from_column_slice(&std::array::from_fn::<f64, 9, _>(|c| {
+                        let rot = Mat3::from_column_slice(&std::array::from_fn::<f64, 9, _>(|c| {
                             rn[c].0[l]
                         }));
                         for s in b_sph[b] as usize..b_sph[b + 1] as usize {
-                            let d = *rot * s_local[s];
+                            let d = rot * s_local[s];
                             let (sx, sv, sw) = unsafe { (psx.at(s), psv.at(s), psw.at(s)) };
                             *sx = *x + d;
                             *sv = *v + w.cross(&d);
@@ -1381,16 +1386,16 @@ impl World {
 
     /// Sphere positions and velocities from the bodies (without moving them).
     fn update_spheres(&mut self) {
-        self.ensure_rot();
+        self.ensure_inv_moments();
         let c = &mut self.core;
-        let (b_x, b_v, b_w, rot) = (&c.b_x, &c.b_v, &c.b_w, &self.ws.b_rot);
+        let (b_x, b_v, b_w, b_q) = (&c.b_x, &c.b_v, &c.b_w, &c.b_q);
         (&mut c.s_x[..], &mut c.s_v[..], &mut c.s_w[..])
             .into_par_iter()
             .zip((&c.s_body[..], &c.s_local[..]).into_par_iter())
             .with_min_len(MIN_LEN)
             .for_each(|((x, v, w), (b, local))| {
                 let b = *b as usize;
-                let d = rot[b] * local;
+                let d = quat_to_mat(&b_q[b]) * local;
                 *x = b_x[b] + d;
                 *v = b_v[b] + b_w[b].cross(&d);
                 *w = b_w[b];
@@ -1471,11 +1476,15 @@ impl World {
             let iz = (((x.z - lo.z) / cell) as usize).min(dims[2] - 1);
             (iz * dims[1] + iy) * dims[0] + ix
         };
-        let keys: Vec<usize> = c.b_x.iter().map(key).collect();
+        let keys: Vec<usize> = c.b_x.par_iter().with_min_len(2048).map(key).collect();
         // Re-sorting costs a full permutation of every array: do it only once
         // the order has decayed noticeably (more than 1 in 8 neighbours out of
         // order), not at every rebuild of a flowing system.
-        let descents = keys.windows(2).filter(|w| w[0] > w[1]).count();
+        let descents = keys
+            .par_windows(2)
+            .with_min_len(2048)
+            .filter(|w| w[0] > w[1])
+            .count();
         if descents * 8 <= nb {
             return;
         }
@@ -1546,7 +1555,7 @@ impl World {
         c.pair_j = pairs.iter().map(|p| p.1).collect();
         c.pair_hist = pairs.iter().map(|p| p.2).collect();
         self.rebuild_id_index();
-        self.ws.rot_valid = false;
+        self.ws.inv_mom_valid = false;
     }
 
     /// Rebuilds cell list, pair list (carrying histories) and wall candidates.
@@ -1558,16 +1567,33 @@ impl World {
         for w in &mut self.core.walls {
             w.ensure_bvh();
         }
-        // Cell grid over the spheres' bounding box.
+        // Cell grid over the spheres' bounding box, cells one largest cutoff
+        // wide so that the 27 cells around a sphere's cell hold all its
+        // partners.
         let c = &self.core;
-        let mut lo = Vec3::repeat(f64::INFINITY);
-        let mut hi = Vec3::repeat(f64::NEG_INFINITY);
-        let mut rmax: f64 = 0.0;
-        for s in 0..ns {
-            lo = lo.inf(&c.s_x[s]);
-            hi = hi.sup(&c.s_x[s]);
-            rmax = rmax.max(c.s_r[s]);
-        }
+        let (lo, hi, rmax) = (0..ns)
+            .into_par_iter()
+            .with_min_len(4096)
+            .fold(
+                || {
+                    (
+                        Vec3::repeat(f64::INFINITY),
+                        Vec3::repeat(f64::NEG_INFINITY),
+                        0.0f64,
+                    )
+                },
+                |(lo, hi, r), s| (lo.inf(&c.s_x[s]), hi.sup(&c.s_x[s]), r.max(c.s_r[s])),
+            )
+            .reduce(
+                || {
+                    (
+                        Vec3::repeat(f64::INFINITY),
+                        Vec3::repeat(f64::NEG_INFINITY),
+                        0.0f64,
+                    )
+                },
+                |a, b| (a.0.inf(&b.0), a.1.sup(&b.1), a.2.max(b.2)),
+            );
         let mut cell = 2.0 * rmax + skin;
         let (mut dims, mut ncell);
         loop {
@@ -1580,8 +1606,10 @@ impl World {
                 };
             }
             ncell = dims[0] * dims[1] * dims[2];
-            // Cap memory when particles are spread far apart.
-            if ncell <= 4 * ns.max(1) + 64 {
+            // Cap memory when particles are spread far apart (a pour's
+            // falling cloud above its bed is ~6 cells per sphere; coarser
+            // cells there would scan 3–4× as many candidates).
+            if ncell <= 16 * ns.max(1) + 4096 {
                 break;
             }
             cell *= 1.5;
@@ -1589,93 +1617,176 @@ impl World {
         let inv = 1.0 / cell;
         let ws = &mut self.ws;
         ws.s_cell.resize(ns, 0);
-        for s in 0..ns {
-            let ix = (((c.s_x[s].x - lo.x) * inv) as usize).min(dims[0] - 1);
-            let iy = (((c.s_x[s].y - lo.y) * inv) as usize).min(dims[1] - 1);
-            let iz = (((c.s_x[s].z - lo.z) * inv) as usize).min(dims[2] - 1);
-            ws.s_cell[s] = ((iz * dims[1] + iy) * dims[0] + ix) as u32;
-        }
+        ws.s_cell
+            .par_iter_mut()
+            .with_min_len(4096)
+            .enumerate()
+            .for_each(|(s, sc)| {
+                let x = &c.s_x[s];
+                let ix = (((x.x - lo.x) * inv) as usize).min(dims[0] - 1);
+                let iy = (((x.y - lo.y) * inv) as usize).min(dims[1] - 1);
+                let iz = (((x.z - lo.z) * inv) as usize).min(dims[2] - 1);
+                *sc = ((iz * dims[1] + iy) * dims[0] + ix) as u32;
+            });
         ws.cell_start.clear();
         ws.cell_start.resize(ncell + 1, 0);
-        for s in 0..ns {
-            ws.cell_start[ws.s_cell[s] as usize + 1] += 1;
+        for &sc in &ws.s_cell {
+            ws.cell_start[sc as usize + 1] += 1;
         }
         for k in 0..ncell {
             ws.cell_start[k + 1] += ws.cell_start[k];
         }
+        // The spheres in cell order (ascending index within a cell), with
+        // what the search reads packed beside them, so that a scan of a row
+        // of cells streams one contiguous block.
         ws.cell_items.resize(ns, 0);
-        let mut fill = ws.cell_start.clone();
-        for s in 0..ns {
-            let cidx = ws.s_cell[s] as usize;
-            ws.cell_items[fill[cidx] as usize] = s as u32;
-            fill[cidx] += 1;
+        ws.cell_pos.resize(ns, [0.0; 4]);
+        ws.cell_body.resize(ns, 0);
+        {
+            let mut fill = std::mem::take(&mut ws.cell_fill);
+            fill.clear();
+            fill.extend_from_slice(&ws.cell_start[..ncell]);
+            for s in 0..ns {
+                let k = &mut fill[ws.s_cell[s] as usize];
+                let x = &c.s_x[s];
+                ws.cell_items[*k as usize] = s as u32;
+                ws.cell_pos[*k as usize] = [x.x, x.y, x.z, c.s_r[s]];
+                ws.cell_body[*k as usize] = c.s_body[s];
+                *k += 1;
+            }
+            ws.cell_fill = fill;
         }
-        // Pair candidates, per chunk of spheres, concatenated in sphere order.
-        let (cell_start, cell_items, s_cell) = (&ws.cell_start, &ws.cell_items, &ws.s_cell);
+        // Pair candidates: each unordered pair is found once, from the
+        // sphere whose cell comes first (or, in one cell, whose entry comes
+        // first), by scanning its own cell's later entries and the 13
+        // neighbour cells that follow its cell in (z, y, x) order: half the
+        // distance tests of a full 27-cell scan. The forward cells form 5
+        // contiguous runs of `cell_items`.
+        let (cell_start, cell_items, cell_pos, cell_body, s_cell) = (
+            &ws.cell_start[..],
+            &ws.cell_items[..],
+            &ws.cell_pos[..],
+            &ws.cell_body[..],
+            &ws.s_cell[..],
+        );
         const CH: usize = 512;
-        let chunks: Vec<Vec<(u32, u32)>> = (0..ns.div_ceil(CH))
+        let found: Vec<Vec<(u32, u32)>> = (0..ns.div_ceil(CH))
             .into_par_iter()
             .map(|chunk| {
                 let mut out = Vec::new();
-                let mut js: Vec<u32> = Vec::new();
-                for i in chunk * CH..((chunk + 1) * CH).min(ns) {
-                    let ci = s_cell[i] as usize;
+                let mut runs = [(0usize, 0usize); 5];
+                for p in chunk * CH..((chunk + 1) * CH).min(ns) {
+                    let a = cell_items[p];
+                    let ci = s_cell[a as usize] as usize;
                     let ix = ci % dims[0];
                     let iy = (ci / dims[0]) % dims[1];
                     let iz = ci / (dims[0] * dims[1]);
-                    let xi = c.s_x[i];
-                    let ri = c.s_r[i];
-                    let bi = c.s_body[i];
-                    js.clear();
-                    for z in iz.saturating_sub(1)..=(iz + 1).min(dims[2] - 1) {
-                        for y in iy.saturating_sub(1)..=(iy + 1).min(dims[1] - 1) {
-                            for x in ix.saturating_sub(1)..=(ix + 1).min(dims[0] - 1) {
-                                let cc = (z * dims[1] + y) * dims[0] + x;
-                                for &j in &cell_items
-                                    [cell_start[cc] as usize..cell_start[cc + 1] as usize]
-                                {
-                                    if j as usize <= i || c.s_body[j as usize] == bi {
-                                        continue;
-                                    }
-                                    let cut = ri + c.s_r[j as usize] + skin;
-                                    if (xi - c.s_x[j as usize]).norm_squared() < cut * cut {
-                                        js.push(j);
-                                    }
-                                }
+                    let (x0, x1) = (ix.saturating_sub(1), (ix + 1).min(dims[0] - 1));
+                    let run = |row: usize, xa: usize, xb: usize| {
+                        (
+                            cell_start[row + xa] as usize,
+                            cell_start[row + xb + 1] as usize,
+                        )
+                    };
+                    let mut nr = 0;
+                    // This cell after entry p, and the next cell of the row.
+                    let row = (iz * dims[1] + iy) * dims[0];
+                    runs[nr] = (
+                        p + 1,
+                        cell_start[row + (ix + 1).min(dims[0] - 1) + 1] as usize,
+                    );
+                    nr += 1;
+                    if iy + 1 < dims[1] {
+                        runs[nr] = run(row + dims[0], x0, x1);
+                        nr += 1;
+                    }
+                    if iz + 1 < dims[2] {
+                        let plane = row + dims[0] * dims[1];
+                        let (y0, y1) = (iy.saturating_sub(1), (iy + 1).min(dims[1] - 1));
+                        // Rows y0..=y1 of the next plane; adjacent rows are
+                        // not contiguous (x wraps), so one run per row.
+                        for y in y0..=y1 {
+                            runs[nr] = run(plane - iy * dims[0] + y * dims[0], x0, x1);
+                            nr += 1;
+                        }
+                    }
+                    let [xa, ya, za, ra] = cell_pos[p];
+                    let (rsa, ba) = (ra + skin, cell_body[p]);
+                    for &(k0, k1) in &runs[..nr] {
+                        for k in k0..k1 {
+                            let [x, y, z, r] = cell_pos[k];
+                            let d2 =
+                                (xa - x) * (xa - x) + (ya - y) * (ya - y) + (za - z) * (za - z);
+                            let cut = rsa + r;
+                            // `&`, not `&&`: one rarely taken branch instead
+                            // of two unpredictable ones.
+                            if (cell_body[k] != ba) & (d2 < cut * cut) {
+                                let b = cell_items[k];
+                                out.push((a.min(b), a.max(b)));
                             }
                         }
                     }
-                    js.sort_unstable();
-                    out.extend(js.iter().map(|&j| (i as u32, j)));
                 }
                 out
             })
             .collect();
-        let total: usize = chunks.iter().map(|v| v.len()).sum();
-        let mut new_i = Vec::with_capacity(total);
-        let mut new_j = Vec::with_capacity(total);
-        for ch in &chunks {
-            for &(i, j) in ch {
-                new_i.push(i);
-                new_j.push(j);
+        // Into (i, j) order: a counting sort by i, then each i's few j sorted.
+        let total: usize = found.iter().map(|v| v.len()).sum();
+        let mut start = vec![0u32; ns + 1];
+        for &(i, _) in found.iter().flatten() {
+            start[i as usize + 1] += 1;
+        }
+        for s in 0..ns {
+            start[s + 1] += start[s];
+        }
+        let mut new_j = vec![0u32; total];
+        {
+            let mut fill = start.clone();
+            for &(i, j) in found.iter().flatten() {
+                let f = &mut fill[i as usize];
+                new_j[*f as usize] = j;
+                *f += 1;
             }
         }
-        // Carry the tangential histories over: both lists are sorted by (i, j).
+        // Each sphere's pairs as sphere i: fill i, sort the few j.
+        let mut new_i = vec![0u32; total];
+        let (iptr, jptr) = (SyncPtr::new(&mut new_i), SyncPtr::new(&mut new_j));
+        (0..ns).into_par_iter().with_min_len(1024).for_each(|s| {
+            let (a, b) = (start[s] as usize, start[s + 1] as usize);
+            // SAFETY: sphere s alone owns [start[s], start[s + 1]) of both.
+            unsafe {
+                iptr.slice(a, b).fill(s as u32);
+                jptr.slice(a, b).sort_unstable();
+            }
+        });
+        // Carry the tangential histories over: both lists are sorted by
+        // (i, j), so each chunk of the new list merges against the part of
+        // the old list from its first key on (found by bisection).
         let mut new_h = vec![Vec3::zeros(); total];
         let (oi, oj, oh) = (&c.pair_i, &c.pair_j, &c.pair_hist);
-        let mut p = 0;
-        for k in 0..total {
-            let key = (new_i[k], new_j[k]);
-            while p < oi.len() && (oi[p], oj[p]) < key {
-                p += 1;
-            }
-            if p < oi.len() && (oi[p], oj[p]) == key {
-                new_h[k] = oh[p];
-            }
-        }
+        const MERGE_CH: usize = 4096;
+        new_h
+            .par_chunks_mut(MERGE_CH)
+            .enumerate()
+            .for_each(|(chunk, hs)| {
+                let k0 = chunk * MERGE_CH;
+                let first = (new_i[k0], new_j[k0]);
+                let mut p = oi.partition_point(|&i| i < first.0);
+                for (k, h) in (k0..).zip(hs.iter_mut()) {
+                    let key = (new_i[k], new_j[k]);
+                    while p < oi.len() && (oi[p], oj[p]) < key {
+                        p += 1;
+                    }
+                    if p < oi.len() && (oi[p], oj[p]) == key {
+                        *h = oh[p];
+                    }
+                }
+            });
         // Mesh-wall candidates: triangles within r + skin of each sphere.
         let walls = &c.walls;
-        let cand_chunks: Vec<(Vec<u32>, Vec<(u32, u32)>)> = (0..ns.div_ceil(CH))
+        let any_mesh = walls.iter().any(|w| w.alive && w.is_mesh());
+        let cand_chunks: Vec<(Vec<u32>, Vec<(u32, u32)>)> = (0..ns.div_ceil(CH)
+            * any_mesh as usize)
             .into_par_iter()
             .map(|chunk| {
                 let mut counts = Vec::with_capacity(CH);
@@ -1726,6 +1837,9 @@ impl World {
             .collect();
         let mut cand_start = Vec::with_capacity(ns + 1);
         cand_start.push(0u32);
+        if !any_mesh {
+            cand_start.resize(ns + 1, 0);
+        }
         let mut cand = Vec::new();
         for (counts, out) in cand_chunks {
             for n in counts {
@@ -1942,7 +2056,7 @@ impl World {
     /// (deterministic), gravity, and (with `kick`) the second half kick
     /// (LIGGGHTS `fix multisphere` final_integrate).
     fn body_pass(&mut self, kick: bool) {
-        self.ensure_rot();
+        self.ensure_inv_moments();
         let dt = self.core.config.dt;
         let dtf = 0.5 * dt;
         let c = &mut self.core;
@@ -1972,6 +2086,8 @@ impl World {
             SyncPtr::new(&mut c.b_w),
         );
         let pslots = SyncPtr::new(&mut c.wall_slots);
+        self.ws.wall_contrib.resize_with(nb.div_ceil(BCH), Vec::new);
+        let pcontrib = SyncPtr::new(&mut self.ws.wall_contrib);
         let pwn = SyncPtr::new(&mut c.wall_n);
         let (j_out, pair_slot, j_pairs, j_start, s_pair_ft) = (
             &self.ws.j_out[..],
@@ -1988,18 +2104,21 @@ impl World {
             &c.s_mass[..],
             &c.s_mat[..],
         );
-        let (b_sph, b_x, b_mass, b_mom, rot) = (
+        let (b_sph, b_x, b_mass, b_mom, b_q) = (
             &c.b_sph[..],
             &c.b_x[..],
             &c.b_mass[..],
             &self.ws.b_inv_mom[..],
-            &self.ws.b_rot[..],
+            &c.b_q[..],
         );
         let (cand_start, cand, mats) = (&c.cand_start[..], &c.cand[..], &c.materials);
         let wall_contacts: usize = (0..nb.div_ceil(BCH))
             .into_par_iter()
             .map(|k| {
                 let mut nwc = 0;
+                // SAFETY: chunk k alone owns entry k.
+                let contrib = unsafe { pcontrib.at(k) };
+                contrib.clear();
                 for b in k * BCH..((k + 1) * BCH).min(nb) {
                     let mut fb = g * b_mass[b];
                     let mut tb = Vec3::zeros();
@@ -2018,6 +2137,15 @@ impl World {
                             s, s_x, s_v, s_w, s_r, s_mass, s_mat, walls, planes, check, cands,
                             mats, slots, n_out, &mut fs, &mut ts, dt,
                         );
+                        if *n_out != 0 {
+                            contrib.extend(slots.slot[..*n_out as usize].iter().map(|slot| {
+                                (
+                                    slot.wall,
+                                    slot.force,
+                                    s_x[s].cross(&slot.force) + slot.torque,
+                                )
+                            }));
+                        }
                         fs += s_pair_ft[s].0;
                         ts += s_pair_ft[s].1;
                         for &p in &j_pairs[j_start[s] as usize..j_start[s + 1] as usize] {
@@ -2035,7 +2163,7 @@ impl World {
                         let (v, l, w) = unsafe { (pv.at(b), pl.at(b), pw.at(b)) };
                         *v += fb * (dtf / b_mass[b]);
                         *l += tb * dtf;
-                        *w = mq_to_omega_inv(l, &rot[b], &b_mom[b]);
+                        *w = mq_to_omega_inv(l, &quat_to_mat(&b_q[b]), &b_mom[b]);
                     }
                 }
                 nwc
@@ -2050,17 +2178,13 @@ impl World {
         for w in c.walls.iter_mut() {
             w.load = WallLoad::default();
         }
-        for s in 0..c.s_body.len() {
-            if c.wall_n[s] == 0 {
-                continue;
-            }
-            let sl = &c.wall_slots[s];
-            for slot in &sl.slot[..sl.n as usize] {
-                let w = &mut c.walls[slot.wall as usize];
-                w.load.force -= slot.force;
-                w.load.torque -= c.s_x[s].cross(&slot.force) + slot.torque;
-                w.load.contacts += 1;
-            }
+        // The body pass left each contact's terms in sphere order: summing
+        // them here in that order is the serial part, kept deterministic.
+        for &(wall, force, torque) in self.ws.wall_contrib.iter().flatten() {
+            let w = &mut c.walls[wall as usize];
+            w.load.force -= force;
+            w.load.torque -= torque;
+            w.load.contacts += 1;
         }
     }
 
@@ -2424,4 +2548,85 @@ fn dedupe(raw: &mut [Raw], w: &WallState) -> usize {
         }
     }
     kept
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::clump::ClumpTemplate;
+
+    /// The cell search (half stencil, counting sort) lists exactly the pairs
+    /// a brute-force O(n²) scan finds, sorted by (i, j): spheres of other
+    /// bodies closer than r_i + r_j + skin. The clumps are scattered through
+    /// a tall sparse cloud over a dense layer (as in a pour), overlapping
+    /// freely, so every neighbour-cell direction and grid edge is exercised.
+    #[test]
+    fn pair_list_equals_brute_force() {
+        let config = SimConfig {
+            gravity: Vec3::zeros(),
+            check_timestep: false,
+            ..SimConfig::default()
+        };
+        let mut w = World::new(config).unwrap();
+        let m = w
+            .add_material(Material {
+                name: "ore".into(),
+                young: 1e7,
+                poisson: 0.24,
+            })
+            .unwrap();
+        w.set_interaction(
+            m,
+            m,
+            Interaction {
+                restitution: 0.6,
+                friction: 0.5,
+                rolling_friction: 0.1,
+                cohesion_energy_density: 0.0,
+            },
+        )
+        .unwrap();
+        let t = w
+            .add_template(ClumpTemplate::two_sphere(1.5e-3, 0.5e-3, 2e-3), 3609.0, m)
+            .unwrap();
+        // A small deterministic generator (no dependency for one test).
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        let mut uniform = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for k in 0..1500 {
+            let dense = k < 900;
+            let pos = Vec3::new(
+                0.03 * uniform(),
+                0.03 * uniform(),
+                if dense { 0.01 } else { 0.3 } * uniform(),
+            );
+            let axis = Vec3::new(uniform() - 0.5, uniform() - 0.5, uniform() - 0.5);
+            let q = crate::math::quat_from_axis_angle(&axis, 6.0 * uniform());
+            w.add_body(t, pos, q, Vec3::zeros(), Vec3::zeros()).unwrap();
+        }
+        w.refresh_forces().unwrap();
+        let c = &w.core;
+        let skin = c.config.skin;
+        let mut brute = Vec::new();
+        for i in 0..c.s_x.len() {
+            for j in i + 1..c.s_x.len() {
+                let cut = c.s_r[i] + c.s_r[j] + skin;
+                if c.s_body[i] != c.s_body[j] && (c.s_x[i] - c.s_x[j]).norm_squared() < cut * cut {
+                    brute.push((i as u32, j as u32));
+                }
+            }
+        }
+        let listed: Vec<(u32, u32)> = c
+            .pair_i
+            .iter()
+            .copied()
+            .zip(c.pair_j.iter().copied())
+            .collect();
+        assert!(brute.len() > 1000, "too few pairs to test: {}", brute.len());
+        assert_eq!(listed, brute);
+    }
 }
