@@ -118,13 +118,14 @@ stages:
   - name: cohesion
     calibrates: [ed_c]
     material: moist
-    # The quick moist split pipe is noisy here: at the calibrated frictions
-    # it gave 23.7°, 28.1°, 25.4°, 25.1° at 25, 100, 150, 200 kJ/m³ (±2°
-    # run to run), and at 250 kJ/m³ the column no longer slumps (a stump
-    # ~13 particles tall, 16° spread between sectors). The line through all
-    # five levels is what this fidelity supports (R² ~0.5): the quick ED_c
-    # is weakly determined; the full rigs or replicates are needed for more.
-    design: {levels: [25000, 100000, 150000, 200000, 250000]}
+    # At quick fidelity the moist split pipe responds to ED_c only at the
+    # low end: the embedded engine gave 23.7°, 28.1°, 25.4°, 25.1° at 25,
+    # 100, 150, 200 kJ/m³ (±2° run to run; at 250 kJ/m³ the column no longer
+    # slumps), LIGGGHTS 25.1°, 24.0°, 22.6°, 21.2°, 24.0° at 25–250 kJ/m³
+    # (the dry split pipe, ED_c = 0, is calibrated to 21° in stage 2). So the
+    # design spans the rising part, from no cohesion up; the quick ED_c is
+    # weakly determined, the full rigs are needed for more.
+    design: {levels: [0, 20000, 40000, 60000, 80000]}
     responses:
       - {rig: split_pipe, response: repose_angle, target: {lab: split_moist.repose_angle}}
     fit: {order: 1}
