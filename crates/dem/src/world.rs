@@ -1880,6 +1880,15 @@ impl World {
             ws.pair_start[s + 1] += ws.pair_start[s];
             ws.j_start[s + 1] += ws.j_start[s];
         }
+        // Slots as `pair_pass` expects them from the last step: pairs with a
+        // history (any bit set but the sign's, or NaN) as touching, the others
+        // at the zero entry (`np`).
+        let np = c.pair_i.len();
+        ws.pair_slot.clear();
+        ws.pair_slot.extend(c.pair_hist.iter().map(|h| {
+            let set = ((h.x.to_bits() | h.y.to_bits() | h.z.to_bits()) << 1) != 0;
+            if set { 0 } else { np as u32 }
+        }));
         ws.pair_cut2.clear();
         ws.pair_cut2
             .extend(c.pair_i.iter().zip(&c.pair_j).map(|(&i, &j)| {
@@ -1925,7 +1934,7 @@ impl World {
         let ws = &mut self.ws;
         ws.j_out.resize(np + 1, JOut::default());
         ws.j_out[np] = JOut::default();
-        ws.pair_slot.resize(np, 0);
+        debug_assert_eq!(ws.pair_slot.len(), np, "build_gather sets the slots");
         ws.s_pair_ft.resize(ns, (Vec3::zeros(), Vec3::zeros()));
         let zero_slot = np as u32;
         let mats = &c.materials;
@@ -2023,6 +2032,8 @@ impl World {
                             // body never meet and insertion prevents overlap, so skip
                             // rather than divide by zero (as `pair_contact`).
                             if r2.0[l] == 0.0 {
+                                // No contact, so no history (see `overlap_block`).
+                                hist[ps[l] - p0] = Vec3::zeros();
                                 continue;
                             }
                             let (p, i) = (ps[l], is[l]);
@@ -2313,13 +2324,15 @@ fn overlap_block(
         let touch = (xi - xj).norm_squared() < c2;
         touching[nt & (PAIR_BLOCK - 1)] = (first + q) as u32;
         nt += touch as usize;
+        // A history can be set only if the pair touched in the last step
+        // (its slot then points at a computed contact; `build_gather` marks
+        // the pairs with a carried-over history the same way): reset it when
+        // such a pair has separated. Testing the 4-byte slot instead of the
+        // 24-byte history spares streaming every history through the cache;
+        // `&`, not `&&`, so that the only branch is the rarely taken one.
+        let was_touching = *sl != zero_slot;
         *sl = zero_slot;
-        // Reset a history only when set (any component ≠ ±0, or NaN): most
-        // listed pairs never touch, and not writing keeps their cache lines
-        // clean. Tested on the bits and with `&`, not `&&`, so that the only
-        // branch is the rarely taken one.
-        let set = ((h.x.to_bits() | h.y.to_bits() | h.z.to_bits()) << 1) != 0;
-        if set & !touch {
+        if was_touching & !touch {
             *h = Vec3::zeros();
         }
     }
