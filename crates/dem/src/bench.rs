@@ -172,9 +172,9 @@ pub fn run_pour(opts: &PourBenchOptions) -> Result<PourBenchResult, DemError> {
     let mut w = pour_world(opts)?;
     w.check_timestep()?;
     let start = Instant::now();
-    for _ in 0..opts.steps {
-        w.step()?;
-    }
+    w.run(&[crate::StopCondition::Steps(opts.steps)], 0, |_| {
+        std::ops::ControlFlow::Continue(())
+    })?;
     let wall_seconds = start.elapsed().as_secs_f64();
     let spheres: Vec<(Vec3, f64)> = w.spheres().map(|s| (s.position, s.radius)).collect();
     let (bed_height, packing_fraction) = bed_metrics(&spheres);

@@ -1161,15 +1161,27 @@ impl World {
 
     /// Advances the world by one timestep.
     pub fn step(&mut self) -> Result<(), DemError> {
-        if !self.core.timestep_checked {
-            self.check_interactions()?;
-            if self.core.config.check_timestep {
-                self.check_timestep()?;
-            }
-            self.core.timestep_checked = true;
-        }
+        self.steps(1)
+    }
+
+    /// Advances the world by `n` timesteps inside one entry into the thread
+    /// pool: handing each step to the pool separately costs a wake-up of a
+    /// worker per step (~40 µs on a VM, 2 s over the 50 000-step pour).
+    fn steps(&mut self, n: u64) -> Result<(), DemError> {
         let pool = self.pool.clone();
-        pool.install(|| self.step_inner())
+        pool.install(|| {
+            for _ in 0..n {
+                if !self.core.timestep_checked {
+                    self.check_interactions()?;
+                    if self.core.config.check_timestep {
+                        self.check_timestep()?;
+                    }
+                    self.core.timestep_checked = true;
+                }
+                self.step_inner()?;
+            }
+            Ok(())
+        })
     }
 
     /// Recomputes the contact forces and wall loads of the current state
@@ -2240,7 +2252,32 @@ impl World {
                     });
                 }
             }
-            self.step()?;
+            // Steps until a condition or the callback could next apply, taken
+            // in one go (they are checked at the end of exactly these steps).
+            let mut batch = u64::MAX;
+            for s in stop {
+                let until = match *s {
+                    StopCondition::Time(t) => {
+                        // Conservative: end at or before the step that reaches t.
+                        let left = ((t - 0.5 * dt - self.core.time) / dt).floor() - 1.0;
+                        if left >= 1.0 {
+                            left.min(u64::MAX as f64) as u64
+                        } else {
+                            1
+                        }
+                    }
+                    StopCondition::Steps(n) => n.saturating_sub(done).max(1),
+                    StopCondition::KineticEnergyBelow { check_every, .. } => {
+                        let k = check_every.max(1);
+                        k - done % k
+                    }
+                };
+                batch = batch.min(until);
+            }
+            if every > 0 {
+                batch = batch.min(every - done % every);
+            }
+            self.steps(batch.clamp(1, 100_000))?;
             if every > 0
                 && (self.core.step - start).is_multiple_of(every)
                 && callback(self).is_break()
