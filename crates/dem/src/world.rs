@@ -1896,17 +1896,22 @@ impl World {
         // history (any bit set but the sign's, or NaN) as touching, the others
         // at the zero entry (`np`).
         let np = c.pair_i.len();
-        ws.pair_slot.clear();
-        ws.pair_slot.extend(c.pair_hist.iter().map(|h| {
-            let set = ((h.x.to_bits() | h.y.to_bits() | h.z.to_bits()) << 1) != 0;
-            if set { 0 } else { np as u32 }
-        }));
-        ws.pair_cut2.clear();
-        ws.pair_cut2
-            .extend(c.pair_i.iter().zip(&c.pair_j).map(|(&i, &j)| {
+        c.pair_hist
+            .par_iter()
+            .with_min_len(4096)
+            .map(|h| {
+                let set = ((h.x.to_bits() | h.y.to_bits() | h.z.to_bits()) << 1) != 0;
+                if set { 0 } else { np as u32 }
+            })
+            .collect_into_vec(&mut ws.pair_slot);
+        (&c.pair_i[..], &c.pair_j[..])
+            .into_par_iter()
+            .with_min_len(4096)
+            .map(|(&i, &j)| {
                 let rs = c.s_r[i as usize] + c.s_r[j as usize];
                 rs * rs
-            }));
+            })
+            .collect_into_vec(&mut ws.pair_cut2);
         // A sphere at more than r + skin from a fixed plane cannot touch it
         // before the next rebuild: every position until then lies within
         // skin/2 of the rebuild position, as does the current one, so the
@@ -1919,13 +1924,15 @@ impl World {
             .filter(|w| w.alive && matches!(w.wall.motion, WallMotion::Fixed))
             .filter_map(|w| w.plane_world())
             .collect();
-        ws.s_near_plane.clear();
-        ws.s_near_plane
-            .extend(c.s_x.iter().zip(&c.s_r).map(|(x, &r)| {
+        (&c.s_x[..], &c.s_r[..])
+            .into_par_iter()
+            .with_min_len(4096)
+            .map(|(x, &r)| {
                 fixed
                     .iter()
                     .any(|(p0, n)| !((x - p0).dot(n).abs() >= r + skin))
-            }));
+            })
+            .collect_into_vec(&mut ws.s_near_plane);
         ws.j_pairs.resize(c.pair_i.len(), 0);
         let mut fill: Vec<u32> = ws.j_start[..ns].to_vec();
         for p in 0..c.pair_i.len() {
