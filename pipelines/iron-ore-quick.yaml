@@ -119,12 +119,13 @@ stages:
     calibrates: [ed_c]
     material: moist
     # At quick fidelity the moist split pipe responds to ED_c only at the
-    # low end: the embedded engine gave 23.7°, 28.1°, 25.4°, 25.1° at 25,
-    # 100, 150, 200 kJ/m³ (±2° run to run; at 250 kJ/m³ the column no longer
-    # slumps), LIGGGHTS 25.1°, 24.0°, 22.6°, 21.2°, 24.0° at 25–250 kJ/m³
-    # (the dry split pipe, ED_c = 0, is calibrated to 21° in stage 2). So the
-    # design spans the rising part, from no cohesion up; the quick ED_c is
-    # weakly determined, the full rigs are needed for more.
+    # low end: from the dry 21° (ED_c = 0, calibrated in stage 2) to ~24° by
+    # 25 kJ/m³, then barely (both engines, same input, 3 seeds: +1.0° and
+    # −0.2° from 25 to 150 kJ/m³, seed scatter ±1.3°; at 250 kJ/m³ the
+    # column no longer slumps). Over 25–250 kJ/m³ single LIGGGHTS runs
+    # happened to fall (25.1° to 21.2°) and missed the 25° target, so the
+    # design spans the rising part, from no cohesion up. The quick ED_c is
+    # weakly determined; the full rigs are needed for more.
     design: {levels: [0, 20000, 40000, 60000, 80000]}
     responses:
       - {rig: split_pipe, response: repose_angle, target: {lab: split_moist.repose_angle}}
