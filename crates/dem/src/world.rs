@@ -5,7 +5,10 @@
 //! drift of the bodies → wall motion and removal → insertion → neighbour
 //! maintenance (rebuild when the largest displacement exceeds half the skin)
 //! → pair and wall contact forces → per-body gather → second half kick →
-//! servo update. Every stage is timed in [`StepCounters`].
+//! servo update (the body is `step_inner`). Every stage is timed in
+//! [`StepCounters`]. [`World::run`] takes the steps between two points where
+//! a stop condition or its callback can apply inside one entry into the
+//! world's thread pool, so that no step waits for a worker to wake.
 //!
 //! Determinism: every parallel pass writes only to its own index (a pair, a
 //! sphere or a body), parallel chunks are fixed ranges (not thread-count
