@@ -41,6 +41,19 @@ fn params() -> demflow_engine_api::ParamSet {
         .collect()
 }
 
+/// A dry quick-preset request for `rig` with the test parameters and seed 5.
+fn quick_request(rig: &str) -> SimRequest {
+    SimRequest {
+        rig: rig.into(),
+        settings: serde_json::json!({"preset": "quick"}),
+        params: params(),
+        material_state: MaterialState::Dry,
+        particle: ParticleModel::iron_ore_clump(),
+        seed: 5,
+        design_point: Default::default(),
+    }
+}
+
 #[test]
 fn a_failed_run_names_the_rig_the_node_and_the_log_tail() {
     let tmp = tempfile::tempdir().unwrap();
@@ -50,15 +63,7 @@ fn a_failed_run_names_the_rig_the_node_and_the_log_tail() {
         1,
     );
     let e = LiggghtsEngine::new().with_binary(&bin);
-    let req = SimRequest {
-        rig: "bulk_density".into(),
-        settings: serde_json::json!({"preset": "quick"}),
-        params: params(),
-        material_state: MaterialState::Dry,
-        particle: ParticleModel::iron_ore_clump(),
-        seed: 5,
-        design_point: Default::default(),
-    };
+    let req = quick_request("bulk_density");
     let node = tmp.path().join("node-abc");
     let err = e
         .run(&req, None, &node, &NoProgress)
@@ -254,15 +259,7 @@ fn the_gated_runs_open_the_gate_and_the_chute_widens_the_box() {
         if !fill_dir.exists() {
             fake_fill(&fill_dir, rig);
         }
-        let req = SimRequest {
-            rig: rig.into(),
-            settings: serde_json::json!({"preset": "quick"}),
-            params: params(),
-            material_state: MaterialState::Dry,
-            particle: ParticleModel::iron_ore_clump(),
-            seed: 5,
-            design_point: Default::default(),
-        };
+        let req = quick_request(rig);
         let out = tmp.path().join(format!("run_{rig}"));
         // The fake writes no dump: the run fails reading it, after writing the script.
         let err = e

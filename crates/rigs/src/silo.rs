@@ -251,21 +251,17 @@ pub fn run(ctx: &RunCtx, with_chute: bool) -> Result<SimOutput, EngineError> {
     let t_open = scene.world.time();
     let (hx, hy) = (0.5 * g.bin_x, 0.5 * g.bin_y);
     let in_silo = move |p: &Vec3| p.z > 0.0 && p.x.abs() <= hx && p.y.abs() <= hy;
-    let initial: f64 = scene
-        .world
-        .bodies()
-        .filter(|b| in_silo(&b.position))
-        .map(|b| b.mass)
-        .sum();
-    // The node's time series (discharge.csv): the shared per-interval
-    // scalars plus the mass in the silo and, for the chute, on the chute.
-    runner.series.interval = s.f64("sample_every");
-    runner.series.track("silo_mass_kg", move |w| {
+    let silo_mass = move |w: &demflow_dem::World| -> f64 {
         w.bodies()
             .filter(|b| in_silo(&b.position))
             .map(|b| b.mass)
             .sum()
-    });
+    };
+    let initial = silo_mass(&scene.world);
+    // The node's time series (discharge.csv): the shared per-interval
+    // scalars plus the mass in the silo and, for the chute, on the chute.
+    runner.series.interval = s.f64("sample_every");
+    runner.series.track("silo_mass_kg", silo_mass);
     if let Some(r) = chute_region {
         runner.series.track("chute_mass_kg", move |w| {
             w.bodies()
@@ -348,12 +344,7 @@ pub fn run(ctx: &RunCtx, with_chute: bool) -> Result<SimOutput, EngineError> {
         .series
         .column("silo_mass_kg", Some("discharge"))
         .expect("tracked above");
-    let retained: f64 = scene
-        .world
-        .bodies()
-        .filter(|b| in_silo(&b.position))
-        .map(|b| b.mass)
-        .sum();
+    let retained = silo_mass(&scene.world);
     let series_files = runner.write_series(out_dir, "discharge")?;
     let mut responses = std::collections::BTreeMap::new();
     let mut details_extra = json!({});
