@@ -61,8 +61,18 @@ fn load(path: &Path, engine_override: Option<&str>) -> Result<Loaded> {
     })
 }
 
+/// The cache of a command that writes (`run`, `gc`, `cache verify --repair`).
 fn open_cache(dir: &Path) -> Result<Cache> {
     Cache::open(dir).map_err(|e| miette!("cache {}: {e}", dir.display()))
+}
+
+/// One warning per damaged cache object a plan met (their data was not used).
+pub(crate) fn warn_corrupt(plan: &Plan) {
+    for c in &plan.corrupt {
+        eprintln!(
+            "warning: {c}; not used (the next `demflow run` quarantines it and computes what it held again)"
+        );
+    }
 }
 
 fn targets_of(l: &Loaded, targets: &[String]) -> Result<Vec<String>> {
@@ -76,7 +86,9 @@ fn do_plan(l: &Loaded, cache: &Cache, targets: &[String]) -> Result<Plan> {
 
 /// Root causes in words: `file:x` → "lab file x changed", `param:p` → "p changed".
 fn cause_text(cause: &str) -> String {
-    if let Some(f) = cause.strip_prefix("file:") {
+    if let Some(id) = cause.strip_prefix("corrupt:") {
+        format!("{id} cache entry corrupt")
+    } else if let Some(f) = cause.strip_prefix("file:") {
         format!("lab file {f} changed")
     } else if let Some(id) = cause.strip_prefix("new:") {
         format!("{id} never ran")
@@ -156,9 +168,11 @@ pub fn plan(
     cache_dir: &Path,
 ) -> Result<ExitCode> {
     let l = load(path, engine)?;
-    let cache = open_cache(cache_dir)?;
+    // Planning writes nothing, not even the skeleton of a new cache.
+    let cache = Cache::at(cache_dir);
     let t = targets_of(&l, targets)?;
     let plan = do_plan(&l, &cache, &t)?;
+    warn_corrupt(&plan);
 
     let sims = |pred: &dyn Fn(&PlannedNode) -> bool| {
         plan.nodes
@@ -355,7 +369,21 @@ pub fn run(
         bar.set_message(msg.join(", "));
     };
     let observer = |e: RunEvent| match e {
-        RunEvent::WaitingForLock { message } => bar.println(format!("waiting: {message}")),
+        // On stderr whether or not it is a terminal (the bar hides
+        // `println` when it is not).
+        RunEvent::WaitingForLock { message } => bar.suspend(|| eprintln!("waiting: {message}")),
+        RunEvent::Quarantined {
+            id,
+            corruption,
+            moved_to,
+        } => bar.suspend(|| {
+            eprintln!(
+                "warning: node {id}: {corruption}; moved to {} and computed again",
+                moved_to
+                    .as_deref()
+                    .map_or_else(|| "(already gone)".into(), |p| p.display().to_string())
+            )
+        }),
         RunEvent::NodeStarted { id, .. } => {
             let mut r = running.lock().expect("not poisoned");
             r.insert(id, String::new());
@@ -530,12 +558,13 @@ pub fn params(
     cache_dir: &Path,
 ) -> Result<ExitCode> {
     let l = load(path, engine)?;
-    let cache = open_cache(cache_dir)?;
+    let cache = Cache::at(cache_dir);
     // Plan the params node: lab nodes are cheap and evaluated even on an
     // empty cache, fits are available once their simulations are cached.
     let mut targets = vec!["params".to_string()];
     targets.extend(l.campaign.lab.keys().map(|k| format!("lab/{k}")));
     let plan = do_plan(&l, &cache, &targets)?;
+    warn_corrupt(&plan);
     let output_of = |id: &str| {
         plan.get(id)
             .and_then(|n| n.output.as_ref())
@@ -678,11 +707,12 @@ pub fn report(
     cache_dir: &Path,
 ) -> Result<ExitCode> {
     let l = load(path, engine)?;
-    let cache = open_cache(cache_dir)?;
+    let cache = Cache::at(cache_dir);
     let ev = DemflowEvaluator::new(&l.campaign, l.engine.as_ref(), &l.expanded);
     let (plan, failed) =
         demflow::report_data::plan_all(&l.graph, &ev, &cache, &l.campaign.name)
             .map_err(|e| miette!("{e}"))?;
+    warn_corrupt(&plan);
     let mut run_command = format!("demflow run {}", path.display());
     if let Some(e) = engine {
         run_command.push_str(&format!(" --engine {e}"));
@@ -725,7 +755,11 @@ pub fn gc(
     engine: Option<&str>,
     cache_dir: &Path,
 ) -> Result<ExitCode> {
-    let cache = open_cache(cache_dir)?;
+    let cache = if dry_run {
+        Cache::at(cache_dir)
+    } else {
+        open_cache(cache_dir)?
+    };
     let mut live = HashSet::new();
     for p in paths {
         let l = load(p, engine)?;
@@ -750,6 +784,78 @@ pub fn gc(
         report.kept
     );
     Ok(ExitCode::SUCCESS)
+}
+
+/// `demflow cache verify [--repair]`: see [`demflow_core::fsck`].
+pub fn cache_verify(cache_dir: &Path, repair: bool, as_json: bool) -> Result<ExitCode> {
+    if !cache_dir.is_dir() {
+        return Err(miette!(
+            "cache {}: no such directory",
+            cache_dir.display()
+        ));
+    }
+    let (report, moved) = if repair {
+        let cache = open_cache(cache_dir)?;
+        let lock = cache
+            .lock_exclusive(false, |_| {})
+            .map_err(|e| miette!("cache verify --repair: {e}"))?;
+        let (report, moved) = cache.repair(&lock).map_err(|e| miette!("{e}"))?;
+        (report, Some(moved))
+    } else {
+        let report = Cache::at(cache_dir).verify().map_err(|e| miette!("{e}"))?;
+        (report, None)
+    };
+    // After a repair every finding has been moved out of the way.
+    let clean = report.is_clean() || moved.is_some();
+    if as_json {
+        let out = json!({
+            "cache": cache_dir,
+            "report": report,
+            "repaired": moved,
+            "clean": clean,
+        });
+        println!("{}", serde_json::to_string_pretty(&out).into_diagnostic()?);
+    } else {
+        for (i, f) in report.findings.iter().enumerate() {
+            let mut line = format!("{:<8}  {}", f.kind.word(), f.corruption);
+            if let Some(m) = &moved {
+                match &m[i] {
+                    Some(q) => line.push_str(&format!(" → quarantined in {}", q.display())),
+                    None => line.push_str(" (gone meanwhile)"),
+                }
+            }
+            println!("{line}");
+        }
+        println!(
+            "{} entries and {} manifests verified{}; {} problem(s){}{}",
+            report.entries_ok,
+            report.manifests_ok,
+            if report.legacy_manifests > 0 {
+                format!(
+                    " ({} format-1 manifests without a hash, rewritten by the next run)",
+                    report.legacy_manifests
+                )
+            } else {
+                String::new()
+            },
+            report.findings.len(),
+            if moved.is_some() && !report.is_clean() {
+                ", all quarantined"
+            } else {
+                ""
+            },
+            if report.in_progress > 0 {
+                format!("; {} in-progress item(s) in tmp/ left alone", report.in_progress)
+            } else {
+                String::new()
+            }
+        );
+    }
+    Ok(if clean {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
+    })
 }
 
 pub fn rig(

@@ -164,6 +164,11 @@ enum Command {
         #[command(flatten)]
         cache: CacheArgs,
     },
+    /// Cache maintenance.
+    Cache {
+        #[command(subcommand)]
+        command: CacheCommand,
+    },
     /// Benchmarks of the embedded DEM engine.
     Bench {
         #[command(subcommand)]
@@ -190,6 +195,25 @@ enum Command {
         json: bool,
         #[command(flatten)]
         engine: EngineArgs,
+    },
+}
+
+/// `demflow cache ...`.
+#[derive(Subcommand, Debug)]
+pub enum CacheCommand {
+    /// Check every entry and manifest against its recorded hashes and list
+    /// corrupt, partial and orphaned objects. Exit status 0: clean (after
+    /// `--repair`: clean now); 1: problems remain.
+    Verify {
+        /// Move every finding into the cache's quarantine/ (takes the
+        /// cache lock; fails while a run holds it).
+        #[arg(long)]
+        repair: bool,
+        /// Machine-readable output.
+        #[arg(long)]
+        json: bool,
+        #[command(flatten)]
+        cache: CacheArgs,
     },
 }
 
@@ -296,6 +320,14 @@ fn main() -> ExitCode {
             engine,
             cache,
         } => commands::gc(&campaigns, dry_run, engine.engine.as_deref(), &cache.cache),
+        Command::Cache {
+            command:
+                CacheCommand::Verify {
+                    repair,
+                    json,
+                    cache,
+                },
+        } => commands::cache_verify(&cache.cache, repair, json),
         Command::Bench {
             bench:
                 BenchCommand::Pour {

@@ -146,9 +146,10 @@ pub fn worker(job: &Path) -> Result<ExitCode> {
 /// simulations, from the job records plus one scheduler query.
 pub fn status(path: &Path, as_json: bool, engine: Option<&str>, cache_dir: &Path) -> Result<ExitCode> {
     let l = load(path, engine).map_err(|e| miette!("{e}"))?;
-    let cache = Cache::open(cache_dir).map_err(|e| miette!("cache {}: {e}", cache_dir.display()))?;
+    let cache = Cache::at(cache_dir);
     let ev = DemflowEvaluator::new(&l.campaign, l.engine.as_ref(), &l.expanded);
     let plan = demflow_core::plan(&l.graph, &ev, &cache, &[], &l.campaign.name).map_err(|e| miette!("{e}"))?;
+    crate::commands::warn_corrupt(&plan);
     let nodes: Vec<(String, Option<demflow_core::Key>)> = plan
         .nodes
         .iter()

@@ -3,7 +3,7 @@
 //! See the crate docs for the directory layout and the atomicity argument.
 
 use std::collections::{BTreeMap, BTreeSet, HashSet};
-use std::fs::{self, File, OpenOptions};
+use std::fs::{self, File};
 use std::io::{self, Write};
 use std::path::{Component, Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -15,12 +15,17 @@ use serde_json::Value;
 use crate::eval::Output;
 use crate::graph::NodeId;
 use crate::key::{self, Key, KeyError};
+pub use crate::lock::CacheLock;
+use crate::verify::{
+    self, CorruptObject, Corruption, Lookup, META_JSON, ManifestRead, OUTPUT_JSON, OutputRecord,
+};
 
-/// Version of the entry format written into `meta.json`.
-pub const ENTRY_FORMAT: u32 = 1;
-
-const OUTPUT_JSON: &str = "output.json";
-const META_JSON: &str = "meta.json";
+/// Version of the entry format written into `meta.json`. Format 2 records
+/// the hash of `meta.json` in `output.json` (`meta_hash`), so that every
+/// byte of an entry is covered by a recorded hash; format-1 entries are
+/// still read (their `meta.json` is checked for its key and output hash
+/// only).
+pub const ENTRY_FORMAT: u32 = 2;
 
 /// Errors from cache I/O and locking.
 #[derive(Debug, thiserror::Error)]
@@ -42,9 +47,20 @@ pub enum CacheError {
         /// What is wrong with it.
         message: String,
     },
+    /// A cache object does not match its recorded hash (see
+    /// [`crate::verify`]); its data was not used.
+    #[error("{0}")]
+    Damaged(Box<Corruption>),
     /// Another process holds the cache lock and we were asked not to wait.
     #[error("another demflow run holds the cache lock {} (wait for it to finish, or use another cache directory)", path.display())]
     Locked {
+        /// The lock file.
+        path: PathBuf,
+    },
+    /// The lock file of a cache in use is gone and the directory itself
+    /// cannot be locked (NFS): see [`crate::lock`].
+    #[error("the cache lock file {} is missing, and this filesystem cannot lock the cache directory itself: a demflow run that is still active may hold a lock on the deleted file, so starting now could compute alongside it. If no demflow run uses this cache, create the file again (`touch {}`) and retry", path.display(), path.display())]
+    LockFileMissing {
         /// The lock file.
         path: PathBuf,
     },
@@ -90,14 +106,6 @@ pub struct EntryMeta {
     pub wall_seconds: f64,
     /// The output hash (also in `output.json`).
     pub output_hash: String,
-}
-
-/// `output.json` of an entry.
-#[derive(Clone, Debug, Serialize, Deserialize)]
-struct OutputRecord {
-    value: Value,
-    files: Vec<String>,
-    output_hash: String,
 }
 
 /// A complete cache entry (or, during `plan`, an uncommitted evaluation of
@@ -193,26 +201,6 @@ pub struct Manifest {
     pub updated_unix: u64,
 }
 
-/// An exclusive hold on a cache (released on drop).
-#[derive(Debug)]
-pub struct CacheLock {
-    file: File,
-    path: PathBuf,
-}
-
-impl CacheLock {
-    /// The lock file.
-    pub fn path(&self) -> &Path {
-        &self.path
-    }
-}
-
-impl Drop for CacheLock {
-    fn drop(&mut self) {
-        let _ = self.file.unlock();
-    }
-}
-
 /// One entry gc removed (or would remove, in a dry run).
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct GcEntry {
@@ -286,23 +274,9 @@ fn write_synced(path: &Path, bytes: &[u8]) -> Result<(), CacheError> {
     f.sync_all().map_err(io_err(path))
 }
 
-fn read_json<T: for<'de> Deserialize<'de>>(path: &Path) -> Result<Option<T>, CacheError> {
-    let bytes = match fs::read(path) {
-        Ok(b) => b,
-        Err(e) if e.kind() == io::ErrorKind::NotFound => return Ok(None),
-        Err(e) => return Err(io_err(path)(e)),
-    };
-    serde_json::from_slice(&bytes)
-        .map(Some)
-        .map_err(|e| CacheError::Corrupt {
-            path: path.to_path_buf(),
-            message: e.to_string(),
-        })
-}
-
 /// Checks an output file name: relative, `/`-separated normal components,
 /// not one of the entry's own files.
-fn check_file_name(name: &str) -> Result<(), CacheError> {
+pub(crate) fn check_file_name(name: &str) -> Result<(), CacheError> {
     let bad = |message: &str| CacheError::BadOutputFile {
         name: name.to_owned(),
         message: message.to_owned(),
@@ -371,7 +345,8 @@ fn prune_unlisted(dir: &Path, rel: &str, keep: &BTreeSet<String>) -> Result<bool
 }
 
 impl Cache {
-    /// Opens (creating if needed) a cache rooted at `root`.
+    /// Opens (creating if needed) a cache rooted at `root`, for a writer
+    /// (`run`, a batch worker).
     pub fn open(root: impl AsRef<Path>) -> Result<Cache, CacheError> {
         let root = root.as_ref().to_path_buf();
         for sub in ["objects", "tmp", "manifests", "jobs"] {
@@ -379,6 +354,15 @@ impl Cache {
             fs::create_dir_all(&p).map_err(io_err(&p))?;
         }
         Ok(Cache { root })
+    }
+
+    /// A cache rooted at `root` for reading only (`plan`, `params`,
+    /// `report`, `status`): creates nothing. A directory that does not exist
+    /// reads as an empty cache.
+    pub fn at(root: impl AsRef<Path>) -> Cache {
+        Cache {
+            root: root.as_ref().to_path_buf(),
+        }
     }
 
     /// The cache root.
@@ -391,6 +375,11 @@ impl Cache {
         self.root.join("jobs")
     }
 
+    /// Where [`Cache::quarantine`] moves damaged objects.
+    pub fn quarantine_dir(&self) -> PathBuf {
+        self.root.join("quarantine")
+    }
+
     /// The entry directory a key maps to (whether or not it exists).
     pub fn entry_dir(&self, key: &Key) -> PathBuf {
         self.root
@@ -399,33 +388,83 @@ impl Cache {
             .join(key.as_str())
     }
 
-    /// Whether a complete entry exists for `key`.
+    /// Whether a complete entry whose hashes verify exists for `key`.
     pub fn contains(&self, key: &Key) -> bool {
-        self.entry_dir(key).join(OUTPUT_JSON).is_file()
+        matches!(self.lookup(key), Ok(Lookup::Hit(_)))
     }
 
-    /// Loads the entry for `key`, `None` if there is none. Only complete
-    /// entries are ever visible (see the crate docs).
+    /// Loads and verifies the entry for `key`: `None` if there is none, a
+    /// [`CacheError::Damaged`] error if it does not match its recorded
+    /// hashes (see [`crate::verify`]).
     pub fn get(&self, key: &Key) -> Result<Option<CachedOutput>, CacheError> {
-        let dir = self.entry_dir(key);
-        let Some(out): Option<OutputRecord> = read_json(&dir.join(OUTPUT_JSON))? else {
+        match self.lookup(key)? {
+            Lookup::Hit(o) => Ok(Some(o)),
+            Lookup::Absent => Ok(None),
+            Lookup::Corrupt(c) => Err(CacheError::Damaged(c)),
+        }
+    }
+
+    /// Loads and verifies the entry for `key`. A damaged entry is reported
+    /// as [`Lookup::Corrupt`] (never as data); this read changes nothing on
+    /// disk.
+    pub fn lookup(&self, key: &Key) -> Result<Lookup, CacheError> {
+        verify::read_entry(&self.entry_dir(key), key, None)
+    }
+
+    /// [`Cache::lookup`] for a known node, so that a [`Corruption`] names it.
+    pub fn lookup_node(&self, key: &Key, node_id: &str) -> Result<Lookup, CacheError> {
+        verify::read_entry(&self.entry_dir(key), key, Some(node_id))
+    }
+
+    /// Moves a damaged entry or manifest out of the way, into
+    /// `quarantine/<unique>/` next to a `record.json` naming the object, its
+    /// node and both hashes. Requires the lock, like every other change to
+    /// what readers see. Returns the quarantine directory, or `None` if the
+    /// object was gone already.
+    pub fn quarantine(
+        &self,
+        _lock: &CacheLock,
+        c: &Corruption,
+    ) -> Result<Option<PathBuf>, CacheError> {
+        self.quarantine_unlocked(c)
+    }
+
+    fn quarantine_unlocked(&self, c: &Corruption) -> Result<Option<PathBuf>, CacheError> {
+        if fs::symlink_metadata(&c.path).is_err() {
             return Ok(None);
+        }
+        let q = self.quarantine_dir();
+        fs::create_dir_all(&q).map_err(io_err(&q))?;
+        let dest = q.join(unique_name());
+        fs::create_dir(&dest).map_err(io_err(&dest))?;
+        let record = serde_json::json!({
+            "object": c.object,
+            "node_id": c.node_id,
+            "original_path": c.path,
+            "problem": c.problem,
+            "recorded_hash": c.recorded,
+            "actual_hash": c.actual,
+            "quarantined_unix": now_unix(),
+        });
+        write_synced(
+            &dest.join("record.json"),
+            &serde_json::to_vec_pretty(&record).expect("record serialises"),
+        )?;
+        let name = match c.object {
+            CorruptObject::Entry { .. } => "entry",
+            CorruptObject::Manifest { .. } => "manifest.json",
+            CorruptObject::Stray => "stray",
         };
-        let meta_path = dir.join(META_JSON);
-        let Some(meta): Option<EntryMeta> = read_json(&meta_path)? else {
-            return Err(CacheError::Corrupt {
-                path: meta_path,
-                message: "missing next to output.json".into(),
-            });
-        };
-        Ok(Some(CachedOutput {
-            key: key.clone(),
-            value: out.value,
-            files: out.files,
-            dir,
-            output_hash: out.output_hash,
-            meta,
-        }))
+        match fs::rename(&c.path, dest.join(name)) {
+            Ok(()) => {}
+            Err(e) if e.kind() == io::ErrorKind::NotFound => return Ok(None),
+            Err(e) => return Err(io_err(&c.path)(e)),
+        }
+        if let Some(parent) = c.path.parent() {
+            fsync_dir(parent)?;
+        }
+        fsync_dir(&dest)?;
+        Ok(Some(dest))
     }
 
     /// A fresh, empty directory under `tmp/` to evaluate a node into.
@@ -438,7 +477,16 @@ impl Cache {
                 // from cleaning, which then relies on the cache lock alone.
                 return Ok(WorkDir { path, _lock: None });
             };
-            dir.lock().map_err(io_err(&path))?;
+            match dir.lock() {
+                Ok(()) => {}
+                // A filesystem that cannot lock directories (NFS): no
+                // protection either; `clean_tmp` then keeps every
+                // directory it cannot lock (see there).
+                Err(e) if crate::lock::lock_unsupported(&e) => {
+                    return Ok(WorkDir { path, _lock: None });
+                }
+                Err(e) => return Err(io_err(&path)(e)),
+            }
             // A cleaner may have removed the directory between its creation
             // and our lock (it holds the lock while removing, so once we
             // have it, the directory either still exists or is gone for
@@ -463,6 +511,7 @@ impl Cache {
     /// Atomic: the entry is completed and fsynced in `tmp/`, then the
     /// directory is renamed into `objects/`. If another writer committed the
     /// same key first, its entry is kept, ours deleted, and theirs returned.
+    /// A damaged entry in the way is quarantined and replaced.
     pub fn put(
         &self,
         key: &Key,
@@ -482,16 +531,15 @@ impl Cache {
             wall_seconds: entry.wall_seconds,
             output_hash: output_hash.clone(),
         };
+        let meta_bytes = serde_json::to_vec_pretty(&meta).expect("meta serialises");
         let record = OutputRecord {
             value: output.value.clone(),
             files: files.clone(),
             output_hash: output_hash.clone(),
+            meta_hash: Some(key::bytes_hash(&meta_bytes)),
         };
         let wp = work.path().to_path_buf();
-        write_synced(
-            &wp.join(META_JSON),
-            &serde_json::to_vec_pretty(&meta).expect("meta serialises"),
-        )?;
+        write_synced(&wp.join(META_JSON), &meta_bytes)?;
         // output.json is written last: its presence marks a complete entry
         // even on filesystems where the directory rename were not atomic.
         write_synced(
@@ -527,21 +575,16 @@ impl Cache {
             // Renaming a directory onto a non-empty one fails (ENOTEMPTY /
             // EEXIST): normally someone else committed this key first, and
             // we keep theirs (equal keys mean equivalent results).
-            match self.get(key) {
-                Ok(Some(theirs)) => return Ok(theirs),
+            match self.lookup_node(key, entry.node_id)? {
+                Lookup::Hit(theirs) => return Ok(theirs),
                 // A damaged entry (only possible through outside
                 // interference, e.g. a disk error or a hand edit) would block
                 // this key forever: move it aside and retry once.
-                Err(CacheError::Corrupt { .. }) | Ok(None) if attempt == 0 && target.exists() => {
-                    let grave = self
-                        .root
-                        .join("tmp")
-                        .join(format!("damaged-{}", unique_name()));
-                    fs::rename(&target, &grave).map_err(io_err(&target))?;
-                    let _ = fs::remove_dir_all(&grave);
+                Lookup::Corrupt(c) if attempt == 0 => {
+                    self.quarantine_unlocked(&c)?;
                 }
-                Err(other) => return Err(other),
-                Ok(None) => return Err(io_err(&target)(err)),
+                Lookup::Corrupt(c) => return Err(CacheError::Damaged(c)),
+                Lookup::Absent => return Err(io_err(&target)(err)),
             }
         }
         Err(CacheError::Corrupt {
@@ -550,61 +593,37 @@ impl Cache {
         })
     }
 
-    /// Like [`Cache::get`], but a damaged entry counts as absent (so it is
-    /// recomputed and replaced instead of failing every plan and run).
-    pub fn lookup(&self, key: &Key) -> Result<Option<CachedOutput>, CacheError> {
-        match self.get(key) {
-            Err(CacheError::Corrupt { .. }) => Ok(None),
-            other => other,
-        }
-    }
-
-    /// Takes the cache's exclusive lock (`<root>/lock`). If another process
-    /// holds it: with `wait`, calls `on_wait` with a message saying so and
-    /// blocks until it is free; without, fails with [`CacheError::Locked`].
-    /// Once held, stale `tmp/` directories from killed runs are removed.
+    /// Takes the cache's exclusive lock (see [`crate::lock`] for what it
+    /// promises). If another process holds it: with `wait`, calls `on_wait`
+    /// with a message saying so and blocks until it is free; without, fails
+    /// with [`CacheError::Locked`]. Once held, stale `tmp/` directories from
+    /// killed runs are removed.
     pub fn lock_exclusive(
         &self,
         wait: bool,
         on_wait: impl Fn(&str),
     ) -> Result<CacheLock, CacheError> {
-        let path = self.root.join("lock");
-        let file = OpenOptions::new()
-            .create(true)
-            .truncate(false)
-            .read(true)
-            .write(true)
-            .open(&path)
-            .map_err(io_err(&path))?;
-        match file.try_lock() {
-            Ok(()) => {}
-            Err(fs::TryLockError::WouldBlock) => {
-                if !wait {
-                    return Err(CacheError::Locked { path });
-                }
-                on_wait(&format!(
-                    "another demflow run holds the cache {} (lock file {}); waiting for it to finish",
-                    self.root.display(),
-                    path.display()
-                ));
-                file.lock().map_err(io_err(&path))?;
-            }
-            Err(fs::TryLockError::Error(e)) => return Err(io_err(&path)(e)),
-        }
-        let lock = CacheLock { file, path };
+        let lock = crate::lock::lock_cache(&self.root, wait, &on_wait, false)?;
         self.clean_tmp(&lock)?;
         Ok(lock)
     }
 
     /// Removes what killed processes left in `tmp/`; directories still
-    /// locked by a live [`WorkDir`] (e.g. a batch worker's) are kept.
-    /// Returns the number of entries removed. Requires the exclusive lock,
-    /// since manifests being written by the lock holder also pass through
-    /// `tmp/`.
+    /// locked by a live [`WorkDir`] (e.g. a batch worker's) are kept, and so
+    /// is every directory on a filesystem that cannot lock directories
+    /// (NFS), where a live one cannot be told from a dead one (`demflow
+    /// cache verify` lists them). Returns the number of entries removed.
+    /// Requires the exclusive lock, since manifests being written by the
+    /// lock holder also pass through `tmp/`.
     pub fn clean_tmp(&self, _lock: &CacheLock) -> Result<usize, CacheError> {
         let tmp = self.root.join("tmp");
         let mut n = 0;
-        for e in fs::read_dir(&tmp).map_err(io_err(&tmp))? {
+        let rd = match fs::read_dir(&tmp) {
+            Ok(rd) => rd,
+            Err(e) if e.kind() == io::ErrorKind::NotFound => return Ok(0),
+            Err(e) => return Err(io_err(&tmp)(e)),
+        };
+        for e in rd {
             let e = e.map_err(io_err(&tmp))?;
             let p = e.path();
             let r = if e.file_type().map(|t| t.is_dir()).unwrap_or(false) {
@@ -613,6 +632,9 @@ impl Cache {
                         // Hold the lock while removing, see `new_work_dir`.
                         Ok(()) => fs::remove_dir_all(&p),
                         Err(fs::TryLockError::WouldBlock) => continue,
+                        Err(fs::TryLockError::Error(e)) if crate::lock::lock_unsupported(&e) => {
+                            continue;
+                        }
                         Err(fs::TryLockError::Error(e)) => Err(e),
                     },
                     Err(e) if e.kind() == io::ErrorKind::NotFound => continue,
@@ -631,47 +653,46 @@ impl Cache {
         Ok(n)
     }
 
-    fn manifest_path(&self, namespace: &str, id: &str) -> Result<PathBuf, CacheError> {
-        Ok(self
-            .root
+    pub(crate) fn manifest_path(&self, namespace: &str, id: &str) -> PathBuf {
+        self.root
             .join("manifests")
             .join(namespace_dir(namespace))
-            .join(format!("{}.json", blake3::hash(id.as_bytes()).to_hex())))
+            .join(manifest_file_name(id))
     }
 
-    /// The manifest recorded for node `id` in `namespace`, if any.
-    pub fn read_manifest(&self, namespace: &str, id: &str) -> Result<Option<Manifest>, CacheError> {
-        let path = self.manifest_path(namespace, id)?;
-        let m: Option<Manifest> = read_json(&path)?;
-        // A blake3 collision of two ids is not a practical concern, but a
-        // mismatching id would make reasons nonsense, so ignore it.
-        Ok(m.filter(|m| m.node_id == id))
+    /// The manifest recorded for node `id` in `namespace`, verified (see
+    /// [`crate::verify`]). Changes nothing on disk.
+    pub fn read_manifest(&self, namespace: &str, id: &str) -> Result<ManifestRead, CacheError> {
+        verify::read_manifest_file(&self.manifest_path(namespace, id), namespace, Some(id))
     }
 
     /// Atomically replaces the manifest of `m.node_id` in `namespace`. Call
     /// it while holding the exclusive lock (as `run` does): the temp file
     /// lives in `tmp/`, which the next locker cleans.
     pub fn write_manifest(&self, namespace: &str, m: &Manifest) -> Result<(), CacheError> {
-        let path = self.manifest_path(namespace, &m.node_id)?;
+        let path = self.manifest_path(namespace, &m.node_id);
         let dir = path.parent().expect("manifest has a parent");
         fs::create_dir_all(dir).map_err(io_err(dir))?;
         let tmp = self
             .root
             .join("tmp")
             .join(format!("manifest-{}", unique_name()));
-        write_synced(
-            &tmp,
-            &serde_json::to_vec_pretty(m).expect("manifest serialises"),
-        )?;
+        write_synced(&tmp, &verify::manifest_bytes(m)?)?;
         fs::rename(&tmp, &path).map_err(io_err(&path))?;
         fsync_dir(dir)
     }
 
-    /// Keys of every complete entry, sorted.
+    /// Keys of every entry directory under `objects/` (complete or not),
+    /// sorted.
     pub fn keys(&self) -> Result<Vec<Key>, CacheError> {
         let objects = self.root.join("objects");
         let mut keys = Vec::new();
-        for shard in fs::read_dir(&objects).map_err(io_err(&objects))? {
+        let shards = match fs::read_dir(&objects) {
+            Ok(rd) => rd,
+            Err(e) if e.kind() == io::ErrorKind::NotFound => return Ok(keys),
+            Err(e) => return Err(io_err(&objects)(e)),
+        };
+        for shard in shards {
             let shard = shard.map_err(io_err(&objects))?;
             if !shard.file_type().map(|t| t.is_dir()).unwrap_or(false) {
                 continue;
@@ -726,7 +747,11 @@ impl Cache {
                 continue;
             }
             let dir = self.entry_dir(&key);
-            let meta: Option<EntryMeta> = read_json(&dir.join(META_JSON)).ok().flatten();
+            // Provenance for the listing only; an unreadable meta.json just
+            // leaves the id unknown (the entry is removed either way).
+            let meta: Option<EntryMeta> = fs::read(dir.join(META_JSON))
+                .ok()
+                .and_then(|b| serde_json::from_slice(&b).ok());
             let bytes = dir_size(&dir);
             if lock.is_some() {
                 // Rename out of objects/ first so the entry disappears
@@ -745,6 +770,11 @@ impl Cache {
         }
         Ok(report)
     }
+}
+
+/// The file name of node `id`'s manifest: `<blake3(id)>.json`.
+pub(crate) fn manifest_file_name(id: &str) -> String {
+    format!("{}.json", blake3::hash(id.as_bytes()).to_hex())
 }
 
 /// The directory name of a manifest namespace: the namespace itself when it

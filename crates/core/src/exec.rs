@@ -11,11 +11,12 @@ use serde::Serialize;
 use serde_json::Value;
 
 use crate::CoreError;
-use crate::cache::{self, Cache, CachedOutput, Manifest, NewEntry};
+use crate::cache::{self, Cache, CacheLock, CachedOutput, Manifest, NewEntry};
 use crate::eval::{EvalContext, Evaluator, ProgressEvent};
 use crate::graph::{Graph, NodeId, NodeSpec};
 use crate::key::{self, Key};
 use crate::plan::inputs_summary;
+use crate::verify::{Corruption, Lookup, ManifestRead};
 
 /// Options for [`run`].
 #[derive(Clone, Debug)]
@@ -56,6 +57,17 @@ pub enum RunEvent {
         id: NodeId,
         /// Its key.
         key: Key,
+    },
+    /// A damaged cache entry or manifest of a node was moved into the
+    /// cache's `quarantine/` (none of its data was used); the node is then
+    /// computed again.
+    Quarantined {
+        /// The node.
+        id: NodeId,
+        /// What was wrong.
+        corruption: Corruption,
+        /// Where it went (`None`: it had disappeared meanwhile).
+        moved_to: Option<std::path::PathBuf>,
     },
     /// A node's result was found in the cache.
     NodeCached {
@@ -183,7 +195,7 @@ pub fn run<E: Evaluator + ?Sized>(
 ) -> Result<RunReport, CoreError> {
     let started = Instant::now();
     let closure = graph.upstream_closure(targets)?;
-    let _lock = cache.lock_exclusive(opts.wait_for_lock, |m| {
+    let lock = cache.lock_exclusive(opts.wait_for_lock, |m| {
         observer.event(RunEvent::WaitingForLock {
             message: m.to_owned(),
         })
@@ -252,7 +264,7 @@ pub fn run<E: Evaluator + ?Sized>(
             };
             let node = closure[i];
             let outcome = catch_unwind(AssertUnwindSafe(|| {
-                process(node, evaluator, cache, &opts.namespace, &upstream, observer)
+                process(node, evaluator, cache, &lock, &opts.namespace, &upstream, observer)
             }))
             .unwrap_or_else(|panic| {
                 let msg = panic
@@ -352,10 +364,24 @@ fn process<E: Evaluator + ?Sized>(
     node: &NodeSpec,
     evaluator: &E,
     cache: &Cache,
+    lock: &CacheLock,
     namespace: &str,
     upstream: &[(NodeId, Arc<CachedOutput>)],
     observer: &dyn Observer,
 ) -> Outcome {
+    // Damaged objects are moved aside before anything replaces them, so
+    // the evidence survives and nothing reads them again.
+    let quarantine = |c: Box<Corruption>| -> Result<(), String> {
+        let moved_to = cache
+            .quarantine(lock, &c)
+            .map_err(|e| format!("quarantining a damaged cache object: {e}"))?;
+        observer.event(RunEvent::Quarantined {
+            id: node.id.clone(),
+            corruption: *c,
+            moved_to,
+        });
+        Ok(())
+    };
     let fail = |resolved: Option<&BTreeMap<String, Value>>, why: String| {
         Outcome::Failed(format!(
             "node `{}` ({}) failed: {why}{}",
@@ -379,7 +405,16 @@ fn process<E: Evaluator + ?Sized>(
             .iter()
             .map(|(id, o)| (id.clone(), o.output_hash.clone()))
             .collect();
-        let old = cache.read_manifest(namespace, &node.id).ok().flatten();
+        // Only a verified manifest may spare the rewrite; a legacy one is
+        // upgraded, a damaged one quarantined.
+        let old = match cache.read_manifest(namespace, &node.id) {
+            Ok(ManifestRead::Found(m)) => Some(m),
+            Ok(ManifestRead::Corrupt(c)) => {
+                quarantine(c)?;
+                None
+            }
+            _ => None,
+        };
         let unchanged = old.as_ref().is_some_and(|m| {
             m.key == key
                 && m.upstream == upstream_hashes
@@ -404,14 +439,19 @@ fn process<E: Evaluator + ?Sized>(
             .write_manifest(namespace, &m)
             .map_err(|e| format!("recording manifest: {e}"))
     };
-    match cache.lookup(&key) {
-        Ok(Some(hit)) => {
+    match cache.lookup_node(&key, &node.id) {
+        Ok(Lookup::Hit(hit)) => {
             return match record(&hit) {
                 Ok(()) => Outcome::Cached(hit),
                 Err(e) => fail(Some(&resolved), e),
             };
         }
-        Ok(None) => {}
+        Ok(Lookup::Absent) => {}
+        Ok(Lookup::Corrupt(c)) => {
+            if let Err(e) = quarantine(c) {
+                return fail(Some(&resolved), e);
+            }
+        }
         Err(e) => return fail(Some(&resolved), e.to_string()),
     }
     observer.event(RunEvent::NodeStarted {
@@ -452,8 +492,9 @@ fn process<E: Evaluator + ?Sized>(
     };
     // An evaluator that delegates to another process (a batch worker) may
     // have committed the entry itself; then that entry is the result.
-    let committed = match cache.lookup(&key) {
-        Ok(Some(theirs)) => {
+    // (A damaged entry there is quarantined by `put`.)
+    let committed = match cache.lookup_node(&key, &node.id) {
+        Ok(Lookup::Hit(theirs)) => {
             drop(work);
             theirs
         }

@@ -19,7 +19,11 @@
 //!   order, upstream closure, DOT and Mermaid export.
 //! * [`eval`]: the [`Evaluator`] trait, [`Output`], [`EvalContext`],
 //!   [`NodeError`].
-//! * [`cache`]: the on-disk [`Cache`]: entries, manifests, the lock, gc.
+//! * [`cache`]: the on-disk [`Cache`]: entries, manifests, quarantine, gc.
+//! * [`verify`]: verified reads, the only way to read an entry or manifest
+//!   ([`Lookup`], [`ManifestRead`], [`Corruption`]).
+//! * [`lock`]: the exclusive lock and what it promises (NFS included).
+//! * [`fsck`]: [`Cache::verify`] / [`Cache::repair`] (`demflow cache verify`).
 //! * [`plan`](mod@plan): [`plan()`](plan::plan), [`Plan`], [`Reason`].
 //! * [`exec`]: [`run()`](exec::run), [`RunOptions`], [`Observer`],
 //!   [`RunReport`].
@@ -44,9 +48,9 @@
 //!
 //! ```text
 //! <root>/
-//!   lock                          exclusive lock (std File::lock), held by `run` and `gc`
+//!   lock                          lock file; `run`/`gc` lock it *and* the root directory (see [`lock`])
 //!   objects/<k0k1>/<key>/         one complete entry per key (k0k1 = first two hex digits)
-//!       output.json               {"value", "files", "output_hash"}; written last
+//!       output.json               {"value", "files", "output_hash", "meta_hash"}; written last
 //!       meta.json                 node id, kind, inputs, resolved, created, wall seconds, output hash
 //!       <files...>                the evaluator's files, names relative to the entry dir
 //!   tmp/<unique>/                 entries being built; manifests being written
@@ -54,6 +58,8 @@
 //!                                 last key, inputs, resolved inputs, upstream output hashes and
 //!                                 output hash recorded for that node id (plan's "why")
 //!   jobs/                         reserved for executors (e.g. batch-system bookkeeping)
+//!   quarantine/<unique>/          damaged objects moved aside (`entry/` or `manifest.json`)
+//!                                 with `record.json`: node id, recorded and actual hash
 //! ```
 //!
 //! # Invariants
@@ -70,10 +76,16 @@
 //!   its process dies), so a batch worker that builds and commits an entry
 //!   in its own process while a restarted driver takes the cache lock is
 //!   safe; [`Cache::put`] needs no cache lock. Manifests are replaced the same way (temp file,
-//!   then rename). An entry damaged from outside (disk error, hand edit) counts
-//!   as absent for `plan` and `run` ([`Cache::lookup`]) and is replaced by
-//!   the next commit of its key.
-//! * **One writer at a time.** [`run()`](exec::run) holds `<root>/lock`
+//!   then rename). An entry damaged from outside (disk error, hand edit) is
+//!   never used (next point) and is replaced by the next commit of its key.
+//! * **Verified reads.** Every entry and manifest read recomputes the
+//!   hashes its writer recorded ([`verify`]); a mismatch yields a
+//!   [`Corruption`] and no data. [`plan()`](plan::plan) reports it
+//!   ([`Reason::Corrupt`], [`Plan::corrupt`]) and moves nothing;
+//!   [`run()`](exec::run) quarantines it ([`RunEvent::Quarantined`]) and
+//!   computes the node again.
+//! * **One writer at a time.** [`run()`](exec::run) holds the cache lock
+//!   ([`lock`]: the root directory and `<root>/lock`)
 //!   exclusively for its whole duration and either waits for another holder
 //!   (reporting [`RunEvent::WaitingForLock`]) or fails with
 //!   [`cache::CacheError::Locked`]. The lock is an OS advisory lock
@@ -157,19 +169,24 @@
 pub mod cache;
 pub mod eval;
 pub mod exec;
+pub mod fsck;
 pub mod graph;
 pub mod key;
+pub mod lock;
 pub mod plan;
+pub mod verify;
 
 pub use cache::{
     Cache, CacheError, CacheLock, CachedOutput, EntryMeta, GcEntry, GcReport, Manifest, NewEntry,
     WorkDir,
 };
 pub use eval::{EvalContext, Evaluator, NodeError, Output, ProgressEvent, default_resolve};
+pub use fsck::{Finding, FindingKind, VerifyReport};
 pub use exec::{NoopObserver, Observer, RunEvent, RunOptions, RunReport, run};
 pub use graph::{Cost, Graph, GraphError, NodeId, NodeSpec};
 pub use key::{Key, KeyError, canonical_json, finite, node_key, output_hash};
 pub use plan::{ChangedInput, Plan, PlannedNode, Reason, Section, plan};
+pub use verify::{CorruptObject, Corruption, Lookup, ManifestRead};
 
 /// Errors from [`plan()`](plan::plan) and [`run()`](exec::run) that stop
 /// the whole operation (node failures during `run` are reported in

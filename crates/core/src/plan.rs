@@ -11,6 +11,7 @@ use crate::cache::{self, Cache, CachedOutput, EntryMeta, Manifest};
 use crate::eval::{EvalContext, Evaluator, ProgressEvent};
 use crate::graph::{Cost, Graph, NodeId, NodeSpec};
 use crate::key::{self, Key};
+use crate::verify::{Corruption, Lookup, ManifestRead};
 
 /// Which part of a node's key a changed component belongs to.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
@@ -117,6 +118,17 @@ pub enum Reason {
     /// Same key as the last run, but the entry is gone (removed by gc or by
     /// hand).
     Missing,
+    /// An entry with the node's key exists but does not match its recorded
+    /// hashes (see [`crate::verify`]); it is not used, and `run` quarantines
+    /// it and computes the node again.
+    Corrupt {
+        /// What is wrong with it.
+        problem: String,
+        /// The hash its writer recorded, for a mismatch.
+        recorded: Option<String>,
+        /// The hash of what is on disk, for a mismatch.
+        actual: Option<String>,
+    },
 }
 
 impl Reason {
@@ -153,6 +165,7 @@ impl Reason {
                 format!("node kind changed {before} → {after}")
             }
             Reason::Missing => "result missing from the cache (removed since the last run)".into(),
+            Reason::Corrupt { problem, .. } => format!("cache entry corrupt ({problem})"),
         }
     }
 }
@@ -180,8 +193,8 @@ pub struct PlannedNode {
     pub reason: Reason,
     /// The files / components that ultimately cause it to run, propagated
     /// from upstream: component names such as `file:lab/x.csv` or
-    /// `param:ed_c`, `new:<id>` for a node that never ran, `missing:<id>`
-    /// and `kind:<id>`. Empty for cached nodes.
+    /// `param:ed_c`, `new:<id>` for a node that never ran, `missing:<id>`,
+    /// `corrupt:<id>` and `kind:<id>`. Empty for cached nodes.
     pub root_causes: Vec<String>,
     /// For a cheap node evaluated during planning: its output equals the
     /// output recorded in its manifest, so downstream is unaffected (it still
@@ -202,6 +215,9 @@ pub struct PlannedNode {
 pub struct Plan {
     /// Planned nodes, dependencies first.
     pub nodes: Vec<PlannedNode>,
+    /// Damaged entries and manifests met while planning (none of their data
+    /// was used; `plan` moves nothing, `run` quarantines them).
+    pub corrupt: Vec<Corruption>,
     // Scratch directories of cheap evaluations, kept alive for `output.dir`.
     _scratch: Vec<tempfile::TempDir>,
 }
@@ -310,9 +326,16 @@ pub fn plan<E: Evaluator + ?Sized>(
     let mut scratch = Vec::new();
     let no_progress = |_: ProgressEvent| {};
     let jobs_dir = cache.jobs_dir();
+    let mut corrupt = Vec::new();
 
     for node in closure {
-        let manifest = cache.read_manifest(namespace, &node.id)?;
+        let manifest = match cache.read_manifest(namespace, &node.id)? {
+            ManifestRead::Corrupt(c) => {
+                corrupt.push(*c);
+                None
+            }
+            read => read.usable().cloned(),
+        };
         let previous_key = manifest.as_ref().map(|m| m.key.clone());
         let static_changes = match &manifest {
             Some(m) => diff(Some(&m.inputs), &node.inputs, Section::Input),
@@ -379,11 +402,17 @@ pub fn plan<E: Evaluator + ?Sized>(
                     source,
                 }
             })?;
-            if let Some(hit) = cache.lookup(&key)? {
-                planned.will_run = false;
-                planned.reason = Reason::Cached;
-                planned.output = Some(hit);
-            } else {
+            let damaged = match cache.lookup_node(&key, &node.id)? {
+                Lookup::Hit(hit) => {
+                    planned.will_run = false;
+                    planned.reason = Reason::Cached;
+                    planned.output = Some(hit);
+                    None
+                }
+                Lookup::Absent => None,
+                Lookup::Corrupt(c) => Some(c),
+            };
+            if planned.will_run {
                 let upstream_hashes: BTreeMap<&str, &str> = dep_nodes
                     .iter()
                     .map(|d| {
@@ -403,6 +432,15 @@ pub fn plan<E: Evaluator + ?Sized>(
                     &upstream_hashes,
                     &dep_nodes,
                 );
+                if let Some(c) = damaged {
+                    planned.reason = Reason::Corrupt {
+                        problem: c.problem.clone(),
+                        recorded: c.recorded.clone(),
+                        actual: c.actual.clone(),
+                    };
+                    planned.root_causes = vec![format!("corrupt:{}", node.id)];
+                    corrupt.push(*c);
+                }
                 if node.cost == Cost::Cheap {
                     let dir = tempfile::Builder::new()
                         .prefix("demflow-plan-")
@@ -464,6 +502,7 @@ pub fn plan<E: Evaluator + ?Sized>(
     }
     Ok(Plan {
         nodes: out,
+        corrupt,
         _scratch: scratch,
     })
 }

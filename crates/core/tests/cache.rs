@@ -466,12 +466,81 @@ fn damaged_entry_is_recomputed_and_replaced() {
     assert!(err.to_string().contains("output.json"), "{err}");
 
     let p = plan(&g, &toy, &cache, &[], "t").unwrap();
-    assert_eq!(p.get("a").unwrap().reason, Reason::Missing);
+    assert!(
+        matches!(p.get("a").unwrap().reason, Reason::Corrupt { .. }),
+        "{:?}",
+        p.get("a").unwrap().reason
+    );
+    assert_eq!(p.corrupt.len(), 1);
+    assert_eq!(p.corrupt[0].node_id.as_deref(), Some("a"));
     let r2 = run_all(&g, &toy, &cache, 1, false);
     assert_eq!(ids(&r2.ran), ["a"]);
     let fixed = cache.get(&r.outputs["a"].key).unwrap().unwrap();
     assert_eq!(fixed.output_hash, r.outputs["a"].output_hash);
     assert_eq!(tmp_count(dir.path()), 0);
+    // The damaged entry was moved aside, not deleted.
+    assert_eq!(
+        std::fs::read_dir(cache.quarantine_dir()).unwrap().count(),
+        1
+    );
+}
+
+/// A changed byte in an entry's data file (not its JSON) is found too: the
+/// output hash covers every listed file's content. Only the damaged node
+/// and nothing downstream (its recomputed output is the same) runs again.
+#[test]
+fn a_changed_output_file_is_never_used() {
+    let dir = tempfile::tempdir().unwrap();
+    let cache = Cache::open(dir.path()).unwrap();
+    let toy = Toy::new();
+    let g = Graph::new(vec![
+        node("a", "file", Cost::Expensive, &[], json!(1)),
+        node("b", "cat", Cost::Expensive, &["a"], json!(2)),
+    ])
+    .unwrap();
+    let r = run_all(&g, &toy, &cache, 1, false);
+    let data = r.outputs["a"].file("data.txt");
+    let mut bytes = std::fs::read(&data).unwrap();
+    bytes[0] ^= 0x01;
+    std::fs::write(&data, bytes).unwrap();
+
+    let err = cache.get(&r.outputs["a"].key).unwrap_err();
+    assert!(err.to_string().contains("output hash mismatch"), "{err}");
+    assert!(!cache.contains(&r.outputs["a"].key));
+    let p = plan(&g, &toy, &cache, &[], "t").unwrap();
+    assert!(p.get("a").unwrap().will_run);
+    assert_eq!(p.get("a").unwrap().root_causes, ["corrupt:a"]);
+    // plan moved nothing.
+    assert!(!cache.quarantine_dir().exists());
+
+    let events = Mutex::new(Vec::new());
+    let opts = RunOptions {
+        jobs: 1,
+        keep_going: false,
+        namespace: "t".into(),
+        wait_for_lock: false,
+    };
+    let obs = |e: RunEvent| events.lock().unwrap().push(e);
+    let r2 = run(&g, &toy, &cache, &[], &opts, &obs).unwrap();
+    assert_eq!(ids(&r2.ran), ["a"]);
+    assert_eq!(ids(&r2.cached), ["b"]);
+    let ev = events.into_inner().unwrap();
+    let q: Vec<&RunEvent> = ev
+        .iter()
+        .filter(|e| matches!(e, RunEvent::Quarantined { .. }))
+        .collect();
+    assert_eq!(q.len(), 1);
+    if let RunEvent::Quarantined { id, corruption, moved_to } = q[0] {
+        assert_eq!(id, "a");
+        assert_ne!(corruption.recorded, corruption.actual);
+        let rec: serde_json::Value = serde_json::from_slice(
+            &std::fs::read(moved_to.as_ref().unwrap().join("record.json")).unwrap(),
+        )
+        .unwrap();
+        assert_eq!(rec["node_id"], "a");
+        assert_eq!(rec["recorded_hash"], json!(corruption.recorded));
+    }
+    assert!(cache.verify().unwrap().is_clean());
 }
 
 #[test]

@@ -369,8 +369,9 @@ impl<E: Evaluator> SlurmEvaluator<E> {
         }
         // The worker committed the entry; hand the core the same output
         // (its own commit then finds the entry and keeps it).
+        // Verified like every read: a damaged commit is an error, not a value.
         let hit = cache
-            .lookup(ctx.key)
+            .get(ctx.key)
             .map_err(|e| NodeError::new(e.to_string()))?
             .ok_or_else(|| {
                 NodeError::new(format!(

@@ -126,7 +126,12 @@ fn execute_inner<E: Evaluator + ?Sized>(
     lock.lock().map_err(io_err(&lock_path))?;
 
     let cache = Cache::open(&spec.cache_dir).map_err(|e| failed(e.to_string()))?;
-    if let Some(hit) = cache.lookup(&spec.key).map_err(|e| failed(e.to_string()))? {
+    // A verified entry is the result; a damaged one is recomputed (`put`
+    // quarantines it when the commit meets it).
+    if let demflow_core::Lookup::Hit(hit) = cache
+        .lookup_node(&spec.key, &spec.node.id)
+        .map_err(|e| failed(e.to_string()))?
+    {
         return Ok(hit);
     }
     let mut upstream_owned: BTreeMap<String, CachedOutput> = BTreeMap::new();

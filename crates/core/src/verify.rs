@@ -1,0 +1,379 @@
+//! Verified reads: the only code that turns bytes under `objects/` and
+//! `manifests/` into a [`CachedOutput`] or a [`Manifest`].
+//!
+//! Every read recomputes the hashes the writer recorded and compares them:
+//!
+//! * an entry's output hash (its value plus every listed file's name and
+//!   content hash, [`key::output_hash`]) against the `output_hash` recorded in
+//!   `output.json` and in `meta.json`;
+//! * `meta.json`'s bytes against the `meta_hash` recorded in `output.json`
+//!   (entry format 2; format-1 entries carry no meta hash, so for them only
+//!   the key and output hash recorded in `meta.json` are checked);
+//! * the key recorded in `meta.json` against the directory the entry lies in;
+//! * a manifest's canonical content against the `hash` stored next to it
+//!   (manifest format 2; format-1 manifests are read as [`ManifestRead::Legacy`]).
+//!
+//! A mismatch is a [`Corruption`], never a value: [`Lookup::Corrupt`] and
+//! [`ManifestRead::Corrupt`] carry no data a caller could use by mistake.
+//! Reads have no side effects; a lock holder moves the damaged object aside
+//! with [`crate::Cache::quarantine`].
+
+use std::fmt;
+use std::fs;
+use std::io;
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+use serde_json::Value;
+
+use crate::cache::{CacheError, CachedOutput, EntryMeta, Manifest, check_file_name};
+use crate::graph::NodeId;
+use crate::key::{self, Key};
+
+pub(crate) const OUTPUT_JSON: &str = "output.json";
+pub(crate) const META_JSON: &str = "meta.json";
+
+/// Version of the on-disk manifest wrapper (`{"format", "hash", "manifest"}`).
+/// Format 1 was the bare [`Manifest`] without a hash.
+pub const MANIFEST_FORMAT: u32 = 2;
+
+/// What a damaged object is.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize)]
+#[serde(tag = "type", rename_all = "snake_case")]
+pub enum CorruptObject {
+    /// A cache entry under `objects/`.
+    Entry {
+        /// The entry's key (its directory name).
+        key: Key,
+    },
+    /// A manifest under `manifests/`.
+    Manifest {
+        /// Its namespace directory.
+        namespace: String,
+    },
+    /// Something in the cache that is neither (found by `cache verify`).
+    Stray,
+}
+
+/// A cache object whose content does not match what its writer recorded
+/// (or that cannot be read as what it claims to be).
+#[derive(Clone, Debug, PartialEq, Eq, Serialize)]
+pub struct Corruption {
+    /// Entry or manifest.
+    pub object: CorruptObject,
+    /// The node it belongs to: given by the reader (who knows which node it
+    /// looked up) or read from the object's own metadata; `None` if neither.
+    pub node_id: Option<NodeId>,
+    /// The entry directory or manifest file.
+    pub path: PathBuf,
+    /// What is wrong, e.g. "output hash mismatch", "meta.json missing".
+    pub problem: String,
+    /// The hash recorded by the writer, where the problem is a mismatch.
+    pub recorded: Option<String>,
+    /// The hash of what is on disk now, where the problem is a mismatch.
+    pub actual: Option<String>,
+}
+
+impl Corruption {
+    /// Whether this is an entry directory without `output.json` (a partial
+    /// entry; `put` never leaves one, so something outside removed it).
+    pub fn is_partial(&self) -> bool {
+        self.problem.starts_with("partial entry")
+    }
+}
+
+impl fmt::Display for Corruption {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match &self.object {
+            CorruptObject::Entry { key } => write!(f, "cache entry {}", key.short())?,
+            CorruptObject::Manifest { .. } => f.write_str("manifest")?,
+            CorruptObject::Stray => f.write_str("stray cache file")?,
+        }
+        if let Some(id) = &self.node_id {
+            write!(f, " of node {id}")?;
+        }
+        if self.object == CorruptObject::Stray {
+            write!(f, ": {}", self.problem)?;
+        } else {
+            write!(f, " is corrupt: {}", self.problem)?;
+        }
+        if let (Some(r), Some(a)) = (&self.recorded, &self.actual) {
+            write!(f, " (recorded {}, actual {})", short(r), short(a))?;
+        }
+        write!(f, " [{}]", self.path.display())
+    }
+}
+
+fn short(h: &str) -> &str {
+    &h[..h.len().min(16)]
+}
+
+/// The result of a verified entry read.
+#[derive(Clone, Debug)]
+pub enum Lookup {
+    /// A complete entry whose hashes all match.
+    Hit(CachedOutput),
+    /// No entry for this key.
+    Absent,
+    /// An entry exists but must not be used.
+    Corrupt(Box<Corruption>),
+}
+
+/// The result of a verified manifest read.
+#[derive(Clone, Debug)]
+pub enum ManifestRead {
+    /// A format-2 manifest whose hash matches.
+    Found(Manifest),
+    /// A format-1 manifest (written before manifests carried a hash): used
+    /// for explanations only, and rewritten by the next `run` that records
+    /// the node.
+    Legacy(Manifest),
+    /// No manifest for this node id.
+    Absent,
+    /// A manifest exists but must not be used.
+    Corrupt(Box<Corruption>),
+}
+
+impl ManifestRead {
+    /// The manifest for explanations (`Found` or `Legacy`).
+    pub fn usable(&self) -> Option<&Manifest> {
+        match self {
+            ManifestRead::Found(m) | ManifestRead::Legacy(m) => Some(m),
+            _ => None,
+        }
+    }
+}
+
+/// `output.json` of an entry.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct OutputRecord {
+    pub value: Value,
+    pub files: Vec<String>,
+    pub output_hash: String,
+    /// blake3 of `meta.json`'s bytes (entry format 2).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub meta_hash: Option<String>,
+}
+
+/// On-disk form of a manifest (format 2).
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ManifestFile {
+    format: u32,
+    /// [`key::value_hash`] of `manifest`.
+    hash: String,
+    manifest: Value,
+}
+
+fn read_bytes(path: &Path) -> Result<Option<Vec<u8>>, CacheError> {
+    match fs::read(path) {
+        Ok(b) => Ok(Some(b)),
+        Err(e) if e.kind() == io::ErrorKind::NotFound => Ok(None),
+        Err(e) => Err(CacheError::Io {
+            path: path.to_path_buf(),
+            source: e,
+        }),
+    }
+}
+
+/// Reads and verifies the entry in `dir`, which should hold `key`.
+/// `node_id` names the node in a [`Corruption`] (else `meta.json`'s id).
+pub(crate) fn read_entry(
+    dir: &Path,
+    key: &Key,
+    node_id: Option<&str>,
+) -> Result<Lookup, CacheError> {
+    let corrupt = |node: Option<String>, problem: String, hashes: Option<(String, String)>| {
+        let (recorded, actual) = hashes.unzip();
+        Ok(Lookup::Corrupt(Box::new(Corruption {
+            object: CorruptObject::Entry { key: key.clone() },
+            node_id: node_id.map(str::to_owned).or(node),
+            path: dir.to_path_buf(),
+            problem,
+            recorded,
+            actual,
+        })))
+    };
+    let Some(out_bytes) = read_bytes(&dir.join(OUTPUT_JSON))? else {
+        return if dir.exists() {
+            corrupt(None, "partial entry: output.json missing".into(), None)
+        } else {
+            Ok(Lookup::Absent)
+        };
+    };
+    let meta_bytes = read_bytes(&dir.join(META_JSON))?;
+    // Parse meta first (if possible) so later problems can name the node.
+    let meta: Option<Result<EntryMeta, String>> = meta_bytes
+        .as_ref()
+        .map(|b| serde_json::from_slice(b).map_err(|e| e.to_string()));
+    let meta_node = meta
+        .as_ref()
+        .and_then(|m| m.as_ref().ok())
+        .map(|m| m.node_id.clone());
+    let record: OutputRecord = match serde_json::from_slice(&out_bytes) {
+        Ok(r) => r,
+        Err(e) => return corrupt(meta_node, format!("output.json unreadable: {e}"), None),
+    };
+    let Some(meta_bytes) = meta_bytes else {
+        return corrupt(meta_node, "meta.json missing".into(), None);
+    };
+    if let Some(recorded) = &record.meta_hash {
+        let actual = key::bytes_hash(&meta_bytes);
+        if &actual != recorded {
+            return corrupt(
+                meta_node,
+                "meta.json hash mismatch".into(),
+                Some((recorded.clone(), actual)),
+            );
+        }
+    }
+    let meta = match meta.expect("meta bytes were read") {
+        Ok(m) => m,
+        Err(e) => return corrupt(None, format!("meta.json unreadable: {e}"), None),
+    };
+    if &meta.key != key {
+        return corrupt(
+            meta_node,
+            format!(
+                "meta.json records key {} but the entry lies under {}",
+                meta.key.short(),
+                key.short()
+            ),
+            None,
+        );
+    }
+    if meta.output_hash != record.output_hash {
+        return corrupt(
+            meta_node,
+            "output hash in meta.json differs from output.json".into(),
+            Some((meta.output_hash.clone(), record.output_hash.clone())),
+        );
+    }
+    let mut hashed = Vec::with_capacity(record.files.len());
+    for name in &record.files {
+        if let Err(e) = check_file_name(name) {
+            return corrupt(meta_node, format!("bad file name in output.json: {e}"), None);
+        }
+        let p = dir.join(name);
+        match key::file_hash(&p) {
+            Ok(h) => hashed.push((name.clone(), h)),
+            Err(e) if e.kind() == io::ErrorKind::NotFound => {
+                return corrupt(meta_node, format!("file {name} missing"), None);
+            }
+            Err(e) => return Err(CacheError::Io { path: p, source: e }),
+        }
+    }
+    let actual = match key::output_hash(&record.value, &hashed) {
+        Ok(h) => h,
+        Err(e) => return corrupt(meta_node, format!("output value unhashable: {e}"), None),
+    };
+    if actual != record.output_hash {
+        return corrupt(
+            meta_node,
+            "output hash mismatch".into(),
+            Some((record.output_hash.clone(), actual)),
+        );
+    }
+    Ok(Lookup::Hit(CachedOutput {
+        key: key.clone(),
+        value: record.value,
+        files: record.files,
+        dir: dir.to_path_buf(),
+        output_hash: record.output_hash,
+        meta,
+    }))
+}
+
+/// The bytes of a format-2 manifest file for `m`.
+pub(crate) fn manifest_bytes(m: &Manifest) -> Result<Vec<u8>, CacheError> {
+    let manifest = serde_json::to_value(m).expect("manifest serialises");
+    let hash = key::value_hash(&manifest, "manifest")?;
+    let file = ManifestFile {
+        format: MANIFEST_FORMAT,
+        hash,
+        manifest,
+    };
+    Ok(serde_json::to_vec_pretty(&file).expect("manifest serialises"))
+}
+
+/// Reads and verifies the manifest file at `path`. `expect_id` is the node
+/// id the caller looked up (a manifest naming another id is corrupt), or
+/// `None` to accept any id (fsck, which checks the file name instead).
+pub(crate) fn read_manifest_file(
+    path: &Path,
+    namespace: &str,
+    expect_id: Option<&str>,
+) -> Result<ManifestRead, CacheError> {
+    let Some(bytes) = read_bytes(path)? else {
+        return Ok(ManifestRead::Absent);
+    };
+    let corrupt = |node: Option<String>, problem: String, hashes: Option<(String, String)>| {
+        let (recorded, actual) = hashes.unzip();
+        Ok(ManifestRead::Corrupt(Box::new(Corruption {
+            object: CorruptObject::Manifest {
+                namespace: namespace.to_owned(),
+            },
+            node_id: expect_id.map(str::to_owned).or(node),
+            path: path.to_path_buf(),
+            problem,
+            recorded,
+            actual,
+        })))
+    };
+    let value: Value = match serde_json::from_slice(&bytes) {
+        Ok(v) => v,
+        Err(e) => return corrupt(None, format!("unreadable: {e}"), None),
+    };
+    let legacy = value.get("format").is_none();
+    let (manifest, hashes) = if legacy {
+        (value, None)
+    } else {
+        let file: ManifestFile = match serde_json::from_value(value) {
+            Ok(f) => f,
+            Err(e) => return corrupt(None, format!("unreadable: {e}"), None),
+        };
+        if file.format != MANIFEST_FORMAT {
+            return corrupt(
+                None,
+                format!(
+                    "unknown manifest format {} (this demflow writes {MANIFEST_FORMAT})",
+                    file.format
+                ),
+                None,
+            );
+        }
+        let actual = match key::value_hash(&file.manifest, "manifest") {
+            Ok(h) => h,
+            Err(e) => return corrupt(None, format!("unhashable: {e}"), None),
+        };
+        (file.manifest, Some((file.hash, actual)))
+    };
+    let m: Manifest = match serde_json::from_value(manifest) {
+        Ok(m) => m,
+        Err(e) => return corrupt(None, format!("unreadable: {e}"), None),
+    };
+    if let Some((recorded, actual)) = hashes
+        && recorded != actual
+    {
+        return corrupt(
+            Some(m.node_id.clone()),
+            "manifest hash mismatch".into(),
+            Some((recorded, actual)),
+        );
+    }
+    if let Some(id) = expect_id
+        && m.node_id != id
+    {
+        return corrupt(
+            Some(m.node_id.clone()),
+            format!("records node id {} instead of {id}", m.node_id),
+            None,
+        );
+    }
+    Ok(if legacy {
+        ManifestRead::Legacy(m)
+    } else {
+        ManifestRead::Found(m)
+    })
+}
