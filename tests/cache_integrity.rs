@@ -102,20 +102,14 @@ fn strs(v: &Value) -> Vec<String> {
         .collect()
 }
 
-/// Changes one digit of the first number in `value` (depth first) in an
-/// entry's output.json, keeping it valid JSON: what a disk error or a hand
-/// edit does to a result.
-fn change_a_digit(output_json: &Path) -> (f64, f64) {
+/// Changes one digit of the number at `pointer` in an entry's output.json
+/// value, keeping it valid JSON: what a disk error or a hand edit does to a
+/// result.
+fn change_a_digit(output_json: &Path, pointer: &str) -> (f64, f64) {
     let mut v: Value = serde_json::from_slice(&std::fs::read(output_json).unwrap()).unwrap();
-    fn first_number(v: &mut Value) -> Option<&mut Value> {
-        match v {
-            Value::Number(n) if n.as_f64().is_some_and(|x| x.abs() > 1e-3) => Some(v),
-            Value::Array(a) => a.iter_mut().find_map(first_number),
-            Value::Object(m) => m.values_mut().find_map(first_number),
-            _ => None,
-        }
-    }
-    let n = first_number(&mut v["value"]).expect("a number in the output");
+    let n = v["value"]
+        .pointer_mut(pointer)
+        .unwrap_or_else(|| panic!("no {pointer} in {}", output_json.display()));
     let before = n.as_f64().unwrap();
     let text = before.to_string();
     // Change the first non-zero digit: 0.6273 → 0.7273.
@@ -147,11 +141,20 @@ fn quarantine_records(cache: &Path) -> Vec<Value> {
 fn corrupt_objects_are_never_used_and_exactly_they_are_recomputed() {
     let s = Setup::ran();
     let good = s.params().stdout;
+    let good_v: Value = serde_json::from_slice(&good).unwrap();
     let plan = s.plan();
 
-    for id in ["sim/wall_friction/wall_shear/p2", "fit/density"] {
+    // (node, number changed in its output, the parameter it determines)
+    for (id, pointer, param) in [
+        (
+            "sim/wall_friction/wall_shear/p2",
+            "/responses/wall_friction_angle",
+            "mu_pw_s",
+        ),
+        ("fit/density", "/parameters/rho_p/value", "rho_p"),
+    ] {
         let entry = s.entry_of(&plan, id);
-        let (before, after) = change_a_digit(&entry.join("output.json"));
+        let (before, after) = change_a_digit(&entry.join("output.json"), pointer);
         assert_ne!(before, after);
 
         // params neither prints nor uses the damaged value, and says why.
@@ -165,6 +168,16 @@ fn corrupt_objects_are_never_used_and_exactly_they_are_recomputed() {
         assert!(
             !text.contains(&after.to_string()),
             "{id}: the damaged value {after} reached params: {text}"
+        );
+        // The parameter it determines is either the true one or not known
+        // (its fit waits for the recomputation), never a value derived from
+        // the damaged number.
+        let shown: Value = serde_json::from_str(&text).unwrap();
+        let value = &shown["parameters"][param]["value"];
+        assert!(
+            value.is_null() || *value == good_v["parameters"][param]["value"],
+            "{id}: params shows {param} = {value}, true {}",
+            good_v["parameters"][param]["value"]
         );
 
         // plan: will run, because the entry is corrupt; writes nothing.
