@@ -789,10 +789,7 @@ pub fn gc(
 /// `demflow cache verify [--repair]`: see [`demflow_core::fsck`].
 pub fn cache_verify(cache_dir: &Path, repair: bool, as_json: bool) -> Result<ExitCode> {
     if !cache_dir.is_dir() {
-        return Err(miette!(
-            "cache {}: no such directory",
-            cache_dir.display()
-        ));
+        return Err(miette!("cache {}: no such directory", cache_dir.display()));
     }
     let (report, moved) = if repair {
         let cache = open_cache(cache_dir)?;
@@ -845,7 +842,10 @@ pub fn cache_verify(cache_dir: &Path, repair: bool, as_json: bool) -> Result<Exi
                 ""
             },
             if report.in_progress > 0 {
-                format!("; {} in-progress item(s) in tmp/ left alone", report.in_progress)
+                format!(
+                    "; {} in-progress item(s) in tmp/ left alone",
+                    report.in_progress
+                )
             } else {
                 String::new()
             }

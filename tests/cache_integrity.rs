@@ -62,11 +62,7 @@ impl Setup {
 
     fn entry_of(&self, plan: &Value, id: &str) -> PathBuf {
         let key = node(plan, id)["key"].as_str().unwrap().to_owned();
-        self.ws
-            .cache()
-            .join("objects")
-            .join(&key[..2])
-            .join(&key)
+        self.ws.cache().join("objects").join(&key[..2]).join(&key)
     }
 
     fn verify(&self, repair: bool) -> (Output, Value) {
@@ -185,7 +181,10 @@ fn corrupt_objects_are_never_used_and_exactly_they_are_recomputed() {
         let n = node(&pl, id);
         assert_eq!(n["will_run"], true, "{id}: {n}");
         assert!(
-            n["reason"].as_str().unwrap().contains("cache entry corrupt"),
+            n["reason"]
+                .as_str()
+                .unwrap()
+                .contains("cache entry corrupt"),
             "{id}: {}",
             n["reason"]
         );
@@ -205,7 +204,11 @@ fn corrupt_objects_are_never_used_and_exactly_they_are_recomputed() {
             .unwrap_or_else(|| panic!("{id}: no quarantine record in {recs:?}"));
         assert!(rec["recorded_hash"].is_string() && rec["actual_hash"].is_string());
         assert_ne!(rec["recorded_hash"], rec["actual_hash"]);
-        assert_eq!(s.params().stdout, good, "{id}: params differ after the rerun");
+        assert_eq!(
+            s.params().stdout,
+            good,
+            "{id}: params differ after the rerun"
+        );
     }
 
     // A manifest: digit changed in its recorded output hash.
@@ -233,7 +236,11 @@ fn corrupt_objects_are_never_used_and_exactly_they_are_recomputed() {
     );
     let r = s.cmd(&["run", "--json"]);
     let rv: Value = serde_json::from_slice(&r.stdout).unwrap();
-    assert_eq!(strs(&rv["ran"]), Vec::<String>::new(), "a manifest is no result");
+    assert_eq!(
+        strs(&rv["ran"]),
+        Vec::<String>::new(),
+        "a manifest is no result"
+    );
     assert!(stderr(&r).contains(id), "{}", stderr(&r));
     assert!(
         quarantine_records(&s.ws.cache())
@@ -318,7 +325,10 @@ fn cache_verify_finds_fifty_flipped_bytes_and_repair_plus_run_restores() {
         .iter()
         .map(|f| PathBuf::from(f["corruption"]["path"].as_str().unwrap()))
         .collect();
-    assert_eq!(found, damaged, "verify must name exactly the damaged entries");
+    assert_eq!(
+        found, damaged,
+        "verify must name exactly the damaged entries"
+    );
     assert_eq!(
         v["report"]["entries_ok"].as_u64().unwrap() as usize,
         total - 50
@@ -426,7 +436,11 @@ fn deleting_the_lock_file_mid_run_does_not_let_a_second_run_in() {
 
     let refused = ws.demflow(&["run", c, "cohesion", "--engine", &engine, "--no-wait"]);
     assert!(!refused.status.success(), "{}", stderr(&refused));
-    assert!(stderr(&refused).contains("another demflow run holds"), "{}", stderr(&refused));
+    assert!(
+        stderr(&refused).contains("another demflow run holds"),
+        "{}",
+        stderr(&refused)
+    );
 
     let second = ws.demflow(&["run", c, "cohesion", "--engine", &engine, "--json"]);
     let first_ok = first.wait().unwrap().success();

@@ -171,5 +171,8 @@ fn embedded_stage_killed_twenty_times_gives_the_uninterrupted_parameters() {
     eprintln!(
         "20 kills, {mid_node} with a node in progress, {finished_early} runs finished before their kill; reference run {total:?}"
     );
-    assert!(mid_node >= 10, "only {mid_node} of 20 kills hit a node in progress");
+    assert!(
+        mid_node >= 10,
+        "only {mid_node} of 20 kills hit a node in progress"
+    );
 }

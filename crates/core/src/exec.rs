@@ -264,7 +264,15 @@ pub fn run<E: Evaluator + ?Sized>(
             };
             let node = closure[i];
             let outcome = catch_unwind(AssertUnwindSafe(|| {
-                process(node, evaluator, cache, &lock, &opts.namespace, &upstream, observer)
+                process(
+                    node,
+                    evaluator,
+                    cache,
+                    &lock,
+                    &opts.namespace,
+                    &upstream,
+                    observer,
+                )
             }))
             .unwrap_or_else(|panic| {
                 let msg = panic

@@ -256,7 +256,9 @@ impl Cache {
                         r.findings.push(Finding {
                             kind: FindingKind::Corrupt,
                             corruption: Corruption {
-                                object: CorruptObject::Manifest { namespace: nsname.clone() },
+                                object: CorruptObject::Manifest {
+                                    namespace: nsname.clone(),
+                                },
                                 node_id: Some(m.node_id.clone()),
                                 path: p,
                                 problem: format!(

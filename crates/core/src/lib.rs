@@ -181,8 +181,8 @@ pub use cache::{
     WorkDir,
 };
 pub use eval::{EvalContext, Evaluator, NodeError, Output, ProgressEvent, default_resolve};
-pub use fsck::{Finding, FindingKind, VerifyReport};
 pub use exec::{NoopObserver, Observer, RunEvent, RunOptions, RunReport, run};
+pub use fsck::{Finding, FindingKind, VerifyReport};
 pub use graph::{Cost, Graph, GraphError, NodeId, NodeSpec};
 pub use key::{Key, KeyError, canonical_json, finite, node_key, output_hash};
 pub use plan::{ChangedInput, Plan, PlannedNode, Reason, Section, plan};

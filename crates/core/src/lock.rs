@@ -204,7 +204,10 @@ mod tests {
         assert!(first.holds_directory());
         fs::remove_file(dir.path().join("lock")).unwrap();
         let second = lock_cache(dir.path(), false, &|_| {}, false);
-        assert!(matches!(second, Err(CacheError::Locked { .. })), "{second:?}");
+        assert!(
+            matches!(second, Err(CacheError::Locked { .. })),
+            "{second:?}"
+        );
         drop(first);
         // Free again: the missing file is recreated under the directory lock.
         let third = lock_cache(dir.path(), false, &|_| {}, false).unwrap();

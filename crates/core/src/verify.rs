@@ -253,7 +253,11 @@ pub(crate) fn read_entry(
     let mut hashed = Vec::with_capacity(record.files.len());
     for name in &record.files {
         if let Err(e) = check_file_name(name) {
-            return corrupt(meta_node, format!("bad file name in output.json: {e}"), None);
+            return corrupt(
+                meta_node,
+                format!("bad file name in output.json: {e}"),
+                None,
+            );
         }
         let p = dir.join(name);
         match key::file_hash(&p) {

@@ -530,7 +530,12 @@ fn a_changed_output_file_is_never_used() {
         .filter(|e| matches!(e, RunEvent::Quarantined { .. }))
         .collect();
     assert_eq!(q.len(), 1);
-    if let RunEvent::Quarantined { id, corruption, moved_to } = q[0] {
+    if let RunEvent::Quarantined {
+        id,
+        corruption,
+        moved_to,
+    } = q[0]
+    {
         assert_eq!(id, "a");
         assert_ne!(corruption.recorded, corruption.actual);
         let rec: serde_json::Value = serde_json::from_slice(
