@@ -576,3 +576,73 @@ fn a_record_whose_sbatch_never_got_through_is_submitted_again() {
     );
     assert_eq!(cluster.jobcomp().len(), 1);
 }
+
+/// A worker killed by `scancel` in the middle of its job (issue #16): the
+/// node fails as CANCELLED, nothing partial becomes visible in the cache
+/// (`cache verify` finds nothing), and the resumed run (with `--retry`)
+/// computes only the cancelled node, giving the uninterrupted results.
+#[test]
+fn a_worker_cancelled_mid_job_leaves_nothing_partial_and_resumes() {
+    let Some((_g, cluster)) = cluster(Some(4)) else {
+        return;
+    };
+    let g = Graph::new(vec![
+        leaf("a", 2.0, &[]),
+        leaf("b", 3.0, &[("sleep_ms", json!(1500))]),
+        node("db", "double", Cost::Expensive, &["b"]),
+        node("sum", "sum", Cost::Cheap, &["a", "b", "db"]),
+    ])
+    .unwrap();
+    let tmp = tempfile::tempdir().unwrap();
+    let local = run_graph(
+        &g,
+        &Toy,
+        &Cache::open(tmp.path().join("local")).unwrap(),
+        false,
+    );
+    assert!(local.success());
+
+    let cache = Cache::open(tmp.path().join("slurm")).unwrap();
+    let b_key =
+        demflow_core::node_key("sq", &g.node("b").unwrap().inputs, &BTreeMap::new()).unwrap();
+    let jd = JobDir::new(&cache.jobs_dir(), &b_key);
+    let cli = cluster.cli();
+    let first = std::thread::scope(|s| {
+        let h = s.spawn(|| run_graph(&g, &slurm_eval(cluster.conf(), 0), &cache, true));
+        let mut task = String::new();
+        wait_until("`b` to run", Duration::from_secs(30), || {
+            let Some(r) = jd.submitted().ok().flatten().filter(|r| r.job_id.is_some()) else {
+                return false;
+            };
+            task = r.task_id();
+            let out = Command::new("squeue")
+                .args(["--noheader", "--array", "--states=RUNNING", "--format=%i"])
+                .env("SLURM_CONF", cluster.conf())
+                .output()
+                .unwrap();
+            String::from_utf8_lossy(&out.stdout)
+                .lines()
+                .any(|l| l.trim() == task)
+        });
+        // Inside its 1.5 s of work.
+        std::thread::sleep(Duration::from_millis(300));
+        cli.cancel(std::slice::from_ref(&task)).unwrap();
+        h.join().unwrap()
+    });
+    let failed: Vec<&str> = first.failed.iter().map(|(id, _)| id.as_str()).collect();
+    assert_eq!(failed, ["b"], "{:?}", first.failed);
+    assert!(
+        first.failed[0].1.contains("CANCELLED"),
+        "{}",
+        first.failed[0].1
+    );
+    assert!(!cache.contains(&b_key));
+    let v = cache.verify().unwrap();
+    assert!(v.is_clean(), "{:?}", v.findings);
+
+    let resumed = run_graph(&g, &slurm_eval(cluster.conf(), 1), &cache, false);
+    assert!(resumed.success(), "{:?}", resumed.failed);
+    assert_eq!(resumed.cached, ["a"]);
+    assert_eq!(values(&resumed), values(&local));
+    assert!(cache.verify().unwrap().is_clean());
+}
