@@ -9,7 +9,7 @@ mod common;
 
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
+use std::process::Output;
 use std::time::{Duration, Instant};
 
 use common::*;
@@ -61,7 +61,7 @@ impl Setup {
     }
 
     fn entry_of(&self, plan: &Value, id: &str) -> PathBuf {
-        let key = node(plan, id)["key"].as_str().unwrap().to_owned();
+        let key = plan_node(plan, id)["key"].as_str().unwrap().to_owned();
         self.ws.cache().join("objects").join(&key[..2]).join(&key)
     }
 
@@ -79,15 +79,6 @@ impl Setup {
 
 fn stdout(o: &Output) -> String {
     String::from_utf8_lossy(&o.stdout).into_owned()
-}
-
-fn node<'a>(plan: &'a Value, id: &str) -> &'a Value {
-    plan["nodes"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .find(|n| n["id"] == id)
-        .unwrap_or_else(|| panic!("no node {id}"))
 }
 
 fn strs(v: &Value) -> Vec<String> {
@@ -178,7 +169,7 @@ fn corrupt_objects_are_never_used_and_exactly_they_are_recomputed() {
 
         // plan: will run, because the entry is corrupt; writes nothing.
         let pl = s.plan();
-        let n = node(&pl, id);
+        let n = plan_node(&pl, id);
         assert_eq!(n["will_run"], true, "{id}: {n}");
         assert!(
             n["reason"]
@@ -251,21 +242,6 @@ fn corrupt_objects_are_never_used_and_exactly_they_are_recomputed() {
     let (o, v) = s.verify(false);
     assert!(o.status.success(), "{v}");
     assert_eq!(s.params().stdout, good);
-}
-
-/// Tiny deterministic generator (the test must not depend on a crate).
-struct Lcg(u64);
-impl Lcg {
-    fn next(&mut self) -> u64 {
-        self.0 = self
-            .0
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        self.0 >> 33
-    }
-    fn below(&mut self, n: usize) -> usize {
-        (self.next() % n as u64) as usize
-    }
 }
 
 fn files_under(dir: &Path, out: &mut Vec<PathBuf>) {
@@ -388,26 +364,6 @@ fn cache_verify_reports_partial_and_orphaned_objects() {
     assert!(o.status.success(), "{v}");
 }
 
-/// (complete sim entries) under `objects/`.
-fn sims_done(cache: &Path) -> usize {
-    let Ok(shards) = std::fs::read_dir(cache.join("objects")) else {
-        return 0;
-    };
-    let mut n = 0;
-    for shard in shards.flatten() {
-        for e in std::fs::read_dir(shard.path()).unwrap().flatten() {
-            if let Ok(b) = std::fs::read(e.path().join("meta.json"))
-                && let Ok(m) = serde_json::from_slice::<Value>(&b)
-                && m["kind"] == "sim"
-                && e.path().join("output.json").is_file()
-            {
-                n += 1;
-            }
-        }
-    }
-    n
-}
-
 /// Deleting `cache/lock` during a run used to let a second run start at
 /// once and compute the same simulations alongside the first. Now the
 /// second run waits (saying so on stderr, not a terminal here) or, with
@@ -418,17 +374,12 @@ fn deleting_the_lock_file_mid_run_does_not_let_a_second_run_in() {
     let campaign = ws.campaign();
     let c = campaign.to_str().unwrap();
     let engine = engine();
-    let mut first = Command::new(bin())
-        .args(["run", c, "cohesion", "--engine", &engine, "--jobs", "2"])
-        .current_dir(ws.dir.path())
-        .env("DEMFLOW_CACHE", ws.cache())
-        .env("DEMFLOW_IMPORT_DELAY_MS", "100")
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
+    let mut first = ws.spawn_env(
+        &["run", c, "cohesion", "--engine", &engine, "--jobs", "2"],
+        &[("DEMFLOW_IMPORT_DELAY_MS", "100")],
+    );
     let t = Instant::now();
-    while sims_done(&ws.cache()) < 2 {
+    while scan_objects(&ws.cache()).0 < 2 {
         assert!(t.elapsed() < Duration::from_secs(60), "no progress");
         std::thread::sleep(Duration::from_millis(20));
     }

@@ -4,38 +4,9 @@
 
 mod common;
 
-use std::path::Path;
-use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use common::*;
-
-/// (complete sim entries, entries lacking output.json or meta.json).
-fn scan(cache: &Path) -> (usize, usize) {
-    let mut sims = 0;
-    let mut partial = 0;
-    let Ok(shards) = std::fs::read_dir(cache.join("objects")) else {
-        return (0, 0);
-    };
-    for shard in shards.flatten() {
-        for entry in std::fs::read_dir(shard.path()).unwrap().flatten() {
-            let (out, meta) = (
-                entry.path().join("output.json"),
-                entry.path().join("meta.json"),
-            );
-            if !(out.is_file() && meta.is_file()) {
-                partial += 1;
-                continue;
-            }
-            let m: serde_json::Value =
-                serde_json::from_slice(&std::fs::read(meta).unwrap()).unwrap();
-            if m["kind"] == "sim" {
-                sims += 1;
-            }
-        }
-    }
-    (sims, partial)
-}
 
 #[test]
 fn sigkill_midway_then_resume_reuses_finished_nodes() {
@@ -44,19 +15,14 @@ fn sigkill_midway_then_resume_reuses_finished_nodes() {
     let engine = format!("import:{}", import.display());
     let campaign = ws.campaign();
     let c = campaign.to_str().unwrap();
-    let mut child = Command::new(bin())
-        .args(["run", c, "cohesion", "--engine", &engine, "--jobs", "2"])
-        .current_dir(ws.dir.path())
-        .env("DEMFLOW_CACHE", ws.cache())
-        .env("DEMFLOW_IMPORT_DELAY_MS", "150")
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
+    let mut child = ws.spawn_env(
+        &["run", c, "cohesion", "--engine", &engine, "--jobs", "2"],
+        &[("DEMFLOW_IMPORT_DELAY_MS", "150")],
+    );
     // 40 simulations at 150 ms on 2 workers take ~3 s; kill once about a
     // quarter has finished.
     let t = Instant::now();
-    while scan(&ws.cache()).0 < 10 {
+    while scan_objects(&ws.cache()).0 < 10 {
         assert!(
             t.elapsed() < Duration::from_secs(60),
             "run made no progress"
@@ -69,7 +35,7 @@ fn sigkill_midway_then_resume_reuses_finished_nodes() {
     }
     child.kill().unwrap(); // SIGKILL
     child.wait().unwrap();
-    let (finished, partial) = scan(&ws.cache());
+    let (finished, partial) = scan_objects(&ws.cache());
     assert_eq!(partial, 0, "a partial entry is visible in objects/");
     assert!(finished < 40, "the run finished before the kill");
 
@@ -89,7 +55,7 @@ fn sigkill_midway_then_resume_reuses_finished_nodes() {
         rerun["simulations_ran"].as_u64().unwrap() as usize,
         40 - finished
     );
-    let (all, partial) = scan(&ws.cache());
+    let (all, partial) = scan_objects(&ws.cache());
     assert_eq!((all, partial), (40, 0));
     // Stale tmp/ dirs of the killed run are cleaned by the next run's lock.
     let leftovers = std::fs::read_dir(ws.cache().join("tmp"))
@@ -105,17 +71,12 @@ fn a_second_run_on_the_same_cache_waits_or_says_who_holds_it() {
     let engine = format!("import:{}", import.display());
     let campaign = ws.campaign();
     let c = campaign.to_str().unwrap();
-    let mut first = Command::new(bin())
-        .args(["run", c, "cohesion", "--engine", &engine])
-        .current_dir(ws.dir.path())
-        .env("DEMFLOW_CACHE", ws.cache())
-        .env("DEMFLOW_IMPORT_DELAY_MS", "100")
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
+    let mut first = ws.spawn_env(
+        &["run", c, "cohesion", "--engine", &engine],
+        &[("DEMFLOW_IMPORT_DELAY_MS", "100")],
+    );
     let t = Instant::now();
-    while scan(&ws.cache()).0 < 1 {
+    while scan_objects(&ws.cache()).0 < 1 {
         assert!(t.elapsed() < Duration::from_secs(60));
         std::thread::sleep(Duration::from_millis(20));
     }

@@ -59,34 +59,6 @@ stages:
 const RIG_SETTINGS: &str = "scale: 0.3, particle_scale: 1.5, fill_max_time: 0.1, compress_time: 0.01, \
      shear_speed: 0.06, load_count: 2, window_from_mm: 0.5, window_to_mm: 1.0, shear_extra_mm: 0.1";
 
-/// Entries in `objects/` that lack `output.json` or `meta.json` (a partial
-/// entry: what the atomic commit must never leave visible).
-fn partial_entries(cache: &Path) -> usize {
-    let Ok(shards) = std::fs::read_dir(cache.join("objects")) else {
-        return 0;
-    };
-    let mut n = 0;
-    for shard in shards.flatten() {
-        for e in std::fs::read_dir(shard.path()).unwrap().flatten() {
-            if !(e.path().join("output.json").is_file() && e.path().join("meta.json").is_file()) {
-                n += 1;
-            }
-        }
-    }
-    n
-}
-
-struct Lcg(u64);
-impl Lcg {
-    fn unit(&mut self) -> f64 {
-        self.0 = self
-            .0
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        (self.0 >> 11) as f64 / (1u64 << 53) as f64
-    }
-}
-
 #[test]
 fn embedded_stage_killed_twenty_times_gives_the_uninterrupted_parameters() {
     let ws = tempfile::tempdir().unwrap();
@@ -147,7 +119,7 @@ fn embedded_stage_killed_twenty_times_gives_the_uninterrupted_parameters() {
         kills += 1;
         mid_node += busy as usize;
         assert_eq!(
-            partial_entries(&cache),
+            scan_objects(&cache).1,
             0,
             "kill {kills} (after {delay:?}) left a partial entry in objects/"
         );
@@ -156,7 +128,7 @@ fn embedded_stage_killed_twenty_times_gives_the_uninterrupted_parameters() {
     let done = demflow(&cache, &["run", c, "--jobs", "2"]);
     assert!(done.status.success(), "resume: {}", stderr(&done));
     assert!(t.elapsed() < Duration::from_secs(120));
-    assert_eq!(partial_entries(&cache), 0);
+    assert_eq!(scan_objects(&cache).1, 0);
     let got = demflow(&cache, &["params", c, "--json"]);
     assert_eq!(
         String::from_utf8_lossy(&got.stdout),

@@ -19,14 +19,6 @@ fn will_run(plan: &Value) -> BTreeSet<String> {
         .collect()
 }
 
-fn node<'a>(plan: &'a Value, id: &str) -> &'a Value {
-    plan["nodes"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .find(|n| n["id"] == id)
-        .unwrap_or_else(|| panic!("no node {id}"))
-}
 
 #[test]
 fn plan_on_an_empty_cache_reports_table_5_1() {
@@ -262,14 +254,14 @@ fn editing_the_moist_split_angle_reruns_only_what_uses_ed_c() {
     .map(String::from)
     .collect();
     assert_eq!(got, expected);
-    let reason = node(&plan, "lab/split_moist")["reason"].as_str().unwrap();
+    let reason = plan_node(&plan, "lab/split_moist")["reason"].as_str().unwrap();
     assert!(
         reason.contains("lab/iron-ore/angles_of_repose.csv"),
         "{reason}"
     );
-    let causes = node(&plan, "fit/cohesion")["root_causes"].to_string();
+    let causes = plan_node(&plan, "fit/cohesion")["root_causes"].to_string();
     assert!(causes.contains("angles_of_repose.csv"), "{causes}");
-    let sim_reason = node(&plan, "valid/silo_moist")["reason"].as_str().unwrap();
+    let sim_reason = plan_node(&plan, "valid/silo_moist")["reason"].as_str().unwrap();
     assert!(sim_reason.contains("ed_c"), "{sim_reason}");
 
     // Revert; then a YAML change of comments and key order only.

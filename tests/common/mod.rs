@@ -61,6 +61,22 @@ impl Workspace {
         self.demflow_env(args, &[])
     }
 
+    /// Starts demflow in the background (output discarded), e.g. a run to
+    /// kill or to race.
+    pub fn spawn_env(&self, args: &[&str], env: &[(&str, &str)]) -> std::process::Child {
+        let mut c = Command::new(bin());
+        c.args(args)
+            .current_dir(self.dir.path())
+            .env("DEMFLOW_CACHE", self.cache())
+            .env_remove("DEMFLOW_IMPORT_DELAY_MS")
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null());
+        for (k, v) in env {
+            c.env(k, v);
+        }
+        c.spawn().unwrap()
+    }
+
     pub fn demflow_env(&self, args: &[&str], env: &[(&str, &str)]) -> Output {
         let mut c = Command::new(bin());
         c.args(args)
@@ -424,4 +440,69 @@ pub fn edit(path: &Path, from: &str, to: &str) {
         path.display()
     );
     std::fs::write(path, text.replace(from, to)).unwrap();
+}
+
+/// The node `id` of a `plan --json` output.
+pub fn plan_node<'a>(plan: &'a serde_json::Value, id: &str) -> &'a serde_json::Value {
+    plan["nodes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|n| n["id"] == id)
+        .unwrap_or_else(|| panic!("no node {id}"))
+}
+
+/// (complete simulation entries, entries lacking `output.json` or
+/// `meta.json`) under a cache's `objects/`.
+pub fn scan_objects(cache: &Path) -> (usize, usize) {
+    let mut sims = 0;
+    let mut partial = 0;
+    let Ok(shards) = std::fs::read_dir(cache.join("objects")) else {
+        return (0, 0);
+    };
+    for shard in shards.flatten() {
+        let Ok(entries) = std::fs::read_dir(shard.path()) else {
+            continue;
+        };
+        for entry in entries.flatten() {
+            let (out, meta) = (
+                entry.path().join("output.json"),
+                entry.path().join("meta.json"),
+            );
+            if !(out.is_file() && meta.is_file()) {
+                partial += 1;
+                continue;
+            }
+            // Read while a run may be committing: only parseable metadata counts.
+            if let Ok(b) = std::fs::read(meta)
+                && let Ok(m) = serde_json::from_slice::<serde_json::Value>(&b)
+                && m["kind"] == "sim"
+            {
+                sims += 1;
+            }
+        }
+    }
+    (sims, partial)
+}
+
+/// A tiny seeded generator, so that "random" faults are reproducible
+/// without a dependency.
+pub struct Lcg(pub u64);
+
+impl Lcg {
+    pub fn next(&mut self) -> u64 {
+        self.0 = self
+            .0
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        self.0 >> 11
+    }
+    /// Uniform in [0, n).
+    pub fn below(&mut self, n: usize) -> usize {
+        (self.next() % n as u64) as usize
+    }
+    /// Uniform in [0, 1).
+    pub fn unit(&mut self) -> f64 {
+        self.next() as f64 / (1u64 << 53) as f64
+    }
 }

@@ -226,6 +226,26 @@ fn driver_entry() {
     assert!(report.success());
 }
 
+/// Waits until the job of `jd` runs; returns its Slurm task id.
+fn wait_running(cluster: &LocalCluster, jd: &JobDir, what: &str) -> String {
+    let mut task = String::new();
+    wait_until(&format!("{what} to run"), Duration::from_secs(30), || {
+        let Some(r) = jd.submitted().ok().flatten().filter(|r| r.job_id.is_some()) else {
+            return false;
+        };
+        task = r.task_id();
+        let out = Command::new("squeue")
+            .args(["--noheader", "--array", "--states=RUNNING", "--format=%i"])
+            .env("SLURM_CONF", cluster.conf())
+            .output()
+            .unwrap();
+        String::from_utf8_lossy(&out.stdout)
+            .lines()
+            .any(|l| l.trim() == task)
+    });
+    task
+}
+
 fn values(r: &RunReport) -> BTreeMap<String, (String, Value, String)> {
     r.outputs
         .iter()
@@ -328,21 +348,7 @@ fn failed_and_cancelled_jobs_are_reported_and_keep_going_finishes_the_rest() {
     let report = std::thread::scope(|s| {
         let h = s.spawn(|| run_graph(&g, &slurm_eval(cluster.conf(), 0), &cache, true));
         // Cancel `long` once it runs.
-        let mut task = String::new();
-        wait_until("`long` to run", Duration::from_secs(30), || {
-            let Some(r) = jd.submitted().ok().flatten().filter(|r| r.job_id.is_some()) else {
-                return false;
-            };
-            task = r.task_id();
-            let out = Command::new("squeue")
-                .args(["--noheader", "--array", "--states=RUNNING", "--format=%i"])
-                .env("SLURM_CONF", cluster.conf())
-                .output()
-                .unwrap();
-            String::from_utf8_lossy(&out.stdout)
-                .lines()
-                .any(|l| l.trim() == task)
-        });
+        let task = wait_running(&cluster, &jd, "`long`");
         cli.cancel(std::slice::from_ref(&task)).unwrap();
         h.join().unwrap()
     });
@@ -609,21 +615,7 @@ fn a_worker_cancelled_mid_job_leaves_nothing_partial_and_resumes() {
     let cli = cluster.cli();
     let first = std::thread::scope(|s| {
         let h = s.spawn(|| run_graph(&g, &slurm_eval(cluster.conf(), 0), &cache, true));
-        let mut task = String::new();
-        wait_until("`b` to run", Duration::from_secs(30), || {
-            let Some(r) = jd.submitted().ok().flatten().filter(|r| r.job_id.is_some()) else {
-                return false;
-            };
-            task = r.task_id();
-            let out = Command::new("squeue")
-                .args(["--noheader", "--array", "--states=RUNNING", "--format=%i"])
-                .env("SLURM_CONF", cluster.conf())
-                .output()
-                .unwrap();
-            String::from_utf8_lossy(&out.stdout)
-                .lines()
-                .any(|l| l.trim() == task)
-        });
+        let task = wait_running(&cluster, &jd, "`b`");
         // Inside its 1.5 s of work.
         std::thread::sleep(Duration::from_millis(300));
         cli.cancel(std::slice::from_ref(&task)).unwrap();
