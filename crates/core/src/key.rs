@@ -121,15 +121,36 @@ pub fn finite(name: &str, x: f64) -> Result<Value, KeyError> {
 /// `path` names the value in errors (e.g. the component name).
 pub fn canonical_json(value: &Value, path: &str) -> Result<String, KeyError> {
     let mut out = String::new();
-    write_canonical(value, path, &mut out)?;
+    write_canonical(value, Loc::Root(path), &mut out)?;
     Ok(out)
 }
 
-fn write_canonical(value: &Value, path: &str, out: &mut String) -> Result<(), KeyError> {
+/// Where a value lies in the encoded tree. Rendered into the dotted path
+/// (`a.b[2]`) only for an error: building that string at every level was
+/// most of the encoding's cost (it runs on every cache read, see
+/// `crate::verify`).
+#[derive(Clone, Copy)]
+enum Loc<'a> {
+    Root(&'a str),
+    Key(&'a Loc<'a>, &'a str),
+    Index(&'a Loc<'a>, usize),
+}
+
+impl Loc<'_> {
+    fn render(&self) -> String {
+        match self {
+            Loc::Root(s) => (*s).to_owned(),
+            Loc::Key(parent, k) => format!("{}.{k}", parent.render()),
+            Loc::Index(parent, i) => format!("{}[{i}]", parent.render()),
+        }
+    }
+}
+
+fn write_canonical(value: &Value, loc: Loc<'_>, out: &mut String) -> Result<(), KeyError> {
     match value {
         Value::Null => out.push_str("null"),
         Value::Bool(b) => out.push_str(if *b { "true" } else { "false" }),
-        Value::Number(n) => write_number(n, path, out)?,
+        Value::Number(n) => write_number(n, loc, out)?,
         Value::String(s) => write_string(s, out),
         Value::Array(items) => {
             out.push('[');
@@ -137,7 +158,7 @@ fn write_canonical(value: &Value, path: &str, out: &mut String) -> Result<(), Ke
                 if i > 0 {
                     out.push(',');
                 }
-                write_canonical(item, &format!("{path}[{i}]"), out)?;
+                write_canonical(item, Loc::Index(&loc, i), out)?;
             }
             out.push(']');
         }
@@ -153,7 +174,7 @@ fn write_canonical(value: &Value, path: &str, out: &mut String) -> Result<(), Ke
                 }
                 write_string(k, out);
                 out.push(':');
-                write_canonical(v, &format!("{path}.{k}"), out)?;
+                write_canonical(v, Loc::Key(&loc, k), out)?;
             }
             out.push('}');
         }
@@ -162,22 +183,31 @@ fn write_canonical(value: &Value, path: &str, out: &mut String) -> Result<(), Ke
 }
 
 fn write_string(s: &str, out: &mut String) {
-    // serde_json's string escaping is deterministic; reuse it.
-    out.push_str(&serde_json::to_string(s).expect("serialising a str cannot fail"));
+    // serde_json escapes exactly `"`, `\` and control characters; a string
+    // without them is written verbatim between quotes (the common case,
+    // without an allocation). Otherwise reuse serde_json's escaping.
+    if s.bytes().all(|b| b >= 0x20 && b != b'"' && b != b'\\') {
+        out.push('"');
+        out.push_str(s);
+        out.push('"');
+    } else {
+        out.push_str(&serde_json::to_string(s).expect("serialising a str cannot fail"));
+    }
 }
 
-fn write_number(n: &serde_json::Number, path: &str, out: &mut String) -> Result<(), KeyError> {
+fn write_number(n: &serde_json::Number, loc: Loc<'_>, out: &mut String) -> Result<(), KeyError> {
+    use std::fmt::Write as _;
     if let Some(i) = n.as_i64() {
-        out.push_str(&i.to_string());
+        let _ = write!(out, "{i}");
         return Ok(());
     }
     if let Some(u) = n.as_u64() {
-        out.push_str(&u.to_string());
+        let _ = write!(out, "{u}");
         return Ok(());
     }
     let x = n.as_f64().unwrap_or(f64::NAN);
     out.push_str(&canonical_f64(x).ok_or_else(|| KeyError::NonFinite {
-        path: path.to_owned(),
+        path: loc.render(),
         value: n.to_string(),
     })?);
     Ok(())
@@ -228,7 +258,7 @@ fn write_components(map: &BTreeMap<String, Value>, out: &mut String) -> Result<(
         }
         write_string(k, out);
         out.push(':');
-        write_canonical(v, k, out)?;
+        write_canonical(v, Loc::Root(k), out)?;
     }
     out.push('}');
     Ok(())
@@ -238,7 +268,7 @@ fn write_components(map: &BTreeMap<String, Value>, out: &mut String) -> Result<(
 /// content hash (see the module docs). `files` are `(name, blake3 hex)`.
 pub fn output_hash(value: &Value, files: &[(String, String)]) -> Result<String, KeyError> {
     let mut text = String::from("demflow-output-v1\n");
-    write_canonical(value, "value", &mut text)?;
+    write_canonical(value, Loc::Root("value"), &mut text)?;
     text.push('\n');
     let mut files: Vec<&(String, String)> = files.iter().collect();
     files.sort();
@@ -387,6 +417,25 @@ mod tests {
         assert!(err.to_string().contains("param:ed_c"), "{err}");
         assert!(finite("x", f64::INFINITY).is_err());
         assert_eq!(finite("x", 1.5).unwrap(), json!(1.5));
+    }
+
+    #[test]
+    fn strings_are_escaped_exactly_as_serde_json_does() {
+        for t in [
+            "plain",
+            "",
+            "ünïcödé ✓",
+            "quote \" in",
+            "back\\slash",
+            "tab\tnewline\n",
+            "\u{1}\u{1f}",
+            "del \u{7f}",
+            "/slash/",
+        ] {
+            let mut out = String::new();
+            write_string(t, &mut out);
+            assert_eq!(out, serde_json::to_string(t).unwrap(), "{t:?}");
+        }
     }
 
     #[test]
