@@ -10,7 +10,7 @@
 //!   (entry format 2; format-1 entries carry no meta hash, so for them only
 //!   the key and output hash recorded in `meta.json` are checked);
 //! * the key recorded in `meta.json` against the directory the entry lies in;
-//! * a manifest's canonical content against the `hash` stored next to it
+//! * a manifest's bytes against the `hash` stored in front of them
 //!   (manifest format 2; format-1 manifests are read as [`ManifestRead::Legacy`]).
 //!
 //! A mismatch is a [`Corruption`], never a value: [`Lookup::Corrupt`] and
@@ -33,8 +33,8 @@ use crate::key::{self, Key};
 pub(crate) const OUTPUT_JSON: &str = "output.json";
 pub(crate) const META_JSON: &str = "meta.json";
 
-/// Version of the on-disk manifest wrapper (`{"format", "hash", "manifest"}`).
-/// Format 1 was the bare [`Manifest`] without a hash.
+/// Version of the on-disk manifest wrapper (`{"format", "hash", "manifest"}`,
+/// see `manifest_bytes`). Format 1 was the bare [`Manifest`] without a hash.
 pub const MANIFEST_FORMAT: u32 = 2;
 
 /// What a damaged object is.
@@ -154,16 +154,6 @@ pub(crate) struct OutputRecord {
     /// blake3 of `meta.json`'s bytes (entry format 2).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub meta_hash: Option<String>,
-}
-
-/// On-disk form of a manifest (format 2).
-#[derive(Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct ManifestFile {
-    format: u32,
-    /// [`key::value_hash`] of `manifest`.
-    hash: String,
-    manifest: Value,
 }
 
 fn read_bytes(path: &Path) -> Result<Option<Vec<u8>>, CacheError> {
@@ -289,16 +279,34 @@ pub(crate) fn read_entry(
     }))
 }
 
-/// The bytes of a format-2 manifest file for `m`.
+const MANIFEST_HEAD: &str = "{\"format\":2,\"hash\":\"";
+const MANIFEST_MID: &str = "\",\"manifest\":";
+
+/// The bytes of a format-2 manifest file for `m`:
+/// `{"format":2,"hash":"<blake3 of M>","manifest":M}` with `M` the manifest's
+/// pretty JSON. The hash covers `M`'s exact bytes, so that a reader checks
+/// it without re-encoding anything and every changed byte is caught.
 pub(crate) fn manifest_bytes(m: &Manifest) -> Result<Vec<u8>, CacheError> {
-    let manifest = serde_json::to_value(m).expect("manifest serialises");
-    let hash = key::value_hash(&manifest, "manifest")?;
-    let file = ManifestFile {
-        format: MANIFEST_FORMAT,
-        hash,
-        manifest,
-    };
-    Ok(serde_json::to_vec_pretty(&file).expect("manifest serialises"))
+    let body = serde_json::to_vec_pretty(m).expect("manifest serialises");
+    let mut out = Vec::with_capacity(body.len() + 100);
+    out.extend_from_slice(MANIFEST_HEAD.as_bytes());
+    out.extend_from_slice(key::bytes_hash(&body).as_bytes());
+    out.extend_from_slice(MANIFEST_MID.as_bytes());
+    out.extend_from_slice(&body);
+    out.extend_from_slice(b"}\n");
+    Ok(out)
+}
+
+/// Splits a format-2 manifest file into (recorded hash, body), or `None`
+/// if it does not have that layout.
+fn split_manifest(bytes: &[u8]) -> Option<(&str, &[u8])> {
+    let rest = bytes.strip_prefix(MANIFEST_HEAD.as_bytes())?;
+    let (hash, rest) = (rest.get(..64)?, rest.get(64..)?);
+    let hash = std::str::from_utf8(hash).ok()?;
+    let body = rest
+        .strip_prefix(MANIFEST_MID.as_bytes())?
+        .strip_suffix(b"}\n")?;
+    Some((hash, body))
 }
 
 /// Reads and verifies the manifest file at `path`. `expect_id` is the node
@@ -325,35 +333,20 @@ pub(crate) fn read_manifest_file(
             actual,
         })))
     };
-    let value: Value = match serde_json::from_slice(&bytes) {
-        Ok(v) => v,
-        Err(e) => return corrupt(None, format!("unreadable: {e}"), None),
-    };
-    let legacy = value.get("format").is_none();
-    let (manifest, hashes) = if legacy {
-        (value, None)
-    } else {
-        let file: ManifestFile = match serde_json::from_value(value) {
-            Ok(f) => f,
-            Err(e) => return corrupt(None, format!("unreadable: {e}"), None),
-        };
-        if file.format != MANIFEST_FORMAT {
-            return corrupt(
-                None,
-                format!(
-                    "unknown manifest format {} (this demflow writes {MANIFEST_FORMAT})",
-                    file.format
-                ),
-                None,
-            );
+    // Format 1 was the bare manifest: a JSON object without `format`.
+    let (body, hashes) = match split_manifest(&bytes) {
+        Some((recorded, body)) => (body, Some((recorded.to_owned(), key::bytes_hash(body)))),
+        None => {
+            let legacy = serde_json::from_slice::<Value>(&bytes)
+                .is_ok_and(|v| v.is_object() && v.get("format").is_none());
+            if !legacy {
+                return corrupt(None, "not a manifest (damaged header)".into(), None);
+            }
+            (&bytes[..], None)
         }
-        let actual = match key::value_hash(&file.manifest, "manifest") {
-            Ok(h) => h,
-            Err(e) => return corrupt(None, format!("unhashable: {e}"), None),
-        };
-        (file.manifest, Some((file.hash, actual)))
     };
-    let m: Manifest = match serde_json::from_value(manifest) {
+    let legacy = hashes.is_none();
+    let m: Manifest = match serde_json::from_slice(body) {
         Ok(m) => m,
         Err(e) => return corrupt(None, format!("unreadable: {e}"), None),
     };
@@ -380,4 +373,60 @@ pub(crate) fn read_manifest_file(
     } else {
         ManifestRead::Found(m)
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::collections::BTreeMap;
+
+    fn manifest() -> Manifest {
+        Manifest {
+            node_id: "sim/x".into(),
+            key: Key::parse(&"ab".repeat(32)).unwrap(),
+            kind: "sim".into(),
+            inputs: BTreeMap::new(),
+            resolved: BTreeMap::from([("param:x".to_string(), serde_json::json!(0.5))]),
+            upstream: BTreeMap::new(),
+            output_hash: "cd".repeat(32),
+            updated_unix: 1,
+        }
+    }
+
+    #[test]
+    fn manifests_verify_every_byte_and_read_format_1() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("m.json");
+        let good = manifest_bytes(&manifest()).unwrap();
+        // Still one JSON document.
+        let v: Value = serde_json::from_slice(&good).unwrap();
+        assert_eq!(v["manifest"]["node_id"], "sim/x");
+        fs::write(&p, &good).unwrap();
+        assert!(matches!(
+            read_manifest_file(&p, "ns", Some("sim/x")).unwrap(),
+            ManifestRead::Found(m) if m == manifest()
+        ));
+        // Another node's manifest under this name.
+        assert!(matches!(
+            read_manifest_file(&p, "ns", Some("sim/y")).unwrap(),
+            ManifestRead::Corrupt(_)
+        ));
+        // Every single-byte change is caught, in the header and the body,
+        // including whitespace that would leave the JSON equivalent.
+        for at in [0, 5, 30, 100, good.len() / 2, good.len() - 2] {
+            let mut bad = good.clone();
+            bad[at] = if bad[at] == b' ' { b'\t' } else { b' ' };
+            fs::write(&p, &bad).unwrap();
+            match read_manifest_file(&p, "ns", Some("sim/x")).unwrap() {
+                ManifestRead::Corrupt(c) => assert_eq!(c.node_id.as_deref(), Some("sim/x")),
+                other => panic!("byte {at}: {other:?}"),
+            }
+        }
+        // Format 1: the bare manifest, readable but unverified.
+        fs::write(&p, serde_json::to_vec_pretty(&manifest()).unwrap()).unwrap();
+        assert!(matches!(
+            read_manifest_file(&p, "ns", Some("sim/x")).unwrap(),
+            ManifestRead::Legacy(_)
+        ));
+    }
 }
