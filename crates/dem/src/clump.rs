@@ -13,6 +13,10 @@ use serde::{Deserialize, Serialize};
 use crate::error::DemError;
 use crate::math::{Mat3, Quat, Vec3, mat_to_quat};
 
+/// Index of a clump template in the world.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+pub struct TemplateId(pub u32);
+
 /// One sphere of a clump template, in the template's own frame (m).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct TemplateSphere {

@@ -13,8 +13,8 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
+use crate::clump::{PreparedTemplate, TemplateId};
 use crate::math::{Quat, Vec3, qmul, qnormalize, quat_to_mat};
-use crate::world::{TemplateId, World};
 
 /// A region of space.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -221,14 +221,27 @@ fn random_quat(rng: &mut ChaCha8Rng) -> Quat {
     q
 }
 
-/// Inserts up to `n` bodies of `st`; returns how many were placed.
-pub(crate) fn insert_batch(world: &mut World, st: &mut InsertionState, n: usize) -> usize {
+/// Where one inserted body goes: its centre of mass and its orientation
+/// (body principal frame → world), moving at the insertion's velocity.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct Placement {
+    pub com: Vec3,
+    pub q: Quat,
+}
+
+/// Places up to `n` bodies of `st` (template `tp`) clear of the existing
+/// spheres (`xs`, `rs`) and of each other; returns where, in placement
+/// order. The caller adds them to the world.
+pub(crate) fn place_batch(
+    xs_existing: &[Vec3],
+    rs_existing: &[f64],
+    tp: &PreparedTemplate,
+    st: &mut InsertionState,
+    n: usize,
+) -> Vec<Placement> {
     let mut rng = st.rng();
-    let tp = world.core.templates[st.spec.template.0 as usize].clone();
     let cell = 2.0
-        * world
-            .core
-            .s_r
+        * rs_existing
             .iter()
             .copied()
             .chain(tp.radii.iter().copied())
@@ -242,10 +255,10 @@ pub(crate) fn insert_batch(world: &mut World, st: &mut InsertionState, n: usize)
     };
     // Hash grid of the existing spheres (insertion is rare; a HashMap is fine here).
     let mut grid: HashMap<(i64, i64, i64), Vec<(Vec3, f64)>> = HashMap::new();
-    for (x, r) in world.core.s_x.iter().zip(&world.core.s_r) {
+    for (x, r) in xs_existing.iter().zip(rs_existing) {
         grid.entry(key(x)).or_default().push((*x, *r));
     }
-    let mut placed = 0;
+    let mut placed = Vec::new();
     let mut xs: Vec<Vec3> = Vec::with_capacity(tp.local.len());
     'body: for _ in 0..n {
         for _ in 0..st.spec.max_attempts.max(1) {
@@ -286,54 +299,46 @@ pub(crate) fn insert_batch(world: &mut World, st: &mut InsertionState, n: usize)
                 for (x, &r) in xs.iter().zip(&tp.radii) {
                     grid.entry(key(x)).or_default().push((*x, r));
                 }
-                world.push_body(st.spec.template.0, com, qb, st.spec.velocity, Vec3::zeros());
-                placed += 1;
+                placed.push(Placement { com, q: qb });
                 continue 'body;
             }
             st.failed_attempts += 1;
         }
     }
-    st.inserted += placed;
+    st.inserted += placed.len();
     st.store_rng(&rng);
     placed
 }
 
-/// Runs the scheduled insertions due at the current step; returns bodies inserted.
-pub(crate) fn run_scheduled(world: &mut World) -> usize {
-    if world.core.insertions.iter().all(|s| s.done()) {
+/// How many bodies scheduled insertion `st` owes at step `step` (0 when
+/// it is not due), counting the batch: rate × (batches + 1) × every × Δt
+/// cumulatively, or everything left for an all-at-once insertion.
+pub(crate) fn due_now(st: &mut InsertionState, step: u64, dt: f64) -> usize {
+    if st.done() {
         return 0;
     }
-    let mut ins = std::mem::take(&mut world.core.insertions);
-    let step = world.core.step;
-    let dt = world.core.config.dt;
-    let mut total = 0;
-    for st in ins.iter_mut().filter(|s| !s.done()) {
-        let since = step - st.start_step;
-        let every = st.spec.insert_every.max(1);
-        let due = match st.spec.rate {
-            None => st.spec.count - st.inserted,
-            Some(rate) => {
-                if !since.is_multiple_of(every) {
-                    continue;
-                }
-                // Cumulative target after this batch: rate × (batches+1) × every × Δt.
-                let target = ((rate * (st.batches + 1) as f64 * every as f64 * dt).round()
-                    as usize)
-                    .min(st.spec.count);
-                target.saturating_sub(st.inserted)
+    let since = step - st.start_step;
+    let every = st.spec.insert_every.max(1);
+    let due = match st.spec.rate {
+        None => st.spec.count - st.inserted,
+        Some(rate) => {
+            if !since.is_multiple_of(every) {
+                return 0;
             }
-        };
-        st.batches += 1;
-        if due > 0 {
-            let placed = insert_batch(world, st, due);
-            total += placed;
-            if st.spec.rate.is_none() {
-                // All-at-once: one try; what did not fit is dropped, not retried every step.
-                st.not_placed += due - placed;
-                st.spec.count = st.inserted;
-            }
+            let target = ((rate * (st.batches + 1) as f64 * every as f64 * dt).round() as usize)
+                .min(st.spec.count);
+            target.saturating_sub(st.inserted)
         }
+    };
+    st.batches += 1;
+    due
+}
+
+/// Records the outcome of a batch of an all-at-once insertion: one try;
+/// what did not fit is dropped, not retried every step.
+pub(crate) fn finish_batch(st: &mut InsertionState, due: usize, placed: usize) {
+    if st.spec.rate.is_none() {
+        st.not_placed += due - placed;
+        st.spec.count = st.inserted;
     }
-    world.core.insertions = ins;
-    total
 }

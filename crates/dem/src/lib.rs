@@ -28,6 +28,7 @@
 #![allow(clippy::needless_range_loop, clippy::type_complexity)]
 
 pub mod bench;
+pub mod checkpoint;
 pub mod clump;
 pub mod contact;
 pub mod error;
@@ -40,7 +41,7 @@ pub mod state;
 pub mod wall;
 pub mod world;
 
-pub use clump::{ClumpTemplate, MassProperties, TemplateSphere};
+pub use clump::{ClumpTemplate, MassProperties, TemplateId, TemplateSphere};
 pub use error::DemError;
 pub use insert::{InsertionSpec, Region};
 pub use material::{Interaction, Material, MaterialId, MaterialTable};
@@ -51,5 +52,5 @@ pub use state::WorldState;
 pub use wall::{ServoSpec, Wall, WallGeometry, WallId, WallLoad, WallMotion};
 pub use world::{
     BodyId, BodyView, RunOutcome, SimConfig, SphereView, StepCounters, StopCondition, StopReason,
-    TemplateId, TimestepReport, World,
+    TimestepReport, World,
 };

@@ -33,12 +33,7 @@ impl WorldState {
     pub fn from_bytes(bytes: &[u8]) -> Result<WorldState, DemError> {
         let s: WorldState = serde_json::from_slice(bytes)
             .map_err(|e| DemError::State(format!("cannot parse saved state: {e}")))?;
-        if s.version != VERSION {
-            return Err(DemError::State(format!(
-                "saved state has format version {}, this engine reads {VERSION}",
-                s.version
-            )));
-        }
+        s.check_version()?;
         Ok(s)
     }
 
@@ -59,6 +54,18 @@ impl WorldState {
         })
     }
 
+    /// Refuses a state of another format version (one embedded in a
+    /// caller's own serialised record reaches `from_state` unchecked).
+    fn check_version(&self) -> Result<(), DemError> {
+        if self.version != VERSION {
+            return Err(DemError::State(format!(
+                "saved state has format version {}, this engine reads {VERSION}",
+                self.version
+            )));
+        }
+        Ok(())
+    }
+
     /// Simulated time of the snapshot.
     pub fn time(&self) -> f64 {
         self.core.time
@@ -77,11 +84,13 @@ impl World {
     /// A world continuing from `state` (the thread count is taken from the state's config;
     /// change it with [`World::set_threads`]).
     pub fn from_state(state: WorldState) -> Result<World, DemError> {
+        state.check_version()?;
         World::from_core(state.core)
     }
 
     /// Replaces this world's state by `state`.
     pub fn load_state(&mut self, state: WorldState) -> Result<(), DemError> {
+        state.check_version()?;
         let threads = self.config().threads;
         let mut w = World::from_core(state.core)?;
         w.set_threads(threads)?;
