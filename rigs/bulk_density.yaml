@@ -7,6 +7,8 @@ description: >-
   cup, let settle. Material that falls past the cup is removed. Response: mass
   of the clumps whose centre of mass lies inside the cup / cup volume
   (demflow-measure bulk_density).
+# The canonical responses a run reports (checked against the campaign at plan).
+responses: [bulk_density]
 settings:
   container: {default: small, unit: "-", choices: [small, large], doc: "small: the calibration cup; large: the verification container"}
   particle_scale: {default: 1.0, unit: "-", min: 0.25, max: 10.0, doc: "diameter scale factor of the clump (rigs.md: ×2–×4 gives comparable bulk responses)"}

@@ -6,6 +6,8 @@ description: >-
   run goes on until the silo is empty and the chute at rest. Response: the
   mass remaining on the chute (demflow-measure mass_in_region); the silo's
   mass flow rate is reported too.
+# The canonical responses a run reports (checked against the campaign at plan).
+responses: [remaining_mass, mass_flow_rate]
 settings:
   # --- the silo and its fill (identical in silo.yaml and chute.yaml: the two rigs share one fill) ---
   particle_scale: {default: 1.0, unit: "-", min: 0.25, max: 10.0, doc: "diameter scale factor of the clump"}

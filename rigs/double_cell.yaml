@@ -8,6 +8,8 @@ description: >-
   of its floor that opens instantly. Responses: the drained angle left in the
   upper cell and the poured angle of the heap in the lower cell, each the mean
   of both sides (demflow-measure double_cell_angles).
+# The canonical responses a run reports (checked against the campaign at plan).
+responses: [drained_angle, poured_angle]
 settings:
   particle_scale: {default: 1.0, unit: "-", min: 0.25, max: 10.0, doc: "diameter scale factor of the clump"}
   scale: {default: 1.0, unit: "-", min: 0.05, max: 4.0, doc: "geometric scale factor of every dimension (cells, depth, gate, fill height)"}

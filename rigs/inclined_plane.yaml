@@ -6,6 +6,8 @@ description: >-
   to rest, then the plate turns about a horizontal axis (y) in its surface with
   a period of 300 s (1.2 °/s). Response: the tilt at which sustained sliding
   begins (demflow-measure sliding_onset).
+# The canonical responses a run reports (checked against the campaign at plan).
+responses: [sliding_angle]
 settings:
   particle_scale: {default: 1.0, unit: "-", min: 0.25, max: 10.0, doc: "diameter scale factor of the clump; the onset angle does not depend on size for a rigid clump"}
   dt_factor: {default: 0.15, unit: "-", min: 0.001, max: 0.2, doc: "timestep as a fraction of the Rayleigh time (the engine refuses > 0.2)"}

@@ -8,6 +8,8 @@ description: >-
   Responses: mass flow rate = |slope| of a line fitted to the middle of the
   discharge (demflow-measure mass_flow_rate); particle snapshots at full, ¾,
   ½, ¼ and ⅛.
+# The canonical responses a run reports (checked against the campaign at plan).
+responses: [mass_flow_rate]
 settings:
   # --- the silo and its fill (identical in silo.yaml and chute.yaml: the two rigs share one fill) ---
   particle_scale: {default: 1.0, unit: "-", min: 0.25, max: 10.0, doc: "diameter scale factor of the clump"}

@@ -6,6 +6,8 @@ description: >-
   (the two halves pulled apart in the lab; the mesh deleted after a few
   steps in the simulation), the column slumps and settles. Response: the angle
   of repose of the heap as for the full pipe (demflow-measure repose_angle).
+# The canonical responses a run reports (checked against the campaign at plan).
+responses: [repose_angle]
 settings:
   # --- the pipe fill (identical in full_pipe.yaml and split_pipe.yaml: the two rigs share one fill) ---
   particle_scale: {default: 1.0, unit: "-", min: 0.25, max: 10.0, doc: "diameter scale factor of the clump (rigs.md: ×2–×4 gives comparable bulk responses; keep the heap ≥ ~10 particle sizes tall)"}

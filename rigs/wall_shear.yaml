@@ -9,6 +9,8 @@ description: >-
   the fixed ring. Normal and shear force on the liner are recorded against
   displacement; the steady-window means per load give τ–σ and the wall
   friction angle φ_w = atan(slope) (demflow-measure wall_friction).
+# The canonical responses a run reports (checked against the campaign at plan).
+responses: [wall_friction_angle]
 settings:
   particle_scale: {default: 1.0, unit: "-", min: 0.25, max: 10.0, doc: "diameter scale factor of the clump"}
   scale: {default: 1.0, unit: "-", min: 0.05, max: 4.0, doc: "geometric scale factor of ring and liner; the loads scale with the ring area (scale²) so that the stresses stay those of the lab"}

@@ -26,14 +26,25 @@
 //! its varied parameter. No match, or more than one, is an error naming the
 //! rig and the point.
 //!
-//! Test hook: `DEMFLOW_IMPORT_DELAY_MS` makes every `run` sleep that many
-//! milliseconds, so tests can kill a run midway.
+//!
+//! Settings are checked against the rig schemas (the rig definitions
+//! `rigs/*.yaml`, through [`Engine::rig_schema`] of the embedded engine), as
+//! for every engine: a `settings.<name>` column must name a setting of the
+//! rigs it is filled in for (`settings.<map>.<param>` for a parameter map),
+//! every cell must be a valid value of it, and a campaign setting (other than
+//! `preset`) that the file has no column for is an error, since the file
+//! could not tell runs with it from runs without it.
+//!
+//! Test hook: `DEMFLOW_IMPORT_DELAY_MS=N` (a whole number) makes every `run`
+//! sleep N milliseconds, so tests can kill a run midway; any other value is
+//! an error.
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 
 use demflow_engine_api::{
-    Engine, EngineError, MaterialState, PARAMETERS, ProgressSink, RESPONSES, SimOutput, SimRequest,
+    Engine, EngineError, MaterialState, PARAMETERS, ProgressSink, RESPONSES, RigSchema,
+    SettingKind, SimOutput, SimRequest,
 };
 
 /// Relative tolerance of design-value matching (see module docs).
@@ -51,7 +62,10 @@ pub fn make_engine(spec: &str, base: &Path) -> Result<Box<dyn Engine>, EngineErr
         ("liggghts", arg) => Ok(Box::new(demflow_liggghts::LiggghtsEngine::from_arg(arg)?)),
         ("import", Some(file)) if !file.is_empty() => {
             let path = base.join(file);
-            Ok(Box::new(ImportEngine::from_file(&path)?))
+            // The rigs are the embedded engine's definitions: one schema for
+            // every engine, taken through the engine API.
+            let schemas = rig_schemas(&demflow_rigs::EmbeddedEngine::new())?;
+            Ok(Box::new(ImportEngine::from_file(&path, schemas)?))
         }
         ("import", _) => Err(EngineError::Unavailable {
             engine: "import".into(),
@@ -61,6 +75,137 @@ pub fn make_engine(spec: &str, base: &Path) -> Result<Box<dyn Engine>, EngineErr
             engine: spec.into(),
             reason: "unknown engine; known: embedded, liggghts[:np=N], import:FILE".into(),
         }),
+    }
+}
+
+/// Every canonical rig's schema as `engine` declares it.
+pub fn rig_schemas(engine: &dyn Engine) -> Result<BTreeMap<String, RigSchema>, EngineError> {
+    demflow_engine_api::RIGS
+        .iter()
+        .map(|r| Ok((r.to_string(), engine.rig_schema(r)?)))
+        .collect()
+}
+
+/// The test hook's delay: unset is none, a whole number of milliseconds is
+/// that delay, anything else an error (never silently ignored).
+fn delay_from_env() -> Result<Option<std::time::Duration>, EngineError> {
+    match std::env::var("DEMFLOW_IMPORT_DELAY_MS") {
+        Err(std::env::VarError::NotPresent) => Ok(None),
+        Ok(v) => v
+            .trim()
+            .parse::<u64>()
+            .map(|ms| Some(std::time::Duration::from_millis(ms)))
+            .map_err(|_| EngineError::Unavailable {
+                engine: "import".into(),
+                reason: format!(
+                    "DEMFLOW_IMPORT_DELAY_MS=`{v}`: expected a whole number of milliseconds (or leave it unset)"
+                ),
+            }),
+        Err(e) => Err(EngineError::Unavailable {
+            engine: "import".into(),
+            reason: format!("DEMFLOW_IMPORT_DELAY_MS: {e}"),
+        }),
+    }
+}
+
+/// Split `settings.<name>[.<param>]` and check it against the schemas: the
+/// name is `preset` or a setting of some rig; a parameter-map setting takes
+/// one canonical parameter after it, any other setting nothing.
+fn check_setting_column(
+    dotted: &str,
+    schemas: &BTreeMap<String, RigSchema>,
+) -> Result<(), String> {
+    let (name, rest) = match dotted.split_once('.') {
+        Some((n, r)) => (n, Some(r)),
+        None => (dotted, None),
+    };
+    let kinds: Vec<&SettingKind> = schemas
+        .values()
+        .filter_map(|s| s.settings.get(name).map(|d| &d.kind))
+        .collect();
+    if name != "preset" && kinds.is_empty() {
+        let all: BTreeSet<&str> = schemas
+            .values()
+            .flat_map(|s| s.settings.keys().map(String::as_str))
+            .chain(["preset"])
+            .collect();
+        return Err(format!(
+            "no rig has a setting `{name}`; rig settings are: {}",
+            all.into_iter().collect::<Vec<_>>().join(", ")
+        ));
+    }
+    let is_map = kinds.iter().any(|k| matches!(k, SettingKind::ParameterMap));
+    match rest {
+        None if is_map => Err(format!(
+            "`{name}` is a map of parameter values: name one, e.g. `settings.{name}.mu_pp_s`"
+        )),
+        Some(p) if is_map && PARAMETERS.contains(&p) => Ok(()),
+        Some(p) if is_map => Err(format!(
+            "`{p}` is not a canonical parameter ({})",
+            PARAMETERS.join(", ")
+        )),
+        Some(_) => Err(format!("`{name}` has no parts: the column is `settings.{name}`")),
+        None => Ok(()),
+    }
+}
+
+/// A cell of `settings.<dotted>` for a row of `schema`'s rig, as the JSON
+/// value the campaign would give, checked against the schema.
+fn check_setting_cell(schema: &RigSchema, dotted: &str, text: &str) -> Result<(), String> {
+    let (name, param) = match dotted.split_once('.') {
+        Some((n, p)) => (n, Some(p)),
+        None => (dotted, None),
+    };
+    if name == "preset" {
+        return schema
+            .check_setting("preset", &serde_json::Value::String(text.into()))
+            .map_err(|e| e.to_string());
+    }
+    let def = schema.settings.get(name).ok_or_else(|| {
+        format!(
+            "rig `{}` has no setting `{name}` (it has: {})",
+            schema.rig,
+            schema.setting_names()
+        )
+    })?;
+    let number = || {
+        text.parse::<f64>()
+            .ok()
+            .filter(|v| v.is_finite())
+            .map(serde_json::Value::from)
+            .ok_or_else(|| format!("`{text}` is not a number"))
+    };
+    let value = match (&def.kind, param) {
+        (SettingKind::Number { .. }, None) => number()?,
+        (SettingKind::Bool, None) => match text {
+            "true" => true.into(),
+            "false" => false.into(),
+            _ => return Err(format!("`{text}`: expected true or false")),
+        },
+        (SettingKind::Text { .. }, None) => serde_json::Value::String(text.into()),
+        (SettingKind::ParameterMap, Some(p)) => serde_json::json!({ (p): number()? }),
+        _ => return Err(format!("`settings.{dotted}` does not fit rig `{}`'s setting `{name}`", schema.rig)),
+    };
+    schema
+        .check_setting(name, &value)
+        .map_err(|e| e.to_string())
+}
+
+/// Dotted paths of every leaf of a settings map (`fill_params.mu_pp_s`).
+fn leaf_paths(v: &serde_json::Value, prefix: &str, out: &mut Vec<String>) {
+    match v {
+        serde_json::Value::Object(m) => {
+            for (k, x) in m {
+                let p = if prefix.is_empty() {
+                    k.clone()
+                } else {
+                    format!("{prefix}.{k}")
+                };
+                leaf_paths(x, &p, out);
+            }
+        }
+        _ if !prefix.is_empty() => out.push(prefix.to_string()),
+        _ => {}
     }
 }
 
@@ -93,24 +238,37 @@ pub struct ImportEngine {
     rows: Vec<Row>,
     version: String,
     delay: Option<std::time::Duration>,
+    schemas: BTreeMap<String, RigSchema>,
+    /// The `settings.<path>` columns, by path.
+    setting_columns: BTreeSet<String>,
 }
 
 impl ImportEngine {
-    /// Read and check a results file.
-    pub fn from_file(path: &Path) -> Result<Self, EngineError> {
-        let bytes = std::fs::read(path).map_err(|source| EngineError::Io {
+    /// Read and check a results file (read once: the version hashes the
+    /// bytes that are parsed) against the rig `schemas`.
+    pub fn from_file(
+        path: &Path,
+        schemas: BTreeMap<String, RigSchema>,
+    ) -> Result<Self, EngineError> {
+        let bytes = demflow_lab::read_input_file(path).map_err(|e| EngineError::Io {
             path: path.display().to_string(),
-            source,
+            source: match e {
+                demflow_lab::InputFileError::Io(e) => e,
+                other => std::io::Error::other(other.to_string()),
+            },
         })?;
-        let mut engine = Self::from_bytes(&bytes, path)?;
-        engine.delay = std::env::var("DEMFLOW_IMPORT_DELAY_MS")
-            .ok()
-            .and_then(|v| v.parse::<u64>().ok())
-            .map(std::time::Duration::from_millis);
+        let mut engine = Self::from_bytes(&bytes, path, schemas)?;
+        engine.delay = delay_from_env()?;
         Ok(engine)
     }
 
-    fn from_bytes(bytes: &[u8], path: &Path) -> Result<Self, EngineError> {
+    /// Parse and check a results file already read (`path` names it in
+    /// messages); the test hook is not read.
+    pub fn from_bytes(
+        bytes: &[u8],
+        path: &Path,
+        schemas: BTreeMap<String, RigSchema>,
+    ) -> Result<Self, EngineError> {
         // A bad results file makes the engine unusable as a whole.
         let bad = |line: usize, message: String| EngineError::Unavailable {
             engine: "import".into(),
@@ -129,11 +287,16 @@ impl ImportEngine {
         let mut columns = Vec::new();
         let mut settings_cols = Vec::new();
         for (i, h) in headers.iter().enumerate() {
+            if headers.iter().take(i).any(|x| x == h) {
+                return Err(bad(1, format!("column `{h}` appears twice")));
+            }
             if h == "rig" {
                 rig_col = Some(i);
             } else if h == "material" {
                 material_col = Some(i);
             } else if let Some(path) = h.strip_prefix("settings.") {
+                check_setting_column(path, &schemas)
+                    .map_err(|m| bad(1, format!("column `{h}`: {m}")))?;
                 settings_cols.push((i, path.to_string()));
             } else if PARAMETERS.contains(&h) {
                 columns.push((i, h.to_string(), true));
@@ -191,10 +354,18 @@ impl ImportEngine {
                     responses.insert(name.clone(), v);
                 }
             }
-            let settings = settings_cols
+            let settings: BTreeMap<String, String> = settings_cols
                 .iter()
                 .map(|(i, path)| (path.clone(), record.get(*i).unwrap_or("").to_string()))
                 .collect();
+            if let Some(schema) = schemas.get(&rig) {
+                for (path, text) in &settings {
+                    if !text.is_empty() {
+                        check_setting_cell(schema, path, text)
+                            .map_err(|m| bad(line, format!("column `settings.{path}`: {m}")))?;
+                    }
+                }
+            }
             rows.push(Row {
                 line,
                 rig,
@@ -205,11 +376,14 @@ impl ImportEngine {
             });
         }
         let version = format!("1+{}", &blake3::hash(bytes).to_hex()[..16]);
+        let setting_columns = settings_cols.into_iter().map(|(_, p)| p).collect();
         Ok(ImportEngine {
             path: path.to_path_buf(),
             rows,
             version,
             delay: None,
+            schemas,
+            setting_columns,
         })
     }
 
@@ -286,13 +460,39 @@ impl Engine for ImportEngine {
         self.version.clone()
     }
 
+    fn rig_schema(&self, rig: &str) -> Result<RigSchema, EngineError> {
+        self.schemas
+            .get(rig)
+            .cloned()
+            .ok_or_else(|| EngineError::UnknownRig {
+                engine: "import".into(),
+                rig: rig.into(),
+                known: self.schemas.keys().cloned().collect::<Vec<_>>().join(", "),
+            })
+    }
+
+    /// The schema's checks, plus: every setting the campaign gives (other
+    /// than `preset`) has a column, so rows can be told apart by it.
     fn validate_settings(
         &self,
-        _rig: &str,
-        _settings: &serde_json::Value,
+        rig: &str,
+        settings: &serde_json::Value,
     ) -> Result<(), EngineError> {
-        // Settings describe how the results were computed elsewhere; the
-        // import engine cannot check them, but they stay part of every key.
+        self.rig_schema(rig)?.check_settings(settings)?;
+        let mut leaves = Vec::new();
+        leaf_paths(settings, "", &mut leaves);
+        for p in leaves {
+            if p != "preset" && !self.setting_columns.contains(&p) {
+                return Err(EngineError::InvalidSetting {
+                    rig: rig.into(),
+                    field: p.clone(),
+                    message: format!(
+                        "{} has no column `settings.{p}`, so it cannot tell runs with this setting from runs without it; add the column (empty for rows computed without it)",
+                        self.path.display()
+                    ),
+                });
+            }
+        }
         Ok(())
     }
 
@@ -320,6 +520,10 @@ mod tests {
     use super::*;
     use demflow_engine_api::{NoProgress, ParticleModel};
 
+    fn schemas() -> BTreeMap<String, RigSchema> {
+        rig_schemas(&demflow_rigs::EmbeddedEngine::new()).unwrap()
+    }
+
     fn request(rig: &str, point: &[(&str, f64)], state: MaterialState) -> SimRequest {
         SimRequest {
             rig: rig.into(),
@@ -340,7 +544,7 @@ mod tests {
 
     #[test]
     fn matches_on_rig_design_and_material() {
-        let e = ImportEngine::from_bytes(CSV.as_bytes(), Path::new("r.csv")).unwrap();
+        let e = ImportEngine::from_bytes(CSV.as_bytes(), Path::new("r.csv"), schemas()).unwrap();
         let run = |r: &SimRequest| {
             e.run(r, None, Path::new("."), &NoProgress)
                 .map(|o| o.responses["repose_angle"])
@@ -406,7 +610,7 @@ mod tests {
     fn settings_columns_tell_runs_apart() {
         let csv =
             "rig,settings.container,bulk_density\nbulk_density,,1800\nbulk_density,large,1900\n";
-        let e = ImportEngine::from_bytes(csv.as_bytes(), Path::new("r.csv")).unwrap();
+        let e = ImportEngine::from_bytes(csv.as_bytes(), Path::new("r.csv"), schemas()).unwrap();
         let mut req = request("bulk_density", &[], MaterialState::Dry);
         req.settings = serde_json::json!({"preset": "full"});
         assert_eq!(
@@ -427,7 +631,7 @@ mod tests {
     #[test]
     fn ambiguous_and_malformed_rows_are_errors() {
         let csv = "rig,ed_c,repose_angle\nsplit_pipe,1,2\nsplit_pipe,1,3\n";
-        let e = ImportEngine::from_bytes(csv.as_bytes(), Path::new("r.csv")).unwrap();
+        let e = ImportEngine::from_bytes(csv.as_bytes(), Path::new("r.csv"), schemas()).unwrap();
         let err = e
             .run(
                 &request("split_pipe", &[("ed_c", 1.0)], MaterialState::Moist),
@@ -441,11 +645,11 @@ mod tests {
             err.contains("2 matching rows") && err.contains("lines 2, 3"),
             "{err}"
         );
-        let err = ImportEngine::from_bytes(b"rig,ed_c\nsplit_pipe,abc\n", Path::new("r.csv"))
+        let err = ImportEngine::from_bytes(b"rig,ed_c\nsplit_pipe,abc\n", Path::new("r.csv"), schemas())
             .unwrap_err()
             .to_string();
         assert!(err.contains("r.csv:2") && err.contains("`abc`"), "{err}");
-        let err = ImportEngine::from_bytes(b"rig,bogus\n", Path::new("r.csv"))
+        let err = ImportEngine::from_bytes(b"rig,bogus\n", Path::new("r.csv"), schemas())
             .unwrap_err()
             .to_string();
         assert!(err.contains("unknown column `bogus`"), "{err}");

@@ -247,9 +247,11 @@ impl Evaluator for DemflowEvaluator<'_> {
             .get(&node.id)
             .ok_or_else(|| NodeError::new(format!("internal: unknown node `{}`", node.id)))?;
         match info {
-            NodeInfo::Lab { test } => {
+            NodeInfo::Lab { test, input } => {
+                // From the bytes whose hashes are this node's key, never a
+                // second read of the files.
                 let entry = &self.campaign.lab[test];
-                let result = demflow_lab::process(&entry.test, &self.campaign.dir)
+                let result = demflow_lab::process_input(&entry.test, input)
                     .map_err(|e| NodeError::new(e.to_string()))?;
                 Ok(Output::value(
                     serde_json::to_value(result).map_err(|e| NodeError::new(e.to_string()))?,

@@ -112,6 +112,9 @@ pub enum NodeInfo {
     Lab {
         /// Lab entry name.
         test: String,
+        /// The bytes of its files, read once: their hashes are the node's
+        /// `file:` key components and the node is processed from them.
+        input: std::sync::Arc<demflow_lab::LabInput>,
     },
     /// A fill state.
     Fill {
@@ -255,6 +258,7 @@ type FillEntry = (
 
 /// Expand a validated campaign with the chosen engine.
 pub fn expand(c: &Campaign, engine: &dyn Engine) -> Result<Expanded, CampaignError> {
+    crate::campaign::check_engine(c, engine)?;
     let mut x = Expander {
         c,
         engine,
@@ -394,16 +398,26 @@ impl<'a> Expander<'a> {
                 "test".into(),
                 serde_json::to_value(&entry.test).expect("lab test serialises"),
             );
-            for f in entry.test.files() {
-                let path = self.c.resolve_path(f);
-                let hash = demflow_core::key::file_hash(&path).map_err(|e| {
-                    invalid(
-                        self.c,
-                        format!("lab.{name}"),
-                        format!("cannot read lab file {} (paths are relative to the campaign file, here {}): {e}", f.display(), path.display()),
-                    )
-                })?;
-                inputs.insert(format!("file:{}", display_rel(f)), hash.into());
+            // Read once: the key hashes these bytes and the node is
+            // evaluated from them (NodeInfo::Lab), so a file changed while
+            // the run starts can never give a result under a key naming
+            // other content.
+            let input = demflow_lab::LabInput::read(&entry.test, &self.c.dir).map_err(|e| {
+                let message = match &e {
+                    demflow_lab::LabError::MissingFile { path, resolved } => format!(
+                        "cannot read lab file {} (paths are relative to the campaign file, here {}): not found",
+                        path.display(),
+                        resolved.display()
+                    ),
+                    other => other.to_string(),
+                };
+                invalid(self.c, format!("lab.{name}"), message)
+            })?;
+            for (f, bytes) in input.files() {
+                inputs.insert(
+                    format!("file:{}", display_rel(f)),
+                    demflow_core::key::bytes_hash(bytes).into(),
+                );
             }
             let id = format!("lab/{name}");
             self.nodes.push(NodeSpec {
@@ -424,7 +438,13 @@ impl<'a> Expander<'a> {
                         .unwrap_or_default()
                 ),
             });
-            self.info.insert(id, NodeInfo::Lab { test: name.clone() });
+            self.info.insert(
+                id,
+                NodeInfo::Lab {
+                    test: name.clone(),
+                    input: std::sync::Arc::new(input),
+                },
+            );
         }
         Ok(())
     }
@@ -1098,6 +1118,9 @@ mod tests {
         }
         fn validate_settings(&self, _: &str, _: &serde_json::Value) -> Result<(), EngineError> {
             Ok(())
+        }
+        fn rig_schema(&self, rig: &str) -> Result<demflow_engine_api::RigSchema, EngineError> {
+            demflow_rigs::EmbeddedEngine::new().rig_schema(rig)
         }
         fn parameters_used(&self, rig: &str, state: MaterialState) -> Vec<String> {
             let all = demflow_engine_api::PARAMETERS

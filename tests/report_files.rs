@@ -102,6 +102,9 @@ impl Engine for FileEngine {
     fn validate_settings(&self, _: &str, _: &serde_json::Value) -> Result<(), EngineError> {
         Ok(())
     }
+    fn rig_schema(&self, rig: &str) -> Result<demflow_engine_api::RigSchema, EngineError> {
+        demflow_rigs::EmbeddedEngine::new().rig_schema(rig)
+    }
     fn run(
         &self,
         r: &SimRequest,

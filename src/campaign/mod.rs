@@ -4,14 +4,17 @@
 //! the validated [`Campaign`], whose values are checked against physical
 //! ranges and whose names are canonical.
 
+mod engine_check;
 pub mod schema;
 mod validate;
+mod yaml_pos;
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use demflow_engine_api::{MaterialState, ParticleModel};
 
+pub use engine_check::check_engine;
 pub use validate::{check_parameter_value, load, parse_str};
 
 /// A validated campaign.
@@ -123,9 +126,23 @@ pub struct Target {
     pub uncertainty: Option<f64>,
 }
 
+/// Where an entry was written, for errors found after validation (the
+/// engine's checks of settings and responses).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Origin {
+    /// Dotted path of the entry, e.g. `stages.friction.responses[1]`.
+    pub field: String,
+    /// 1-based line of the enclosing entry (0 when unknown).
+    pub line: u64,
+    /// 1-based column.
+    pub column: u64,
+}
+
 /// One response of a stage.
 #[derive(Debug, Clone)]
 pub struct Response {
+    /// Where it was written.
+    pub origin: Origin,
     /// Rig name.
     pub rig: String,
     /// Response name.
@@ -188,6 +205,8 @@ impl Stage {
 /// A verification or validation run.
 #[derive(Debug, Clone)]
 pub struct Check {
+    /// Where it was written.
+    pub origin: Origin,
     /// Name.
     pub name: String,
     /// Rig.
@@ -207,6 +226,8 @@ pub struct Check {
 /// A one-at-a-time sensitivity sweep.
 #[derive(Debug, Clone)]
 pub struct Sensitivity {
+    /// Where it was written.
+    pub origin: Origin,
     /// Name.
     pub name: String,
     /// Rig.

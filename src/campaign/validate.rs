@@ -10,13 +10,22 @@ use serde_saphyr::{Location, Spanned};
 
 use super::schema::*;
 use super::*;
+use super::yaml_pos;
 
 /// Read and validate a campaign file.
 pub fn load(path: &Path) -> Result<Campaign, CampaignError> {
-    let text = std::fs::read_to_string(path).map_err(|source| CampaignError::Io {
+    let io = |source| CampaignError::Io {
         path: path.display().to_string(),
         source,
+    };
+    // Regular files only, size-limited: a path to /dev/zero or a FIFO must
+    // not hang the loader.
+    let bytes = demflow_lab::read_input_file(path).map_err(|e| match e {
+        demflow_lab::InputFileError::Io(e) => io(e),
+        other => io(std::io::Error::other(other.to_string())),
     })?;
+    let text = String::from_utf8(bytes)
+        .map_err(|e| io(std::io::Error::new(std::io::ErrorKind::InvalidData, e)))?;
     parse_str(&text, path)
 }
 
@@ -25,17 +34,30 @@ pub fn load(path: &Path) -> Result<Campaign, CampaignError> {
 pub fn parse_str(text: &str, path: &Path) -> Result<Campaign, CampaignError> {
     let file = path.display().to_string();
     let raw: RawCampaign = serde_saphyr::from_str(text).map_err(|err| {
-        let (line, column) = err
-            .location()
-            .map(|l| (l.line(), l.column()))
-            .unwrap_or((0, 0));
-        let report = serde_saphyr::miette::to_miette_report(&err, text, &file);
+        let loc = err.location();
+        let (line, column) = loc.map(|l| (l.line(), l.column())).unwrap_or((0, 0));
+        // The deserializer names the line, not the field: find the field.
+        let field = loc.and_then(|l| yaml_pos::field_at(text, l.span().offset() as usize));
+        let message = match field {
+            Some(f) if !f.is_empty() => format!("`{f}`: {err}"),
+            _ => err.to_string(),
+        };
+        // The graphical renderer panics on columns past 65 535 and would
+        // print a long line whole: cut such lines ourselves.
+        let report = if yaml_pos::has_long_line(text, line, 2) {
+            yaml_pos::snippet(text, line, column)
+        } else {
+            format!(
+                "{:?}",
+                serde_saphyr::miette::to_miette_report(&err, text, &file)
+            )
+        };
         CampaignError::Yaml {
             file: file.clone(),
             line,
             column,
-            message: err.to_string(),
-            report: format!("{report:?}"),
+            message,
+            report,
         }
     })?;
     let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
@@ -118,6 +140,15 @@ struct Validator {
 }
 
 impl Validator {
+    fn origin(&self, loc: Option<&Location>, field: &str) -> Origin {
+        let (line, column) = loc.map(|l| (l.line(), l.column())).unwrap_or((0, 0));
+        Origin {
+            field: field.to_string(),
+            line,
+            column,
+        }
+    }
+
     fn err(
         &self,
         loc: Option<&Location>,
@@ -324,6 +355,7 @@ impl Validator {
                 }
             }
             sensitivity.push(Sensitivity {
+                origin: self.origin(loc, &field),
                 name: c.name.clone(),
                 rig: c.rig.clone(),
                 response: c.response.clone(),
@@ -426,6 +458,13 @@ impl Validator {
                 TargetSource::Lab { test, quantity }
             }
             (None, Some(v)) if v.is_finite() => TargetSource::Value(v),
+            (None, Some(v)) => {
+                return Err(self.err(
+                    loc,
+                    format!("{field}.value"),
+                    format!("{v}: a target must be a finite number"),
+                ));
+            }
             _ => {
                 return Err(self.err(
                     loc,
@@ -666,6 +705,7 @@ impl Validator {
                 r.settings.as_ref(),
             );
             responses.push(Response {
+                origin: self.origin(loc, &rf),
                 rig: r.rig.clone(),
                 response: r.response.clone(),
                 settings,
@@ -709,6 +749,7 @@ impl Validator {
                 .map_err(|m| self.err(loc, format!("{field}.set.{p}"), m))?;
         }
         Ok(Check {
+            origin: self.origin(loc, &field),
             name: c.name.clone(),
             rig: c.rig.clone(),
             response: c.response.clone(),

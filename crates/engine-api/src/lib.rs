@@ -16,6 +16,9 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
+mod schema;
+pub use schema::{RigSchema, SettingKind, SettingSchema};
+
 /// Canonical DEM parameter names (SI units; energy densities in J/m³).
 ///
 /// Order follows the framework's parameter table
@@ -305,8 +308,18 @@ pub trait Engine: Send + Sync {
         Ok(())
     }
 
-    /// Check a rig's settings (unknown keys, ranges) before anything runs.
-    fn validate_settings(&self, rig: &str, settings: &serde_json::Value) -> Result<(), EngineError>;
+    /// The rig's schema: its settings (names, types, ranges), presets and
+    /// the responses a run reports. The pipeline checks every campaign
+    /// against it before anything runs, so it must describe exactly what
+    /// [`Engine::run`] accepts and returns.
+    fn rig_schema(&self, rig: &str) -> Result<RigSchema, EngineError>;
+
+    /// Check a rig's settings (unknown keys, types, ranges) before anything
+    /// runs. Default: against [`Engine::rig_schema`]; engines may add checks
+    /// of their own.
+    fn validate_settings(&self, rig: &str, settings: &serde_json::Value) -> Result<(), EngineError> {
+        self.rig_schema(rig)?.check_settings(settings)
+    }
 
     /// The settings as the cache key sees them. Default: as given.
     ///
@@ -388,8 +401,13 @@ mod tests {
             fn version(&self) -> String {
                 "0".into()
             }
-            fn validate_settings(&self, _: &str, _: &serde_json::Value) -> Result<(), EngineError> {
-                Ok(())
+            fn rig_schema(&self, rig: &str) -> Result<RigSchema, EngineError> {
+                Ok(RigSchema {
+                    rig: rig.into(),
+                    settings: BTreeMap::new(),
+                    presets: vec!["full".into()],
+                    responses: vec!["repose_angle".into()],
+                })
             }
             fn run(
                 &self,
@@ -405,5 +423,8 @@ mod tests {
         assert!(!dry.iter().any(|p| p == "ed_c"));
         let moist = Dummy.parameters_used("split_pipe", MaterialState::Moist);
         assert!(moist.iter().any(|p| p == "ed_c"));
+        // The default settings check is the schema's.
+        assert!(Dummy.validate_settings("split_pipe", &serde_json::json!({"preset": "full"})).is_ok());
+        assert!(Dummy.validate_settings("split_pipe", &serde_json::json!({"bogus": 1})).is_err());
     }
 }

@@ -31,6 +31,30 @@ pub enum LabError {
         source: std::io::Error,
     },
 
+    /// The path names something that is not a data file (a directory, a
+    /// device such as `/dev/zero`, a FIFO) or a file over the size limit.
+    #[error("refusing to read lab data file `{path}`: {reason}")]
+    Refused {
+        /// The resolved path.
+        path: PathBuf,
+        /// Why (not a regular file, too large).
+        reason: String,
+    },
+
+    /// Two columns of the header row have the same name, so which one a
+    /// test reads would be arbitrary.
+    #[error("{path}: column `{column}` appears twice in the header (columns {first} and {second})")]
+    DuplicateColumn {
+        /// The resolved path.
+        path: PathBuf,
+        /// The repeated name.
+        column: String,
+        /// 1-based position of its first occurrence.
+        first: usize,
+        /// 1-based position of the repeat.
+        second: usize,
+    },
+
     /// A required column is absent from the header row.
     #[error("{path}: missing column `{column}` (columns present: {})", present.join(", "))]
     MissingColumn {

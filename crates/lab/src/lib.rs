@@ -54,6 +54,7 @@
 #![warn(missing_docs)]
 
 mod error;
+mod input;
 mod measured;
 mod process;
 mod repose;
@@ -63,7 +64,8 @@ mod wall_shear;
 
 pub use error::LabError;
 pub use measured::{Measured, Overrides, combined_uncertainty};
-pub use process::{LabResult, process};
+pub use input::{InputFileError, LabInput, MAX_INPUT_BYTES, read_input_file};
+pub use process::{LabResult, process, process_input};
 pub use spec::{
     DEFAULT_CARRIER_MASS_KG, DEFAULT_GRAVITY, DEFAULT_RING_DIAMETER_M, LabTest, ShearStep,
 };

@@ -8,6 +8,7 @@ use serde::{Deserialize, Serialize};
 use serde_json::json;
 
 use crate::measured::{Measured, Overrides};
+use crate::input::LabInput;
 use crate::table::Table;
 use crate::{LabError, LabTest, repose, wall_shear};
 
@@ -26,9 +27,16 @@ pub struct LabResult {
     pub details: serde_json::Value,
 }
 
-/// Process one lab test. Paths in `test` are relative to `base_dir`, the
-/// directory of the campaign file.
+/// Process one lab test, reading its files. Paths in `test` are relative
+/// to `base_dir`, the directory of the campaign file. A caller that keys the
+/// result by the files' content reads a [`LabInput`] once, hashes it and
+/// calls [`process_input`] on that same value.
 pub fn process(test: &LabTest, base_dir: &Path) -> Result<LabResult, LabError> {
+    process_input(test, &LabInput::read(test, base_dir)?)
+}
+
+/// Process one lab test from the bytes of its files as already read.
+pub fn process_input(test: &LabTest, base_dir: &LabInput) -> Result<LabResult, LabError> {
     let o = test.overrides();
     check_override(test.kind(), "sem", o.sem)?;
     check_override(test.kind(), "reading_error", o.reading_error)?;
@@ -97,7 +105,7 @@ pub(crate) fn check_angle(
     Ok(())
 }
 
-fn drop_test(base: &Path, file: &Path, o: Overrides) -> Result<Processed, LabError> {
+fn drop_test(base: &LabInput, file: &Path, o: Overrides) -> Result<Processed, LabError> {
     let t = Table::read(base, file)?;
     let c0 = t.col("start_height_mm")?;
     let cf = t.col("rebound_height_mm")?;
@@ -170,7 +178,7 @@ fn friction_from_angles(angles: &[f64], o: Overrides, what: &str) -> (Measured, 
     (m, mean_angle.to_radians().tan())
 }
 
-fn inclined_plane(base: &Path, file: &Path, o: Overrides) -> Result<Processed, LabError> {
+fn inclined_plane(base: &LabInput, file: &Path, o: Overrides) -> Result<Processed, LabError> {
     let t = Table::read(base, file)?;
     let sliding = angles(&t, t.col("sliding_angle_deg")?)?;
     let rolling = angles(&t, t.col("rolling_angle_deg")?)?;
@@ -193,7 +201,7 @@ fn inclined_plane(base: &Path, file: &Path, o: Overrides) -> Result<Processed, L
     ))
 }
 
-fn inclined_plane_moist(base: &Path, file: &Path, o: Overrides) -> Result<Processed, LabError> {
+fn inclined_plane_moist(base: &LabInput, file: &Path, o: Overrides) -> Result<Processed, LabError> {
     let t = Table::read(base, file)?;
     let sliding = angles(&t, t.col("sliding_angle_deg")?)?;
     let mut q = BTreeMap::new();
@@ -204,7 +212,7 @@ fn inclined_plane_moist(base: &Path, file: &Path, o: Overrides) -> Result<Proces
     Ok((q, serde_json::Value::Null))
 }
 
-fn bulk_density(base: &Path, file: &Path, o: Overrides) -> Result<Processed, LabError> {
+fn bulk_density(base: &LabInput, file: &Path, o: Overrides) -> Result<Processed, LabError> {
     let t = Table::read(base, file)?;
     let cv = t.col("container_volume_m3")?;
     let cm = t.col("material_mass_kg")?;
@@ -234,7 +242,7 @@ fn bulk_density(base: &Path, file: &Path, o: Overrides) -> Result<Processed, Lab
     Ok((q, serde_json::Value::Null))
 }
 
-fn chute(base: &Path, file: &Path, material: &str, o: Overrides) -> Result<Processed, LabError> {
+fn chute(base: &LabInput, file: &Path, material: &str, o: Overrides) -> Result<Processed, LabError> {
     let t = Table::read(base, file)?;
     let rows = t.select(t.col("material")?, material)?;
     let cm = t.col("remaining_mass_kg")?;
@@ -258,7 +266,7 @@ fn chute(base: &Path, file: &Path, material: &str, o: Overrides) -> Result<Proce
 }
 
 fn silo(
-    base: &Path,
+    base: &LabInput,
     file: &Path,
     material: &str,
     loadcell: Option<&Path>,
@@ -333,7 +341,7 @@ fn silo(
 /// its standard deviation is estimated as that of a uniform distribution
 /// over the range, (max − min)/√12, and with one trace (n = 1) the standard
 /// error equals it, which is conservative for a time-averaged mean.
-fn loadcell_summary(base: &Path, file: &Path, material: &str) -> Result<Measured, LabError> {
+fn loadcell_summary(base: &LabInput, file: &Path, material: &str) -> Result<Measured, LabError> {
     let t = Table::read(base, file)?;
     let rows = t.select(t.col("material")?, material)?;
     if rows.len() > 1 {
@@ -380,7 +388,7 @@ fn fraction_name(lo_mm: f64, hi_mm: f64) -> String {
     )
 }
 
-fn psd(base: &Path, file: &Path, o: Overrides) -> Result<Processed, LabError> {
+fn psd(base: &LabInput, file: &Path, o: Overrides) -> Result<Processed, LabError> {
     let t = Table::read(base, file)?;
     let clo = t.col("size_min_mm")?;
     let chi = t.col("size_max_mm")?;

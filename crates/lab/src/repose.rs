@@ -8,6 +8,7 @@ use serde_json::json;
 use crate::LabError;
 use crate::measured::{Measured, Overrides};
 use crate::process::{Processed, check_angle};
+use crate::input::LabInput;
 use crate::table::Table;
 
 /// d2(n): expected range of n independent standard-normal draws, so that
@@ -94,7 +95,7 @@ fn scatter_from_range(
 }
 
 pub(crate) fn repose_angle(
-    base: &Path,
+    base: &LabInput,
     file: &Path,
     test: &str,
     condition: &str,

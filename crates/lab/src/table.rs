@@ -4,6 +4,7 @@
 use std::path::{Path, PathBuf};
 
 use crate::LabError;
+use crate::input::LabInput;
 
 /// One data row with the line it came from.
 #[derive(Debug, Clone)]
@@ -25,12 +26,6 @@ pub(crate) struct Table {
     pub rows: Vec<Row>,
 }
 
-/// Resolve a campaign-relative path. Absolute paths are kept as they are
-/// (joining an absolute path replaces the base, which is what we want).
-pub(crate) fn resolve(base_dir: &Path, rel: &Path) -> PathBuf {
-    base_dir.join(rel)
-}
-
 /// The csv reader only fails on input that is not UTF-8 (already excluded
 /// by reading the file as a string) or on I/O; report whatever remains as a
 /// malformed row at the position the reader gives.
@@ -45,19 +40,19 @@ fn csv_error(path: &Path, e: csv::Error) -> LabError {
 }
 
 impl Table {
-    /// Read `rel` (relative to `base_dir`). A file with a header and no rows
-    /// is an error: every test needs at least one measurement.
-    pub fn read(base_dir: &Path, rel: &Path) -> Result<Table, LabError> {
-        let path = resolve(base_dir, rel);
-        let text = match std::fs::read_to_string(&path) {
+    /// Parse `rel` (as written in the test) from the bytes `input` holds
+    /// for it. A file with a header and no rows is an error: every test
+    /// needs at least one measurement.
+    pub fn read(input: &LabInput, rel: &Path) -> Result<Table, LabError> {
+        let (path, bytes) = input.get(rel)?;
+        let text = match std::str::from_utf8(bytes) {
             Ok(t) => t,
-            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
-                return Err(LabError::MissingFile {
-                    path: rel.to_path_buf(),
-                    resolved: path,
+            Err(e) => {
+                return Err(LabError::Io {
+                    path,
+                    source: std::io::Error::new(std::io::ErrorKind::InvalidData, e),
                 });
             }
-            Err(source) => return Err(LabError::Io { path, source }),
         };
         let mut reader = csv::ReaderBuilder::new()
             .has_headers(true)
@@ -72,6 +67,16 @@ impl Table {
             .iter()
             .map(str::to_owned)
             .collect();
+        for (j, h) in headers.iter().enumerate() {
+            if let Some(i) = headers[..j].iter().position(|x| x == h) {
+                return Err(LabError::DuplicateColumn {
+                    path,
+                    column: h.clone(),
+                    first: i + 1,
+                    second: j + 1,
+                });
+            }
+        }
         let mut rows = Vec::new();
         for rec in reader.records() {
             let rec = rec.map_err(|e| csv_error(&path, e))?;

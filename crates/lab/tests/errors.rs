@@ -51,11 +51,40 @@ fn missing_file_names_path_and_base() {
 #[test]
 fn unreadable_file() {
     let dir = tempfile::tempdir().unwrap();
-    std::fs::create_dir(dir.path().join("d.csv")).unwrap();
+    std::fs::write(dir.path().join("d.csv"), b"start_height_mm\n\xff\n").unwrap();
     let test: LabTest = serde_json::from_str(DROP).unwrap();
     let e = process(&test, dir.path()).unwrap_err();
     assert!(matches!(e, LabError::Io { .. }), "{e}");
-    assert_mentions(&e, &["d.csv"]);
+    assert_mentions(&e, &["d.csv", "utf-8"]);
+}
+
+#[test]
+fn only_regular_files_are_read() {
+    // A directory, and a device that never ends (before: plan hung reading it).
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::create_dir(dir.path().join("d.csv")).unwrap();
+    let test: LabTest = serde_json::from_str(DROP).unwrap();
+    let e = process(&test, dir.path()).unwrap_err();
+    assert!(matches!(e, LabError::Refused { .. }), "{e}");
+    assert_mentions(&e, &["d.csv", "not a regular file (a directory)"]);
+    let test: LabTest =
+        serde_json::from_str(r#"{"kind":"drop_test","file":"/dev/zero"}"#).unwrap();
+    let e = process(&test, dir.path()).unwrap_err();
+    assert_mentions(&e, &["/dev/zero", "not a regular file (a character device)"]);
+}
+
+#[test]
+fn duplicate_column_names_file_and_column() {
+    // Before: the first `rebound_height_mm` (here the drop numbers) was read.
+    let e = run(
+        DROP,
+        &[(
+            "d.csv",
+            "rebound_height_mm,start_height_mm,rebound_height_mm\n1,200,55\n",
+        )],
+    );
+    assert!(matches!(e, LabError::DuplicateColumn { first: 1, second: 3, .. }), "{e}");
+    assert_mentions(&e, &["d.csv", "`rebound_height_mm` appears twice"]);
 }
 
 #[test]

@@ -218,6 +218,12 @@ impl Engine for LiggghtsEngine {
         Ok(())
     }
 
+    /// The embedded engine's rig definitions: same settings, same responses.
+    fn rig_schema(&self, rig: &str) -> Result<demflow_engine_api::RigSchema, EngineError> {
+        check_rig(rig)?;
+        EmbeddedEngine::new().rig_schema(rig)
+    }
+
     fn validate_settings(
         &self,
         rig: &str,

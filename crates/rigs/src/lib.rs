@@ -164,6 +164,12 @@ impl Engine for EmbeddedEngine {
         )
     }
 
+    /// The schema declared by `rigs/<rig>.yaml`.
+    fn rig_schema(&self, rig: &str) -> Result<demflow_engine_api::RigSchema, EngineError> {
+        check_rig(rig)?;
+        RigFile::load(rig)?.schema()
+    }
+
     fn validate_settings(
         &self,
         rig: &str,

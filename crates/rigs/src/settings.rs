@@ -15,7 +15,7 @@
 
 use std::collections::BTreeMap;
 
-use demflow_engine_api::EngineError;
+use demflow_engine_api::{EngineError, RigSchema, SettingKind, SettingSchema};
 use serde::Deserialize;
 use serde_json::Value;
 
@@ -70,6 +70,8 @@ pub struct RigFile {
     pub rig: String,
     /// What the rig is the twin of.
     pub description: String,
+    /// The canonical responses a run of this rig reports.
+    pub responses: Vec<String>,
     /// Every setting.
     pub settings: BTreeMap<String, SettingDef>,
     /// Named presets: setting name → value.
@@ -110,8 +112,27 @@ impl RigFile {
                 format!("rigs/{rig}.yaml declares rig `{}`", file.rig),
             ));
         }
+        if file.responses.is_empty() {
+            return Err(invalid(
+                rig,
+                "responses",
+                format!("rigs/{rig}.yaml declares no responses"),
+            ));
+        }
+        for r in &file.responses {
+            if demflow_engine_api::response_unit(r).is_none() {
+                return Err(invalid(
+                    rig,
+                    "responses",
+                    format!("rigs/{rig}.yaml declares `{r}`, which is not a canonical response"),
+                ));
+            }
+        }
         for (name, def) in &file.settings {
-            check_value(rig, name, def, &def.default).map_err(|e| {
+            def.schema()
+                .map_err(|e| invalid(rig, name, format!("rigs/{rig}.yaml: {e}")))?
+                .check(&def.default)
+                .map_err(|e| {
                 invalid(
                     rig,
                     name,
@@ -137,68 +158,64 @@ impl RigFile {
                         format!("rigs/{rig}.yaml preset `{pname}` sets an undeclared setting"),
                     )
                 })?;
-                check_value(rig, k, def, v).map_err(|e| {
-                    invalid(rig, k, format!("rigs/{rig}.yaml preset `{pname}`: {e}"))
-                })?;
+                def.schema()
+                    .and_then(|d| d.check(v))
+                    .map_err(|e| {
+                        invalid(rig, k, format!("rigs/{rig}.yaml preset `{pname}`: {e}"))
+                    })?;
             }
         }
         Ok(file)
     }
+
+    /// The rig's schema (settings, presets, responses) for the engine API.
+    pub fn schema(&self) -> Result<RigSchema, EngineError> {
+        let mut settings = BTreeMap::new();
+        for (name, def) in &self.settings {
+            let s = def.schema().map_err(|e| {
+                invalid(&self.rig, name, format!("rigs/{}.yaml: {e}", self.rig))
+            })?;
+            settings.insert(name.clone(), s);
+        }
+        Ok(RigSchema {
+            rig: self.rig.clone(),
+            settings,
+            presets: self.presets.keys().cloned().collect(),
+            responses: self.responses.clone(),
+        })
+    }
 }
 
-/// Checks one value against its declaration; the error text says what is expected.
-fn check_value(_rig: &str, _name: &str, def: &SettingDef, v: &Value) -> Result<(), String> {
-    match &def.default {
-        Value::Number(_) => {
-            let x = v
-                .as_f64()
-                .filter(|x| x.is_finite())
-                .ok_or_else(|| format!("expected a number [{}], got {v}", def.unit))?;
-            if let Some(lo) = def.min
-                && x < lo
-            {
-                return Err(format!("{x} is below the minimum {lo} [{}]", def.unit));
-            }
-            if let Some(hi) = def.max
-                && x > hi
-            {
-                return Err(format!("{x} is above the maximum {hi} [{}]", def.unit));
-            }
-            Ok(())
+impl SettingDef {
+    /// The declaration as a typed schema: the type is the default's JSON
+    /// type; `min`/`max` apply to numbers, `choices` to strings.
+    pub fn schema(&self) -> Result<SettingSchema, String> {
+        let kind = match &self.default {
+            Value::Number(_) => SettingKind::Number {
+                min: self.min,
+                max: self.max,
+            },
+            Value::String(_) => SettingKind::Text {
+                choices: self.choices.clone(),
+            },
+            Value::Bool(_) => SettingKind::Bool,
+            Value::Object(_) => SettingKind::ParameterMap,
+            other => return Err(format!("rig files may not declare a {other} default")),
+        };
+        let misplaced = match kind {
+            SettingKind::Number { .. } => self.choices.is_some(),
+            SettingKind::Text { .. } => self.min.is_some() || self.max.is_some(),
+            _ => self.choices.is_some() || self.min.is_some() || self.max.is_some(),
+        };
+        if misplaced {
+            return Err(
+                "`min`/`max` apply only to numbers and `choices` only to strings".to_string(),
+            );
         }
-        Value::String(_) => {
-            let s = v
-                .as_str()
-                .ok_or_else(|| format!("expected a string, got {v}"))?;
-            if let Some(c) = &def.choices
-                && !c.iter().any(|x| x == s)
-            {
-                return Err(format!("`{s}` is not one of {}", c.join(", ")));
-            }
-            Ok(())
-        }
-        Value::Bool(_) => v
-            .as_bool()
-            .map(|_| ())
-            .ok_or_else(|| format!("expected true or false, got {v}")),
-        Value::Object(_) => {
-            let m = v
-                .as_object()
-                .ok_or_else(|| format!("expected a map of parameter values, got {v}"))?;
-            for (k, x) in m {
-                if !demflow_engine_api::PARAMETERS.contains(&k.as_str()) {
-                    return Err(format!(
-                        "`{k}` is not a canonical parameter ({})",
-                        demflow_engine_api::PARAMETERS.join(", ")
-                    ));
-                }
-                if !x.as_f64().is_some_and(f64::is_finite) {
-                    return Err(format!("`{k}`: expected a number, got {x}"));
-                }
-            }
-            Ok(())
-        }
-        other => Err(format!("rig files may not declare a {other} default")),
+        Ok(SettingSchema {
+            kind,
+            unit: self.unit.clone(),
+        })
     }
 }
 
@@ -218,39 +235,16 @@ impl Settings {
     /// the named preset (`preset` key, default `full`), then every other key.
     pub fn resolve(rig: &str, request: &Value) -> Result<Settings, EngineError> {
         let file = RigFile::load(rig)?;
+        // One check for every engine: the schema's (names, types, ranges, preset).
+        file.schema()?.check_settings(request)?;
         let empty = serde_json::Map::new();
-        let obj = match request {
-            Value::Null => &empty,
-            Value::Object(m) => m,
-            other => {
-                return Err(invalid(
-                    rig,
-                    "<settings>",
-                    format!("expected a map of settings, got {other}"),
-                ));
-            }
-        };
-        let preset = match obj.get("preset") {
-            None => "full".to_string(),
-            Some(Value::String(p)) => p.clone(),
-            Some(other) => {
-                return Err(invalid(
-                    rig,
-                    "preset",
-                    format!("expected a preset name, got {other}"),
-                ));
-            }
-        };
-        let preset_values = file.presets.get(&preset).ok_or_else(|| {
-            invalid(
-                rig,
-                "preset",
-                format!(
-                    "unknown preset `{preset}`; rigs/{rig}.yaml defines {}",
-                    file.presets.keys().cloned().collect::<Vec<_>>().join(", ")
-                ),
-            )
-        })?;
+        let obj = request.as_object().unwrap_or(&empty);
+        let preset = obj
+            .get("preset")
+            .and_then(Value::as_str)
+            .unwrap_or("full")
+            .to_string();
+        let preset_values = &file.presets[&preset];
         let mut values: BTreeMap<String, Value> = file
             .settings
             .iter()
@@ -263,17 +257,6 @@ impl Settings {
             if k == "preset" {
                 continue;
             }
-            let def = file.settings.get(k).ok_or_else(|| {
-                invalid(
-                    rig,
-                    k,
-                    format!(
-                        "unknown setting; rig `{rig}` has: preset, {}",
-                        file.settings.keys().cloned().collect::<Vec<_>>().join(", ")
-                    ),
-                )
-            })?;
-            check_value(rig, k, def, v).map_err(|m| invalid(rig, k, m))?;
             values.insert(k.clone(), v.clone());
         }
         Ok(Settings {
