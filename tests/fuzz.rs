@@ -179,7 +179,7 @@ fn input(
 ) -> impl Strategy<Value = Vec<u8>> {
     prop_oneof![
         1 => vec(any::<u8>(), 0..512),
-        4 => (0..seeds.len(), vec(op(), 1..6))
+        4 => (0..seeds.len(), vec(op(), 1..4))
             .prop_map(move |(i, ops)| mutate(&seeds[i], &ops, tokens)),
     ]
 }
@@ -381,17 +381,27 @@ fn the_campaign_loader_never_panics() {
     let ws = common::Workspace::new();
     let path = ws.campaign();
     let engine = demflow_rigs::EmbeddedEngine::new();
+    // How deep the inputs get: text, validated campaign, expanded graph.
+    let depth = [(); 3].map(|_| std::sync::atomic::AtomicUsize::new(0));
     fuzz("campaign", 3000, input(&CAMPAIGNS, YAML_TOKENS), |bytes| {
-        let Ok(text) = std::str::from_utf8(bytes) else {
+        // The loader rejects non-UTF-8 files before parsing; repair the
+        // bytes so that every input reaches the parser.
+        let text = String::from_utf8_lossy(bytes);
+        depth[0].fetch_add(1, Ordering::Relaxed);
+        let Ok(c) = demflow::campaign::parse_str(&text, &path) else {
             return;
         };
-        let Ok(c) = demflow::campaign::parse_str(text, &path) else {
-            return;
-        };
+        depth[1].fetch_add(1, Ordering::Relaxed);
         if let Ok(x) = demflow::expand::expand(&c, &engine) {
+            depth[2].fetch_add(1, Ordering::Relaxed);
             let _ = demflow_core::Graph::new(x.nodes);
         }
     });
+    let [t, v, x] = depth.map(|d| d.into_inner());
+    eprintln!("campaign fuzz: {t} inputs, {v} valid campaigns, {x} expanded");
+    // The mutations must reach validation and expansion, not only the
+    // tokenizer (the fixed seed makes these counts reproducible).
+    assert!(v > 0 && x > 0, "{t} inputs, {v} valid, {x} expanded");
 }
 
 // ---------------------------------------------------------------- lab files
@@ -443,6 +453,7 @@ fn every_lab_parser_never_panics() {
         let seeds: &'static [Vec<u8>] = Box::leak(seeds.into_boxed_slice());
         let name: &'static str = Box::leak(test.kind().to_string().into_boxed_str());
         let summary = summary.clone();
+        let ok = std::sync::atomic::AtomicUsize::new(0);
         fuzz(name, 800, input(seeds, CSV_TOKENS), |bytes| {
             let n = bytes.len();
             let mut t = test.clone();
@@ -464,10 +475,12 @@ fn every_lab_parser_never_panics() {
             files.push((PathBuf::from("b.csv"), second));
             let input = demflow_lab::LabInput::from_bytes(dir, files);
             if let Ok(r) = demflow_lab::process_input(&t, &input) {
+                ok.fetch_add(1, Ordering::Relaxed);
                 // Every quantity produced serialises (the cache stores it).
                 serde_json::to_value(&r).unwrap();
             }
         });
+        eprintln!("lab fuzz {name}: {} inputs gave a result", ok.into_inner());
     }
 }
 
@@ -508,15 +521,18 @@ fn the_import_file_parser_never_panics() {
         design_point: point.into_iter().map(|(k, v)| (k.to_string(), v)).collect(),
     })
     .collect();
+    let parsed = std::sync::atomic::AtomicUsize::new(0);
     fuzz("import", 2000, input(&IMPORTS, CSV_TOKENS), |bytes| {
         let Ok(e) =
             demflow::engines::ImportEngine::from_bytes(bytes, Path::new("r.csv"), schemas.clone())
         else {
             return;
         };
+        parsed.fetch_add(1, Ordering::Relaxed);
         for r in &requests {
             let _ = e.validate_settings(&r.rig, &r.settings);
             let _ = e.run(r, None, Path::new("/nonexistent"), &NoProgress);
         }
     });
+    eprintln!("import fuzz: {} files parsed", parsed.into_inner());
 }
