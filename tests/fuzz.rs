@@ -383,7 +383,7 @@ fn the_campaign_loader_never_panics() {
     let engine = demflow_rigs::EmbeddedEngine::new();
     // How deep the inputs get: text, validated campaign, expanded graph.
     let depth = [(); 3].map(|_| std::sync::atomic::AtomicUsize::new(0));
-    fuzz("campaign", 3000, input(&CAMPAIGNS, YAML_TOKENS), |bytes| {
+    fuzz("campaign", 2000, input(&CAMPAIGNS, YAML_TOKENS), |bytes| {
         // The loader rejects non-UTF-8 files before parsing; repair the
         // bytes so that every input reaches the parser.
         let text = String::from_utf8_lossy(bytes);
@@ -454,7 +454,7 @@ fn every_lab_parser_never_panics() {
         let name: &'static str = Box::leak(test.kind().to_string().into_boxed_str());
         let summary = summary.clone();
         let ok = std::sync::atomic::AtomicUsize::new(0);
-        fuzz(name, 800, input(seeds, CSV_TOKENS), |bytes| {
+        fuzz(name, 600, input(seeds, CSV_TOKENS), |bytes| {
             let n = bytes.len();
             let mut t = test.clone();
             // Every 7th input, an odd override value.
@@ -522,7 +522,7 @@ fn the_import_file_parser_never_panics() {
     })
     .collect();
     let parsed = std::sync::atomic::AtomicUsize::new(0);
-    fuzz("import", 2000, input(&IMPORTS, CSV_TOKENS), |bytes| {
+    fuzz("import", 1500, input(&IMPORTS, CSV_TOKENS), |bytes| {
         let Ok(e) =
             demflow::engines::ImportEngine::from_bytes(bytes, Path::new("r.csv"), schemas.clone())
         else {

@@ -244,14 +244,20 @@ fn a_lab_file_swapped_while_runs_start_never_poisons_a_cache() {
     assert!(poisoned.is_empty(), "poisoned caches: {poisoned:#?}");
 }
 
-/// `plan` with the import engine after an edit; (success, stderr).
-fn plan_import_after(ws: &Workspace, edits: &[(&Path, &str, &str)]) -> (bool, String) {
-    let import = ws.path("results.csv");
-    if !import.exists() {
-        ws.write_import("results.csv", true);
-    }
-    for (path, from, to) in edits {
-        edit(path, from, to);
+/// Where an edit goes: the campaign or the import file.
+#[derive(Clone, Copy)]
+enum In {
+    Campaign,
+    Import,
+}
+
+/// `plan` with the import engine after one edit; (success, stderr).
+fn plan_import_after(what: In, from: &str, to: &str) -> (bool, String) {
+    let ws = Workspace::new();
+    let import = ws.write_import("results.csv", true);
+    match what {
+        In::Campaign => edit(&ws.campaign(), from, to),
+        In::Import => edit(&import, from, to),
     }
     let out = ws.demflow(&[
         "plan",
@@ -262,117 +268,96 @@ fn plan_import_after(ws: &Workspace, edits: &[(&Path, &str, &str)]) -> (bool, St
     (out.status.success(), stderr(&out))
 }
 
+/// Each edit must fail `plan` with a message holding every expected part.
+fn plan_fails_naming(cases: &[(In, &str, &str, &[&str])]) {
+    for (what, from, to, parts) in cases {
+        let (ok, err) = plan_import_after(*what, from, to);
+        assert!(!ok, "`{to}` was accepted");
+        for p in *parts {
+            assert!(err.contains(p), "`{to}`: the error lacks {p:?}:\n{err}");
+        }
+    }
+}
+
 #[test]
 fn an_unknown_setting_is_an_error_for_the_import_engine_in_the_campaign() {
-    let ws = Workspace::new();
-    let (ok, err) = plan_import_after(
-        &ws,
-        &[(
-            &ws.campaign(),
+    // Before: the typo silently matched the small-container row.
+    plan_fails_naming(&[
+        (
+            In::Campaign,
             "settings: {container: large}",
             "settings: {contaner: large}",
-        )],
-    );
-    assert!(!ok);
-    assert!(
-        err.contains("iron-ore.yaml")
-            && err.contains("verification.bulk_large.settings.contaner")
-            && err.contains("container, ")
-            && err.contains("cup_segments"),
-        "{err}"
-    );
-    // A value outside the schema, and a base setting, likewise.
-    let ws = Workspace::new();
-    let (ok, err) = plan_import_after(
-        &ws,
-        &[(
-            &ws.campaign(),
+            &[
+                "iron-ore.yaml",
+                "verification.bulk_large.settings.contaner",
+                "container, ",
+                "cup_segments",
+            ],
+        ),
+        // A value outside the schema, and a base setting, likewise.
+        (
+            In::Campaign,
             "settings: {container: large}",
             "settings: {container: huge}",
-        )],
-    );
-    assert!(!ok);
-    assert!(
-        err.contains("verification.bulk_large.settings.container") && err.contains("small, large"),
-        "{err}"
-    );
-    let ws = Workspace::new();
-    let (ok, err) = plan_import_after(
-        &ws,
-        &[(
-            &ws.campaign(),
+            &["verification.bulk_large.settings.container", "small, large"],
+        ),
+        (
+            In::Campaign,
             "  silo:           {preset: full}",
             "  silo:           {preset: fast}",
-        )],
-    );
-    assert!(!ok);
-    assert!(
-        err.contains("rigs.silo.preset") && err.contains("full, quick"),
-        "{err}"
-    );
+            &["rigs.silo.preset", "full, quick"],
+        ),
+    ]);
 }
 
 #[test]
 fn an_unknown_setting_column_in_the_import_file_is_an_error() {
-    let ws = Workspace::new();
-    let import = ws.write_import("results.csv", true);
-    let (ok, err) = plan_import_after(&ws, &[(&import, "settings.container", "settings.contaner")]);
-    assert!(!ok);
-    assert!(
-        err.contains("results.csv:1")
-            && err.contains("settings.contaner")
-            && err.contains("container"),
-        "{err}"
-    );
-    // A cell that is not a value of the setting names its line.
-    let ws = Workspace::new();
-    let import = ws.write_import("results.csv", true);
-    let (ok, err) = plan_import_after(&ws, &[(&import, "dry,large,", "dry,huge,")]);
-    assert!(!ok);
-    assert!(
-        err.contains("results.csv:") && err.contains("huge") && err.contains("small, large"),
-        "{err}"
-    );
-    // A campaign setting that the file has no column for cannot be told
-    // apart: before, it silently matched the row computed without it.
-    let ws = Workspace::new();
-    let (ok, err) = plan_import_after(
-        &ws,
-        &[(
-            &ws.campaign(),
+    plan_fails_naming(&[
+        (
+            In::Import,
+            "settings.container",
+            "settings.contaner",
+            &["results.csv:1", "settings.contaner", "container"],
+        ),
+        // A cell that is not a value of the setting names its line.
+        (
+            In::Import,
+            "dry,large,",
+            "dry,huge,",
+            &["results.csv:", "huge", "small, large"],
+        ),
+        // A campaign setting that the file has no column for cannot be told
+        // apart: before, it silently matched the row computed without it.
+        (
+            In::Campaign,
             "settings: {container: large}",
             "settings: {container: large, scale: 0.5}",
-        )],
-    );
-    assert!(!ok);
-    assert!(
-        err.contains("verification.bulk_large.settings")
-            && err.contains("no column `settings.scale`"),
-        "{err}"
-    );
+            &[
+                "verification.bulk_large.settings",
+                "no column `settings.scale`",
+            ],
+        ),
+    ]);
 }
 
 #[test]
 fn a_response_the_rig_does_not_report_fails_at_plan() {
-    for engine in [None, Some(())] {
-        let ws = Workspace::new();
-        let from = "- {rig: wall_shear, response: wall_friction_angle, target: {lab: wall_shear.wall_friction_angle}}";
-        let to = "- {rig: wall_shear, response: mass_flow_rate, target: {lab: wall_shear.wall_friction_angle}}";
-        let (ok, err) = match engine {
-            Some(()) => plan_import_after(&ws, &[(&ws.campaign(), from, to)]),
-            None => {
-                edit(&ws.campaign(), from, to);
-                let out = ws.demflow(&["plan", ws.campaign().to_str().unwrap()]);
-                (out.status.success(), stderr(&out))
-            }
-        };
-        assert!(!ok);
-        assert!(
-            err.contains("stages.wall_friction.responses[0].response")
-                && err.contains("mass_flow_rate")
-                && err.contains("it reports: wall_friction_angle"),
-            "{err}"
-        );
+    // Before: accepted by plan, failing only after the simulations ran.
+    let from = "- {rig: wall_shear, response: wall_friction_angle, target: {lab: wall_shear.wall_friction_angle}}";
+    let to = "- {rig: wall_shear, response: mass_flow_rate, target: {lab: wall_shear.wall_friction_angle}}";
+    let parts = [
+        "stages.wall_friction.responses[0].response",
+        "mass_flow_rate",
+        "it reports: wall_friction_angle",
+    ];
+    plan_fails_naming(&[(In::Campaign, from, to, &parts)]);
+    // The embedded engine (the campaign's own) declares the same.
+    let ws = Workspace::new();
+    edit(&ws.campaign(), from, to);
+    let out = ws.demflow(&["plan", ws.campaign().to_str().unwrap()]);
+    assert!(!out.status.success());
+    for p in parts {
+        assert!(stderr(&out).contains(p), "{}", stderr(&out));
     }
 }
 
