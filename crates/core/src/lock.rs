@@ -66,6 +66,17 @@ impl CacheLock {
     }
 }
 
+impl Drop for CacheLock {
+    fn drop(&mut self) {
+        // Closing would release the locks too, unless a child process
+        // still shares the descriptions; unlock explicitly.
+        let _ = self._file.unlock();
+        if let Some(d) = &self._dir {
+            let _ = d.unlock();
+        }
+    }
+}
+
 /// Whether a lock error means "this filesystem cannot lock a directory"
 /// rather than a real failure. Linux errno values: EBADF 9 (NFS flock
 /// emulation needs a writable descriptor), ENOLCK 37 (no lock manager),

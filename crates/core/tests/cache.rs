@@ -633,3 +633,41 @@ fn entry_committed_by_the_evaluator_is_used() {
     assert_eq!(cache.keys().unwrap().len(), 1);
     assert_eq!(tmp_count(dir.path()), 0);
 }
+
+/// Caches written before verification (entry format 1: no `meta_hash`;
+/// manifest format 1: no hash) stay usable: nothing is recomputed, and the
+/// next run rewrites the legacy manifests with a hash.
+#[test]
+fn format_1_entries_and_manifests_are_still_read() {
+    let dir = tempfile::tempdir().unwrap();
+    let cache = Cache::open(dir.path()).unwrap();
+    let toy = Toy::new();
+    let g = Graph::new(vec![
+        node("a", "file", Cost::Expensive, &[], json!(1)),
+        node("b", "cat", Cost::Expensive, &["a"], json!(2)),
+    ])
+    .unwrap();
+    let r = run_all(&g, &toy, &cache, 1, false);
+    // Downgrade both entries and both manifests to format 1.
+    for id in ["a", "b"] {
+        let out = r.outputs[id].dir.join("output.json");
+        let mut v: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(&out).unwrap()).unwrap();
+        v.as_object_mut().unwrap().remove("meta_hash").unwrap();
+        std::fs::write(&out, serde_json::to_vec_pretty(&v).unwrap()).unwrap();
+    }
+    let mdir = dir.path().join("manifests").join("t");
+    for e in std::fs::read_dir(&mdir).unwrap() {
+        let p = e.unwrap().path();
+        let v: serde_json::Value = serde_json::from_slice(&std::fs::read(&p).unwrap()).unwrap();
+        std::fs::write(&p, serde_json::to_vec_pretty(&v["manifest"]).unwrap()).unwrap();
+    }
+    let report = cache.verify().unwrap();
+    assert!(report.is_clean(), "{:?}", report.findings);
+    assert_eq!((report.entries_ok, report.legacy_manifests), (2, 2));
+    assert!(plan(&g, &toy, &cache, &[], "t").unwrap().is_up_to_date());
+    let again = run_all(&g, &toy, &cache, 1, false);
+    assert!(again.ran.is_empty(), "{:?}", again.ran);
+    let report = cache.verify().unwrap();
+    assert_eq!((report.manifests_ok, report.legacy_manifests), (2, 0));
+}
