@@ -1,22 +1,36 @@
 # The iron-ore campaign at quick settings: the stages, lab data and checks
 # of iron-ore.yaml with every rig on its `quick` preset (rigs/<rig>.yaml:
-# scaled geometry and particles, faster procedures, looser stop criteria),
-# so that the whole campaign (five stages, verification of each, silo and
-# chute validation) runs end to end in minutes on 2 cores (`-j 2`). The
-# quick rigs are coarse (pipe heaps 5–7 particles tall against rigs.md's
-# ~10, a 2-layer shear sample would be worse, so the shear ring keeps
-# full-size particles): their responses are offset from the full rigs', so
-# some designs below are shifted or widened so that the lab targets lie
-# inside the simulated response ranges, and the one-at-a-time sensitivity
-# study is left to iron-ore.yaml.
+# scaled geometry, faster procedures, looser stop criteria), so that the
+# whole campaign (five stages, verification of each, silo and chute
+# validation) runs end to end on 2 cores (`-j 2`).
+#
+# WHAT THE VALUES ARE VALID FOR. Every rig simulates one particle model,
+# the ×2 coarse-grained clump below (radii 3 mm + 1 mm, 8 mm long, 8× the
+# volume and mass of the dissertation's clump). The calibrated set holds for
+# that model only (box 4): for a plant simulation that uses ×2 clumps, not
+# for the dissertation's 1.5 mm + 0.5 mm clump (pipelines/iron-ore.yaml).
+# It is also biased by the quick rigs' procedure shortcuts (a 0.8-scale
+# pipe, a 30 mm/s lift against the lab's 5 mm/s, a 32 mm deep bulk cup, a
+# faster wall shear; each stated with what is measured of its bias in its
+# rigs/<rig>.yaml quick preset): the quick values are a fast end-to-end
+# check of the campaign, not a calibration to quote for the material.
+#
+# The quick rigs are coarse (pipe heaps 5–7 ×2 particle sizes tall against
+# the ~10 a repose measurement wants); their responses are offset from the
+# full rigs', so some designs below are shifted or widened so that the lab
+# targets lie inside the simulated response ranges, and the one-at-a-time
+# sensitivity study is left to iron-ore.yaml.
 # Schema: docs/campaign.md. Paths are relative to this file.
 campaign: iron-ore-quick
 engine: embedded
 seed: 10007
 
-# Box 4: one clump of two touching spheres (r 1.5 mm at the origin,
-# r 0.5 mm at 2 mm on x). Calibrated values hold only for this model.
+# Box 4: the dissertation's clump of two touching spheres (r 1.5 mm at the
+# origin, r 0.5 mm at 2 mm on x), coarse-grained ×2: every centre and radius
+# doubled, in every rig (a rig preset may change procedure and geometry,
+# never the particle). `demflow params` prints the model with the set.
 particle:
+  scale: 2.0
   spheres:
     - {center: [0.0, 0.0, 0.0], radius: 1.5e-3}
     - {center: [2.0e-3, 0.0, 0.0], radius: 0.5e-3}

@@ -10,7 +10,6 @@ description: >-
 responses: [remaining_mass, mass_flow_rate]
 settings:
   # --- the silo and its fill (identical in silo.yaml and chute.yaml: the two rigs share one fill) ---
-  particle_scale: {default: 1.0, unit: "-", min: 0.25, max: 10.0, doc: "diameter scale factor of the clump"}
   scale: {default: 1.0, unit: "-", min: 0.05, max: 4.0, doc: "geometric scale factor of every dimension"}
   dt_factor: {default: 0.15, unit: "-", min: 0.001, max: 0.19, doc: "timestep as a fraction of the Rayleigh time"}
   dt: {default: 0.0, unit: s, min: 0.0, doc: "fixed timestep; 0 = dt_factor × Rayleigh time"}
@@ -44,7 +43,12 @@ settings:
 presets:
   full: {}
   quick:
-    particle_scale: 2.0
+    # Sized for the quick campaign's ×2 coarse-grained clumps (8 mm long;
+    # the particle model is the campaign's `particle: {scale: 2.0}`, never a
+    # preset's). Each procedure shortcut below states its bias against the
+    # full preset where it is measured, and "not yet measured" where not.
+    # The silo of silo.yaml's quick preset (its 40 mm slot is twice the
+    # lab's; bias against the full preset not yet measured).
     scale: 0.4
     dt_factor: 0.19
     slot_mm: 100.0
@@ -63,6 +67,7 @@ presets:
     # (measured: ~190 mm, retained 0.20 of 0.46 kg) then ends on the chute.
     # A 120 mm chute with 10 mm ledges filled up to its closed upper end, so
     # the chute's length and end wall, not the ledges, set the remaining mass.
+    # Bias against the full preset: not yet measured.
     chute_length_mm: 750.0
     ledge_mm: 20.0
     ledge_spacing_mm: 75.0

@@ -11,7 +11,6 @@ description: >-
 # The canonical responses a run reports (checked against the campaign at plan).
 responses: [drained_angle, poured_angle]
 settings:
-  particle_scale: {default: 1.0, unit: "-", min: 0.25, max: 10.0, doc: "diameter scale factor of the clump"}
   scale: {default: 1.0, unit: "-", min: 0.05, max: 4.0, doc: "geometric scale factor of every dimension (cells, depth, gate, fill height)"}
   dt_factor: {default: 0.15, unit: "-", min: 0.001, max: 0.19, doc: "timestep as a fraction of the Rayleigh time"}
   dt: {default: 0.0, unit: s, min: 0.0, doc: "fixed timestep; 0 = dt_factor × Rayleigh time"}
@@ -33,11 +32,16 @@ settings:
 presets:
   full: {}
   quick:
-    particle_scale: 2.0
+    # Sized for the quick campaign's ×2 coarse-grained clumps (8 mm long;
+    # the particle model is the campaign's `particle: {scale: 2.0}`, never a
+    # preset's). Each procedure shortcut below states its bias against the
+    # full preset where it is measured, and "not yet measured" where not.
     scale: 0.5
     dt_factor: 0.19
     # A 25 mm deep, 25 mm thin slab of 8 mm clumps would be no slope at all:
     # the quick cell keeps 50 mm of fill and a 6-clump gate after scaling.
+    # Bias of the half-size cells (250 × 198 mm, 30 mm deep against the
+    # lab's 100 mm) against the full preset: not yet measured.
     fill_height_mm: 100.0
     depth_mm: 60.0
     gate_width_mm: 100.0

@@ -11,7 +11,6 @@ description: >-
 responses: [repose_angle]
 settings:
   # --- the pipe fill (identical in full_pipe.yaml and split_pipe.yaml: the two rigs share one fill) ---
-  particle_scale: {default: 1.0, unit: "-", min: 0.25, max: 10.0, doc: "diameter scale factor of the clump (rigs.md: ×2–×4 gives comparable bulk responses; keep the heap ≥ ~10 particle sizes tall)"}
   scale: {default: 1.0, unit: "-", min: 0.05, max: 4.0, doc: "geometric scale factor of pipe and pedestal"}
   dt_factor: {default: 0.15, unit: "-", min: 0.001, max: 0.19, doc: "timestep as a fraction of the Rayleigh time (the engine refuses > 0.2)"}
   dt: {default: 0.0, unit: s, min: 0.0, doc: "fixed timestep; 0 = dt_factor × Rayleigh time"}
@@ -32,12 +31,17 @@ settings:
 presets:
   full: {}
   quick:
+    # Sized for the quick campaign's ×2 coarse-grained clumps (8 mm long;
+    # the particle model is the campaign's `particle: {scale: 2.0}`, never a
+    # preset's). Each procedure shortcut below states its bias against the
+    # full preset where it is measured, and "not yet measured" where not.
     # ×2 clumps in a 0.8-scale pipe (75 mm × 112 mm, ~2 200 clumps): the
     # heap is ~7 particle sizes tall. At 0.6 scale (~900 clumps) it was 5,
     # with a 2–8° spread between sectors, and the friction pair's two noisy
     # surfaces never met; 0.8 costs ~2.4× the clumps. Larger (≥ 10 sizes,
-    # rigs.md's floor) would be ≥ 6× the clumps: beyond the quick budget.
-    particle_scale: 2.0
+    # the measurement's floor) would be ≥ 6× the clumps: beyond the quick
+    # budget. Bias of the 0.8-scale pipe against the full 94 mm pipe: not yet
+    # measured.
     scale: 0.8
     dt_factor: 0.19
     fill_max_time: 0.6
@@ -51,8 +55,12 @@ presets:
     # they alone took ~130 CPU-s each. Measured at 0.6 scale, μ_pp =
     # 0.6/0.6: 40.0° at 10 mm/s, 37.5° at 20 mm/s, 29.8° at 80 mm/s
     # (−0.25° per mm/s, then −0.13°): 30 mm/s flattens the heap by ~4–5°
-    # against 5 mm/s, a bias the calibration absorbs (a fidelity knob).
+    # against the lab's 5 mm/s (measured, extrapolated from 10 mm/s to 5;
+    # one seed per speed), a bias the quick calibration absorbs into
+    # μ_pp,s/μ_pp,r; the lift is ~6× shorter.
     lift_speed: 0.03
+    # Settling: 0.5 s at most and ×700 the full preset's per-clump energy
+    # (×8 for the heavier clumps, ×100 accepted); bias not yet measured.
     settle_time: 0.5
     settle_ke_per_clump: 2.0e-10
     # 16 sectors of ~22°: the mean over more, narrower flank fits.

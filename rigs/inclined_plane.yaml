@@ -9,7 +9,6 @@ description: >-
 # The canonical responses a run reports (checked against the campaign at plan).
 responses: [sliding_angle]
 settings:
-  particle_scale: {default: 1.0, unit: "-", min: 0.25, max: 10.0, doc: "diameter scale factor of the clump; the onset angle does not depend on size for a rigid clump"}
   dt_factor: {default: 0.15, unit: "-", min: 0.001, max: 0.2, doc: "timestep as a fraction of the Rayleigh time (the engine refuses > 0.2)"}
   dt: {default: 0.0, unit: s, min: 0.0, doc: "fixed timestep; 0 = dt_factor × Rayleigh time"}
   plate_length_mm: {default: 200.0, unit: mm, min: 20.0, doc: "plate length along the slope (not in the text; B.6's domain is 400 mm wide)"}
@@ -25,7 +24,12 @@ settings:
 presets:
   full: {}
   quick:
+    # The clump is the campaign's particle model (the quick campaign's ×2
+    # clump): SJKR adhesion (force = ED_a × contact area) and the clump's
+    # weight scale differently with size, so an ED_a calibrated on ×2 clumps
+    # holds for ×2 clumps only, like every calibrated value.
     # 3.6 °/s: the onset lags the true start by < 0.2° (displacement grows
-    # as t³ after the friction angle is passed), well inside the 1° budget.
+    # as t³ after the friction angle is passed), well inside the 1° budget;
+    # an estimate, not yet measured against the 1.2 °/s of the full preset.
     period: 100.0
     settle_time: 0.2

@@ -12,7 +12,6 @@ description: >-
 responses: [mass_flow_rate]
 settings:
   # --- the silo and its fill (identical in silo.yaml and chute.yaml: the two rigs share one fill) ---
-  particle_scale: {default: 1.0, unit: "-", min: 0.25, max: 10.0, doc: "diameter scale factor of the clump"}
   scale: {default: 1.0, unit: "-", min: 0.05, max: 4.0, doc: "geometric scale factor of every dimension"}
   dt_factor: {default: 0.15, unit: "-", min: 0.001, max: 0.19, doc: "timestep as a fraction of the Rayleigh time"}
   dt: {default: 0.0, unit: s, min: 0.0, doc: "fixed timestep; 0 = dt_factor × Rayleigh time"}
@@ -37,11 +36,17 @@ settings:
 presets:
   full: {}
   quick:
-    particle_scale: 2.0
+    # Sized for the quick campaign's ×2 coarse-grained clumps (8 mm long;
+    # the particle model is the campaign's `particle: {scale: 2.0}`, never a
+    # preset's). Each procedure shortcut below states its bias against the
+    # full preset where it is measured, and "not yet measured" where not.
     scale: 0.4
     dt_factor: 0.19
     # 100 mm × 0.4 = 40 mm = 5 lengths of the ×2 clump: the smallest slot
-    # that does not arch.
+    # that does not arch. The outlet is then twice the lab's 20 mm in a bin
+    # 0.4 the lab's size, so the flow rate is not the lab's rig's: bias
+    # against the full preset not yet measured (against the lab: the quick
+    # campaign's silo came out +72 % dry, docs/PERFORMANCE.md).
     slot_mm: 100.0
     fill_max_time: 0.5
     fill_settle_ke_per_clump: 2.0e-10

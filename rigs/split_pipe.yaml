@@ -10,7 +10,6 @@ description: >-
 responses: [repose_angle]
 settings:
   # --- the pipe fill (identical in full_pipe.yaml and split_pipe.yaml: the two rigs share one fill) ---
-  particle_scale: {default: 1.0, unit: "-", min: 0.25, max: 10.0, doc: "diameter scale factor of the clump (rigs.md: ×2–×4 gives comparable bulk responses; keep the heap ≥ ~10 particle sizes tall)"}
   scale: {default: 1.0, unit: "-", min: 0.05, max: 4.0, doc: "geometric scale factor of pipe and pedestal"}
   dt_factor: {default: 0.15, unit: "-", min: 0.001, max: 0.19, doc: "timestep as a fraction of the Rayleigh time (the engine refuses > 0.2)"}
   dt: {default: 0.0, unit: s, min: 0.0, doc: "fixed timestep; 0 = dt_factor × Rayleigh time"}
@@ -30,9 +29,14 @@ settings:
 presets:
   full: {}
   quick:
+    # Sized for the quick campaign's ×2 coarse-grained clumps (8 mm long;
+    # the particle model is the campaign's `particle: {scale: 2.0}`, never a
+    # preset's). Each procedure shortcut below states its bias against the
+    # full preset where it is measured, and "not yet measured" where not.
     # The pipe fill of full_pipe.yaml's quick preset (see there: ×2 clumps,
     # 0.8 scale, ~2 200 clumps; the slumped heap is ~5 particle sizes tall).
-    particle_scale: 2.0
+    # Bias of the 0.8-scale pipe and of the looser settling (0.8 s at most,
+    # 2.0e-10 J per clump) against the full preset: not yet measured.
     scale: 0.8
     dt_factor: 0.19
     fill_max_time: 0.6

@@ -12,7 +12,6 @@ description: >-
 # The canonical responses a run reports (checked against the campaign at plan).
 responses: [wall_friction_angle]
 settings:
-  particle_scale: {default: 1.0, unit: "-", min: 0.25, max: 10.0, doc: "diameter scale factor of the clump"}
   scale: {default: 1.0, unit: "-", min: 0.05, max: 4.0, doc: "geometric scale factor of ring and liner; the loads scale with the ring area (scale²) so that the stresses stay those of the lab"}
   dt_factor: {default: 0.15, unit: "-", min: 0.001, max: 0.19, doc: "timestep as a fraction of the Rayleigh time"}
   dt: {default: 0.0, unit: s, min: 0.0, doc: "fixed timestep; 0 = dt_factor × Rayleigh time"}
@@ -42,18 +41,36 @@ settings:
 presets:
   full: {}
   quick:
-    # At ×2 particles the 15 mm ring holds two layers: keep the particles
-    # and the ring depth, halve the diameter.
-    scale: 0.5
-    ring_depth_mm: 30.0
+    # Sized for the quick campaign's ×2 coarse-grained clumps (8 mm long;
+    # the particle model is the campaign's `particle: {scale: 2.0}`, never a
+    # preset's). Each procedure shortcut below states its bias against the
+    # full preset where it is measured, and "not yet measured" where not.
+    # The ring: the lab's 95 mm ring is 12 ×2 clump lengths across, but its
+    # 15 mm depth would hold under two: a sample of ×2 clumps needs ≥ 5–10
+    # particle sizes across its depth (the rule of direct shear testing,
+    # e.g. ASTM D3080: specimen ≥ 6 × and ≥ 10 × the largest particle in
+    # depth and diameter; the full preset's 4 mm clumps in the lab ring are
+    # 3.75 lengths deep). The quick ring keeps the lab's diameter (11.9
+    # lengths) and stresses (scale 1: the lab's loads on the lab's area) and
+    # is 40 mm deep: 5 clump lengths, 6.7 large-sphere diameters, ~1 900
+    # clumps. Bias of the deeper sample against the 15 mm ring: not yet
+    # measured (the wall friction angle is the liner's τ/σ slope, which the
+    # sample's own weight, ~6 N under 14.7–73.6 N loads, offsets equally in
+    # both; the deeper sample carries more of the load on the ring wall).
+    ring_depth_mm: 40.0
     dt_factor: 0.19
     fill_max_time: 0.5
-    fill_settle_ke_per_clump: 3.0e-11
+    # ×8 heavier clumps: the pipes' 2.0e-10 J per clump.
+    fill_settle_ke_per_clump: 2.0e-10
     compress_time: 0.05
-    # ×70 the simulated 25 mm/min: inside the ×100–×1000 the dissertation
-    # cites as changing the angle insignificantly. The shear force still
-    # builds up until 3 mm, so the window stays at 3–4 mm.
+    # ×70 the full preset's 25 mm/min (×700 the lab's 2.5 mm/min): inside
+    # the ×100–×1000 of the lab's speed that the dissertation cites as
+    # changing the angle insignificantly. Bias against the full preset's
+    # 0.42 mm/s: not yet measured here. The shear force still builds up
+    # until 3 mm, so the window stays at 3–4 mm.
     shear_speed: 0.03
+    # Two loads (the lightest and the heaviest) instead of four: the slope of
+    # τ–σ through two points; bias not yet measured.
     load_count: 2
     sample_every_mm: 0.02
     ring_segments: 64

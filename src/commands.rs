@@ -635,11 +635,22 @@ pub fn params(
         }
         params.insert(name.clone(), entry);
     }
+    // The particle model the set is valid for (box 4), its mass at the
+    // set's ρ_p (calibrated, or the value the table shows).
+    let rho_p = params
+        .get("rho_p")
+        .and_then(|e| e.get("value"))
+        .and_then(Value::as_f64);
+    let particle = demflow::particle::summary(&l.campaign.particle, rho_p);
     if as_json {
-        let out = json!({ "campaign": l.campaign.name, "parameters": params, "lab": lab });
+        let out = json!({ "campaign": l.campaign.name, "particle": particle, "parameters": params, "lab": lab });
         println!("{}", serde_json::to_string_pretty(&out).into_diagnostic()?);
         return Ok(ExitCode::SUCCESS);
     }
+    println!(
+        "particle model: {}\nthe values below hold for this particle model only\n",
+        particle.line()
+    );
     println!(
         "{:<12} {:>26} {:<6} {:<36} R² (1st / 2nd order)",
         "parameter", "value", "unit", "source"
@@ -865,6 +876,7 @@ pub fn rig(
     moist: bool,
     seed: u64,
     as_json: bool,
+    particle: &crate::ParticleArgs,
     engine: Option<&str>,
 ) -> Result<ExitCode> {
     if !demflow_engine_api::RIGS.contains(&name) {
@@ -882,6 +894,12 @@ pub fn rig(
         let (k, v) = s
             .split_once('=')
             .ok_or_else(|| miette!("--set {s}: expected PARAM=VALUE"))?;
+        if demflow_rigs::settings::PARTICLE_MODEL_SETTINGS.contains(&k) {
+            return Err(miette!(
+                "--set {s}: {}",
+                demflow_rigs::settings::particle_setting_error(k)
+            ));
+        }
         let v: f64 = v
             .parse()
             .map_err(|_| miette!("--set {s}: `{v}` is not a number"))?;
@@ -904,7 +922,7 @@ pub fn rig(
         settings: settings.clone(),
         params,
         material_state: state,
-        particle: demflow_engine_api::ParticleModel::iron_ore_clump(),
+        particle: rig_particle(particle)?,
         seed,
         design_point,
     };
@@ -936,13 +954,15 @@ pub fn rig(
         .map_err(|e| miette!("{e}"))?;
     drop(spinner);
     if as_json {
-        let v = json!({ "rig": name, "engine": engine.name(), "params": request.params, "responses": out.responses, "details": out.details, "wall_seconds": started.elapsed().as_secs_f64() });
+        let v = json!({ "rig": name, "engine": engine.name(), "particle": demflow::particle::summary(&request.particle, request.params.get("rho_p").copied()), "params": request.params, "responses": out.responses, "details": out.details, "wall_seconds": started.elapsed().as_secs_f64() });
         println!("{}", serde_json::to_string_pretty(&v).into_diagnostic()?);
     } else {
         println!(
-            "rig {name} on engine {} ({:.1} s)",
+            "rig {name} on engine {} ({:.1} s), particle model: {}",
             engine.name(),
-            started.elapsed().as_secs_f64()
+            started.elapsed().as_secs_f64(),
+            demflow::particle::summary(&request.particle, request.params.get("rho_p").copied())
+                .line()
         );
         for (k, v) in &out.responses {
             println!(
@@ -952,6 +972,22 @@ pub fn rig(
         }
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// The particle model of `demflow rig`: a campaign's, or the iron-ore clump
+/// at `--particle-scale`.
+fn rig_particle(p: &crate::ParticleArgs) -> Result<demflow_engine_api::ParticleModel> {
+    if let Some(path) = &p.particle_from {
+        return Ok(campaign::load(path).map_err(campaign_error)?.particle);
+    }
+    let s = p.particle_scale;
+    let max = demflow_engine_api::ParticleModel::MAX_SCALE;
+    if !(s.is_finite() && s > 0.0 && s <= max) {
+        return Err(miette!(
+            "--particle-scale {s}: expected a coarse-graining factor in (0, {max}] (1 = the iron-ore clump, 2 = every radius doubled)"
+        ));
+    }
+    Ok(demflow_engine_api::ParticleModel::iron_ore_clump().with_scale(s))
 }
 
 /// The LIGGGHTS binary: `DEMFLOW_LIGGGHTS`, else `liggghts` or `lmp` on PATH.

@@ -394,8 +394,14 @@ impl Evaluator for DemflowEvaluator<'_> {
                     }
                     out.insert(name.clone(), entry);
                 }
+                // The set is valid for this particle model only (box 4).
+                let rho_p = out
+                    .get("rho_p")
+                    .and_then(|e| e.get("value"))
+                    .and_then(Value::as_f64);
+                let particle = crate::particle::summary(&self.campaign.particle, rho_p);
                 Ok(Output::value(
-                    json!({ "campaign": self.campaign.name, "parameters": out }),
+                    json!({ "campaign": self.campaign.name, "particle": particle, "parameters": out }),
                 ))
             }
         }

@@ -299,6 +299,14 @@ impl<'a> Expander<'a> {
     fn engine_inputs(&self, inputs: &mut BTreeMap<String, serde_json::Value>) {
         inputs.insert("engine".into(), self.engine.name().into());
         inputs.insert("engine_version".into(), self.engine.version().into());
+        self.particle_input(inputs);
+    }
+
+    /// The particle model as a static key input. Every node but the lab
+    /// nodes (which read only lab files) carries it, so two campaigns that
+    /// differ only in the particle model share no simulation, fill, fit,
+    /// summary or parameter set: calibrated values hold for one model only.
+    fn particle_input(&self, inputs: &mut BTreeMap<String, serde_json::Value>) {
         inputs.insert(
             "particle".into(),
             serde_json::to_value(&self.c.particle).expect("particle serialises"),
@@ -820,6 +828,7 @@ impl<'a> Expander<'a> {
         // Seed of the uncertainty Monte Carlo.
         inputs.insert("mc_seed".into(), self.c.seed.into());
         inputs.insert("fit_version".into(), crate::eval::FIT_NODE_VERSION.into());
+        self.particle_input(&mut inputs);
         let id = format!("fit/{}", s.name);
         self.nodes.push(NodeSpec {
             id: id.clone(),
@@ -966,6 +975,7 @@ impl<'a> Expander<'a> {
         let id = format!("summary/{section}");
         let mut inputs = BTreeMap::new();
         inputs.insert("section".into(), section.into());
+        self.particle_input(&mut inputs);
         inputs.insert(
             "rows".into(),
             serde_json::to_value(
@@ -1016,6 +1026,7 @@ impl<'a> Expander<'a> {
             "parameters".into(),
             serde_json::to_value(params.keys().collect::<Vec<_>>()).expect("serialises"),
         );
+        self.particle_input(&mut inputs);
         self.nodes.push(NodeSpec {
             id: "params".into(),
             kind: "params".into(),

@@ -15,6 +15,7 @@ pub mod engines;
 pub mod eval;
 pub mod expand;
 pub mod fitnode;
+pub mod particle;
 pub mod report_data;
 pub mod uncertainty;
 

@@ -194,6 +194,8 @@ enum Command {
         #[arg(long)]
         json: bool,
         #[command(flatten)]
+        particle: ParticleArgs,
+        #[command(flatten)]
         engine: EngineArgs,
     },
 }
@@ -215,6 +217,20 @@ pub enum CacheCommand {
         #[command(flatten)]
         cache: CacheArgs,
     },
+}
+
+/// The particle model of an ad-hoc rig run: the iron-ore clump (radius
+/// 1.5 mm + 0.5 mm) coarse-grained by `--particle-scale`, or a campaign's
+/// `particle:` block. Rig settings and presets never change it.
+#[derive(clap::Args, Debug, Clone)]
+pub struct ParticleArgs {
+    /// Coarse-graining factor of the iron-ore clump (2 = every radius and
+    /// centre doubled, the quick campaign's model).
+    #[arg(long, value_name = "S", default_value_t = 1.0, conflicts_with = "particle_from")]
+    pub particle_scale: f64,
+    /// Take the particle model from this campaign file's `particle:` block.
+    #[arg(long, value_name = "CAMPAIGN")]
+    pub particle_from: Option<PathBuf>,
 }
 
 /// `demflow bench ...`.
@@ -345,6 +361,7 @@ fn main() -> ExitCode {
             moist,
             seed,
             json,
+            particle,
             engine,
         } => commands::rig(
             &name,
@@ -353,6 +370,7 @@ fn main() -> ExitCode {
             moist,
             seed,
             json,
+            &particle,
             engine.engine.as_deref(),
         ),
     };

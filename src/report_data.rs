@@ -473,17 +473,16 @@ impl<'a> Collector<'a> {
             };
             g.boxes[2].items.push(item);
         }
-        let spheres = &c.particle.spheres;
-        g.boxes[3].items.push(format!(
-            "clump of {} sphere{}: radii {} mm",
-            spheres.len(),
-            if spheres.len() == 1 { "" } else { "s" },
-            spheres
-                .iter()
-                .map(|s| fmt_num(s.radius * 1e3))
-                .collect::<Vec<_>>()
-                .join(", ")
-        ));
+        // The model every rig simulated; the mass at the calibrated ρ_p
+        // once the params node is computed.
+        let rho_p = self
+            .value("params")
+            .and_then(|o| num(o, "/parameters/rho_p/value"));
+        let particle = crate::particle::summary(&c.particle, rho_p);
+        g.boxes[3].items.push(particle.line());
+        g.boxes[3]
+            .items
+            .push("every calibrated value holds for this particle model only".into());
         g
     }
 

@@ -5,6 +5,7 @@
 //! ranges and whose names are canonical.
 
 mod engine_check;
+mod particle;
 pub mod schema;
 mod validate;
 mod yaml_pos;

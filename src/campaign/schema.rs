@@ -53,12 +53,16 @@ pub struct RawCampaign {
     pub executor: Option<serde_json::Value>,
 }
 
-/// The particle model.
+/// The particle model: the declared spheres and an optional
+/// coarse-graining factor applied to all of them.
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RawParticle {
     /// Spheres of the clump.
     pub spheres: Vec<RawSphere>,
+    /// Coarse-graining factor (default 1): every centre and radius × scale.
+    #[serde(default)]
+    pub scale: Option<f64>,
 }
 
 /// One sphere of the clump.

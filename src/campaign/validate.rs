@@ -3,9 +3,7 @@
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
 
-use demflow_engine_api::{
-    MaterialState, PARAMETERS, ParticleModel, RIGS, TemplateSphere, response_unit,
-};
+use demflow_engine_api::{MaterialState, PARAMETERS, RIGS, response_unit};
 use serde_saphyr::{Location, Spanned};
 
 use super::schema::*;
@@ -66,6 +64,7 @@ pub fn parse_str(text: &str, path: &Path) -> Result<Campaign, CampaignError> {
     } else {
         dir
     };
+    super::particle::reject_rig_particle_settings(&file, text, &raw)?;
     Validator { file }.campaign(raw, path, dir)
 }
 
@@ -178,7 +177,7 @@ impl Validator {
                 "expected a non-empty name without slashes",
             ));
         }
-        let particle = self.particle(&raw.particle)?;
+        let particle = super::particle::particle_model(&self.file, &raw.particle)?;
 
         // Lab tests.
         let mut lab = BTreeMap::new();
@@ -383,38 +382,6 @@ impl Validator {
             sensitivity,
             validation,
         })
-    }
-
-    fn particle(&self, raw: &RawParticle) -> Result<ParticleModel, CampaignError> {
-        if raw.spheres.is_empty() {
-            return Err(self.err(
-                None,
-                "particle.spheres",
-                "a clump needs at least one sphere",
-            ));
-        }
-        let mut spheres = Vec::new();
-        for (i, s) in raw.spheres.iter().enumerate() {
-            if !(s.radius.is_finite() && s.radius > 0.0 && s.radius < 1.0) {
-                return Err(self.err(
-                    None,
-                    format!("particle.spheres[{i}].radius"),
-                    format!("{} m: expected a radius in (0, 1) m", s.radius),
-                ));
-            }
-            if s.center.iter().any(|c| !c.is_finite()) {
-                return Err(self.err(
-                    None,
-                    format!("particle.spheres[{i}].center"),
-                    "expected finite coordinates in metres",
-                ));
-            }
-            spheres.push(TemplateSphere {
-                center: s.center,
-                radius: s.radius,
-            });
-        }
-        Ok(ParticleModel { spheres })
     }
 
     fn lab_ref(

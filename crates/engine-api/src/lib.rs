@@ -105,25 +105,60 @@ pub struct TemplateSphere {
     pub radius: f64,
 }
 
-/// The DEM particle model: one rigid clump of spheres. Calibrated values hold
-/// only for this model, so it is part of every simulation's cache key.
+/// The DEM particle model: one rigid clump of spheres, declared once per
+/// campaign (box 4) and simulated identically by every rig. Calibrated values
+/// hold only for this model, so it is part of every simulation's cache key.
+///
+/// A coarse-grained model is the declared clump with every centre and radius
+/// multiplied by `scale` (a user who will run a plant model with ×2 particles
+/// calibrates ×2 particles); the same clump may equally be declared with its
+/// scaled spheres and `scale` 1. Engines simulate
+/// [`ParticleModel::simulated_spheres`] and nothing else of it: no rig setting
+/// or preset changes the particle.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ParticleModel {
-    /// The spheres of the clump.
+    /// The spheres of the clump as declared, metres.
     pub spheres: Vec<TemplateSphere>,
+    /// Coarse-graining factor applied to every declared centre and radius
+    /// (1 = the declared clump).
+    pub scale: f64,
 }
 
 impl ParticleModel {
+    /// Largest accepted coarse-graining factor: beyond ×10 a clump of
+    /// millimetre spheres no longer fits the rigs' geometry (a 95 mm cup is
+    /// 2–3 such clumps across); the dissertation cites ×2–×4.
+    pub const MAX_SCALE: f64 = 10.0;
+
     /// The campaign's clump: radius 1.5 mm at the origin and 0.5 mm at
-    /// (2 mm, 0, 0), touching (framework.md, box 4).
+    /// (2 mm, 0, 0), touching (framework.md, box 4), unscaled.
     pub fn iron_ore_clump() -> Self {
         ParticleModel {
             spheres: vec![
                 TemplateSphere { center: [0.0, 0.0, 0.0], radius: 1.5e-3 },
                 TemplateSphere { center: [2.0e-3, 0.0, 0.0], radius: 0.5e-3 },
             ],
+            scale: 1.0,
         }
+    }
+
+    /// The same declared clump at coarse-graining factor `scale`.
+    pub fn with_scale(mut self, scale: f64) -> Self {
+        self.scale = scale;
+        self
+    }
+
+    /// The spheres the engines simulate: the declared ones, centres and
+    /// radii multiplied by `scale`.
+    pub fn simulated_spheres(&self) -> Vec<TemplateSphere> {
+        self.spheres
+            .iter()
+            .map(|s| TemplateSphere {
+                center: s.center.map(|c| c * self.scale),
+                radius: s.radius * self.scale,
+            })
+            .collect()
     }
 }
 

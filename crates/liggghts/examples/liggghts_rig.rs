@@ -1,6 +1,8 @@
 //! Runs one rig on one engine into a directory and prints the responses:
 //! `cargo run -p demflow-liggghts --example liggghts_rig -- ENGINE RIG DIR [SETTINGS_JSON]`
-//! with ENGINE `liggghts`, `liggghts:np=N` or `embedded`; `SEED=N` sets the seed, `MOIST=ED` runs moist.
+//! with ENGINE `liggghts`, `liggghts:np=N` or `embedded`; `SEED=N` sets the seed, `MOIST=ED` runs moist,
+//! `PARTICLE_SCALE=S` coarse-grains the iron-ore clump (default 2, the quick campaign's model, for
+//! which the default quick preset is sized).
 
 use demflow_engine_api::{
     Engine, FillRequest, MaterialState, NoProgress, ParticleModel, SimRequest,
@@ -49,6 +51,11 @@ fn main() {
         params.insert("ed_a".into(), ed);
         params.insert("ed_c".into(), ed);
     }
+    let particle = ParticleModel::iron_ore_clump().with_scale(
+        std::env::var("PARTICLE_SCALE")
+            .ok()
+            .map_or(2.0, |s| s.parse().expect("PARTICLE_SCALE: a number")),
+    );
     let state = if moist.is_some() {
         MaterialState::Moist
     } else {
@@ -65,7 +72,7 @@ fn main() {
             fill: spec.clone(),
             params: params.clone(),
             material_state: state,
-            particle: ParticleModel::iron_ore_clump(),
+            particle: particle.clone(),
             seed: seed(),
         };
         e.run_fill(&req, &fill_dir, &NoProgress)
@@ -77,7 +84,7 @@ fn main() {
         settings,
         params,
         material_state: state,
-        particle: ParticleModel::iron_ore_clump(),
+        particle: particle.clone(),
         seed: seed(),
         design_point: Default::default(),
     };

@@ -71,7 +71,7 @@ struct Ctx<'a> {
     launcher: &'a Launcher,
     out_dir: &'a Path,
     progress: &'a dyn ProgressSink,
-    /// The clump template scaled by `particle_scale` (centre, radius).
+    /// The campaign's clump as simulated (centre, radius).
     spheres: Vec<([f64; 3], f64)>,
     /// Timestep, clump length, largest radius, clump volume, Rayleigh time:
     /// computed by `demflow-rigs` exactly as for the embedded engine.
@@ -99,16 +99,10 @@ impl<'a> Ctx<'a> {
         // sizes; building it costs microseconds and guarantees the two
         // engines agree on them.
         let scene = Scene::new(rig, &params, particle, &settings)?;
-        let ps = settings.f64("particle_scale");
         let spheres = particle
-            .spheres
+            .simulated_spheres()
             .iter()
-            .map(|s| {
-                (
-                    [s.center[0] * ps, s.center[1] * ps, s.center[2] * ps],
-                    s.radius * ps,
-                )
-            })
+            .map(|s| (s.center, s.radius))
             .collect();
         std::fs::create_dir_all(out_dir).map_err(io_err(out_dir))?;
         Ok(Ctx {
@@ -620,7 +614,6 @@ fn clone_ctx<'a>(c: &Ctx<'a>) -> Ctx<'a> {
 fn bulk(ctx: &Ctx) -> Result<SimOutput, EngineError> {
     let rig = ctx.rig;
     let scale = ctx.s("scale");
-    let ps = ctx.s("particle_scale");
     let container = ctx.settings.str("container").to_string();
     let (d, depth, overfill) = match container.as_str() {
         "large" => (
@@ -648,7 +641,7 @@ fn bulk(ctx: &Ctx) -> Result<SimOutput, EngineError> {
     let l = ctx.clump_length;
     let volume = std::f64::consts::PI * radius * radius * depth;
     let count = (overfill * 0.6 * volume / ctx.clump_volume).ceil() as usize;
-    let rate = ctx.s("insert_rate") * (scale / ps).powi(3);
+    let rate = demflow_rigs::bulk_density::pour_rate(&ctx.settings, ctx.clump_volume);
     let pour_time = count as f64 / rate;
     let pour_r = (ctx.s("pour_radius_mm") * 1e-3 * scale).max(1.2 * l);
     let zmin = ctx.s("pour_zmin_mm") * 1e-3 * scale;

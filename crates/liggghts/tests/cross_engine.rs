@@ -68,7 +68,8 @@ fn run(
             fill: spec.clone(),
             params: p.clone(),
             material_state: state,
-            particle: ParticleModel::iron_ore_clump(),
+            // The quick campaign's model, which the quick presets are sized for.
+            particle: ParticleModel::iron_ore_clump().with_scale(2.0),
             seed,
         };
         std::fs::create_dir_all(&fill_dir).unwrap();
@@ -81,7 +82,8 @@ fn run(
         settings: settings.clone(),
         params: p.clone(),
         material_state: state,
-        particle: ParticleModel::iron_ore_clump(),
+        // The quick campaign's model, which the quick presets are sized for.
+            particle: ParticleModel::iron_ore_clump().with_scale(2.0),
         seed,
         design_point: Default::default(),
     };

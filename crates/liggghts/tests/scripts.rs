@@ -48,7 +48,8 @@ fn quick_request(rig: &str) -> SimRequest {
         settings: serde_json::json!({"preset": "quick"}),
         params: params(),
         material_state: MaterialState::Dry,
-        particle: ParticleModel::iron_ore_clump(),
+        // The quick campaign's model, which the quick presets are sized for.
+            particle: ParticleModel::iron_ore_clump().with_scale(2.0),
         seed: 5,
         design_point: Default::default(),
     }
@@ -89,7 +90,8 @@ fn generated_scripts_follow_the_liggghts_rules() {
         fill: spec,
         params: params(),
         material_state: MaterialState::Dry,
-        particle: ParticleModel::iron_ore_clump(),
+        // The quick campaign's model, which the quick presets are sized for.
+            particle: ParticleModel::iron_ore_clump().with_scale(2.0),
         seed: 9,
     };
     let dir = tmp.path().join("fill");
@@ -151,7 +153,8 @@ fn fill_script(rig: &str, state: MaterialState) -> (String, tempfile::TempDir) {
         fill: spec,
         params: p,
         material_state: state,
-        particle: ParticleModel::iron_ore_clump(),
+        // The quick campaign's model, which the quick presets are sized for.
+            particle: ParticleModel::iron_ore_clump().with_scale(2.0),
         seed: 3,
     };
     let dir = tmp.path().join("fill");

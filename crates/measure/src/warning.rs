@@ -73,7 +73,7 @@ impl fmt::Display for Warning {
                 f,
                 "the heap is only {:.1} particle sizes tall ({:.1} mm for {:.2} mm particles; keep it at \
                  least {min_particles} tall): the angle is dominated by particle-scale roughness, enlarge \
-                 the rig or reduce the particle scale factor",
+                 the rig (or calibrate a finer particle model: the campaign's `particle.scale`)",
                 height / particle_size,
                 height * 1e3,
                 particle_size * 1e3

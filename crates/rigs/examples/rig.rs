@@ -1,5 +1,7 @@
 //! Runs one rig ad hoc, for development:
-//! `cargo run -p demflow-rigs --example rig -- NAME [setting=value ...] [--set param=value ...] [--moist] [--seed N]`.
+//! `cargo run -p demflow-rigs --example rig -- NAME [setting=value ...] [--set param=value ...] [--moist] [--seed N] [--particle-scale S]`.
+//! The particle model is the iron-ore clump × S (default 1; the quick
+//! presets are sized for the quick campaign's S = 2).
 //! Setting values are parsed as JSON when they parse, else taken as strings.
 
 use std::collections::BTreeMap;
@@ -40,6 +42,7 @@ fn main() {
     .collect();
     let mut state = MaterialState::Dry;
     let mut seed = 10007;
+    let mut particle = ParticleModel::iron_ore_clump();
     let mut k = 1;
     while k < args.len() {
         match args[k].as_str() {
@@ -51,6 +54,10 @@ fn main() {
             "--moist" => state = MaterialState::Moist,
             "--seed" => {
                 seed = args[k + 1].parse().expect("seed");
+                k += 1;
+            }
+            "--particle-scale" => {
+                particle = particle.with_scale(args[k + 1].parse().expect("scale"));
                 k += 1;
             }
             kv => {
@@ -65,7 +72,6 @@ fn main() {
     let engine = EmbeddedEngine::new();
     engine.validate_settings(&rig, &settings).expect("settings");
     let dir = tempfile::tempdir().unwrap();
-    let particle = ParticleModel::iron_ore_clump();
     let t = std::time::Instant::now();
     let fill_dir = engine.fill_for(&rig, &settings, state).map(|fill| {
         let fd = dir.path().join("fill");

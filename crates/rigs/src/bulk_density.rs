@@ -16,6 +16,21 @@ use serde_json::json;
 use crate::common::{Runner, Scene, Settle, base_details, dem_err, sub_seed, write_final};
 use crate::{RunCtx, failed};
 
+/// Volume of B.1's clump (radii 1.5 mm and 0.5 mm, touching) [m³], the unit
+/// in which `insert_rate` counts clumps.
+pub fn b1_clump_volume() -> f64 {
+    4.0 / 3.0 * std::f64::consts::PI * (1.5e-3_f64.powi(3) + 0.5e-3_f64.powi(3))
+}
+
+/// Clumps per second of the pour, for clumps of `clump_volume` [m³]:
+/// `insert_rate` (clumps of B.1's volume per second at scale 1) × scale³,
+/// converted to the campaign's clumps by volume. The pour then delivers the
+/// same volume per second, and lasts as long, whatever the particle model
+/// (a ×2 clump pours an eighth as many per second). Both engines use this.
+pub fn pour_rate(s: &crate::Settings, clump_volume: f64) -> f64 {
+    s.f64("insert_rate") * s.f64("scale").powi(3) * b1_clump_volume() / clump_volume
+}
+
 /// Runs the rig.
 pub fn run(ctx: &RunCtx) -> Result<SimOutput, EngineError> {
     let s = &ctx.settings;
@@ -23,7 +38,6 @@ pub fn run(ctx: &RunCtx) -> Result<SimOutput, EngineError> {
     let e = dem_err(rig);
     let mut scene = Scene::new(rig, &ctx.params, ctx.particle, s)?;
     let scale = s.f64("scale");
-    let ps = s.f64("particle_scale");
     let container = s.str("container");
     let (d, depth, overfill) = match container {
         "large" => (
@@ -57,7 +71,7 @@ pub fn run(ctx: &RunCtx) -> Result<SimOutput, EngineError> {
     let volume = std::f64::consts::PI * radius * radius * depth;
     let clump_volume = scene.clump_mass / ctx.params.rho_p;
     let count = (overfill * 0.6 * volume / clump_volume).ceil() as usize;
-    let rate = s.f64("insert_rate") * (scale / ps).powi(3);
+    let rate = pour_rate(s, clump_volume);
     let pour_time = count as f64 / rate;
     let region = Region::Cylinder {
         center: Vec3::zeros(),

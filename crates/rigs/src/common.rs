@@ -298,7 +298,8 @@ pub struct Scene {
 
 impl Scene {
     /// A world with the particle and wall materials, the pair table from
-    /// `params`, and the campaign's clump scaled by `particle_scale`.
+    /// `params`, and the campaign's clump (`particle.simulated_spheres()`:
+    /// the one particle model of the campaign; no rig setting changes it).
     /// Δt = `dt_factor` × Rayleigh time unless `dt_fixed` > 0.
     pub fn new(
         rig: &str,
@@ -306,13 +307,12 @@ impl Scene {
         particle: &demflow_engine_api::ParticleModel,
         settings: &Settings,
     ) -> Result<Scene, EngineError> {
-        let ps = settings.f64("particle_scale");
         let spheres: Vec<demflow_dem::TemplateSphere> = particle
-            .spheres
+            .simulated_spheres()
             .iter()
             .map(|s| demflow_dem::TemplateSphere {
-                center: Vec3::new(s.center[0], s.center[1], s.center[2]) * ps,
-                radius: s.radius * ps,
+                center: Vec3::new(s.center[0], s.center[1], s.center[2]),
+                radius: s.radius,
             })
             .collect();
         if spheres.is_empty() {

@@ -23,7 +23,6 @@ use crate::{RunCtx, Settings, failed};
 
 /// Settings that determine the double-cell fill (the fill node's key).
 pub const FILL_SETTINGS: &[&str] = &[
-    "particle_scale",
     "scale",
     "dt_factor",
     "dt",

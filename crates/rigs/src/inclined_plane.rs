@@ -48,12 +48,11 @@ pub fn parameters_used(state: MaterialState) -> Vec<String> {
 /// dropped from just above the plate in a random orientation from the seed.
 fn place_clump(ctx: &RunCtx, scene: &mut Scene) -> Result<(), EngineError> {
     let e = dem_err(ctx.rig);
-    let ps = ctx.settings.f64("particle_scale");
-    let sp = &ctx.particle.spheres;
+    let sp = ctx.particle.simulated_spheres();
     if let [a, b] = sp.as_slice() {
-        let ca = Vec3::new(a.center[0], a.center[1], a.center[2]) * ps;
-        let cb = Vec3::new(b.center[0], b.center[1], b.center[2]) * ps;
-        let (ra, rb) = (a.radius * ps, b.radius * ps);
+        let ca = Vec3::new(a.center[0], a.center[1], a.center[2]);
+        let cb = Vec3::new(b.center[0], b.center[1], b.center[2]);
+        let (ra, rb) = (a.radius, b.radius);
         let d = (cb - ca).norm();
         if d > 0.0 && d >= (ra - rb).abs() {
             // Rotate the template so that its axis points along +x, then tilt it.

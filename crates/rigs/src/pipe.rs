@@ -24,7 +24,6 @@ use crate::{RunCtx, failed};
 /// Settings that determine the pipe fill (the fill node's key); full_pipe
 /// and split_pipe declare them identically, so their fills are one node.
 pub const FILL_SETTINGS: &[&str] = &[
-    "particle_scale",
     "scale",
     "dt_factor",
     "dt",

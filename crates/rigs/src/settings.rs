@@ -78,6 +78,18 @@ pub struct RigFile {
     pub presets: BTreeMap<String, BTreeMap<String, Value>>,
 }
 
+/// Names that would make a rig setting change the particle model. No rig
+/// declares them: the particle model is the campaign's (box 4), one for
+/// every rig; a request that still sets one gets [`particle_setting_error`].
+pub const PARTICLE_MODEL_SETTINGS: &[&str] = &["particle_scale"];
+
+/// What to do instead of setting the particle model per rig.
+pub fn particle_setting_error(name: &str) -> String {
+    format!(
+        "`{name}` is not a rig setting: the particle model belongs to the campaign and every rig simulates the same one. Declare the model once in the campaign's `particle:` block, e.g. `particle: {{scale: 2.0, spheres: [...]}}` for ×2 coarse-grained clumps (docs/campaign.md), or run one rig with `demflow rig RIG --particle-scale 2.0`"
+    )
+}
+
 fn invalid(rig: &str, field: &str, message: impl Into<String>) -> EngineError {
     EngineError::InvalidSetting {
         rig: rig.into(),
@@ -129,6 +141,16 @@ impl RigFile {
             }
         }
         for (name, def) in &file.settings {
+            if PARTICLE_MODEL_SETTINGS.contains(&name.as_str()) {
+                return Err(invalid(
+                    rig,
+                    name,
+                    format!(
+                        "rigs/{rig}.yaml declares a particle-model setting; {}",
+                        particle_setting_error(name)
+                    ),
+                ));
+            }
             def.schema()
                 .map_err(|e| invalid(rig, name, format!("rigs/{rig}.yaml: {e}")))?
                 .check(&def.default)
@@ -235,6 +257,14 @@ impl Settings {
     /// the named preset (`preset` key, default `full`), then every other key.
     pub fn resolve(rig: &str, request: &Value) -> Result<Settings, EngineError> {
         let file = RigFile::load(rig)?;
+        // The particle model is the campaign's: say so before the schema
+        // calls the old setting merely unknown.
+        if let Some(k) = request
+            .as_object()
+            .and_then(|m| m.keys().find(|k| PARTICLE_MODEL_SETTINGS.contains(&k.as_str())))
+        {
+            return Err(invalid(rig, k, particle_setting_error(k)));
+        }
         // One check for every engine: the schema's (names, types, ranges, preset).
         file.schema()?.check_settings(request)?;
         let empty = serde_json::Map::new();

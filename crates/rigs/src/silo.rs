@@ -28,7 +28,6 @@ use crate::{RunCtx, failed};
 /// Settings that determine the silo fill (the fill node's key); silo and
 /// chute declare them identically, so their fills are one node.
 pub const FILL_SETTINGS: &[&str] = &[
-    "particle_scale",
     "scale",
     "dt_factor",
     "dt",

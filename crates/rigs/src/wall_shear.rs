@@ -25,7 +25,6 @@ use crate::{RunCtx, failed};
 
 /// Settings that determine the ring fill (the fill node's key).
 pub const FILL_SETTINGS: &[&str] = &[
-    "particle_scale",
     "scale",
     "dt_factor",
     "dt",

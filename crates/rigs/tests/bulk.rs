@@ -52,7 +52,8 @@ fn bulk_density_scales_with_particle_density_and_reruns_identically() {
 
 #[test]
 fn wall_friction_angle_grows_with_wall_friction_and_stays_below_its_atan() {
-    let s = json!({"preset": "quick", "scale": 0.35, "ring_depth_mm": 40.0, "shear_speed": 0.05});
+    // A 66.5 mm × 28 mm ring of ×2 clumps (~650, 3.5 clump lengths deep).
+    let s = json!({"preset": "quick", "scale": 0.7, "shear_speed": 0.05});
     let dir = tempfile::tempdir().unwrap();
     let p = common::params(&[]);
     // One ring fill serves both (fill_params fixes μ_pw,s), as in stage 1.
@@ -85,7 +86,7 @@ fn wall_friction_angle_grows_with_wall_friction_and_stays_below_its_atan() {
 
 #[test]
 fn repose_angles_grow_with_friction_and_the_full_pipe_is_steeper() {
-    // The fill settings (scale, particle scale) must agree for the two rigs
+    // The fill settings (scale, ...) must agree for the two rigs
     // to share the fill; the procedures differ.
     let split_s = json!({"preset": "quick", "scale": 0.45, "settle_time": 0.5});
     let full_s = json!({"preset": "quick", "scale": 0.45, "settle_time": 0.5, "lift_speed": 0.05});

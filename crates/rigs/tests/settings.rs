@@ -19,8 +19,6 @@ fn every_rig_file_parses_with_both_presets_and_documented_settings() {
                 "{rig}.{name} lacks a doc or unit"
             );
         }
-        // Every rig trades cost for fidelity through these.
-        assert!(f.settings.contains_key("particle_scale"), "{rig}");
         Settings::resolve(rig, &json!({"preset": "quick"})).unwrap();
         Settings::resolve(rig, &serde_json::Value::Null).unwrap();
     }
@@ -29,15 +27,78 @@ fn every_rig_file_parses_with_both_presets_and_documented_settings() {
 #[test]
 fn campaign_settings_override_the_preset_which_overrides_the_default() {
     let s = Settings::resolve("split_pipe", &json!({"preset": "quick"})).unwrap();
-    assert_eq!(s.f64("particle_scale"), 2.0);
-    let s = Settings::resolve(
-        "split_pipe",
-        &json!({"preset": "quick", "particle_scale": 3.0}),
+    assert_eq!(s.f64("scale"), 0.8);
+    let s = Settings::resolve("split_pipe", &json!({"preset": "quick", "scale": 0.6})).unwrap();
+    assert_eq!(s.f64("scale"), 0.6);
+    let s = Settings::resolve("split_pipe", &json!({})).unwrap();
+    assert_eq!((s.preset.as_str(), s.f64("scale")), ("full", 1.0));
+}
+
+#[test]
+fn no_rig_setting_or_preset_can_change_the_particle_model() {
+    // No rig declares a particle-model setting, so no preset can set one
+    // (RigFile::load refuses a preset that sets an undeclared setting) ...
+    for rig in RIGS {
+        let f = RigFile::load(rig).unwrap();
+        for name in f.settings.keys() {
+            assert!(
+                !demflow_rigs::settings::PARTICLE_MODEL_SETTINGS.contains(&name.as_str())
+                    && !name.starts_with("particle"),
+                "{rig} declares `{name}`"
+            );
+        }
+    }
+    // ... and a request that still sets the old `particle_scale` is told
+    // where the particle model lives instead of having it ignored.
+    let e = EmbeddedEngine::new();
+    let err = e
+        .validate_settings("split_pipe", &json!({"preset": "quick", "particle_scale": 2.0}))
+        .unwrap_err();
+    match &err {
+        EngineError::InvalidSetting { rig, field, message } => {
+            assert_eq!((rig.as_str(), field.as_str()), ("split_pipe", "particle_scale"));
+            assert!(message.contains("`particle:`") && message.contains("--particle-scale"), "{message}");
+        }
+        other => panic!("{other}"),
+    }
+}
+
+#[test]
+fn every_rig_and_preset_builds_the_campaigns_clump_and_no_other() {
+    // Scene::new is the one place where the rigs (and the LIGGGHTS twin,
+    // which builds the same scene for Δt and the clump's mass) turn the
+    // particle model into a clump. Whatever the rig and preset, the clump's
+    // mass and length are those of the model's simulated spheres.
+    use demflow_engine_api::ParticleModel;
+    let params = demflow_rigs::Params::from_set(
+        &[("rho_p".to_string(), 3000.0)].into(),
+        &[],
+        MaterialState::Dry,
     )
     .unwrap();
-    assert_eq!(s.f64("particle_scale"), 3.0);
-    let s = Settings::resolve("split_pipe", &json!({})).unwrap();
-    assert_eq!((s.preset.as_str(), s.f64("particle_scale")), ("full", 1.0));
+    for model in [
+        ParticleModel::iron_ore_clump(),
+        ParticleModel::iron_ore_clump().with_scale(2.0),
+    ] {
+        let s = model.scale;
+        // Disjoint spheres: exact, 4/3 π (1.5³ + 0.5³) mm³ × s³.
+        let volume = 4.0 / 3.0 * std::f64::consts::PI * 3.5e-9 * s.powi(3);
+        for rig in RIGS {
+            for preset in ["quick", "full"] {
+                let settings = Settings::resolve(rig, &json!({"preset": preset})).unwrap();
+                let scene =
+                    demflow_rigs::common::Scene::new(rig, &params, &model, &settings).unwrap();
+                // Relative 1e-12: the mass integral's rounding, far below any scale change.
+                assert!(
+                    (scene.clump_mass / (3000.0 * volume) - 1.0).abs() < 1e-12,
+                    "{rig} {preset} ×{s}: mass {}",
+                    scene.clump_mass
+                );
+                assert!((scene.clump_length - 4e-3 * s).abs() < 1e-15, "{rig} {preset} ×{s}");
+                assert!((scene.r_max - 1.5e-3 * s).abs() < 1e-15, "{rig} {preset} ×{s}");
+            }
+        }
+    }
 }
 
 #[test]
@@ -155,14 +216,14 @@ fn the_pipe_fill_is_shared_and_made_with_its_own_frictions() {
         )
         .unwrap();
     assert_eq!(base, later);
-    let finer = e
+    let larger = e
         .fill_for(
             "split_pipe",
-            &json!({"preset": "quick", "particle_scale": 1.5}),
+            &json!({"preset": "quick", "scale": 0.9}),
             MaterialState::Dry,
         )
         .unwrap();
-    assert_ne!(base, finer);
+    assert_ne!(base, larger);
     // fill_params: {} fills with the run's values: then the fill depends on every parameter.
     let own = e
         .fill_for(

@@ -8,6 +8,12 @@ use demflow_engine_api::{
 };
 use demflow_rigs::EmbeddedEngine;
 
+/// The quick campaign's particle model (the iron-ore clump ×2), which the
+/// quick presets are sized for.
+pub fn particle() -> ParticleModel {
+    ParticleModel::iron_ore_clump().with_scale(2.0)
+}
+
 /// The framework's iron-ore values with μ_pw,s at its calibrated 0.47.
 pub fn params(overrides: &[(&str, f64)]) -> BTreeMap<String, f64> {
     let mut p: BTreeMap<String, f64> = [
@@ -50,7 +56,7 @@ pub fn fill(
         fill: spec,
         params: p.clone(),
         material_state: state,
-        particle: ParticleModel::iron_ore_clump(),
+        particle: particle(),
         seed: 10007,
     };
     engine
@@ -76,7 +82,7 @@ pub fn run_from(
         settings: settings.clone(),
         params: p.clone(),
         material_state: state,
-        particle: ParticleModel::iron_ore_clump(),
+        particle: particle(),
         seed: 10007,
         design_point: BTreeMap::new(),
     };
