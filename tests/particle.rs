@@ -7,9 +7,8 @@ mod common;
 
 use common::*;
 
-fn ids_ran(v: &serde_json::Value) -> Vec<String> {
-    v["ran"]
-        .as_array()
+fn ids(v: &serde_json::Value) -> Vec<String> {
+    v.as_array()
         .unwrap()
         .iter()
         .map(|x| x.as_str().unwrap().to_string())
@@ -19,7 +18,7 @@ fn ids_ran(v: &serde_json::Value) -> Vec<String> {
 #[test]
 fn campaigns_that_differ_only_in_the_particle_model_share_nothing() {
     let ws = Workspace::new();
-    let import = ws.write_import("results.csv", false);
+    let import = ws.write_import("results.csv", true);
     let engine = format!("import:{}", import.display());
     let c = ws.campaign();
     let c = c.to_str().unwrap();
@@ -27,6 +26,7 @@ fn campaigns_that_differ_only_in_the_particle_model_share_nothing() {
     // (same campaign name and every other input: only the model differs).
     let first = json(&ws.demflow(&["run", c, "--engine", &engine, "--json"]));
     assert_eq!(first["success"], true, "{first}");
+    let plan_a = json(&ws.demflow(&["plan", c, "--engine", &engine, "--json"]));
     edit(&ws.campaign(), "particle:\n", "particle:\n  scale: 2.0\n");
     let plan = json(&ws.demflow(&["plan", c, "--engine", &engine, "--json"]));
     let nodes = plan["nodes"].as_array().unwrap();
@@ -39,19 +39,38 @@ fn campaigns_that_differ_only_in_the_particle_model_share_nothing() {
     }
     let second = json(&ws.demflow(&["run", c, "--engine", &engine, "--json"]));
     assert_eq!(second["success"], true, "{second}");
-    let ran = ids_ran(&second);
+    let ran = ids(&second["ran"]);
     assert!(ran.iter().any(|id| id == "params"), "{second}");
     assert!(ran.iter().all(|id| !id.starts_with("lab/")), "{second}");
-    assert_eq!(
-        second["simulations_ran"], first["simulations_ran"],
-        "every simulation re-ran for the ×2 model"
-    );
+    // Every node's key, once everything is computed: the two campaigns share
+    // exactly the lab nodes' keys (lab nodes read lab files only).
+    let plan_b = json(&ws.demflow(&["plan", c, "--engine", &engine, "--json"]));
+    let keys = |plan: &serde_json::Value| -> Vec<(String, String)> {
+        plan["nodes"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|n| {
+                let key = n["key"].as_str().unwrap_or_else(|| panic!("no key: {n}"));
+                (n["id"].as_str().unwrap().to_string(), key.to_string())
+            })
+            .collect()
+    };
+    let (a, b) = (keys(&plan_a), keys(&plan_b));
+    for (id, key) in &b {
+        let shared: Vec<&String> = a.iter().filter(|(_, k)| k == key).map(|(i, _)| i).collect();
+        if id.starts_with("lab/") {
+            assert_eq!(shared, vec![id], "{id}");
+        } else {
+            assert!(shared.is_empty(), "{id} shares its key with {shared:?}");
+        }
+    }
 }
 
 #[test]
 fn params_states_the_particle_model_the_set_is_valid_for() {
     let ws = Workspace::new();
-    let import = ws.write_import("results.csv", false);
+    let import = ws.write_import("results.csv", true);
     let engine = format!("import:{}", import.display());
     edit(&ws.campaign(), "particle:\n", "particle:\n  scale: 2.0\n");
     let c = ws.campaign();
@@ -90,17 +109,23 @@ fn a_per_rig_particle_scale_is_an_error_that_says_what_to_do() {
     let ws = Workspace::new();
     let c = ws.campaign();
     let c = c.to_str().unwrap();
-    let text = std::fs::read_to_string(ws.campaign()).unwrap();
     // The base settings of one rig ...
-    let rigs_at = text.find("\nrigs:\n").expect("a rigs: block");
-    let rigs_line = text[..rigs_at].lines().count() + 1;
-    edit(&ws.campaign(), "\nrigs:\n", "\nrigs:\n  split_pipe: {particle_scale: 2.0}\n");
+    edit(
+        &ws.campaign(),
+        "  split_pipe:     {preset: full}",
+        "  split_pipe:     {preset: full, particle_scale: 2.0}",
+    );
+    let text = std::fs::read_to_string(ws.campaign()).unwrap();
+    let line = 1 + text
+        .lines()
+        .position(|l| l.contains("particle_scale"))
+        .unwrap();
     let out = ws.demflow(&["plan", c]);
     assert!(!out.status.success());
     let err = stderr(&out);
     assert!(
         err.contains("rigs.split_pipe.particle_scale")
-            && err.contains(&format!(":{}:", rigs_line + 1))
+            && err.contains(&format!(":{line}:"))
             && err.contains("`particle:`")
             && err.contains("--particle-scale"),
         "{err}"
