@@ -24,6 +24,7 @@ campaign: kill-embedded
 engine: embedded
 seed: 10007
 particle:
+  scale: 1.5
   spheres:
     - {center: [0.0, 0.0, 0.0], radius: 1.5e-3}
     - {center: [2.0e-3, 0.0, 0.0], radius: 0.5e-3}
@@ -56,7 +57,7 @@ stages:
 
 /// Rig settings that make the ring fill and each shear run take well under
 /// a second (see the module docs).
-const RIG_SETTINGS: &str = "scale: 0.3, particle_scale: 1.5, fill_max_time: 0.1, compress_time: 0.01, \
+const RIG_SETTINGS: &str = "scale: 0.3, ring_depth_mm: 30.0, fill_settle_ke_per_clump: 3.0e-11, fill_max_time: 0.1, compress_time: 0.01, \
      shear_speed: 0.06, load_count: 2, window_from_mm: 0.5, window_to_mm: 1.0, shear_extra_mm: 0.1";
 
 #[test]
