@@ -925,6 +925,7 @@ pub fn rig(
         particle: rig_particle(particle)?,
         seed,
         design_point,
+        checkpoint: None,
     };
     let dir = tempfile::tempdir().into_diagnostic()?;
     let spinner = Spinner(ProgressBar::new_spinner());
@@ -936,6 +937,7 @@ pub fn rig(
                 material_state: state,
                 particle: request.particle.clone(),
                 seed,
+                checkpoint: None,
             };
             let fd = dir.path().join("fill");
             std::fs::create_dir_all(&fd).into_diagnostic()?;

@@ -533,6 +533,7 @@ mod tests {
             particle: ParticleModel::iron_ore_clump(),
             seed: 1,
             design_point: point.iter().map(|(k, v)| (k.to_string(), *v)).collect(),
+            checkpoint: None,
         }
     }
 

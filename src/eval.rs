@@ -8,7 +8,9 @@ use std::collections::BTreeMap;
 use std::path::Path;
 
 use demflow_core::{CachedOutput, EvalContext, Evaluator, NodeError, NodeId, NodeSpec, Output};
-use demflow_engine_api::{Engine, FillRequest, Progress, ProgressSink, SimOutput, SimRequest};
+use demflow_engine_api::{
+    CheckpointSpec, Engine, FillRequest, Progress, ProgressSink, SimOutput, SimRequest,
+};
 use serde_json::{Value, json};
 
 use crate::campaign::{Campaign, Source};
@@ -143,6 +145,43 @@ impl ProgressSink for Sink<'_, '_> {
     }
 }
 
+/// The environment variable that sets the wall-clock seconds between a
+/// long simulation's checkpoints (default
+/// [`CheckpointSpec::DEFAULT_EVERY_SECONDS`]).
+pub const CHECKPOINT_EVERY_ENV: &str = "DEMFLOW_CHECKPOINT_EVERY";
+/// The environment variable that adds a checkpoint every N steps (tests).
+pub const CHECKPOINT_STEPS_ENV: &str = "DEMFLOW_CHECKPOINT_EVERY_STEPS";
+
+/// Checkpointing of a simulation or fill node into its persistent work area
+/// (`None` while planning, which never runs simulations).
+fn checkpoint_spec(ctx: &EvalContext) -> Result<Option<CheckpointSpec>, NodeError> {
+    let Some(area) = ctx.work_area else {
+        return Ok(None);
+    };
+    let read = |name: &str| -> Result<Option<f64>, NodeError> {
+        match std::env::var(name) {
+            Err(_) => Ok(None),
+            Ok(v) => match v.trim().parse::<f64>() {
+                Ok(x) if x > 0.0 && x.is_finite() => Ok(Some(x)),
+                _ => Err(NodeError::new(format!(
+                    "environment variable {name}={v:?}: expected a number > 0"
+                ))),
+            },
+        }
+    };
+    let steps = read(CHECKPOINT_STEPS_ENV)?;
+    if steps.is_some_and(|n| n.fract() != 0.0) {
+        return Err(NodeError::new(format!(
+            "environment variable {CHECKPOINT_STEPS_ENV}: expected a whole number of steps"
+        )));
+    }
+    Ok(Some(CheckpointSpec {
+        dir: area.join("checkpoint"),
+        every_seconds: read(CHECKPOINT_EVERY_ENV)?.unwrap_or(CheckpointSpec::DEFAULT_EVERY_SECONDS),
+        every_steps: steps.map(|n| n as u64),
+    }))
+}
+
 fn params_of(resolved: &BTreeMap<String, Value>) -> BTreeMap<String, f64> {
     resolved
         .iter()
@@ -269,6 +308,7 @@ impl Evaluator for DemflowEvaluator<'_> {
                     material_state: *material,
                     particle: self.campaign.particle.clone(),
                     seed: *seed,
+                    checkpoint: checkpoint_spec(ctx)?,
                 };
                 self.engine
                     .run_fill(&request, ctx.work_dir, &Sink(ctx))
@@ -305,6 +345,7 @@ impl Evaluator for DemflowEvaluator<'_> {
                     particle: self.campaign.particle.clone(),
                     seed: *seed,
                     design_point: design_point.clone(),
+                    checkpoint: checkpoint_spec(ctx)?,
                 };
                 let fill_dir = fill
                     .as_ref()

@@ -380,6 +380,27 @@ impl Cache {
         self.root.join("quarantine")
     }
 
+    /// The persistent work area of the evaluation of `key`: `work/<key>/`,
+    /// for state an evaluation keeps across attempts (a long simulation's
+    /// checkpoints). Unlike a [`WorkDir`] in `tmp/` it survives a killed run
+    /// and the next run's lock; it is not created here (the evaluator
+    /// creates it when it first writes) and is removed once the entry for
+    /// `key` is committed ([`Cache::remove_work_area`]).
+    pub fn work_area(&self, key: &Key) -> PathBuf {
+        self.root.join("work").join(key.as_str())
+    }
+
+    /// Removes the work area of `key` (after its entry is committed).
+    pub fn remove_work_area(&self, key: &Key) -> Result<(), CacheError> {
+        let p = self.work_area(key);
+        match fs::remove_dir_all(&p) {
+            Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+                Err(CacheError::Io { path: p, source: e })
+            }
+            _ => Ok(()),
+        }
+    }
+
     /// The entry directory a key maps to (whether or not it exists).
     pub fn entry_dir(&self, key: &Key) -> PathBuf {
         self.root

@@ -62,6 +62,10 @@ pub struct EvalContext<'a> {
     /// reattach to a job instead of submitting it again. Do not write to it
     /// while `planning`.
     pub jobs_dir: &'a Path,
+    /// The node's persistent work area ([`crate::Cache::work_area`]) for
+    /// state that should survive a killed attempt (checkpoints); removed
+    /// once the result is committed. `None` while `planning`.
+    pub work_area: Option<&'a Path>,
 }
 
 impl EvalContext<'_> {

@@ -477,6 +477,7 @@ fn process<E: Evaluator + ?Sized>(
         })
     };
     let jobs_dir = cache.jobs_dir();
+    let work_area = cache.work_area(&key);
     let ctx = EvalContext {
         node_id: &node.id,
         work_dir: work.path(),
@@ -484,6 +485,7 @@ fn process<E: Evaluator + ?Sized>(
         planning: false,
         key: &key,
         jobs_dir: &jobs_dir,
+        work_area: Some(&work_area),
     };
     let t0 = Instant::now();
     let output = match evaluator.evaluate(node, &resolved, &up, &ctx) {
@@ -511,6 +513,10 @@ fn process<E: Evaluator + ?Sized>(
             Err(e) => return fail(Some(&resolved), format!("committing the result: {e}")),
         },
     };
+    // The checkpoints of a committed result are of no further use.
+    if let Err(e) = cache.remove_work_area(&key) {
+        return fail(Some(&resolved), format!("removing the work area: {e}"));
+    }
     match record(&committed) {
         Ok(()) => Outcome::Ran(committed),
         Err(e) => fail(Some(&resolved), e),

@@ -458,6 +458,7 @@ pub fn plan<E: Evaluator + ?Sized>(
                         planning: true,
                         key: &key,
                         jobs_dir: &jobs_dir,
+                        work_area: None,
                     };
                     let output = evaluator
                         .evaluate(node, &resolved, &upstream, &ctx)

@@ -136,8 +136,14 @@ impl ParticleModel {
     pub fn iron_ore_clump() -> Self {
         ParticleModel {
             spheres: vec![
-                TemplateSphere { center: [0.0, 0.0, 0.0], radius: 1.5e-3 },
-                TemplateSphere { center: [2.0e-3, 0.0, 0.0], radius: 0.5e-3 },
+                TemplateSphere {
+                    center: [0.0, 0.0, 0.0],
+                    radius: 1.5e-3,
+                },
+                TemplateSphere {
+                    center: [2.0e-3, 0.0, 0.0],
+                    radius: 0.5e-3,
+                },
             ],
             scale: 1.0,
         }
@@ -181,6 +187,32 @@ pub struct SimRequest {
     /// The values of the enclosing stage's design variables at this point
     /// (empty outside a design). The `import` engine matches on these.
     pub design_point: BTreeMap<String, f64>,
+    /// Where and how often to checkpoint the run (`None`: never). Not part
+    /// of what determines the result: a resumed run returns bit for bit
+    /// what the uninterrupted one would.
+    #[serde(default)]
+    pub checkpoint: Option<CheckpointSpec>,
+}
+
+/// Checkpointing of one long simulation: its full state is written into
+/// `dir` at the given interval, and a run that finds a valid checkpoint
+/// there continues from it instead of starting over.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CheckpointSpec {
+    /// The simulation's own work directory: stable across attempts (one
+    /// per simulation, e.g. per cache key), created by the engine when it
+    /// writes the first checkpoint.
+    pub dir: std::path::PathBuf,
+    /// Wall-clock seconds between checkpoints.
+    pub every_seconds: f64,
+    /// Also checkpoint after this many steps since the last one (for
+    /// tests, which need checkpoints at points they control).
+    pub every_steps: Option<u64>,
+}
+
+impl CheckpointSpec {
+    /// The default interval: a killed run loses at most ten minutes.
+    pub const DEFAULT_EVERY_SECONDS: f64 = 600.0;
 }
 
 /// A cacheable intermediate state that several simulations share (the pipe
@@ -212,6 +244,10 @@ pub struct FillRequest {
     pub particle: ParticleModel,
     /// Random seed.
     pub seed: u64,
+    /// Where and how often to checkpoint the fill (`None`: never); as
+    /// [`SimRequest::checkpoint`].
+    #[serde(default)]
+    pub checkpoint: Option<CheckpointSpec>,
 }
 
 /// What a simulation returns. Files are written by the engine into the
@@ -383,7 +419,12 @@ pub trait Engine: Send + Sync {
     }
 
     /// If this rig starts from a shared, cacheable fill state, describe it.
-    fn fill_for(&self, rig: &str, settings: &serde_json::Value, state: MaterialState) -> Option<FillSpec> {
+    fn fill_for(
+        &self,
+        rig: &str,
+        settings: &serde_json::Value,
+        state: MaterialState,
+    ) -> Option<FillSpec> {
         let _ = (rig, settings, state);
         None
     }

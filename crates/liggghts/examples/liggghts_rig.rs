@@ -74,6 +74,7 @@ fn main() {
             material_state: state,
             particle: particle.clone(),
             seed: seed(),
+            checkpoint: None,
         };
         e.run_fill(&req, &fill_dir, &NoProgress)
             .unwrap_or_else(|err| panic!("fill: {err}"));
@@ -87,6 +88,7 @@ fn main() {
         particle: particle.clone(),
         seed: seed(),
         design_point: Default::default(),
+        checkpoint: None,
     };
     let out = e
         .run(

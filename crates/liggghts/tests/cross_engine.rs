@@ -71,6 +71,7 @@ fn run(
             // The quick campaign's model, which the quick presets are sized for.
             particle: ParticleModel::iron_ore_clump().with_scale(2.0),
             seed,
+            checkpoint: None,
         };
         std::fs::create_dir_all(&fill_dir).unwrap();
         engine
@@ -86,6 +87,7 @@ fn run(
             particle: ParticleModel::iron_ore_clump().with_scale(2.0),
         seed,
         design_point: Default::default(),
+        checkpoint: None,
     };
     let out = dir.join("run");
     engine

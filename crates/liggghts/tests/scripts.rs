@@ -52,6 +52,7 @@ fn quick_request(rig: &str) -> SimRequest {
             particle: ParticleModel::iron_ore_clump().with_scale(2.0),
         seed: 5,
         design_point: Default::default(),
+        checkpoint: None,
     }
 }
 
@@ -93,6 +94,7 @@ fn generated_scripts_follow_the_liggghts_rules() {
         // The quick campaign's model, which the quick presets are sized for.
             particle: ParticleModel::iron_ore_clump().with_scale(2.0),
         seed: 9,
+        checkpoint: None,
     };
     let dir = tmp.path().join("fill");
     let err = e.run_fill(&req, &dir, &NoProgress).unwrap_err().to_string();
@@ -156,6 +158,7 @@ fn fill_script(rig: &str, state: MaterialState) -> (String, tempfile::TempDir) {
         // The quick campaign's model, which the quick presets are sized for.
             particle: ParticleModel::iron_ore_clump().with_scale(2.0),
         seed: 3,
+        checkpoint: None,
     };
     let dir = tmp.path().join("fill");
     let err = e.run_fill(&req, &dir, &NoProgress).unwrap_err().to_string();

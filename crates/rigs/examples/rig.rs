@@ -82,6 +82,7 @@ fn main() {
             material_state: state,
             particle: particle.clone(),
             seed,
+            checkpoint: None,
         };
         engine.run_fill(&req, &fd, &Print).expect("fill");
         eprintln!("\nfill: {:.1} s wall", t.elapsed().as_secs_f64());
@@ -95,6 +96,7 @@ fn main() {
         particle,
         seed,
         design_point: BTreeMap::new(),
+        checkpoint: None,
     };
     let out_dir = dir.path().join("out");
     let t = std::time::Instant::now();

@@ -105,7 +105,7 @@ pub fn run(ctx: &RunCtx) -> Result<SimOutput, EngineError> {
     };
     let target =
         pour_time + s.f64("settle_time") + sweep / blade_speed + s.f64("final_settle_time");
-    let mut runner = Runner::new(rig, ctx.progress, target);
+    let mut runner = Runner::new(ctx, target)?;
     runner.kill_below = Some(-depth - 2.0 * scene.clump_length);
     // The time series tracks what the procedure is about: the mass whose
     // centre lies in the cup (the response, as it builds up and is

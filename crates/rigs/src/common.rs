@@ -12,8 +12,12 @@ use demflow_dem::{
     StopReason, TemplateId, Vec3, World,
 };
 use demflow_engine_api::{EngineError, MaterialState, ParamSet, Progress, ProgressSink};
+use serde::de::DeserializeOwned;
+use serde::{Deserialize, Serialize};
 use serde_json::{Value, json};
 
+use crate::RunCtx;
+use crate::resume::{Checkpointer, MidPhase, PhaseEnd, RunnerState, restore_world};
 use crate::settings::Settings;
 
 /// Every canonical parameter the rigs read, by value.
@@ -509,18 +513,27 @@ pub struct Runner<'a> {
     /// The run's time series, recorded by [`Runner::phase`]; write it with
     /// [`Runner::write_series`].
     pub series: TimeSeries<'a>,
+    /// Writes checkpoints and replays a loaded one (see [`crate::resume`]).
+    ckpt: Option<Checkpointer>,
+    /// Phases begun so far (the index of the next one).
+    phase_count: usize,
 }
 
 /// A rig-specific column of a [`TimeSeries`]: a scalar of the world.
 type Tracked<'a> = (String, Box<dyn Fn(&World) -> f64 + 'a>);
 
 /// One sample of a [`TimeSeries`].
-struct Sample {
+#[derive(Clone, Serialize, Deserialize)]
+pub(crate) struct Sample {
+    #[serde(with = "crate::resume::bits")]
     time: f64,
-    phase: &'static str,
+    phase: String,
     clumps: usize,
+    #[serde(with = "crate::resume::bits")]
     mass: f64,
+    #[serde(with = "crate::resume::bits")]
     kinetic_energy: f64,
+    #[serde(with = "crate::resume::bits_vec")]
     tracked: Vec<f64>,
     /// (index into `TimeSeries::walls`, force on that wall).
     walls: Vec<(usize, Vec3)>,
@@ -547,7 +560,32 @@ pub struct TimeSeries<'a> {
     samples: Vec<Sample>,
 }
 
+/// What a [`TimeSeries`] has recorded (its tracked columns are code, not
+/// state): saved in a checkpoint.
+#[derive(Clone, Serialize, Deserialize)]
+pub(crate) struct SeriesState {
+    origin: Option<f64>,
+    walls: Vec<String>,
+    samples: Vec<Sample>,
+}
+
 impl<'a> TimeSeries<'a> {
+    /// The recorded samples, for a checkpoint.
+    pub(crate) fn state(&self) -> SeriesState {
+        SeriesState {
+            origin: self.origin,
+            walls: self.walls.clone(),
+            samples: self.samples.clone(),
+        }
+    }
+
+    /// Replaces the recorded samples by a checkpoint's.
+    pub(crate) fn restore(&mut self, s: SeriesState) {
+        self.origin = s.origin;
+        self.walls = s.walls;
+        self.samples = s.samples;
+    }
+
     /// An empty series sampled every `interval` s.
     pub fn new(interval: f64) -> TimeSeries<'a> {
         TimeSeries {
@@ -600,7 +638,7 @@ impl<'a> TimeSeries<'a> {
         }
         self.samples.push(Sample {
             time: t - origin,
-            phase,
+            phase: phase.to_string(),
             clumps: world.body_count(),
             mass: world.bodies().map(|b| b.mass).sum(),
             kinetic_energy: world.kinetic_energy(),
@@ -663,7 +701,7 @@ impl<'a> TimeSeries<'a> {
         for s in &self.samples {
             let mut line = vec![
                 cell(s.time),
-                s.phase.to_string(),
+                s.phase.clone(),
                 s.clumps.to_string(),
                 cell(s.mass),
                 cell(s.kinetic_energy),
@@ -693,17 +731,24 @@ pub struct Settle {
 }
 
 impl<'a> Runner<'a> {
-    /// A runner reporting to `progress`.
-    pub fn new(rig: &'a str, progress: &'a dyn ProgressSink, target: f64) -> Runner<'a> {
-        Runner {
-            rig,
-            progress,
+    /// The runner of the run `ctx`, reporting its progress; it checkpoints
+    /// the run and resumes it from a checkpoint when `ctx` asks for that.
+    pub fn new(ctx: &RunCtx<'a>, target: f64) -> Result<Runner<'a>, EngineError> {
+        let ckpt = match &ctx.checkpoint {
+            Some(c) => Some(Checkpointer::open(c.spec, &c.fingerprint, ctx.out_dir)?),
+            None => None,
+        };
+        Ok(Runner {
+            rig: ctx.rig,
+            progress: ctx.progress,
             target,
             phases: Vec::new(),
             warnings: Vec::new(),
             kill_below: None,
             series: TimeSeries::new(0.01),
-        }
+            ckpt,
+            phase_count: 0,
+        })
     }
 
     /// Writes the time series as `<name>.csv` into `out_dir` and returns
@@ -723,6 +768,10 @@ impl<'a> Runner<'a> {
     /// earlier when `settle` holds; `every` steps `observe` is called (it may
     /// stop the phase by returning `Break`). Returns true when the phase
     /// ended by settling or by `observe` (not by the time limit).
+    ///
+    /// `observe` is `Fn`, so it keeps no state across calls that a resumed
+    /// run would lose; an observer that records must use
+    /// [`Runner::phase_with`].
     pub fn phase(
         &mut self,
         world: &mut World,
@@ -730,10 +779,57 @@ impl<'a> Runner<'a> {
         duration: f64,
         settle: Option<Settle>,
         every: u64,
-        mut observe: impl FnMut(&World) -> ControlFlow<()>,
+        observe: impl Fn(&World) -> ControlFlow<()>,
     ) -> Result<bool, EngineError> {
-        let t0 = world.time();
-        let t_end = t0 + duration;
+        self.phase_with(world, phase, duration, settle, every, &mut (), |w, _| {
+            observe(w)
+        })
+    }
+
+    fn state(&self) -> RunnerState {
+        RunnerState {
+            phases: self.phases.clone(),
+            warnings: self.warnings.clone(),
+            series: self.series.state(),
+        }
+    }
+
+    fn restore(&mut self, s: RunnerState) {
+        self.phases = s.phases;
+        self.warnings = s.warnings;
+        self.series.restore(s.series);
+    }
+
+    /// [`Runner::phase`] with an observer that records into `state`: the
+    /// state is part of every checkpoint, so a resumed run continues with
+    /// what the observer had recorded.
+    #[allow(clippy::too_many_arguments)]
+    pub fn phase_with<S: Serialize + DeserializeOwned>(
+        &mut self,
+        world: &mut World,
+        phase: &'static str,
+        duration: f64,
+        settle: Option<Settle>,
+        every: u64,
+        state: &mut S,
+        mut observe: impl FnMut(&World, &mut S) -> ControlFlow<()>,
+    ) -> Result<bool, EngineError> {
+        let rig = self.rig;
+        let index = self.phase_count;
+        self.phase_count += 1;
+        let de = |e: serde_json::Error| {
+            crate::failed(rig, format!("checkpoint of phase `{phase}`: {e}"))
+        };
+        // A phase the loaded checkpoint has completed: its end, not a rerun.
+        if let Some(end) = match self.ckpt.as_mut() {
+            Some(ck) => ck.replay_end(index, phase)?,
+            None => None,
+        } {
+            restore_world(rig, world, end.world)?;
+            self.restore(end.runner);
+            *state = serde_json::from_value(end.observer).map_err(de)?;
+            return Ok(end.settled);
+        }
         let dt = world.config().dt;
         let every = if every == 0 {
             ((0.01 / dt).round() as u64).max(1)
@@ -743,10 +839,24 @@ impl<'a> Runner<'a> {
         let target = self.target;
         let progress = self.progress;
         let mut last_report = f64::NEG_INFINITY;
-        let mut steps = 0u64;
-        let mut removed = 0usize;
-        let series = &mut self.series;
-        series.sample(world, phase, true);
+        // The phase in progress when the checkpoint was written: continue it.
+        let mid = match self.ckpt.as_mut() {
+            Some(ck) => ck.take_mid(index, phase)?,
+            None => None,
+        };
+        let (t0, mut steps, mut removed, mut resumed) = match mid {
+            Some(m) => {
+                restore_world(rig, world, m.world)?;
+                self.restore(m.runner);
+                *state = serde_json::from_value(m.observer).map_err(de)?;
+                (m.t0, m.steps, m.removed, Some((m.already, m.stop)))
+            }
+            None => {
+                self.series.sample(world, phase, true);
+                (world.time(), 0u64, 0usize, None)
+            }
+        };
+        let t_end = t0 + duration;
         // Chunks of about 0.05 s, between which fallen clumps are removed:
         // a clump in free fall would otherwise speed up without bound and
         // force neighbour rebuilds every few steps. A chunk is a whole
@@ -758,23 +868,37 @@ impl<'a> Runner<'a> {
             u64::MAX
         };
         let reason = loop {
-            let mut stop = vec![
-                StopCondition::Time(t_end),
-                StopCondition::Steps(chunk_steps),
-            ];
-            if let Some(s) = settle
-                && s.ke_per_clump > 0.0
-            {
-                // The threshold is per clump, so the total follows the count.
-                let n = world.body_count().max(1) as f64;
-                stop.push(StopCondition::KineticEnergyBelow {
-                    threshold: s.ke_per_clump * n,
-                    check_every: ((0.01 / dt).round() as u64).max(1),
-                    min_time: t0 + s.min_duration,
-                });
-            }
+            let (already, stop) = match resumed.take() {
+                Some(r) => r,
+                None => {
+                    let mut stop = vec![
+                        StopCondition::Time(t_end),
+                        StopCondition::Steps(chunk_steps),
+                    ];
+                    if let Some(s) = settle
+                        && s.ke_per_clump > 0.0
+                    {
+                        // The threshold is per clump, so the total follows the count.
+                        let n = world.body_count().max(1) as f64;
+                        stop.push(StopCondition::KineticEnergyBelow {
+                            threshold: s.ke_per_clump * n,
+                            check_every: ((0.01 / dt).round() as u64).max(1),
+                            min_time: t0 + s.min_duration,
+                        });
+                    }
+                    (0, stop)
+                }
+            };
+            let run_start = world.step_count() - already;
+            let mut ck_failed = None;
+            let (phases, warnings, series, ckpt) = (
+                &self.phases,
+                &self.warnings,
+                &mut self.series,
+                &mut self.ckpt,
+            );
             let outcome = world
-                .run(&stop, every, |w| {
+                .run_continued(already, &stop, every, |w| {
                     // Progress about every 0.02 s of simulated time.
                     if w.time() - last_report >= 0.02 {
                         progress.report(Progress {
@@ -785,9 +909,46 @@ impl<'a> Runner<'a> {
                         last_report = w.time();
                     }
                     series.sample(w, phase, false);
-                    observe(w)
+                    let flow = observe(w, state);
+                    if flow.is_continue()
+                        && let Some(ck) = ckpt.as_mut()
+                        && ck.due(w.step_count())
+                    {
+                        let written =
+                            serde_json::to_value(&*state)
+                                .map_err(de)
+                                .and_then(|observer| {
+                                    ck.write_mid(
+                                        MidPhase {
+                                            index,
+                                            phase: phase.to_string(),
+                                            t0,
+                                            steps,
+                                            removed,
+                                            already: w.step_count() - run_start,
+                                            stop: stop.clone(),
+                                            runner: RunnerState {
+                                                phases: phases.clone(),
+                                                warnings: warnings.clone(),
+                                                series: series.state(),
+                                            },
+                                            observer,
+                                            world: w.save_state(),
+                                        },
+                                        w.step_count(),
+                                    )
+                                });
+                        if let Err(e) = written {
+                            ck_failed = Some(e);
+                            return ControlFlow::Break(());
+                        }
+                    }
+                    flow
                 })
-                .map_err(dem_err(self.rig))?;
+                .map_err(dem_err(rig))?;
+            if let Some(e) = ck_failed {
+                return Err(e);
+            }
             steps += outcome.steps;
             if let Some(z) = self.kill_below {
                 removed += world.remove_bodies_where(|b| b.position.z < z);
@@ -812,6 +973,18 @@ impl<'a> Runner<'a> {
                 "phase `{phase}` did not settle: it hit its maximum of {duration} s with a mean kinetic energy of {:.3e} J per clump",
                 world.kinetic_energy() / world.body_count().max(1) as f64
             ));
+        }
+        if self.ckpt.is_some() {
+            let end = PhaseEnd {
+                index,
+                phase: phase.to_string(),
+                settled,
+                runner: self.state(),
+                observer: serde_json::to_value(&*state).map_err(de)?,
+                world: world.save_state(),
+            };
+            let ck = self.ckpt.as_mut().expect("checked");
+            ck.phase_end(end, world.step_count())?;
         }
         Ok(settled)
     }

@@ -177,7 +177,7 @@ pub fn fill(ctx: &RunCtx) -> Result<(), EngineError> {
         ke_per_clump: s.f64("fill_settle_ke_per_clump"),
         min_duration: 0.05,
     };
-    let mut runner = Runner::new(rig, ctx.progress, 1.2 * max_time);
+    let mut runner = Runner::new(ctx, 1.2 * max_time)?;
     runner.phase(&mut scene.world, "fill", max_time, Some(settle), 0, |_| {
         ControlFlow::Continue(())
     })?;
@@ -215,7 +215,7 @@ pub fn run(ctx: &RunCtx) -> Result<SimOutput, EngineError> {
         .ok_or_else(|| failed(rig, "no double-cell fill"))?;
     let (mut scene, fill_meta) = Scene::restore(rig, fill_dir, &ctx.params)?;
     let settle_time = s.f64("settle_time");
-    let mut runner = Runner::new(rig, ctx.progress, scene.world.time() + settle_time);
+    let mut runner = Runner::new(ctx, scene.world.time() + settle_time)?;
     runner.kill_below = Some(-0.05);
     let gate_mesh = scene.world.wall_mesh(GATE);
     scene.world.remove_wall(GATE).map_err(&e)?;

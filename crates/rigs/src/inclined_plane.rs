@@ -14,6 +14,7 @@ use demflow_measure::{SlidingConfig, TiltSample, sliding_onset};
 use serde_json::json;
 
 use crate::common::{Runner, Scene, base_details, dem_err, sub_seed, write_csv, write_final};
+use crate::resume::ExactRows;
 use crate::{RunCtx, failed};
 
 /// Parameters the rig depends on: particle–wall only, and not μ_pw,r,
@@ -136,7 +137,7 @@ pub fn run(ctx: &RunCtx) -> Result<SimOutput, EngineError> {
     let omega_deg = 360.0 / period;
     let max_tilt = s.f64("max_tilt_deg");
     let settle_time = s.f64("settle_time");
-    let mut runner = Runner::new(rig, ctx.progress, settle_time + max_tilt / omega_deg);
+    let mut runner = Runner::new(ctx, settle_time + max_tilt / omega_deg)?;
     runner.phase(&mut scene.world, "drop", settle_time, None, 0, |_| {
         ControlFlow::Continue(())
     })?;
@@ -156,46 +157,51 @@ pub fn run(ctx: &RunCtx) -> Result<SimOutput, EngineError> {
     let every = ((s.f64("sample_every_deg") / omega_deg / scene.dt).round() as u64).max(1);
     let threshold = s.f64("threshold_mm") * 1e-3;
     let stop_after = s.f64("stop_after_mm") * 1e-3;
-    let mut series: Vec<TiltSample> = Vec::new();
-    let mut rows: Vec<Vec<f64>> = Vec::new();
-    let record =
-        |w: &demflow_dem::World, series: &mut Vec<TiltSample>, rows: &mut Vec<Vec<f64>>| {
-            let tilt = omega_deg * (w.time() - t_rot);
-            let b = w.bodies().next();
-            let (pos, ke, z) = match b {
-                Some(b) => {
-                    let th = tilt.to_radians();
-                    // The plate's x axis after turning by θ about +y.
-                    let along = Vec3::new(th.cos(), 0.0, -th.sin());
-                    (b.position.dot(&along), w.kinetic_energy(), b.position.z)
-                }
-                None => (f64::NAN, 0.0, f64::NAN),
-            };
-            series.push(TiltSample {
-                tilt_deg: tilt,
-                position: pos,
-                kinetic_energy: ke,
-            });
-            rows.push(vec![w.time(), tilt, pos, ke, z]);
+    // The record: [time, tilt, position along the plate, kinetic energy,
+    // z] per sample, the observer's state (a resumed run continues it).
+    let record = |w: &demflow_dem::World, rows: &mut ExactRows| {
+        let tilt = omega_deg * (w.time() - t_rot);
+        let b = w.bodies().next();
+        let (pos, ke, z) = match b {
+            Some(b) => {
+                let th = tilt.to_radians();
+                // The plate's x axis after turning by θ about +y.
+                let along = Vec3::new(th.cos(), 0.0, -th.sin());
+                (b.position.dot(&along), w.kinetic_energy(), b.position.z)
+            }
+            None => (f64::NAN, 0.0, f64::NAN),
         };
-    record(&scene.world, &mut series, &mut rows);
-    let rest = series[0].position;
-    runner.phase(
+        rows.0.push(vec![w.time(), tilt, pos, ke, z]);
+    };
+    let mut rows = ExactRows::default();
+    record(&scene.world, &mut rows);
+    let rest = rows.0[0][2];
+    runner.phase_with(
         &mut scene.world,
         "tilt",
         max_tilt / omega_deg,
         None,
         every,
-        |w| {
-            record(w, &mut series, &mut rows);
-            let last = series.last().expect("recorded");
-            if !last.position.is_finite() || (last.position - rest).abs() > threshold + stop_after {
+        &mut rows,
+        |w, rows| {
+            record(w, rows);
+            let last = rows.0.last().expect("recorded")[2];
+            if !last.is_finite() || (last - rest).abs() > threshold + stop_after {
                 ControlFlow::Break(())
             } else {
                 ControlFlow::Continue(())
             }
         },
     )?;
+    let rows = rows.0;
+    let series: Vec<TiltSample> = rows
+        .iter()
+        .map(|r| TiltSample {
+            tilt_deg: r[1],
+            position: r[2],
+            kinetic_energy: r[3],
+        })
+        .collect();
     if series.iter().any(|x| !x.position.is_finite()) {
         return Err(failed(rig, "the clump left the world during the tilt"));
     }

@@ -56,6 +56,7 @@ pub mod common;
 pub mod double_cell;
 pub mod inclined_plane;
 pub mod pipe;
+pub mod resume;
 pub mod settings;
 pub mod silo;
 pub mod wall_shear;
@@ -63,8 +64,8 @@ pub mod wall_shear;
 use std::path::Path;
 
 use demflow_engine_api::{
-    Engine, EngineError, FillRequest, FillSpec, MaterialState, ParticleModel, ProgressSink,
-    SimOutput, SimRequest,
+    CheckpointSpec, Engine, EngineError, FillRequest, FillSpec, MaterialState, ParticleModel,
+    ProgressSink, SimOutput, SimRequest,
 };
 
 pub use common::Params;
@@ -90,6 +91,47 @@ pub struct RunCtx<'a> {
     pub out_dir: &'a Path,
     /// Progress reports.
     pub progress: &'a dyn ProgressSink,
+    /// Checkpointing, when the request asks for it.
+    pub checkpoint: Option<CheckpointCtx<'a>>,
+}
+
+/// Where a run checkpoints, and what identifies its request (a checkpoint
+/// of another request is never resumed).
+pub struct CheckpointCtx<'a> {
+    /// Directory and interval.
+    pub spec: &'a CheckpointSpec,
+    /// blake3 of the engine version and the request without its checkpoint.
+    pub fingerprint: String,
+}
+
+impl<'a> CheckpointCtx<'a> {
+    /// The context of `spec` for the request serialised as `request`
+    /// (with its `checkpoint` field cleared).
+    fn new(
+        spec: Option<&'a CheckpointSpec>,
+        version: &str,
+        request: &serde_json::Value,
+    ) -> Option<Self> {
+        let spec = spec?;
+        let mut h = blake3::Hasher::new();
+        h.update(version.as_bytes());
+        h.update(b"\n");
+        h.update(request.to_string().as_bytes());
+        Some(CheckpointCtx {
+            spec,
+            fingerprint: h.finalize().to_hex().to_string(),
+        })
+    }
+}
+
+/// The request as JSON without its checkpoint field (what the result
+/// depends on).
+fn request_json(r: &impl serde::Serialize) -> serde_json::Value {
+    let mut v = serde_json::to_value(r).expect("a request serialises");
+    if let Some(m) = v.as_object_mut() {
+        m.remove("checkpoint");
+    }
+    v
 }
 
 /// A rig failure with a message.
@@ -247,6 +289,11 @@ impl Engine for EmbeddedEngine {
             fill_dir: None,
             out_dir,
             progress,
+            checkpoint: CheckpointCtx::new(
+                request.checkpoint.as_ref(),
+                &self.version(),
+                &request_json(request),
+            ),
         };
         match name {
             "pipe_fill" => pipe::fill(&ctx),
@@ -285,6 +332,11 @@ impl Engine for EmbeddedEngine {
             fill_dir,
             out_dir,
             progress,
+            checkpoint: CheckpointCtx::new(
+                request.checkpoint.as_ref(),
+                &self.version(),
+                &request_json(request),
+            ),
         };
         let mut out = match rig {
             "inclined_plane" => inclined_plane::run(&ctx)?,

@@ -121,7 +121,7 @@ pub fn fill(ctx: &RunCtx) -> Result<(), EngineError> {
         ke_per_clump: s.f64("fill_settle_ke_per_clump"),
         min_duration: 0.05,
     };
-    let mut runner = Runner::new(rig, ctx.progress, 1.2 * max_time);
+    let mut runner = Runner::new(ctx, 1.2 * max_time)?;
     runner.kill_below = Some(-2.0 * scene.clump_length);
     runner.phase(&mut scene.world, "fill", max_time, Some(settle), 0, |_| {
         ControlFlow::Continue(())
@@ -159,11 +159,10 @@ pub fn run(ctx: &RunCtx, removal: Removal) -> Result<SimOutput, EngineError> {
     let t0 = scene.world.time();
     let mut runner = match removal {
         Removal::Lift => Runner::new(
-            rig,
-            ctx.progress,
+            ctx,
             t0 + (g.height / s.f64("lift_speed")).min(s.f64("lift_max_time")) + settle_time,
-        ),
-        Removal::Split => Runner::new(rig, ctx.progress, t0 + s.f64("split_delay") + settle_time),
+        )?,
+        Removal::Split => Runner::new(ctx, t0 + s.f64("split_delay") + settle_time)?,
     };
     runner.kill_below = Some(-2.0 * scene.clump_length);
     let mut pipe_mesh = scene.world.wall_mesh(PIPE);
@@ -192,13 +191,14 @@ pub fn run(ctx: &RunCtx, removal: Removal) -> Result<SimOutput, EngineError> {
                 .map_err(&e)?;
             let t_lift = scene.world.time();
             let mut clear = false;
-            runner.phase(
+            runner.phase_with(
                 &mut scene.world,
                 "lift",
                 s.f64("lift_max_time"),
                 None,
                 0,
-                |w| {
+                &mut clear,
+                |w, clear| {
                     // Clear once the pipe's bottom edge is above every sphere.
                     let bottom = v * (w.time() - t_lift);
                     let top = w
@@ -206,7 +206,7 @@ pub fn run(ctx: &RunCtx, removal: Removal) -> Result<SimOutput, EngineError> {
                         .map(|p| p.position.z + p.radius)
                         .fold(0.0, f64::max);
                     if bottom > top {
-                        clear = true;
+                        *clear = true;
                         ControlFlow::Break(())
                     } else {
                         ControlFlow::Continue(())

@@ -17,6 +17,7 @@ use demflow_engine_api::{EngineError, MaterialState, SimOutput};
 use demflow_measure::{
     DEFAULT_SNAPSHOT_FRACTIONS, OrientedBox, mass_flow_rate, mass_in_region, snapshot_times,
 };
+use serde::{Deserialize, Serialize};
 use serde_json::json;
 
 use crate::common::{
@@ -136,7 +137,7 @@ pub fn fill(ctx: &RunCtx) -> Result<(), EngineError> {
         ke_per_clump: s.f64("fill_settle_ke_per_clump"),
         min_duration: 0.05,
     };
-    let mut runner = Runner::new(rig, ctx.progress, 1.2 * max_time);
+    let mut runner = Runner::new(ctx, 1.2 * max_time)?;
     runner.phase(&mut scene.world, "fill", max_time, Some(settle), 0, |_| {
         ControlFlow::Continue(())
     })?;
@@ -221,6 +222,21 @@ fn chute(ctx: &RunCtx, g: &Geometry) -> (TriMesh, OrientedBox, f64) {
     (m, region, bottom)
 }
 
+/// What the discharge phase's observer records (checkpointed with it).
+#[derive(Default, Serialize, Deserialize)]
+struct Discharge {
+    /// The next snapshot fraction to write.
+    snap_next: usize,
+    /// The snapshot files written.
+    files: Vec<String>,
+    /// A snapshot that could not be written.
+    snap_err: Option<String>,
+    /// When the silo held `empty_fraction` of its mass.
+    empty_at: Option<f64>,
+    /// When it was drained (see below).
+    drained_at: Option<f64>,
+}
+
 /// Opens the gate; the silo's mass against time, and for the chute the
 /// mass remaining on it.
 pub fn run(ctx: &RunCtx, with_chute: bool) -> Result<SimOutput, EngineError> {
@@ -231,7 +247,7 @@ pub fn run(ctx: &RunCtx, with_chute: bool) -> Result<SimOutput, EngineError> {
     let fill_dir = ctx.fill_dir.ok_or_else(|| failed(rig, "no silo fill"))?;
     let (mut scene, fill_meta) = Scene::restore(rig, fill_dir, &ctx.params)?;
     let max_time = s.f64("max_time");
-    let mut runner = Runner::new(rig, ctx.progress, scene.world.time() + max_time);
+    let mut runner = Runner::new(ctx, scene.world.time() + max_time)?;
     let mut chute_region = None;
     let kill = if with_chute {
         let (mesh, region, bottom) = chute(ctx, &g);
@@ -270,65 +286,86 @@ pub fn run(ctx: &RunCtx, with_chute: bool) -> Result<SimOutput, EngineError> {
         });
     }
     let every = ((s.f64("sample_every") / scene.dt).round() as u64).max(1);
-    let mut snap_next = 1usize; // fraction 1.0 is the state at opening
     let fractions = DEFAULT_SNAPSHOT_FRACTIONS;
     let out_dir = ctx.out_dir;
-    let mut files: Vec<String> = Vec::new();
     let first = out_dir.join("particles_frac_1.000.vtk");
     demflow_dem::write_vtk_particles(&first, &scene.world).map_err(&e)?;
-    files.push("particles_frac_1.000.vtk".into());
+    let mut rec = Discharge {
+        snap_next: 1, // fraction 1.0 is the state at opening
+        files: vec!["particles_frac_1.000.vtk".into()],
+        ..Discharge::default()
+    };
     let empty_frac = s.f64("empty_fraction");
     let ke_rest = s.f64("settle_ke_per_clump");
-    let mut snap_err = None;
-    let mut empty_at = None;
-    let mut drained_at = None;
-    runner.phase(&mut scene.world, "discharge", max_time, None, every, |w| {
-        let (mut m, mut n_silo, mut ke_silo, mut in_flight) = (0.0, 0usize, 0.0, 0usize);
-        for b in w.bodies() {
-            if in_silo(&b.position) {
-                m += b.mass;
-                n_silo += 1;
-                ke_silo += 0.5 * b.mass * b.velocity.norm_squared();
-            } else if b.position.z > kill {
-                in_flight += 1;
+    runner.phase_with(
+        &mut scene.world,
+        "discharge",
+        max_time,
+        None,
+        every,
+        &mut rec,
+        |w, rec| {
+            let Discharge {
+                snap_next,
+                files,
+                snap_err,
+                empty_at,
+                drained_at,
+            } = rec;
+            let (mut m, mut n_silo, mut ke_silo, mut in_flight) = (0.0, 0usize, 0.0, 0usize);
+            for b in w.bodies() {
+                if in_silo(&b.position) {
+                    m += b.mass;
+                    n_silo += 1;
+                    ke_silo += 0.5 * b.mass * b.velocity.norm_squared();
+                } else if b.position.z > kill {
+                    in_flight += 1;
+                }
             }
-        }
-        let t = w.time() - t_open;
-        while snap_next < fractions.len() && m <= fractions[snap_next] * initial {
-            let name = format!("particles_frac_{:.3}.vtk", fractions[snap_next]);
-            if let Err(err) = demflow_dem::write_vtk_particles(&out_dir.join(&name), w) {
-                snap_err = Some(err);
+            let t = w.time() - t_open;
+            while *snap_next < fractions.len() && m <= fractions[*snap_next] * initial {
+                let name = format!("particles_frac_{:.3}.vtk", fractions[*snap_next]);
+                if let Err(err) = demflow_dem::write_vtk_particles(&out_dir.join(&name), w) {
+                    *snap_err = Some(err.to_string());
+                }
+                files.push(name);
+                *snap_next += 1;
             }
-            files.push(name);
-            snap_next += 1;
-        }
-        if empty_at.is_none() && m <= empty_frac * initial {
-            empty_at = Some(t);
-        }
-        // Empty means nothing left in the silo, or only clumps that have
-        // come to rest there (a hang-up, reported as the retained mass),
-        // and, without a chute, nothing still falling from the outlet:
-        // stopping at `empty_fraction` alone ended the run with the last
-        // clumps leaving the hopper and a stream of them in the air. (With
-        // the chute, the at-rest criterion below covers what is in flight;
-        // a clump may also come to rest off the chute's counting box.)
-        if drained_at.is_none()
-            && empty_at.is_some()
-            && (n_silo == 0 || ke_silo < ke_rest * n_silo as f64)
-            && (with_chute || in_flight == 0)
-        {
-            drained_at = Some(t);
-        }
-        if drained_at.is_some()
-            && (!with_chute || w.kinetic_energy() < ke_rest * w.body_count().max(1) as f64)
-        {
-            // The chute run goes on until the flow on the chute has stopped.
-            return ControlFlow::Break(());
-        }
-        ControlFlow::Continue(())
-    })?;
+            if empty_at.is_none() && m <= empty_frac * initial {
+                *empty_at = Some(t);
+            }
+            // Empty means nothing left in the silo, or only clumps that have
+            // come to rest there (a hang-up, reported as the retained mass),
+            // and, without a chute, nothing still falling from the outlet:
+            // stopping at `empty_fraction` alone ended the run with the last
+            // clumps leaving the hopper and a stream of them in the air. (With
+            // the chute, the at-rest criterion below covers what is in flight;
+            // a clump may also come to rest off the chute's counting box.)
+            if drained_at.is_none()
+                && empty_at.is_some()
+                && (n_silo == 0 || ke_silo < ke_rest * n_silo as f64)
+                && (with_chute || in_flight == 0)
+            {
+                *drained_at = Some(t);
+            }
+            if drained_at.is_some()
+                && (!with_chute || w.kinetic_energy() < ke_rest * w.body_count().max(1) as f64)
+            {
+                // The chute run goes on until the flow on the chute has stopped.
+                return ControlFlow::Break(());
+            }
+            ControlFlow::Continue(())
+        },
+    )?;
+    let Discharge {
+        mut files,
+        snap_err,
+        empty_at,
+        drained_at,
+        ..
+    } = rec;
     if let Some(err) = snap_err {
-        return Err(e(err));
+        return Err(failed(rig, err));
     }
     if empty_at.is_none() {
         runner.warnings.push(format!(

@@ -21,6 +21,7 @@ use crate::common::{
     Footprint, Runner, Scene, Settle, base_details, dem_err, insert_column, sub_seed, write_csv,
     write_final,
 };
+use crate::resume::ExactRows;
 use crate::{RunCtx, failed};
 
 /// Settings that determine the ring fill (the fill node's key).
@@ -109,7 +110,7 @@ pub fn fill(ctx: &RunCtx) -> Result<(), EngineError> {
         ke_per_clump: s.f64("fill_settle_ke_per_clump"),
         min_duration: 0.05,
     };
-    let mut runner = Runner::new(rig, ctx.progress, max_time * 1.2);
+    let mut runner = Runner::new(ctx, max_time * 1.2)?;
     runner.phase(&mut scene.world, "fill", max_time, Some(settle), 0, |_| {
         ControlFlow::Continue(())
     })?;
@@ -160,12 +161,11 @@ pub fn run(ctx: &RunCtx) -> Result<SimOutput, EngineError> {
         .map(|k| s.f64(&format!("load_{k}_N")) * scale * scale)
         .collect();
     let mut runner = Runner::new(
-        rig,
-        ctx.progress,
+        ctx,
         scene0.world.time() + loads.len() as f64 * (compress + shear_to / speed),
-    );
+    )?;
     let mut per_load = Vec::new();
-    let mut rows: Vec<Vec<f64>> = Vec::new();
+    let mut rows = ExactRows::default();
     let mut scene = scene0;
     let liner = WallId(0);
     // The lid's material: the particle's (B.2), or a rougher lid material
@@ -246,14 +246,17 @@ pub fn run(ctx: &RunCtx) -> Result<SimOutput, EngineError> {
             )
             .map_err(&e)?;
         let every = ((s.f64("sample_every_mm") * 1e-3 / speed / scene.dt).round() as u64).max(1);
-        let mut series: Vec<ShearSample> = Vec::new();
-        runner.phase(
+        // The observer's record: this load's samples and the CSV rows of
+        // all loads so far (a resumed run continues both).
+        let mut rec: (Vec<ShearSample>, ExactRows) = (Vec::new(), std::mem::take(&mut rows));
+        runner.phase_with(
             &mut scene.world,
             "shear",
             shear_to / speed,
             None,
             every,
-            |w| {
+            &mut rec,
+            |w, (series, rows)| {
                 let f = w.wall_load(liner).map(|l| l.force).unwrap_or_default();
                 let lid_f = w.wall_load(lid_id).map(|l| l.force.z).unwrap_or(0.0);
                 let d = speed * (w.time() - t_shear);
@@ -262,10 +265,13 @@ pub fn run(ctx: &RunCtx) -> Result<SimOutput, EngineError> {
                     normal_force: f.z,
                     shear_force: f.x,
                 });
-                rows.push(vec![(k + 1) as f64, load, w.time(), d, -f.z, -f.x, lid_f]);
+                rows.0
+                    .push(vec![(k + 1) as f64, load, w.time(), d, -f.z, -f.x, lid_f]);
                 ControlFlow::Continue(())
             },
         )?;
+        let series = rec.0;
+        rows = rec.1;
         let stress = steady_stress(&series, area, window)
             .map_err(|m| failed(rig, format!("load {load} N: {m}")))?;
         per_load.push(stress);
@@ -281,7 +287,7 @@ pub fn run(ctx: &RunCtx) -> Result<SimOutput, EngineError> {
             "shear_force_N",
             "lid_force_N",
         ],
-        &rows,
+        &rows.0,
     )?;
     let wf = wall_friction_from_stresses(per_load)
         .map_err(|m| failed(rig, format!("wall friction: {m}")))?;

@@ -178,6 +178,7 @@ fn execute_inner<E: Evaluator + ?Sized>(
         .join(format!("work-{}-{}", std::process::id(), now_unix()));
     fs::create_dir_all(&work).map_err(io_err(&work))?;
     let jobs_dir = spec.cache_dir.join("jobs");
+    let work_area = cache.work_area(&spec.key);
     let ctx = EvalContext {
         node_id: &node.id,
         work_dir: &work,
@@ -185,6 +186,7 @@ fn execute_inner<E: Evaluator + ?Sized>(
         planning: false,
         key: &spec.key,
         jobs_dir: &jobs_dir,
+        work_area: Some(&work_area),
     };
     let t0 = Instant::now();
     let output = evaluator
@@ -218,6 +220,9 @@ fn execute_inner<E: Evaluator + ?Sized>(
         match cache.put(&spec.key, wd, &output, entry) {
             Ok(c) => {
                 let _ = fs::remove_dir_all(&work);
+                cache
+                    .remove_work_area(&spec.key)
+                    .map_err(|e| failed(format!("removing the work area: {e}")))?;
                 return Ok(c);
             }
             Err(e) => last = Some(e.to_string()),

@@ -58,6 +58,7 @@ pub fn fill(
         material_state: state,
         particle: particle(),
         seed: 10007,
+        checkpoint: None,
     };
     engine
         .run_fill(&req, &fd, &NoProgress)
@@ -85,6 +86,7 @@ pub fn run_from(
         particle: particle(),
         seed: 10007,
         design_point: BTreeMap::new(),
+        checkpoint: None,
     };
     let out = dir.join(format!("out-{rig}-{tag}"));
     engine
