@@ -519,6 +519,7 @@ fn the_import_file_parser_never_panics() {
         particle: ParticleModel::iron_ore_clump(),
         seed: 1,
         design_point: point.into_iter().map(|(k, v)| (k.to_string(), v)).collect(),
+        checkpoint: None,
     })
     .collect();
     let parsed = std::sync::atomic::AtomicUsize::new(0);

@@ -149,3 +149,80 @@ fn embedded_stage_killed_twenty_times_gives_the_uninterrupted_parameters() {
         "only {mid_node} of 20 kills hit a node in progress"
     );
 }
+
+/// The same stage with a checkpoint every 40 steps (issue #13): kills now
+/// land mostly inside a simulation that has checkpointed, and the next run
+/// resumes it from its work area (`work/<key>/checkpoint`) instead of from
+/// zero. The parameters must still equal the uninterrupted run's bit for
+/// bit, some attempts must have resumed a simulation, and no work area may
+/// outlive its committed entry.
+#[test]
+fn checkpointed_stage_killed_and_resumed_gives_the_uninterrupted_parameters() {
+    let ws = tempfile::tempdir().unwrap();
+    let yaml = CAMPAIGN.replace("RIG_SETTINGS", RIG_SETTINGS);
+    let campaign = ws.path().join("kill.yaml");
+    std::fs::write(&campaign, yaml).unwrap();
+    let c = campaign.to_str().unwrap();
+    let run = |cache: &Path, args: &[&str]| {
+        Command::new(bin())
+            .args(args)
+            .current_dir(ws.path())
+            .env("DEMFLOW_CACHE", cache)
+            .env("DEMFLOW_CHECKPOINT_EVERY_STEPS", "40")
+            .output()
+            .unwrap()
+    };
+    let reference = ws.path().join("reference");
+    let t0 = Instant::now();
+    let r = run(&reference, &["run", c, "--jobs", "1"]);
+    let total = t0.elapsed();
+    assert!(r.status.success(), "reference run: {}", stderr(&r));
+    let want = run(&reference, &["params", c, "--json"]);
+    let cache = ws.path().join("killed");
+    let mut rng = Lcg(13);
+    let (mut kills, mut resumed) = (0, 0);
+    for n in 0..40 {
+        let log = ws.path().join(format!("stderr-{n}"));
+        let mut child = Command::new(bin())
+            .args(["run", c, "--jobs", "1"])
+            .current_dir(ws.path())
+            .env("DEMFLOW_CACHE", &cache)
+            .env("DEMFLOW_CHECKPOINT_EVERY_STEPS", "40")
+            .stdout(Stdio::null())
+            .stderr(std::fs::File::create(&log).unwrap())
+            .spawn()
+            .unwrap();
+        // A fifth to a half of a whole run: each attempt gets some way
+        // into the stage before it dies.
+        std::thread::sleep(total.mul_f64(0.2 + 0.3 * rng.unit()));
+        let finished = child.try_wait().unwrap().is_some();
+        if !finished {
+            child.kill().unwrap(); // SIGKILL
+            kills += 1;
+        }
+        child.wait().unwrap();
+        resumed += std::fs::read_to_string(&log)
+            .unwrap()
+            .matches("resuming from the checkpoint")
+            .count();
+        if finished || kills == 8 {
+            break;
+        }
+    }
+    let done = run(&cache, &["run", c, "--jobs", "1"]);
+    assert!(done.status.success(), "resume: {}", stderr(&done));
+    let got = run(&cache, &["params", c, "--json"]);
+    assert_eq!(
+        String::from_utf8_lossy(&got.stdout),
+        String::from_utf8_lossy(&want.stdout),
+        "parameters after {kills} kills differ from the uninterrupted run's"
+    );
+    assert!(
+        kills >= 4 && resumed >= 2,
+        "{kills} kills, {resumed} simulations resumed from a checkpoint"
+    );
+    let left = std::fs::read_dir(cache.join("work"))
+        .map(|d| d.count())
+        .unwrap_or(0);
+    assert_eq!(left, 0, "work areas left after every entry was committed");
+}
