@@ -136,14 +136,8 @@ impl ParticleModel {
     pub fn iron_ore_clump() -> Self {
         ParticleModel {
             spheres: vec![
-                TemplateSphere {
-                    center: [0.0, 0.0, 0.0],
-                    radius: 1.5e-3,
-                },
-                TemplateSphere {
-                    center: [2.0e-3, 0.0, 0.0],
-                    radius: 0.5e-3,
-                },
+                TemplateSphere { center: [0.0, 0.0, 0.0], radius: 1.5e-3 },
+                TemplateSphere { center: [2.0e-3, 0.0, 0.0], radius: 0.5e-3 },
             ],
             scale: 1.0,
         }
@@ -419,12 +413,7 @@ pub trait Engine: Send + Sync {
     }
 
     /// If this rig starts from a shared, cacheable fill state, describe it.
-    fn fill_for(
-        &self,
-        rig: &str,
-        settings: &serde_json::Value,
-        state: MaterialState,
-    ) -> Option<FillSpec> {
+    fn fill_for(&self, rig: &str, settings: &serde_json::Value, state: MaterialState) -> Option<FillSpec> {
         let _ = (rig, settings, state);
         None
     }
