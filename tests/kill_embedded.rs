@@ -192,9 +192,9 @@ fn checkpointed_stage_killed_and_resumed_gives_the_uninterrupted_parameters() {
             .stderr(std::fs::File::create(&log).unwrap())
             .spawn()
             .unwrap();
-        // A fifth to a half of a whole run: each attempt gets some way
-        // into the stage before it dies.
-        std::thread::sleep(total.mul_f64(0.2 + 0.3 * rng.unit()));
+        // 8–23 % of a whole run: each attempt gets some way into the
+        // stage before it dies, and it takes several to finish.
+        std::thread::sleep(total.mul_f64(0.08 + 0.15 * rng.unit()));
         let finished = child.try_wait().unwrap().is_some();
         if !finished {
             child.kill().unwrap(); // SIGKILL
