@@ -8,7 +8,7 @@ use serde::{Deserialize, Serialize};
 use serde_json::Value;
 
 use crate::cache::CachedOutput;
-use crate::graph::{NodeId, NodeSpec};
+use crate::graph::{Cost, NodeId, NodeSpec};
 use crate::key::Key;
 
 /// What an evaluator computed for one node.
@@ -144,6 +144,23 @@ pub trait Evaluator: Sync {
         upstream: &BTreeMap<NodeId, &CachedOutput>,
     ) -> Result<BTreeMap<String, Value>, NodeError> {
         Ok(default_resolve(node, upstream))
+    }
+
+    /// The node's cost once its inputs are resolved. Default:
+    /// [`NodeSpec::cost`].
+    ///
+    /// An evaluator may return [`Cost::Cheap`] for a node declared
+    /// [`Cost::Expensive`] when its resolved inputs leave nothing expensive
+    /// to do: an *inactive* node, e.g. a slot of a sequential design that
+    /// the planner node it resolves from left unused. `plan` then evaluates
+    /// it on the spot like any cheap node (so everything downstream keeps an
+    /// exact key), and batch executors run it locally. The evaluator must
+    /// then compute it quickly, typically returning a fixed "not needed"
+    /// output its dependents recognise and skip. The graph stays static:
+    /// every potential node exists up front, and only its resolved inputs
+    /// decide whether it does work.
+    fn cost(&self, node: &NodeSpec, _resolved: &BTreeMap<String, Value>) -> Cost {
+        node.cost
     }
 
     /// Computes the node. Files go into `ctx.work_dir`; return their names.

@@ -103,7 +103,11 @@
 //!   components and the upstream outputs that changed, ...), and a
 //!   [`Cost::Cheap`] node is evaluated on the spot so that downstream keys
 //!   are exact. A cheap node whose output equals the manifest's leaves its
-//!   downstream cached.
+//!   downstream cached. The cost that counts is [`Evaluator::cost`] of the
+//!   resolved node (default: the declared one), so an expensive node whose
+//!   resolved inputs make it *inactive* (a sequential-design slot its
+//!   planner left unused) is evaluated during `plan` like a cheap one and
+//!   reported with [`PlannedNode::cost`] `Cheap`.
 //! * **Run walk.** The same, executed: ready nodes (all dependencies done)
 //!   go to `jobs` worker threads in topological order; each finished node
 //!   is committed and its manifest updated immediately, so a killed run

@@ -181,7 +181,8 @@ pub struct PlannedNode {
     pub stage: Option<String>,
     /// Node label.
     pub label: String,
-    /// Node cost.
+    /// Node cost: [`Evaluator::cost`] of the resolved node when its inputs
+    /// are known, else the declared cost.
     pub cost: Cost,
     /// Whether `run` would evaluate it.
     pub will_run: bool,
@@ -396,6 +397,7 @@ pub fn plan<E: Evaluator + ?Sized>(
                     id: node.id.clone(),
                     message: format!("{e}{}", inputs_summary(node, None)),
                 })?;
+            planned.cost = evaluator.cost(node, &resolved);
             let key = key::node_key(&node.kind, &node.inputs, &resolved).map_err(|source| {
                 CoreError::Key {
                     id: node.id.clone(),
@@ -441,7 +443,7 @@ pub fn plan<E: Evaluator + ?Sized>(
                     planned.root_causes = vec![format!("corrupt:{}", node.id)];
                     corrupt.push(*c);
                 }
-                if node.cost == Cost::Cheap {
+                if planned.cost == Cost::Cheap {
                     let dir = tempfile::Builder::new()
                         .prefix("demflow-plan-")
                         .tempdir()

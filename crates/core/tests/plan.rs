@@ -2,6 +2,8 @@
 
 mod common;
 
+use std::collections::BTreeMap;
+
 use common::*;
 use demflow_core::*;
 use serde_json::json;
@@ -307,4 +309,104 @@ fn plan_scratch_outputs_carry_files() {
         r.outputs["b"].output_hash, b.output_hash,
         "plan and run agree on the output hash"
     );
+}
+
+/// A planner (cheap) decides which of its slots (declared expensive) are
+/// active; inactive slots report `Cost::Cheap` through `Evaluator::cost`.
+struct Slots {
+    expensive_runs: std::sync::Mutex<Vec<String>>,
+}
+
+impl Evaluator for Slots {
+    fn resolve(
+        &self,
+        node: &NodeSpec,
+        upstream: &BTreeMap<NodeId, &CachedOutput>,
+    ) -> Result<BTreeMap<String, serde_json::Value>, NodeError> {
+        let mut r = default_resolve(node, upstream);
+        if node.kind == "slot" {
+            let i = node.inputs["index"].as_u64().unwrap() as usize;
+            let active = upstream["planner"].value["active"][i].as_bool().unwrap();
+            r = BTreeMap::from([("active".to_string(), json!(active))]);
+        }
+        Ok(r)
+    }
+
+    fn cost(&self, node: &NodeSpec, resolved: &BTreeMap<String, serde_json::Value>) -> Cost {
+        if node.kind == "slot" && resolved["active"] == json!(false) {
+            Cost::Cheap
+        } else {
+            node.cost
+        }
+    }
+
+    fn evaluate(
+        &self,
+        node: &NodeSpec,
+        resolved: &BTreeMap<String, serde_json::Value>,
+        upstream: &BTreeMap<NodeId, &CachedOutput>,
+        ctx: &EvalContext,
+    ) -> Result<Output, NodeError> {
+        Ok(Output::value(match node.kind.as_str() {
+            "planner" => json!({ "active": node.inputs["v"] }),
+            "slot" if resolved["active"] == json!(false) => json!({ "inactive": true }),
+            "slot" => {
+                assert!(!ctx.planning, "an active slot is expensive: never evaluated by plan");
+                self.expensive_runs.lock().unwrap().push(node.id.clone());
+                json!({ "out": node.inputs["index"] })
+            }
+            _ => json!(upstream.values().filter(|o| o.value.get("out").is_some()).count()),
+        }))
+    }
+}
+
+#[test]
+fn inactive_expensive_nodes_are_planned_like_cheap_ones() {
+    let slot = |i: u64| {
+        let mut n = node(&format!("slot{i}"), "slot", Cost::Expensive, &["planner"], json!(0));
+        n.inputs = BTreeMap::from([("index".to_string(), json!(i))]);
+        n
+    };
+    let graph = |active: [bool; 2]| {
+        Graph::new(vec![
+            node("planner", "planner", Cost::Cheap, &[], json!(active)),
+            slot(0),
+            slot(1),
+            node("sum", "sum", Cost::Cheap, &["slot0", "slot1"], json!(0)),
+        ])
+        .unwrap()
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let cache = Cache::open(dir.path()).unwrap();
+    let ev = Slots {
+        expensive_runs: Default::default(),
+    };
+    let g = graph([true, false]);
+    let p = plan(&g, &ev, &cache, &[], "t").unwrap();
+    // The active slot's output is unknown, the inactive one's is computed.
+    assert_eq!(p.get("slot0").unwrap().cost, Cost::Expensive);
+    assert!(p.get("slot0").unwrap().output.is_none());
+    assert_eq!(p.get("slot1").unwrap().cost, Cost::Cheap);
+    assert_eq!(
+        p.get("slot1").unwrap().output.as_ref().unwrap().value,
+        json!({ "inactive": true })
+    );
+    assert!(matches!(p.get("sum").unwrap().reason, Reason::UpstreamWillRun { .. }));
+    let opts = RunOptions {
+        jobs: 2,
+        namespace: "t".into(),
+        ..RunOptions::default()
+    };
+    let report = run(&g, &ev, &cache, &[], &opts, &NoopObserver).unwrap();
+    assert_eq!(report.outputs["sum"].value, json!(1));
+    assert_eq!(*ev.expensive_runs.lock().unwrap(), vec!["slot0".to_string()]);
+    assert!(plan(&g, &ev, &cache, &[], "t").unwrap().is_up_to_date());
+    // The planner now leaves both slots unused: plan computes everything,
+    // nothing expensive is left to run.
+    let g = graph([false, false]);
+    let p = plan(&g, &ev, &cache, &[], "t").unwrap();
+    assert!(p.will_run().all(|n| n.cost == Cost::Cheap && n.output.is_some()));
+    assert_eq!(p.get("sum").unwrap().output.as_ref().unwrap().value, json!(0));
+    run(&g, &ev, &cache, &[], &opts, &NoopObserver).unwrap();
+    assert_eq!(ev.expensive_runs.lock().unwrap().len(), 1);
 }

@@ -263,6 +263,10 @@ impl<E: Evaluator> Evaluator for SlurmEvaluator<E> {
         self.inner.resolve(node, upstream)
     }
 
+    fn cost(&self, node: &NodeSpec, resolved: &BTreeMap<String, Value>) -> Cost {
+        self.inner.cost(node, resolved)
+    }
+
     fn evaluate(
         &self,
         node: &NodeSpec,
@@ -270,7 +274,7 @@ impl<E: Evaluator> Evaluator for SlurmEvaluator<E> {
         upstream: &BTreeMap<NodeId, &CachedOutput>,
         ctx: &EvalContext,
     ) -> Result<Output, NodeError> {
-        if node.cost == Cost::Cheap || ctx.planning {
+        if self.inner.cost(node, resolved) == Cost::Cheap || ctx.planning {
             return self.inner.evaluate(node, resolved, upstream, ctx);
         }
         self.remote(node, resolved, upstream, ctx)
