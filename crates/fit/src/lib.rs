@@ -6,6 +6,7 @@
 //! - [`solve_pair`]: two surfaces equal to two targets at once (projected Levenberg–Marquardt).
 //! - [`central_composite`]: the 9-point two-factor central composite design.
 //! - [`pure_error`]: simulation noise from replicated design points.
+//! - [`sequential`]: precision goals, pure error vs lack of fit, and the next batch of a sequential design.
 //! - [`uncertainty`]: lab uncertainty, 1-D intervals, pair Monte Carlo, identifiability.
 //!
 //! Every result struct is serde-serializable (results are cached as JSON).
@@ -21,6 +22,7 @@ mod lsq;
 mod pair;
 mod poly;
 mod pure_error;
+pub mod sequential;
 pub mod stats;
 mod surface;
 pub mod uncertainty;

@@ -418,10 +418,17 @@ pub fn interval_1d_with(
     if let Some(p) = fit.pure_error.as_ref().and_then(|pe| pe.lack_of_fit_p)
         && p < 0.05
     {
+        let pe = fit.pure_error.as_ref().map(|pe| pe.sigma).unwrap_or(0.0);
+        let next = if fit.order == 1 {
+            "try `fit: {order: 2}`".to_string()
+        } else {
+            "add design points between the levels near the solution or narrow the range".to_string()
+        };
         warnings.push(format!(
-            "the replicated design points show lack of fit (p = {p:.3}): the order-{} fit misses a trend; \
-             consider a higher order or a narrower range",
-            fit.order
+            "the replicated design points show lack of fit (p = {p:.3}): the residual error {:.3} \
+             exceeds the pure error (seed scatter) {pe:.3}, so the order-{} fit misses a trend; {next} \
+             (the uncertainty uses the residual error until then)",
+            fit.residual_se, fit.order
         ));
     }
     Ok(Interval1D {
