@@ -58,6 +58,13 @@ pub const MIN_PURE_ERROR_DOF: usize = 2;
 /// Significance level of the lack-of-fit F test.
 pub const LACK_OF_FIT_ALPHA: f64 = 0.05;
 
+/// Noise dof below which a σ at or below the goal does not stop the
+/// rounds: with ν dof σ̂ is uncertain by ≈ 1/√(2ν) (22 % at 10), and
+/// stopping on a σ̂ that happens to be low right after the initial design
+/// (ν = 3 for five levels and a line) would make the final interval too
+/// short (the coverage tests show it).
+pub const MIN_STOP_DOF: usize = 10;
+
 /// χ²₂ 95 % quantile: radius² of the linearised 95 % region of the pair.
 const CHI2_2_95: f64 = 5.991464547107979;
 
@@ -464,12 +471,15 @@ fn reached(sigma: &[f64], goal: &[f64]) -> bool {
     sigma.iter().zip(goal).all(|(s, g)| s <= g)
 }
 
-fn stop_reason(p: &Precision, goal: &[f64]) -> Option<Stop> {
-    if reached(&p.sigma, goal) {
+/// `lab_floor[k]`: a lower bound of the lab part that the data support
+/// (the lab part at the steepest slope consistent with the fit), so a
+/// noisy, flat-looking initial fit does not end the rounds as lab-limited.
+fn stop_reason(p: &Precision, goal: &[f64], noise_dof: usize, lab_floor: &[f64]) -> Option<Stop> {
+    if reached(&p.sigma, goal) && noise_dof >= MIN_STOP_DOF {
         return Some(Stop::TargetReached);
     }
     (0..goal.len())
-        .find(|&k| p.lab_sigma[k] >= goal[k])
+        .find(|&k| lab_floor[k] >= goal[k])
         .map(|k| Stop::LabLimited {
             variable: k,
             lab_sigma: p.lab_sigma[k],
@@ -509,6 +519,32 @@ fn push_new(
     });
 }
 
+/// The batch when no solution exists yet (a noisy initial fit that misses
+/// the target inside the range): replicates of the existing design points,
+/// those with the fewest runs first (first-listed on ties), so the fit
+/// firms up everywhere, as replicating the whole design would.
+pub fn replicate_design(points: &[Vec<f64>], lo: &[f64], hi: &[f64], batch: usize) -> Vec<Addition> {
+    let existing = distinct(points, lo, hi);
+    let mut counts: Vec<usize> = existing
+        .iter()
+        .map(|e| points.iter().filter(|p| same_point(p, e, lo, hi)).count())
+        .collect();
+    let mut out = Vec::new();
+    for _ in 0..batch {
+        let Some(i) = (0..existing.len()).min_by_key(|&i| (counts[i], i)) else {
+            break;
+        };
+        counts[i] += 1;
+        out.push(Addition {
+            x: existing[i].clone(),
+            replicate: true,
+            candidate: "replicate_design".into(),
+            predicted_sigma: Vec::new(),
+        });
+    }
+    out
+}
+
 /// Decide round k+1 of a 1-D stage from the runs so far (`x`, `y`), the
 /// lab target `(value, σ)`, the design range and the goal. Errors: those of
 /// the fit and of [`precision_1d`] (the caller reports them; no batch can
@@ -528,7 +564,16 @@ pub fn plan_round_1d(
     let fit = with_noise(&raw, &noise);
     let p = precision_1d(&fit, target.0, target.1, lo, hi)?;
     let goal = vec![goal.sigma_at(p.value[0])];
-    let stop = stop_reason(&p, &goal);
+    // The steepest slope the fit supports at ~95 %: |f'| + t·se(f').
+    let x0 = p.value[0];
+    let d: Vec<f64> = (0..=order)
+        .map(|k| if k == 0 { 0.0 } else { k as f64 * x0.powi(k as i32 - 1) })
+        .collect();
+    let se_slope = quad_form(&fit.covariance, &d).max(0.0).sqrt();
+    let steep = fit.derivative(x0).abs() + stats::t_quantile(0.975, fit.dof as f64) * se_slope;
+    let floor = [target.1 / steep];
+    let stop = stop_reason(&p, &goal, noise.dof, &floor);
+    let confirm = noise.dof < MIN_STOP_DOF;
     let mut additions = Vec::new();
     if stop.is_none() {
         let pts: Vec<Vec<f64>> = x.iter().map(|v| vec![*v]).collect();
@@ -567,23 +612,20 @@ pub fn plan_round_1d(
                 &[hi],
             );
         }
-        let slope2 = (p.lab_sigma[0] > 0.0)
-            .then(|| target.1 * target.1 / (p.lab_sigma[0] * p.lab_sigma[0]))
-            .unwrap_or_else(|| {
-                let s = fit.derivative(p.value[0]);
-                s * s
-            });
+        let slope2 = fit.derivative(p.value[0]).powi(2);
         let s2 = fit.residual_se * fit.residual_se;
         let var_lab = p.lab_sigma[0] * p.lab_sigma[0];
         let sigma_at = |h: f64| vec![(var_lab + s2 * h / slope2).sqrt()];
         let g = goal.clone();
+        // Until the noise has MIN_STOP_DOF dof the whole batch runs, so a
+        // predicted σ at the goal is confirmed on a stable noise estimate.
         additions = greedy(
             fit.xtx_inv.clone(),
             &basis(p.value[0], order),
             &cands,
             opts.batch,
             &sigma_at,
-            &|s| reached(s, &g),
+            &|s| !confirm && reached(s, &g),
         );
     }
     Ok(RoundPlan {
@@ -615,7 +657,16 @@ pub fn plan_round_pair(
     ];
     let (p, sol, cov) = precision_pair([&s[0], &s[1]], targets, lo, hi)?;
     let goal: Vec<f64> = (0..2).map(|k| goal[k].sigma_at(p.value[k])).collect();
-    let stop = stop_reason(&p, &goal);
+    let dof = noise[0].dof.min(noise[1].dof);
+    // The pair's lab part depends on both gradients; it ends the rounds
+    // only once the noise estimate (and so the fitted gradients) is firm.
+    let floor: Vec<f64> = if dof >= MIN_STOP_DOF {
+        p.lab_sigma.clone()
+    } else {
+        vec![0.0; 2]
+    };
+    let stop = stop_reason(&p, &goal, dof, &floor);
+    let confirm = dof < MIN_STOP_DOF;
     let mut additions = Vec::new();
     if stop.is_none() {
         let (lo_v, hi_v) = (lo.to_vec(), hi.to_vec());
@@ -695,7 +746,7 @@ pub fn plan_round_pair(
             &cands,
             opts.batch,
             &sigma_at,
-            &|s| reached(s, &g),
+            &|s| !confirm && reached(s, &g),
         );
     }
     Ok(RoundPlan {

@@ -11,7 +11,13 @@
 //!   until the same delta-method σ (same noise estimate) reaches the goal.
 //!
 //! Both counts are printed (`cargo test -p demflow-fit --test sequential --
-//! --nocapture`) and recorded in docs/PERFORMANCE.md. Coverage: a correct
+//! --nocapture`) and recorded in docs/PERFORMANCE.md. Coverage is that of
+//! the interval the fit node reports at the stop (1-D: the consistent set
+//! of `interval_1d_with`; pair: the Monte Carlo percentiles), with the
+//! pure-error noise. (The delta-method interval of [`precision_1d`], which
+//! the stop rule uses, covers 96 % on a fixed design, but optional stopping
+//! on a σ that depends on the fitted slope pulls it to ~90 %: it decides
+//! when to stop, it is not the reported interval.) A correct
 //! 95 % interval covers the truth in a fraction p̂ with binomial sd
 //! √(0.95·0.05/200) = 1.54 %, so the band 92–98 % is ±1.95 sd; the seeds are
 //! fixed, so the test is deterministic, and a method with true coverage 90 %
@@ -19,8 +25,9 @@
 
 use demflow_fit::sequential::{
     Goal, SequentialOptions, Stop, noise_of, noise_of_surface, plan_round_1d, plan_round_pair,
-    precision_1d, precision_pair, with_noise, with_noise_surface,
+    precision_1d, precision_pair, replicate_design, with_noise, with_noise_surface,
 };
+use demflow_fit::uncertainty::{MonteCarloOptions, interval_1d_with, pair_monte_carlo};
 use demflow_fit::{central_composite, fit_polynomial, fit_surface2};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -50,7 +57,8 @@ fn f1(x: f64) -> f64 {
 struct Outcome {
     sims: usize,
     reached: bool,
-    covered: bool,
+    /// Per calibrated parameter: its 95 % interval contains the truth.
+    covered: [bool; 2],
 }
 
 fn sequential_1d(rng: &mut ChaCha8Rng, target: f64) -> Outcome {
@@ -58,7 +66,7 @@ fn sequential_1d(rng: &mut ChaCha8Rng, target: f64) -> Outcome {
     let mut x: Vec<f64> = LEVELS.to_vec();
     let mut y: Vec<f64> = x.iter().map(|&v| f1(v) + noise.sample(rng)).collect();
     loop {
-        let r = plan_round_1d(
+        let r = match plan_round_1d(
             &x,
             &y,
             1,
@@ -67,15 +75,25 @@ fn sequential_1d(rng: &mut ChaCha8Rng, target: f64) -> Outcome {
             80_000.0,
             Goal::Absolute(GOAL),
             OPTS,
-        )
-        .expect("the line is solvable inside the design");
-        let p = &r.precision;
+        ) {
+            Ok(r) => r,
+            // A noisy initial line may miss the target inside the range:
+            // firm up the whole design first (what the planner node does).
+            Err(_) => {
+                let pts: Vec<Vec<f64>> = x.iter().map(|v| vec![*v]).collect();
+                for a in replicate_design(&pts, &[0.0], &[80_000.0], OPTS.batch) {
+                    x.push(a.x[0]);
+                    y.push(f1(a.x[0]) + noise.sample(rng));
+                }
+                continue;
+            }
+        };
         if r.stop.is_some() || x.len() >= BUDGET_1D {
             assert!(!matches!(r.stop, Some(Stop::LabLimited { .. })));
             return Outcome {
                 sims: x.len(),
                 reached: r.stop == Some(Stop::TargetReached),
-                covered: p.lo95[0] <= TRUTH && TRUTH <= p.hi95[0],
+                covered: [reported_covers(&x, &y, target); 2],
             };
         }
         assert!(!r.additions.is_empty());
@@ -83,6 +101,21 @@ fn sequential_1d(rng: &mut ChaCha8Rng, target: f64) -> Outcome {
             x.push(a.x[0]);
             y.push(f1(a.x[0]) + noise.sample(rng));
         }
+    }
+}
+
+/// Whether the 1-D stage's reported 95 % interval (the fit node's: the x
+/// whose fitted response is consistent with the target, pure-error noise)
+/// contains the truth.
+fn reported_covers(x: &[f64], y: &[f64], target: f64) -> bool {
+    let raw = fit_polynomial(x, y, 1).unwrap();
+    let fit = with_noise(&raw, &noise_of(&raw));
+    // The interval ends do not depend on the Monte Carlo check; 20 draws
+    // keep it cheap.
+    let mc = MonteCarloOptions { draws: 20, seed: 15 };
+    match interval_1d_with(&fit, target, LAB_SIGMA, 0.0, 80_000.0, mc) {
+        Ok(iv) => iv.lo95 <= TRUTH && TRUTH <= iv.hi95,
+        Err(_) => false,
     }
 }
 
@@ -97,30 +130,38 @@ fn naive_1d(rng: &mut ChaCha8Rng, target: f64) -> Outcome {
         }
         let raw = fit_polynomial(&x, &y, 1).unwrap();
         let fit = with_noise(&raw, &noise_of(&raw));
-        let p = precision_1d(&fit, target, LAB_SIGMA, 0.0, 80_000.0).unwrap();
+        // A noisy line may miss the target: replicate again.
+        let Ok(p) = precision_1d(&fit, target, LAB_SIGMA, 0.0, 80_000.0) else {
+            continue;
+        };
         if p.sigma[0] <= GOAL || x.len() >= BUDGET_1D {
             return Outcome {
                 sims: x.len(),
                 reached: p.sigma[0] <= GOAL,
-                covered: p.lo95[0] <= TRUTH && TRUTH <= p.hi95[0],
+                covered: [reported_covers(&x, &y, target); 2],
             };
         }
     }
 }
 
-fn summarise(name: &str, seq: &[Outcome], naive: &[Outcome]) -> (f64, f64, f64) {
+/// Mean simulations of both methods and the sequential coverage per parameter.
+fn summarise(name: &str, seq: &[Outcome], naive: &[Outcome]) -> (f64, f64, [f64; 2]) {
     let mean = |o: &[Outcome]| o.iter().map(|o| o.sims as f64).sum::<f64>() / o.len() as f64;
-    let cov = |o: &[Outcome]| o.iter().filter(|o| o.covered).count() as f64 / o.len() as f64;
+    let cov = |o: &[Outcome], k: usize| {
+        o.iter().filter(|o| o.covered[k]).count() as f64 / o.len() as f64
+    };
     let reached = seq.iter().filter(|o| o.reached).count();
     let (ms, mn) = (mean(seq), mean(naive));
     eprintln!(
         "{name}: over {R} replications sequential used {ms:.1} simulations on average \
          (reached the goal in {reached}), replicating the whole design {mn:.1}; 95 % coverage \
-         sequential {:.1} %, naive {:.1} %",
-        100.0 * cov(seq),
-        100.0 * cov(naive)
+         sequential {:.1} % / {:.1} %, naive {:.1} % / {:.1} % (per parameter)",
+        100.0 * cov(seq, 0),
+        100.0 * cov(seq, 1),
+        100.0 * cov(naive, 0),
+        100.0 * cov(naive, 1)
     );
-    (ms, mn, cov(seq))
+    (ms, mn, [cov(seq, 0), cov(seq, 1)])
 }
 
 #[test]
@@ -137,7 +178,7 @@ fn one_dimensional_stage_reaches_goal_with_fewer_runs_and_covers() {
     let (ms, mn, cov) = summarise("1-D", &seq, &naive);
     assert!(seq.iter().all(|o| o.reached), "every replication reaches the goal within the budget");
     assert!(ms < mn, "sequential {ms} vs naive {mn}");
-    assert!((0.92..=0.98).contains(&cov), "coverage {cov}");
+    assert!((0.92..=0.98).contains(&cov[0]), "coverage {cov:?}");
 }
 
 // ----------------------------------------------------------------- pair ---
@@ -185,22 +226,31 @@ fn sequential_pair(rng: &mut ChaCha8Rng, t: [f64; 2]) -> Outcome {
         );
         let r = match r {
             Ok(r) => r,
-            // A noisy early surface may not reach a target inside the box;
-            // that replication cannot be calibrated: count it uncovered.
+            Err(_) if 2 * x.len() < BUDGET_PAIR => {
+                let pts: Vec<Vec<f64>> = x.iter().map(|v| v.to_vec()).collect();
+                for a in replicate_design(&pts, &lo, &hi, OPTS.batch) {
+                    let p = [a.x[0], a.x[1]];
+                    x.push(p);
+                    for i in 0..2 {
+                        y[i].push(f2(i, p) + noise.sample(rng));
+                    }
+                }
+                continue;
+            }
+            // Still no solution at the budget: count it uncovered.
             Err(_) => {
                 return Outcome {
                     sims: 2 * x.len(),
                     reached: false,
-                    covered: false,
+                    covered: [false; 2],
                 };
             }
         };
         if r.stop.is_some() || 2 * x.len() >= BUDGET_PAIR {
-            let p = &r.precision;
             return Outcome {
                 sims: 2 * x.len(),
                 reached: r.stop == Some(Stop::TargetReached),
-                covered: (0..2).all(|k| p.lo95[k] <= TRUTH2[k] && TRUTH2[k] <= p.hi95[k]),
+                covered: mc_covers(&x, &y, t, lo, hi),
             };
         }
         for a in &r.additions {
@@ -210,6 +260,20 @@ fn sequential_pair(rng: &mut ChaCha8Rng, t: [f64; 2]) -> Outcome {
                 y[i].push(f2(i, p) + noise.sample(rng));
             }
         }
+    }
+}
+
+/// Whether the pair's reported 95 % interval (the fit node's: Monte Carlo
+/// percentiles over targets and surface coefficients, pure-error noise)
+/// contains the truth, per parameter. 1000 draws put 25 in each tail.
+fn mc_covers(x: &[[f64; 2]], y: &[Vec<f64>; 2], t: [f64; 2], lo: [f64; 2], hi: [f64; 2]) -> [bool; 2] {
+    let s = [0, 1].map(|i| {
+        let raw = fit_surface2(x, &y[i]).unwrap();
+        with_noise_surface(&raw, &noise_of_surface(&raw))
+    });
+    match pair_monte_carlo(&s[0], t[0], LAB2, &s[1], t[1], LAB2, lo, hi, 1000, 15) {
+        Ok(u) => [0, 1].map(|k| u.lo95[k] <= TRUTH2[k] && TRUTH2[k] <= u.hi95[k]),
+        Err(_) => [false; 2],
     }
 }
 
@@ -241,8 +305,10 @@ fn naive_pair(rng: &mut ChaCha8Rng, t: [f64; 2]) -> Outcome {
             return Outcome {
                 sims: 2 * x.len(),
                 reached: done,
-                covered: outcome.is_some_and(|p| {
-                    (0..2).all(|k| p.lo95[k] <= TRUTH2[k] && TRUTH2[k] <= p.hi95[k])
+                covered: [0, 1].map(|k| {
+                    outcome
+                        .as_ref()
+                        .is_some_and(|p| p.lo95[k] <= TRUTH2[k] && TRUTH2[k] <= p.hi95[k])
                 }),
             };
         }
@@ -263,5 +329,9 @@ fn pair_stage_with_contours_20_degrees_apart_reaches_goal_with_fewer_runs_and_co
     let reached = seq.iter().filter(|o| o.reached).count();
     assert!(reached >= R * 98 / 100, "{reached} of {R} reached the goal");
     assert!(ms < mn, "sequential {ms} vs naive {mn}");
-    assert!((0.92..=0.98).contains(&cov), "coverage {cov}");
+    for c in cov {
+        assert!((0.92..=0.98).contains(&c), "coverage {cov:?}");
+    }
 }
+
+
