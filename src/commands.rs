@@ -9,8 +9,8 @@ use std::time::Instant;
 use demflow::campaign::{self, Campaign, CampaignError, Source};
 use demflow::engines::make_engine;
 use demflow::eval::{DemflowEvaluator, describe_source};
-use demflow::expand::{Expanded, expand, select_targets};
-use demflow_core::{Cache, Graph, Plan, PlannedNode, Reason, RunEvent, RunOptions};
+use demflow::expand::{Expanded, NodeInfo, expand, select_targets};
+use demflow_core::{Cache, Cost, Graph, Plan, PlannedNode, Reason, RunEvent, RunOptions};
 use demflow_engine_api::{Engine, MaterialState, Progress, ProgressSink, SimRequest};
 use indicatif::{ProgressBar, ProgressStyle};
 use miette::{IntoDiagnostic, Result, miette};
@@ -174,10 +174,19 @@ pub fn plan(
     let plan = do_plan(&l, &cache, &t)?;
     warn_corrupt(&plan);
 
+    let state = |n: &PlannedNode| slot_state(&l, n);
+    // Definite simulations: not a slot still waiting for its planner, not
+    // an inactive slot.
     let sims = |pred: &dyn Fn(&PlannedNode) -> bool| {
         plan.nodes
             .iter()
-            .filter(|n| n.kind == "sim" && pred(n))
+            .filter(|n| n.kind == "sim" && state(n) == SlotState::Definite && pred(n))
+            .count()
+    };
+    let pending = |pred: &dyn Fn(&PlannedNode) -> bool| {
+        plan.nodes
+            .iter()
+            .filter(|n| n.kind == "sim" && state(n) == SlotState::Pending && pred(n))
             .count()
     };
     let stages: Vec<Value> = l
@@ -190,8 +199,11 @@ pub fn plan(
                 "name": s.name,
                 "simulations": s.simulations,
                 "minimum": s.minimum,
+                "max_simulations": s.max_simulations,
                 "to_run": sims(&|n| in_stage(n) && n.will_run),
+                "pending": pending(&in_stage),
                 "in_plan": sims(&in_stage),
+                "rounds": rounds_of(&plan, &s.name, &s.rounds),
             })
         })
         .collect();
@@ -207,6 +219,7 @@ pub fn plan(
     let calibration_total: usize = l.expanded.stages.iter().map(|s| s.simulations).sum();
     let simulations_total = l.expanded.nodes.iter().filter(|n| n.kind == "sim").count();
     let simulations_to_run = sims(&|n| n.will_run);
+    let simulations_pending = pending(&|_| true);
 
     if as_json {
         let nodes: Vec<Value> = plan
@@ -235,6 +248,7 @@ pub fn plan(
             "calibration_total": calibration_total,
             "simulations_total": simulations_total,
             "simulations_to_run": simulations_to_run,
+            "simulations_pending": simulations_pending,
             "minimum_total": minimum_total,
             "warnings": l.expanded.warnings,
         });
@@ -269,8 +283,17 @@ pub fn plan(
             n.id,
             n.kind,
             n.stage.as_deref().unwrap_or("-"),
-            if n.will_run { "will run" } else { "cached" },
-            reason_text(n)
+            match (state(n), n.will_run) {
+                (SlotState::Pending, _) => "pending",
+                (SlotState::Inactive, _) => "not needed",
+                (_, true) => "will run",
+                (_, false) => "cached",
+            },
+            match state(n) {
+                SlotState::Pending => "depends on the results of earlier rounds".to_string(),
+                SlotState::Inactive => "its round planner left this slot unused".to_string(),
+                SlotState::Definite => reason_text(n),
+            }
         );
     }
     println!();
@@ -307,14 +330,108 @@ pub fn plan(
             n("to_run")
         );
     }
+    for s in &stages {
+        print_rounds(s);
+    }
     let will = plan.nodes.iter().filter(|n| n.will_run).count();
+    let pending_text = if simulations_pending > 0 {
+        format!(", up to {simulations_pending} more depending on results")
+    } else {
+        String::new()
+    };
     println!(
-        "total: {} nodes, {will} will run ({simulations_to_run} of {simulations_total} simulations); engine {} {}",
+        "total: {} nodes, {will} will run ({simulations_to_run} of {simulations_total} simulations{pending_text}); engine {} {}",
         plan.nodes.len(),
         l.engine.name(),
         l.engine.version()
     );
     Ok(ExitCode::SUCCESS)
+}
+
+/// Where a simulation node stands with respect to sequential-design rounds.
+#[derive(Clone, Copy, PartialEq, Eq, Debug)]
+enum SlotState {
+    /// An ordinary simulation, or a slot whose planner chose its point.
+    Definite,
+    /// A slot whose planner has not decided yet (it waits on earlier runs).
+    Pending,
+    /// A slot its planner left unused.
+    Inactive,
+}
+
+fn slot_state(l: &Loaded, n: &PlannedNode) -> SlotState {
+    let is_slot = matches!(
+        l.expanded.info.get(&n.id),
+        Some(NodeInfo::Sim { slot: Some(_), .. } | NodeInfo::Fill { slot: Some(_), .. })
+    );
+    if !is_slot {
+        SlotState::Definite
+    } else if n.key.is_none() {
+        SlotState::Pending
+    } else if n.cost == Cost::Cheap {
+        SlotState::Inactive
+    } else {
+        SlotState::Definite
+    }
+}
+
+/// `stages[].rounds` of `plan --json`: per round, whether it is decided,
+/// its stop reason, and each point it added with the reason.
+fn rounds_of(plan: &demflow_core::Plan, stage: &str, slots: &[usize]) -> Vec<Value> {
+    slots
+        .iter()
+        .enumerate()
+        .map(|(k, &n)| {
+            let id = format!("round/{stage}/{}", k + 1);
+            let out = plan.get(&id).and_then(|p| p.output.as_ref()).map(|o| &o.value);
+            match out {
+                None => json!({ "round": k + 1, "slots": n, "status": "pending" }),
+                Some(v) => json!({
+                    "round": k + 1,
+                    "slots": n,
+                    "status": if v["stopped"].as_bool() == Some(true) { "stopped" } else { "decided" },
+                    "stop_reason": v["stop_reason"],
+                    "sigma_before": v["sigma_before"],
+                    "points": v["additions"],
+                }),
+            }
+        })
+        .collect()
+}
+
+fn print_rounds(s: &Value) {
+    let Some(rounds) = s["rounds"].as_array().filter(|r| !r.is_empty()) else {
+        return;
+    };
+    let name = s["name"].as_str().unwrap_or("");
+    let n = |k: &str| s[k].as_u64().unwrap_or(0);
+    println!(
+        "\nstage {name}: initial design {} simulations; up to {} more in {} rounds, depending on results (at most {} in all)",
+        n("simulations"),
+        n("max_simulations") - n("simulations"),
+        rounds.len(),
+        n("max_simulations")
+    );
+    for r in rounds {
+        let k = r["round"].as_u64().unwrap_or(0);
+        match r["status"].as_str() {
+            Some("pending") => println!(
+                "  round {k}: up to {} points, decided after the runs before it",
+                r["slots"]
+            ),
+            Some("stopped") => println!(
+                "  round {k}: no points: {}",
+                r["stop_reason"].as_str().unwrap_or("stopped")
+            ),
+            _ => {
+                let pts = r["points"].as_array().cloned().unwrap_or_default();
+                println!("  round {k}: {} points", pts.len());
+                for p in pts {
+                    println!("    - {}", p["why"].as_str().unwrap_or(""));
+                }
+            }
+        }
+    }
 }
 
 /// `run` flags.
@@ -435,10 +552,16 @@ pub fn run(
     .map_err(|e| miette!("{e}"))?;
     bar.finish_and_clear();
 
+    // Inactive slots (a planner left them unused) ran nothing.
     let sims_ran = report
         .ran
         .iter()
         .filter(|id| l.graph.node(id).is_some_and(|n| n.kind == "sim"))
+        .filter(|id| {
+            report.outputs.get(*id).is_none_or(|o| {
+                o.value.get(demflow::eval::INACTIVE) != Some(&Value::Bool(true))
+            })
+        })
         .count();
     if args.json {
         let out = json!({
@@ -615,6 +738,7 @@ pub fn params(
                             "r2_first_order",
                             "r2_second_order",
                             "order_used",
+                            "precision",
                         ] {
                             if let Some(v) = fp.get(k) {
                                 e[k] = v.clone();
@@ -684,6 +808,21 @@ pub fn params(
             value,
             e.get("unit").and_then(Value::as_str).unwrap_or(""),
             e.get("source").and_then(Value::as_str).unwrap_or("")
+        );
+    }
+    for (name, e) in &params {
+        let Some(p) = e.get("precision") else {
+            continue;
+        };
+        let num = |k: &str| p.get(k).and_then(Value::as_f64).map(fmt_num);
+        println!(
+            "precision {name}: target {}, achieved {} (lab part alone {}), {} simulations used ({} max); {}",
+            num("target").unwrap_or_else(|| "-".into()),
+            num("achieved").unwrap_or_else(|| "-".into()),
+            num("lab_sigma").unwrap_or_else(|| "-".into()),
+            p["simulations"],
+            p["max_simulations"],
+            p["stop_reason"].as_str().unwrap_or("")
         );
     }
     let warnings: Vec<String> = l

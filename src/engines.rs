@@ -14,6 +14,13 @@
 //!   empty cell matches a request *without* that setting. This tells apart
 //!   runs of one rig that differ only in settings (small and large bulk
 //!   density containers);
+//! - optional columns `noise.<response>` (a standard deviation in the
+//!   response's unit): the answer is the row's value plus seeded Gaussian
+//!   noise, σ·z with z a standard normal drawn from a hash of the request's
+//!   seed, rig, material, design point and response. Replicates (different
+//!   seeds) then scatter like simulations do, and every answer is still a
+//!   pure function of the request (so caching holds); an empty cell means
+//!   no noise;
 //! - `#` at the start of a line makes it a comment.
 //!
 //! A row matches a request when the rig is equal, the row's non-empty
@@ -218,6 +225,25 @@ struct Row {
     design: BTreeMap<String, f64>,
     responses: BTreeMap<String, f64>,
     settings: BTreeMap<String, String>,
+    noise: BTreeMap<String, f64>,
+}
+
+/// A standard normal drawn deterministically from the request and the
+/// response name (Box–Muller on two uniforms from a blake3 hash).
+fn seeded_normal(request: &SimRequest, response: &str) -> f64 {
+    let mut h = blake3::Hasher::new();
+    h.update(b"demflow-import-noise");
+    h.update(&request.seed.to_le_bytes());
+    h.update(request.rig.as_bytes());
+    h.update(format_point(&request.design_point, request.material_state).as_bytes());
+    h.update(response.as_bytes());
+    let b = h.finalize();
+    let u = |i: usize| {
+        let v = u64::from_le_bytes(b.as_bytes()[8 * i..8 * i + 8].try_into().expect("8 bytes"));
+        // (0, 1]: never 0, so ln(u) is finite.
+        ((v >> 11) as f64 + 1.0) / (1u64 << 53) as f64
+    };
+    (-2.0 * u(0).ln()).sqrt() * (2.0 * std::f64::consts::PI * u(1)).cos()
 }
 
 /// A setting as text for matching: strings as they are, other values in
@@ -286,6 +312,7 @@ impl ImportEngine {
         let mut material_col = None;
         let mut columns = Vec::new();
         let mut settings_cols = Vec::new();
+        let mut noise_cols = Vec::new();
         for (i, h) in headers.iter().enumerate() {
             if headers.iter().take(i).any(|x| x == h) {
                 return Err(bad(1, format!("column `{h}` appears twice")));
@@ -298,6 +325,14 @@ impl ImportEngine {
                 check_setting_column(path, &schemas)
                     .map_err(|m| bad(1, format!("column `{h}`: {m}")))?;
                 settings_cols.push((i, path.to_string()));
+            } else if let Some(r) = h.strip_prefix("noise.") {
+                if !RESPONSES.iter().any(|(name, _)| *name == r) {
+                    return Err(bad(
+                        1,
+                        format!("column `{h}`: `{r}` is not a canonical response"),
+                    ));
+                }
+                noise_cols.push((i, r.to_string()));
             } else if PARAMETERS.contains(&h) {
                 columns.push((i, h.to_string(), true));
             } else if RESPONSES.iter().any(|(r, _)| *r == h) {
@@ -306,7 +341,7 @@ impl ImportEngine {
                 return Err(bad(
                     1,
                     format!(
-                        "unknown column `{h}`: expected `rig`, `material`, `settings.<path>`, canonical parameters or canonical responses"
+                        "unknown column `{h}`: expected `rig`, `material`, `settings.<path>`, `noise.<response>`, canonical parameters or canonical responses"
                     ),
                 ));
             }
@@ -354,6 +389,24 @@ impl ImportEngine {
                     responses.insert(name.clone(), v);
                 }
             }
+            let mut noise = BTreeMap::new();
+            for (i, r) in &noise_cols {
+                let text = record.get(*i).unwrap_or("");
+                if text.is_empty() {
+                    continue;
+                }
+                let v: f64 = text
+                    .parse()
+                    .ok()
+                    .filter(|v: &f64| v.is_finite() && *v >= 0.0)
+                    .ok_or_else(|| {
+                        bad(line, format!("column `noise.{r}`: `{text}` is not a standard deviation >= 0"))
+                    })?;
+                noise.insert(r.clone(), v);
+            }
+            if let Some(r) = noise.keys().find(|r| !responses.contains_key(*r)) {
+                return Err(bad(line, format!("column `noise.{r}` is filled but `{r}` is empty")));
+            }
             let settings: BTreeMap<String, String> = settings_cols
                 .iter()
                 .map(|(i, path)| (path.clone(), record.get(*i).unwrap_or("").to_string()))
@@ -373,6 +426,7 @@ impl ImportEngine {
                 design,
                 responses,
                 settings,
+                noise,
             });
         }
         let version = format!("1+{}", &blake3::hash(bytes).to_hex()[..16]);
@@ -507,8 +561,14 @@ impl Engine for ImportEngine {
             std::thread::sleep(d);
         }
         let row = self.find(request)?;
+        let mut responses = row.responses.clone();
+        for (r, sigma) in &row.noise {
+            if let Some(v) = responses.get_mut(r) {
+                *v += sigma * seeded_normal(request, r);
+            }
+        }
         Ok(SimOutput {
-            responses: row.responses.clone(),
+            responses,
             details: serde_json::json!({ "import_file_line": row.line }),
             ..Default::default()
         })
@@ -605,6 +665,31 @@ mod tests {
             err.contains("full_pipe") && err.contains("mu_pp_s=0.3"),
             "{err}"
         );
+    }
+
+    #[test]
+    fn noise_columns_scatter_by_seed_and_stay_deterministic() {
+        let csv = "rig,ed_c,repose_angle,noise.repose_angle\nsplit_pipe,40000,30,2\n";
+        let e = ImportEngine::from_bytes(csv.as_bytes(), Path::new("r.csv")).unwrap();
+        let dir = tempfile::tempdir().unwrap();
+        let mut values = Vec::new();
+        for seed in 0..2000u64 {
+            let mut req = request("split_pipe", &[("ed_c", 40000.0)], MaterialState::Moist);
+            req.seed = seed;
+            let a = e.run(&req, None, dir.path(), &NoProgress).unwrap().responses["repose_angle"];
+            let b = e.run(&req, None, dir.path(), &NoProgress).unwrap().responses["repose_angle"];
+            assert_eq!(a, b, "same request, same answer");
+            values.push(a);
+        }
+        let n = values.len() as f64;
+        let mean = values.iter().sum::<f64>() / n;
+        let sd = (values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
+        // Mean: sd of the sample mean 2/√2000 = 0.045, so 0.2 is 4.5 sd;
+        // sample sd: relative sd √(1/(2·2000)) = 1.6 %, so 10 % is 6 sd.
+        assert!((mean - 30.0).abs() < 0.2, "mean {mean}");
+        assert!((sd - 2.0).abs() < 0.2, "sd {sd}");
+        let bad = "rig,ed_c,repose_angle,noise.repose_angle\nsplit_pipe,40000,,2\n";
+        assert!(ImportEngine::from_bytes(bad.as_bytes(), Path::new("r.csv")).is_err());
     }
 
     #[test]

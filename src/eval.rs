@@ -7,17 +7,27 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use demflow_core::{CachedOutput, EvalContext, Evaluator, NodeError, NodeId, NodeSpec, Output};
+use demflow_core::{
+    CachedOutput, Cost, EvalContext, Evaluator, NodeError, NodeId, NodeSpec, Output,
+};
 use demflow_engine_api::{
     CheckpointSpec, Engine, FillRequest, Progress, ProgressSink, SimOutput, SimRequest,
 };
 use serde_json::{Value, json};
 
 use crate::campaign::{Campaign, Source};
-use crate::expand::{Expanded, FitRun, NodeInfo, ParamRef, TargetRef};
+use crate::expand::{Expanded, FitRun, NodeInfo, ParamRef, SlotRef, TargetRef};
 
-/// Bump when fit-node computations change their results.
-pub const FIT_NODE_VERSION: u32 = 2;
+/// Bump when fit-node computations change their results (3: the pure
+/// error replaces the residual error in the uncertainty; precision goals).
+pub const FIT_NODE_VERSION: u32 = 3;
+
+/// Bump when round planners change their choices.
+pub const ROUND_NODE_VERSION: u32 = 1;
+
+/// The resolved component (and output field) of an inactive slot node: its
+/// planner left it unused, so it does nothing and its dependents skip it.
+pub const INACTIVE: &str = "inactive";
 
 /// demflow's [`Evaluator`].
 pub struct DemflowEvaluator<'a> {
@@ -67,7 +77,89 @@ pub fn param_value(
             .ok_or_else(|| {
                 NodeError::new(format!("`{node}` did not produce a value for `{name}`"))
             }),
+        ParamRef::Slot { slot, var } => slot_choice(upstream, slot)?
+            .and_then(|a| a.pointer(&format!("/x/{var}")).and_then(Value::as_f64))
+            .ok_or_else(|| {
+                NodeError::new(format!(
+                    "`{}` chose no point for slot {} (`{name}`)",
+                    slot.planner,
+                    slot.index + 1
+                ))
+            }),
     }
+}
+
+/// The planner's choice for a slot, `None` when it left the slot unused.
+pub fn slot_choice<'u>(
+    upstream: &'u BTreeMap<NodeId, &CachedOutput>,
+    slot: &SlotRef,
+) -> Result<Option<&'u Value>, NodeError> {
+    Ok(upstream_value(upstream, &slot.planner)?
+        .get("additions")
+        .and_then(Value::as_array)
+        .and_then(|a| a.get(slot.index)))
+}
+
+fn is_inactive(resolved: &BTreeMap<String, Value>) -> bool {
+    resolved.get(INACTIVE) == Some(&Value::Bool(true))
+}
+
+/// An inactive slot's only key component (and its whole output).
+fn inactive() -> BTreeMap<String, Value> {
+    BTreeMap::from([(INACTIVE.to_string(), Value::Bool(true))])
+}
+
+/// Resolved components of a slot node: `None` when inactive, else the seed.
+fn slot_seed(
+    upstream: &BTreeMap<NodeId, &CachedOutput>,
+    slot: &SlotRef,
+) -> Result<Option<u64>, NodeError> {
+    match slot_choice(upstream, slot)? {
+        None => Ok(None),
+        Some(a) => a.get("seed").and_then(Value::as_u64).map(Some).ok_or_else(|| {
+            NodeError::new(format!(
+                "`{}` slot {} has no seed",
+                slot.planner,
+                slot.index + 1
+            ))
+        }),
+    }
+}
+
+/// `data:<rig>/<response>` and `target:<rig>/<response>` of a fit or round
+/// node: every active run with its design point (from its planner for a
+/// slot); inactive slots are skipped.
+fn stage_data(
+    stage: &crate::campaign::Stage,
+    runs: &[Vec<FitRun>],
+    targets: &[TargetRef],
+    upstream: &BTreeMap<NodeId, &CachedOutput>,
+    out: &mut BTreeMap<String, Value>,
+) -> Result<(), NodeError> {
+    for (i, (rs, t)) in runs.iter().zip(targets).enumerate() {
+        let resp = &stage.responses[i];
+        let mut data = Vec::new();
+        for FitRun { node, x, slot } in rs {
+            let x = match slot {
+                None => json!(x),
+                Some(s) => match slot_choice(upstream, s)? {
+                    None => continue,
+                    Some(a) => a["x"].clone(),
+                },
+            };
+            data.push(json!({ "x": x, "y": response_of(upstream, node, &resp.response)? }));
+        }
+        let (tv, tu) = target_value(t, upstream)?;
+        out.insert(
+            format!("data:{}/{}", resp.rig, resp.response),
+            Value::Array(data),
+        );
+        out.insert(
+            format!("target:{}/{}", resp.rig, resp.response),
+            json!({ "value": tv, "uncertainty": tu }),
+        );
+    }
+    Ok(())
 }
 
 /// `(value, combined uncertainty)` of a lab quantity.
@@ -205,12 +297,26 @@ impl Evaluator for DemflowEvaluator<'_> {
         let mut out = BTreeMap::new();
         match info {
             NodeInfo::Lab { .. } => {}
-            NodeInfo::Fill { params, .. } => {
+            NodeInfo::Fill { params, slot, .. } => {
+                if let Some(s) = slot {
+                    match slot_seed(upstream, s)? {
+                        None => return Ok(inactive()),
+                        Some(seed) => out.insert("seed".into(), json!(seed)),
+                    };
+                }
                 for (p, r) in params {
                     out.insert(format!("param:{p}"), json!(param_value(r, p, upstream)?));
                 }
             }
-            NodeInfo::Sim { params, fill, .. } => {
+            NodeInfo::Sim {
+                params, fill, slot, ..
+            } => {
+                if let Some(s) = slot {
+                    match slot_seed(upstream, s)? {
+                        None => return Ok(inactive()),
+                        Some(seed) => out.insert("seed".into(), json!(seed)),
+                    };
+                }
                 for (p, r) in params {
                     out.insert(format!("param:{p}"), json!(param_value(r, p, upstream)?));
                 }
@@ -227,24 +333,21 @@ impl Evaluator for DemflowEvaluator<'_> {
                 stage,
             } => {
                 let s = &self.campaign.stages[*stage];
-                for (i, (rs, t)) in runs.iter().zip(targets).enumerate() {
-                    let resp = &s.responses[i];
-                    let mut data = Vec::new();
-                    for FitRun { node, x } in rs {
-                        data.push(
-                            json!({ "x": x, "y": response_of(upstream, node, &resp.response)? }),
-                        );
-                    }
-                    let (tv, tu) = target_value(t, upstream)?;
-                    out.insert(
-                        format!("data:{}/{}", resp.rig, resp.response),
-                        Value::Array(data),
-                    );
-                    out.insert(
-                        format!("target:{}/{}", resp.rig, resp.response),
-                        json!({ "value": tv, "uncertainty": tu }),
-                    );
+                stage_data(s, runs, targets, upstream, &mut out)?;
+                // Each round's decision (the report draws the history).
+                for d in node.deps.iter().filter(|d| d.starts_with("round/")) {
+                    let v = upstream_value(upstream, d)?;
+                    out.insert(format!("round:{d}"), crate::fitnode::round_summary(v));
                 }
+            }
+            NodeInfo::Round {
+                runs,
+                targets,
+                stage,
+                ..
+            } => {
+                let s = &self.campaign.stages[*stage];
+                stage_data(s, runs, targets, upstream, &mut out)?;
             }
             NodeInfo::Summary { entries, .. } => {
                 for e in entries {
@@ -274,6 +377,14 @@ impl Evaluator for DemflowEvaluator<'_> {
         Ok(out)
     }
 
+    fn cost(&self, node: &NodeSpec, resolved: &BTreeMap<String, Value>) -> Cost {
+        if is_inactive(resolved) {
+            Cost::Cheap
+        } else {
+            node.cost
+        }
+    }
+
     fn evaluate(
         &self,
         node: &NodeSpec,
@@ -285,6 +396,10 @@ impl Evaluator for DemflowEvaluator<'_> {
             .info
             .get(&node.id)
             .ok_or_else(|| NodeError::new(format!("internal: unknown node `{}`", node.id)))?;
+        if is_inactive(resolved) {
+            // A slot its planner left unused: nothing to compute.
+            return Ok(Output::value(json!({ INACTIVE: true })));
+        }
         match info {
             NodeInfo::Lab { test, input } => {
                 // From the bytes whose hashes are this node's key, never a
@@ -307,7 +422,7 @@ impl Evaluator for DemflowEvaluator<'_> {
                     params: params_of(resolved),
                     material_state: *material,
                     particle: self.campaign.particle.clone(),
-                    seed: *seed,
+                    seed: resolved_seed(resolved, *seed),
                     checkpoint: checkpoint_spec(ctx)?,
                 };
                 self.engine
@@ -327,9 +442,18 @@ impl Evaluator for DemflowEvaluator<'_> {
                 seed,
                 design_point,
                 fill,
+                slot,
                 ..
             } => {
                 let mut params = params_of(resolved);
+                // A slot's design point is the planner's choice.
+                let design_point: BTreeMap<String, f64> = match slot {
+                    None => design_point.clone(),
+                    Some(_) => design_point
+                        .keys()
+                        .map(|k| (k.clone(), params.get(k).copied().unwrap_or(f64::NAN)))
+                        .collect(),
+                };
                 // Dry runs keep the framework's cohesion-free values (0) so
                 // an engine can read them; they are not part of the key
                 // because a dry result cannot depend on them.
@@ -343,8 +467,8 @@ impl Evaluator for DemflowEvaluator<'_> {
                     params,
                     material_state: *material,
                     particle: self.campaign.particle.clone(),
-                    seed: *seed,
-                    design_point: design_point.clone(),
+                    seed: resolved_seed(resolved, *seed),
+                    design_point,
                     checkpoint: checkpoint_spec(ctx)?,
                 };
                 let fill_dir = fill
@@ -366,6 +490,21 @@ impl Evaluator for DemflowEvaluator<'_> {
             NodeInfo::Fit { stage, .. } => {
                 let s = &self.campaign.stages[*stage];
                 crate::fitnode::evaluate(s, resolved, self.campaign.seed).map(Output::value)
+            }
+            NodeInfo::Round {
+                stage,
+                round,
+                slots,
+                ..
+            } => {
+                let s = &self.campaign.stages[*stage];
+                Ok(Output::value(crate::fitnode::plan_round(
+                    s,
+                    resolved,
+                    *round,
+                    *slots,
+                    self.campaign.seed,
+                )))
             }
             NodeInfo::Summary { section, entries } => {
                 let mut rows = Vec::new();
@@ -421,6 +560,7 @@ impl Evaluator for DemflowEvaluator<'_> {
                                     "r2_first_order",
                                     "r2_second_order",
                                     "order_used",
+                                    "precision",
                                 ] {
                                     if let Some(v) = p.get(k) {
                                         entry[k] = v.clone();
@@ -447,6 +587,11 @@ impl Evaluator for DemflowEvaluator<'_> {
             }
         }
     }
+}
+
+/// A slot's seed is resolved from its planner; other nodes keep their own.
+fn resolved_seed(resolved: &BTreeMap<String, Value>, own: u64) -> u64 {
+    resolved.get("seed").and_then(Value::as_u64).unwrap_or(own)
 }
 
 fn list_files(dir: &Path) -> std::io::Result<Vec<String>> {

@@ -8,6 +8,8 @@
 //! | `fill/<group>/<fill>[-moist][/<point>]` | `fill` | expensive | a shared fill state (engine `fill_for`); group = stage name, or `final` for every run at the calibrated values; `/<point>` only when the fill depends on the run's design point or override |
 //! | `sim/<stage>/<rig>/p<i>[.r<k>]` | `sim` | expensive | one rig run at design point i (1-based), replicate k |
 //! | `fit/<stage>` | `fit` | cheap | both fit orders, the solve and its uncertainty |
+//! | `round/<stage>/<k>` | `round` | cheap | round k's planner of a stage with precision targets: the points it adds, or why it stops |
+//! | `sim/<stage>/<rig>/k<k>.<j>`, `fill/<stage>/<fill>/k<k>.<j>` | `sim`, `fill` | expensive, or cheap when inactive | point j of round k, at the planner's point and seed; inactive when the planner leaves it unused |
 //! | `verify/<name>`, `valid/<name>` | `sim` | expensive | a rig run at the calibrated values |
 //! | `sens/<name>/baseline`, `sens/<name>/<param>=<v>` | `sim` | expensive | one-at-a-time runs |
 //! | `summary/verification` etc. | `summary` | cheap | response vs target / % deviation tables |
@@ -47,6 +49,24 @@ pub enum ParamRef {
         /// Parameter name.
         name: String,
     },
+    /// Design variable `var` of the point a round planner chose for a slot.
+    Slot {
+        /// The slot.
+        slot: SlotRef,
+        /// Index of the design variable (the stage's `calibrates` order).
+        var: usize,
+    },
+}
+
+/// A slot of a sequential-design round: the `index`-th addition of the
+/// round planner `planner`. The planner may leave it unused; the slot's
+/// nodes are then inactive (see `docs/ARCHITECTURE.md`, "Rounds").
+#[derive(Debug, Clone, PartialEq)]
+pub struct SlotRef {
+    /// Round planner node (`round/<stage>/<k>`).
+    pub planner: NodeId,
+    /// 0-based position in the planner's `additions`.
+    pub index: usize,
 }
 
 impl ParamRef {
@@ -54,6 +74,7 @@ impl ParamRef {
         match self {
             ParamRef::Literal(_) => None,
             ParamRef::Lab { node, .. } | ParamRef::Fit { node, .. } => Some(node),
+            ParamRef::Slot { slot, .. } => Some(&slot.planner),
         }
     }
 }
@@ -84,8 +105,10 @@ pub enum TargetRef {
 pub struct FitRun {
     /// Sim node.
     pub node: NodeId,
-    /// Design point values.
+    /// Design point values (for a slot: unused, the point comes from its planner).
     pub x: Vec<f64>,
+    /// For a run of a sequential-design round: its slot.
+    pub slot: Option<SlotRef>,
 }
 
 /// One compared run in a summary node.
@@ -124,8 +147,10 @@ pub enum NodeInfo {
         params: BTreeMap<String, ParamRef>,
         /// Material state.
         material: MaterialState,
-        /// Seed.
+        /// Seed (for a slot: from its planner).
         seed: u64,
+        /// For a fill of a round's slot: the slot.
+        slot: Option<SlotRef>,
     },
     /// A simulation.
     Sim {
@@ -145,6 +170,22 @@ pub enum NodeInfo {
         fill: Option<NodeId>,
         /// Responses the campaign reads from it.
         responses: Vec<String>,
+        /// For a run of a sequential-design round: its slot (design point and
+        /// seed come from the planner; inactive when the planner leaves it unused).
+        slot: Option<SlotRef>,
+    },
+    /// `round/<stage>/<k>`: the planner of round k of a sequential design.
+    Round {
+        /// Stage index.
+        stage: usize,
+        /// Round number, 1-based.
+        round: usize,
+        /// Slots of this round (points it may add).
+        slots: usize,
+        /// Runs so far per response (initial design and earlier rounds' slots).
+        runs: Vec<Vec<FitRun>>,
+        /// Target per response.
+        targets: Vec<TargetRef>,
     },
     /// `fit/<stage>`.
     Fit {
@@ -179,6 +220,11 @@ pub struct StageCount {
     pub simulations: usize,
     /// Recommended minimum.
     pub minimum: usize,
+    /// Most simulations: the initial design plus every round (= `simulations`
+    /// without precision targets).
+    pub max_simulations: usize,
+    /// Slots per round of a sequential design (empty without).
+    pub rounds: Vec<usize>,
 }
 
 /// The expanded campaign.
@@ -243,6 +289,9 @@ struct Expander<'a> {
     warnings: Vec<String>,
     /// Dedup of fill nodes within a group: (group, fill name, settings, material, seed, sources) → id.
     fills: Vec<FillEntry>,
+    /// The slot whose nodes are being expanded: design variables resolve
+    /// from its planner, and its fill is its own (seeded by the planner).
+    slot: Option<(SlotRef, Vec<String>)>,
 }
 
 /// (group, fill name, settings, material, seed, parameter sources, node id).
@@ -266,6 +315,7 @@ pub fn expand(c: &Campaign, engine: &dyn Engine) -> Result<Expanded, CampaignErr
         info: BTreeMap::new(),
         warnings: Vec::new(),
         fills: Vec::new(),
+        slot: None,
     };
     x.check_stage_order()?;
     x.lab_nodes()?;
@@ -276,6 +326,8 @@ pub fn expand(c: &Campaign, engine: &dyn Engine) -> Result<Expanded, CampaignErr
             name: stage.name.clone(),
             simulations: stage.declared_simulations(),
             minimum: stage.minimum_simulations(),
+            max_simulations: stage.max_simulations(),
+            rounds: stage.rounds(),
         };
         if count.simulations < count.minimum {
             x.warnings.push(format!(
@@ -514,15 +566,28 @@ impl<'a> Expander<'a> {
         let mut params = BTreeMap::new();
         for p in self.engine.parameters_used(rig, material) {
             let r = match overrides.get(&p) {
-                Some(v) => ParamRef::Literal(*v),
+                Some(v) => self.override_ref(&p, *v),
                 None => self.param_ref(&p, ctx, who)?,
             };
             params.insert(p, r);
         }
         for (p, v) in overrides {
-            params.entry(p.clone()).or_insert(ParamRef::Literal(*v));
+            params
+                .entry(p.clone())
+                .or_insert_with(|| self.override_ref(p, *v));
         }
         Ok(params)
+    }
+
+    /// A design-point value: literal, or the planner's choice inside a slot.
+    fn override_ref(&self, p: &str, v: f64) -> ParamRef {
+        match &self.slot {
+            Some((slot, vars)) if vars.iter().any(|x| x == p) => ParamRef::Slot {
+                slot: slot.clone(),
+                var: vars.iter().position(|x| x == p).expect("listed"),
+            },
+            _ => ParamRef::Literal(v),
+        }
     }
 
     #[allow(clippy::too_many_arguments)]
@@ -544,13 +609,15 @@ impl<'a> Expander<'a> {
         let mut params = BTreeMap::new();
         for p in &fill.parameters_used {
             let r = match overrides.get(p) {
-                Some(v) => ParamRef::Literal(*v),
+                Some(v) => self.override_ref(p, *v),
                 None => self.param_ref(p, ctx, &format!("fill `{}` of rig `{rig}`", fill.name))?,
             };
             params.insert(p.clone(), r);
         }
+        let slot = self.slot.as_ref().map(|(s, _)| s.clone());
         if let Some(found) = self.fills.iter().find(|f| {
-            f.0 == group
+            slot.is_none()
+                && f.0 == group
                 && f.1 == fill.name
                 && f.2 == fill.settings
                 && f.3 == material
@@ -561,7 +628,9 @@ impl<'a> Expander<'a> {
         }
         // A fill that does not depend on the design point is one node per
         // group; otherwise one per point.
-        let depends_on_point = params.iter().any(|(p, _)| overrides.contains_key(p));
+        // A slot's fill is seeded by the planner's choice: always its own.
+        let depends_on_point =
+            slot.is_some() || params.iter().any(|(p, _)| overrides.contains_key(p));
         let moist = if material == MaterialState::Moist {
             "-moist"
         } else {
@@ -585,9 +654,17 @@ impl<'a> Expander<'a> {
             "material".into(),
             serde_json::to_value(material).expect("serialises"),
         );
-        inputs.insert("seed".into(), seed.into());
+        // A slot's seed is resolved from its planner instead.
+        if slot.is_none() {
+            inputs.insert("seed".into(), seed.into());
+        }
         self.engine_inputs(&mut inputs);
-        let deps: Vec<NodeId> = dedup(params.values().filter_map(|r| r.dep().cloned()));
+        let deps: Vec<NodeId> = dedup(
+            params
+                .values()
+                .filter_map(|r| r.dep().cloned())
+                .chain(slot.iter().map(|s| s.planner.clone())),
+        );
         self.nodes.push(NodeSpec {
             id: id.clone(),
             kind: "fill".into(),
@@ -613,6 +690,7 @@ impl<'a> Expander<'a> {
                 params,
                 material,
                 seed,
+                slot,
             },
         );
         Ok(Some(id))
@@ -667,13 +745,21 @@ impl<'a> Expander<'a> {
             "material".into(),
             serde_json::to_value(material).expect("serialises"),
         );
-        inputs.insert("seed".into(), seed.into());
+        let slot = self.slot.as_ref().map(|(s, _)| s.clone());
+        if slot.is_none() {
+            inputs.insert("seed".into(), seed.into());
+        }
         inputs.insert(
             "design_variables".into(),
             serde_json::to_value(design_point.keys().collect::<Vec<_>>()).expect("serialises"),
         );
         self.engine_inputs(&mut inputs);
-        let mut deps: Vec<NodeId> = dedup(params.values().filter_map(|r| r.dep().cloned()));
+        let mut deps: Vec<NodeId> = dedup(
+            params
+                .values()
+                .filter_map(|r| r.dep().cloned())
+                .chain(slot.iter().map(|s| s.planner.clone())),
+        );
         if let Some(f) = &fill {
             deps.push(f.clone());
         }
@@ -697,6 +783,7 @@ impl<'a> Expander<'a> {
                 params,
                 fill,
                 responses,
+                slot,
             },
         );
         Ok(())
@@ -776,54 +863,30 @@ impl<'a> Expander<'a> {
                     rig_runs[ri].push(FitRun {
                         node: id,
                         x: point.clone(),
+                        slot: None,
                     });
                 }
             }
         }
-        let mut runs = Vec::new();
-        let mut targets = Vec::new();
-        let mut deps = Vec::new();
-        for resp in &s.responses {
-            let ri = rigs
-                .iter()
-                .position(|(r, set)| *r == resp.rig && *set == resp.settings)
-                .expect("listed");
-            runs.push(rig_runs[ri].clone());
-            let t = self.target_ref(&resp.target);
-            if let TargetRef::Lab { node, .. } = &t {
-                deps.push(node.clone());
+        let mut planners: Vec<NodeId> = Vec::new();
+        for (k, &slots) in s.rounds().iter().enumerate() {
+            let planner = self.round_node(s, k + 1, slots, &rigs, &rig_runs, &planners);
+            for j in 0..slots {
+                let slot = SlotRef {
+                    planner: planner.clone(),
+                    index: j,
+                };
+                self.slot_sims(s, &rigs, &slot, k + 1, &mut rig_runs)?;
             }
-            targets.push(t);
+            planners.push(planner);
         }
-        for rr in &rig_runs {
-            deps.extend(rr.iter().map(|r| r.node.clone()));
-        }
+        let (runs, targets, mut deps) = self.stage_runs(s, &rigs, &rig_runs);
+        deps.extend(planners);
         let (lo, hi) = bounds(&s.points);
-        let mut inputs = BTreeMap::new();
-        inputs.insert(
-            "calibrates".into(),
-            serde_json::to_value(&s.calibrates).expect("serialises"),
-        );
-        inputs.insert(
-            "fit".into(),
-            match s.fit {
-                FitModel::Poly { order } => serde_json::json!({ "polynomial_order": order }),
-                FitModel::Surface => serde_json::json!({ "surface_order": 2 }),
-            },
-        );
+        let mut inputs = self.stage_inputs(s);
         inputs.insert(
             "design_range".into(),
             serde_json::json!({ "lo": lo, "hi": hi }),
-        );
-        inputs.insert(
-            "responses".into(),
-            serde_json::to_value(
-                s.responses
-                    .iter()
-                    .map(|r| format!("{}/{}", r.rig, r.response))
-                    .collect::<Vec<_>>(),
-            )
-            .expect("serialises"),
         );
         // Seed of the uncertainty Monte Carlo.
         inputs.insert("mc_seed".into(), self.c.seed.into());
@@ -856,6 +919,182 @@ impl<'a> Expander<'a> {
             },
         );
         Ok(())
+    }
+
+    /// Runs per response, targets, and the nodes they read (runs, lab targets).
+    fn stage_runs(
+        &self,
+        s: &Stage,
+        rigs: &[(String, serde_json::Value)],
+        rig_runs: &[Vec<FitRun>],
+    ) -> (Vec<Vec<FitRun>>, Vec<TargetRef>, Vec<NodeId>) {
+        let mut runs = Vec::new();
+        let mut targets = Vec::new();
+        let mut deps = Vec::new();
+        for resp in &s.responses {
+            let ri = rigs
+                .iter()
+                .position(|(r, set)| *r == resp.rig && *set == resp.settings)
+                .expect("listed");
+            runs.push(rig_runs[ri].clone());
+            let t = self.target_ref(&resp.target);
+            if let TargetRef::Lab { node, .. } = &t {
+                deps.push(node.clone());
+            }
+            targets.push(t);
+        }
+        for rr in rig_runs {
+            deps.extend(rr.iter().map(|r| r.node.clone()));
+            deps.extend(rr.iter().filter_map(|r| r.slot.as_ref().map(|s| s.planner.clone())));
+        }
+        (runs, targets, deps)
+    }
+
+    /// `round/<stage>/<k>`: decides round k's points from everything before it.
+    fn round_node(
+        &mut self,
+        s: &Stage,
+        round: usize,
+        slots: usize,
+        rigs: &[(String, serde_json::Value)],
+        rig_runs: &[Vec<FitRun>],
+        planners: &[NodeId],
+    ) -> NodeId {
+        let (runs, targets, mut deps) = self.stage_runs(s, rigs, rig_runs);
+        deps.extend(planners.iter().cloned());
+        let p = s.precision.as_ref().expect("rounds only with precision");
+        let (lo, hi) = bounds(&s.points);
+        let mut inputs = self.stage_inputs(s);
+        inputs.insert(
+            "design_range".into(),
+            serde_json::json!({ "lo": lo, "hi": hi }),
+        );
+        inputs.insert(
+            "goals".into(),
+            serde_json::to_value(&p.goals).expect("serialises"),
+        );
+        inputs.insert("round".into(), round.into());
+        inputs.insert("slots".into(), slots.into());
+        inputs.insert("grid".into(), crate::campaign::CANDIDATE_GRID.into());
+        // Base of the replicate seeds the planner assigns.
+        inputs.insert("seed".into(), self.c.seed.into());
+        inputs.insert("round_version".into(), crate::eval::ROUND_NODE_VERSION.into());
+        let id = format!("round/{}/{round}", s.name);
+        self.nodes.push(NodeSpec {
+            id: id.clone(),
+            kind: "round".into(),
+            stage: Some(s.name.clone()),
+            cost: Cost::Cheap,
+            deps: dedup(deps.into_iter()),
+            inputs,
+            label: format!("round {round} of {}: up to {slots} points", s.name),
+        });
+        self.info.insert(
+            id.clone(),
+            NodeInfo::Round {
+                stage: s.index,
+                round,
+                slots,
+                runs,
+                targets,
+            },
+        );
+        id
+    }
+
+    /// One slot's simulations (one per distinct rig): `sim/<stage>/<rig>/k<k>.<j>`.
+    fn slot_sims(
+        &mut self,
+        s: &Stage,
+        rigs: &[(String, serde_json::Value)],
+        slot: &SlotRef,
+        round: usize,
+        rig_runs: &mut [Vec<FitRun>],
+    ) -> Result<(), CampaignError> {
+        let ctx = Context::Stage(s.index);
+        // Placeholder values: every design variable resolves from the planner.
+        let design: BTreeMap<String, f64> = s
+            .calibrates
+            .iter()
+            .cloned()
+            .zip(s.points[0].iter().copied())
+            .collect();
+        self.slot = Some((slot.clone(), s.calibrates.clone()));
+        let label = format!("k{round}.{}", slot.index + 1);
+        for (ri, (rig, settings)) in rigs.iter().enumerate() {
+            let multi_settings = rigs.iter().filter(|(r, _)| r == rig).count() > 1;
+            let rig_seg = if multi_settings {
+                format!("{rig}.{}", ri + 1)
+            } else {
+                rig.clone()
+            };
+            let responses: Vec<String> = s
+                .responses
+                .iter()
+                .filter(|r| &r.rig == rig && &r.settings == settings)
+                .map(|r| r.response.clone())
+                .collect();
+            let id = format!("sim/{}/{rig_seg}/{label}", s.name);
+            let result = self.sim_node(
+                id.clone(),
+                Some(&s.name),
+                &s.name,
+                rig,
+                settings,
+                s.material,
+                self.c.seed,
+                ctx,
+                design.clone(),
+                &design,
+                responses,
+                format!("{rig}, round {round} point {} (chosen by {})", slot.index + 1, slot.planner),
+                Some(label.clone()),
+            );
+            if let Err(e) = result {
+                self.slot = None;
+                return Err(e);
+            }
+            rig_runs[ri].push(FitRun {
+                node: id,
+                x: Vec::new(),
+                slot: Some(slot.clone()),
+            });
+        }
+        self.slot = None;
+        Ok(())
+    }
+
+    /// Static inputs shared by a stage's fit and round nodes.
+    fn stage_inputs(&self, s: &Stage) -> BTreeMap<String, serde_json::Value> {
+        let mut inputs = BTreeMap::new();
+        inputs.insert(
+            "calibrates".into(),
+            serde_json::to_value(&s.calibrates).expect("serialises"),
+        );
+        inputs.insert(
+            "fit".into(),
+            match s.fit {
+                FitModel::Poly { order } => serde_json::json!({ "polynomial_order": order }),
+                FitModel::Surface => serde_json::json!({ "surface_order": 2 }),
+            },
+        );
+        inputs.insert(
+            "responses".into(),
+            serde_json::to_value(
+                s.responses
+                    .iter()
+                    .map(|r| format!("{}/{}", r.rig, r.response))
+                    .collect::<Vec<_>>(),
+            )
+            .expect("serialises"),
+        );
+        if let Some(p) = &s.precision {
+            inputs.insert(
+                "precision".into(),
+                serde_json::json!({ "goals": p.goals, "budget": p.budget, "batch": p.batch }),
+            );
+        }
+        inputs
     }
 
     fn checks(&mut self) -> Result<(), CampaignError> {

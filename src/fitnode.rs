@@ -4,11 +4,15 @@
 use std::collections::BTreeMap;
 
 use demflow_core::NodeError;
+use demflow_fit::sequential::{
+    self as seq, Goal, RoundPlan, SequentialOptions, Stop, noise_of, noise_of_surface,
+    with_noise, with_noise_surface,
+};
 use demflow_fit::{FitError, PolyFit, Surface2};
 use serde_json::{Value, json};
 
-use crate::campaign::{FitModel, Stage};
-use crate::expand::bounds;
+use crate::campaign::{CANDIDATE_GRID, FitModel, Stage};
+use crate::expand::{bounds, replicate_seed};
 
 fn fit_err(stage: &Stage, what: &str, e: FitError) -> NodeError {
     NodeError::new(format!("stage `{}`: {what}: {e}", stage.name))
@@ -62,10 +66,21 @@ pub fn evaluate(
 ) -> Result<Value, NodeError> {
     let data = data(stage, resolved)?;
     let (lo, hi) = bounds(&stage.points);
-    match stage.fit {
+    let mut out = match stage.fit {
         FitModel::Poly { order } => poly(stage, &data[0], order, lo[0], hi[0], seed),
         FitModel::Surface => surface(stage, &data, [lo[0], lo[1]], [hi[0], hi[1]], seed),
+    }?;
+    // The rounds' decisions, in round order (the report's history).
+    let mut rounds: Vec<&Value> = resolved
+        .iter()
+        .filter(|(k, _)| k.starts_with("round:"))
+        .map(|(_, v)| v)
+        .collect();
+    if !rounds.is_empty() {
+        rounds.sort_by_key(|v| v["round"].as_u64().unwrap_or(0));
+        out["rounds"] = json!(rounds);
     }
+    Ok(out)
 }
 
 fn poly(
@@ -116,7 +131,11 @@ fn poly(
         "r2_first_order": r2(1),
         "r2_second_order": r2(2),
     });
-    match crate::uncertainty::interval_1d(&chosen, d.target, d.target_sigma, lo, hi, seed, &mut warnings) {
+    // The uncertainty uses the pure error when replicates give one (and the
+    // lack of fit is not significant), else the residual error.
+    let noise = noise_of(&chosen);
+    let used = with_noise(&chosen, &noise);
+    match crate::uncertainty::interval_1d(&used, d.target, d.target_sigma, lo, hi, seed, &mut warnings) {
         Some(u) => {
             for (k, v) in u {
                 param[k] = v;
@@ -133,6 +152,11 @@ fn poly(
     {
         warnings.push(w);
     }
+    if let Some(p) = precision(stage, std::slice::from_ref(d), order, lo, hi)
+        .and_then(|p| p.into_iter().next())
+    {
+        param["precision"] = p;
+    }
     Ok(json!({
         "stage": stage.name,
         "parameters": { name: param },
@@ -140,6 +164,7 @@ fn poly(
             "response": d.label,
             "target": d.target,
             "target_uncertainty": d.target_sigma,
+            "noise": noise,
             "order_used": order,
             "first_order": fits[0].1.as_ref().ok(),
             "second_order": fits[1].1.as_ref().ok(),
@@ -160,13 +185,18 @@ fn surface(
     seed: u64,
 ) -> Result<Value, NodeError> {
     let mut surfaces: Vec<Surface2> = Vec::new();
+    let mut noises = Vec::new();
     let mut xs = Vec::new();
     let mut ys = Vec::new();
     for di in d {
         let x: Vec<[f64; 2]> = di.x.iter().map(|p| [p[0], p[1]]).collect();
-        let s = demflow_fit::fit_surface2(&x, &di.y)
+        let raw = demflow_fit::fit_surface2(&x, &di.y)
             .map_err(|e| fit_err(stage, &format!("response surface of {}", di.label), e))?;
+        // Pure error in place of the residual error where replicates allow.
+        let noise = noise_of_surface(&raw);
+        let s = with_noise_surface(&raw, &noise);
         surfaces.push(s);
+        noises.push(noise);
         xs.push(x);
         ys.push(di.y.clone());
     }
@@ -223,15 +253,23 @@ fn surface(
         }
         extra = u.report;
     }
+    if let Some(p) = precision(stage, d, 2, lo[0], hi[0]) {
+        for (k, name) in stage.calibrates.iter().enumerate() {
+            if let (Some(entry), Some(pk)) = (params.get_mut(name), p.get(k)) {
+                entry["precision"] = pk.clone();
+            }
+        }
+    }
     let fits: Vec<Value> = d
         .iter()
-        .zip(&surfaces)
-        .map(|(di, s)| {
+        .zip(surfaces.iter().zip(&noises))
+        .map(|(di, (s, noise))| {
             json!({
                 "response": di.label,
                 "target": di.target,
                 "target_uncertainty": di.target_sigma,
                 "surface": s,
+                "noise": noise,
                 "r2_first_order": s.r2_first_order,
                 "r2_second_order": s.r2,
             })
@@ -245,4 +283,320 @@ fn surface(
         "uncertainty": extra,
         "warnings": warnings,
     }))
+}
+
+// ------------------------------------------------------------- rounds ---
+
+fn goals(stage: &Stage) -> Vec<Goal> {
+    let p = stage.precision.as_ref().expect("a stage with rounds has precision goals");
+    // A parameter without a goal never holds the rounds back.
+    p.goals
+        .iter()
+        .map(|g| g.unwrap_or(Goal::Absolute(f64::INFINITY)))
+        .collect()
+}
+
+/// The sequential-design decision on the data so far: refit, precision,
+/// stop, and (with `batch > 0`) the next batch.
+fn decide(stage: &Stage, d: &[Data], order: usize, batch: usize) -> Result<RoundPlan, FitError> {
+    let (lo, hi) = bounds(&stage.points);
+    let opts = SequentialOptions {
+        batch,
+        grid: CANDIDATE_GRID,
+    };
+    let g = goals(stage);
+    match stage.fit {
+        FitModel::Poly { .. } => {
+            let x: Vec<f64> = d[0].x.iter().map(|p| p[0]).collect();
+            seq::plan_round_1d(
+                &x,
+                &d[0].y,
+                order,
+                (d[0].target, d[0].target_sigma),
+                lo[0],
+                hi[0],
+                g[0],
+                opts,
+            )
+        }
+        FitModel::Surface => {
+            let x: Vec<[f64; 2]> = d[0].x.iter().map(|p| [p[0], p[1]]).collect();
+            if d[1].x != d[0].x {
+                return Err(FitError::LengthMismatch {
+                    what: "sequential design (both responses are simulated at the same points)",
+                    x_len: d[0].x.len(),
+                    y_len: d[1].x.len(),
+                });
+            }
+            seq::plan_round_pair(
+                &x,
+                [&d[0].y, &d[1].y],
+                [(d[0].target, d[0].target_sigma), (d[1].target, d[1].target_sigma)],
+                [lo[0], lo[1]],
+                [hi[0], hi[1]],
+                [g[0], g[1]],
+                opts,
+            )
+        }
+    }
+}
+
+fn order_of(stage: &Stage) -> usize {
+    match stage.fit {
+        FitModel::Poly { order } => order,
+        FitModel::Surface => 2,
+    }
+}
+
+fn stop_text(stage: &Stage, stop: &Stop, r: &RoundPlan) -> String {
+    let unit = |k: usize| demflow_engine_api::parameter_unit(&stage.calibrates[k]).unwrap_or("");
+    match stop {
+        Stop::TargetReached => {
+            let parts: Vec<String> = (0..stage.calibrates.len())
+                .filter(|&k| r.goal[k].is_finite())
+                .map(|k| {
+                    format!(
+                        "σ({}) = {:.4} ≤ {:.4} {}",
+                        stage.calibrates[k],
+                        r.precision.sigma[k],
+                        r.goal[k],
+                        unit(k)
+                    )
+                })
+                .collect();
+            format!("target reached: {}", parts.join(", "))
+        }
+        Stop::LabLimited {
+            variable,
+            lab_sigma,
+            goal,
+        } => format!(
+            "the lab uncertainty alone gives σ({}) = {lab_sigma:.4} {}, above the target {goal:.4}: more simulations cannot reach it (measure the lab target more precisely or relax the target)",
+            stage.calibrates[*variable],
+            unit(*variable)
+        ),
+    }
+}
+
+/// Equal design points (relative to the design range, as the planner compares).
+fn same_point(a: &[f64], b: &[f64], lo: &[f64], hi: &[f64]) -> bool {
+    a.iter()
+        .zip(b)
+        .enumerate()
+        .all(|(k, (x, y))| (x - y).abs() <= 1e-9 * (hi[k] - lo[k]))
+}
+
+fn point_text(stage: &Stage, x: &[f64]) -> String {
+    stage
+        .calibrates
+        .iter()
+        .zip(x)
+        .map(|(n, v)| format!("{n}={v}"))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+fn why_text(stage: &Stage, a: &seq::Addition, run: usize, r: &RoundPlan) -> String {
+    let point = point_text(stage, &a.x);
+    let resp = |i: usize| {
+        stage
+            .responses
+            .get(i)
+            .map(|r| format!("{} {}", r.rig, r.response))
+            .unwrap_or_default()
+    };
+    let noise = &r.noise[0];
+    let what = match a.candidate.as_str() {
+        "replicate" => format!(
+            "replicate at {point} (run {run} there): seed scatter (σ = {:.3}, from the {}) dominates the uncertainty of the fitted response at the solution",
+            noise.sigma,
+            match noise.source {
+                seq::NoiseSource::PureError => "pure error of the replicates",
+                seq::NoiseSource::Residual => "fit residuals",
+                seq::NoiseSource::ResidualLackOfFit => "fit residuals, since the lack of fit is significant",
+            }
+        ),
+        "at_solution" => format!("new point {point}, the grid point nearest the current solution"),
+        "grid" => format!("new point {point} on the candidate grid"),
+        c => {
+            let i: usize = c.rsplit('_').next().and_then(|n| n.parse().ok()).unwrap_or(1);
+            if c.starts_with("along_contour") {
+                format!("new point {point} along the {} target contour, where it leaves the 95 % region", resp(i - 1))
+            } else if c.starts_with("across_contour") {
+                format!("new point {point} across the {} target contour, at the edge of the 95 % region", resp(i - 1))
+            } else {
+                format!(
+                    "new point {point} on the {} axis of the 95 % region, at its edge",
+                    if i == 1 { "major" } else { "minor" }
+                )
+            }
+        }
+    };
+    let pred: Vec<String> = stage
+        .calibrates
+        .iter()
+        .zip(&a.predicted_sigma)
+        .map(|(n, s)| format!("σ({n}) → {s:.4}"))
+        .collect();
+    format!(
+        "{what}; largest expected reduction of the calibrated value's variance among the candidates (predicted {})",
+        pred.join(", ")
+    )
+}
+
+/// What `round/<stage>/<k>` computes: the decision of round k from every
+/// run before it. Never fails: a fit that cannot be solved yet stops the
+/// rounds with the reason (the fit node then reports the error itself).
+pub fn plan_round(
+    stage: &Stage,
+    resolved: &BTreeMap<String, Value>,
+    round: usize,
+    slots: usize,
+    seed: u64,
+) -> Value {
+    let stopped = |reason: String| {
+        json!({ "stage": stage.name, "round": round, "slots": slots, "stopped": true,
+                "stop_reason": reason, "additions": [] })
+    };
+    let d = match data(stage, resolved) {
+        Ok(d) => d,
+        Err(e) => return stopped(e.to_string()),
+    };
+    let (lo, hi) = bounds(&stage.points);
+    let r = match decide(stage, &d, order_of(stage), slots) {
+        Ok(r) => r,
+        Err(e) => {
+            // No solution yet (a noisy initial fit can miss the target):
+            // firm up the whole design, fewest-run points first.
+            let adds = seq::replicate_design(&d[0].x, &lo, &hi, slots);
+            let mut points: Vec<Vec<f64>> = d[0].x.clone();
+            let additions: Vec<Value> = adds
+                .iter()
+                .map(|a| {
+                    let n = points.iter().filter(|p| same_point(p, &a.x, &lo, &hi)).count();
+                    points.push(a.x.clone());
+                    json!({
+                        "x": a.x, "seed": replicate_seed(seed, n as u32), "replicate": true,
+                        "candidate": a.candidate, "predicted_sigma": [],
+                        "why": format!("replicate at {} (run {} there): the fit has no solution on the runs so far ({e}); the design is replicated where it has the fewest runs until it does (if the target lies outside the response range, widen the design instead)", point_text(stage, &a.x), n + 1),
+                    })
+                })
+                .collect();
+            return json!({ "stage": stage.name, "round": round, "slots": slots, "stopped": false,
+                           "stop_reason": Value::Null, "runs_before": d[0].x.len(),
+                           "error": e.to_string(), "additions": additions });
+        }
+    };
+    // Seeds: the n-th run at a point uses replicate seed n (0-based), as
+    // the initial design's replicates do.
+    let mut points: Vec<Vec<f64>> = d[0].x.clone();
+    let mut additions = Vec::new();
+    for a in &r.additions {
+        let n = points.iter().filter(|p| same_point(p, &a.x, &lo, &hi)).count();
+        let why = why_text(stage, a, n + 1, &r);
+        additions.push(json!({
+            "x": a.x,
+            "seed": replicate_seed(seed, n as u32),
+            "replicate": a.replicate,
+            "candidate": a.candidate,
+            "predicted_sigma": a.predicted_sigma,
+            "why": why,
+        }));
+        points.push(a.x.clone());
+    }
+    let sigma: serde_json::Map<String, Value> = stage
+        .calibrates
+        .iter()
+        .zip(&r.precision.sigma)
+        .map(|(n, s)| (n.clone(), json!(s)))
+        .collect();
+    json!({
+        "stage": stage.name,
+        "round": round,
+        "slots": slots,
+        "stopped": r.stop.is_some(),
+        "stop_reason": r.stop.as_ref().map(|s| stop_text(stage, s, &r)),
+        "runs_before": d[0].x.len(),
+        "sigma_before": sigma,
+        "precision": r.precision,
+        "goal": r.goal.iter().map(|g| if g.is_finite() { json!(g) } else { Value::Null }).collect::<Vec<_>>(),
+        "noise": r.noise,
+        "additions": additions,
+    })
+}
+
+/// The part of a round's output the fit node keeps (the report's history).
+pub fn round_summary(v: &Value) -> Value {
+    json!({
+        "round": v["round"],
+        "stopped": v["stopped"],
+        "stop_reason": v["stop_reason"],
+        "runs_before": v["runs_before"],
+        "sigma_before": v["sigma_before"],
+        "added": v["additions"].as_array().map(|a| a.len()).unwrap_or(0),
+    })
+}
+
+/// Per calibrated parameter: `{target, achieved, lab_sigma, simulations,
+/// stop_reason, rounds}` for a stage with precision goals.
+fn precision(stage: &Stage, d: &[Data], order: usize, _lo: f64, _hi: f64) -> Option<Vec<Value>> {
+    let p = stage.precision.as_ref()?;
+    let rigs = stage.rigs();
+    let sims: usize = rigs
+        .iter()
+        .filter_map(|(rig, set)| {
+            stage
+                .responses
+                .iter()
+                .position(|r| r.rig == *rig && r.settings == **set)
+                .and_then(|i| d.get(i))
+                .map(|di| di.x.len())
+        })
+        .sum();
+    let max = stage.max_simulations();
+    let decision = decide(stage, d, order, 0);
+    Some(
+        (0..stage.calibrates.len())
+            .map(|k| {
+                let goal = p.goals[k];
+                let mut v = json!({
+                    "target": Value::Null,
+                    "simulations": sims,
+                    "max_simulations": max,
+                    "initial_simulations": stage.declared_simulations(),
+                });
+                if let Some(Goal::Relative(f)) = goal {
+                    v["target_relative"] = json!(f);
+                }
+                match &decision {
+                    Ok(r) => {
+                        if r.goal[k].is_finite() {
+                            v["target"] = json!(r.goal[k]);
+                        }
+                        v["achieved"] = json!(r.precision.sigma[k]);
+                        v["lab_sigma"] = json!(r.precision.lab_sigma[k]);
+                        v["noise"] = json!(r.noise);
+                        v["stop_reason"] = json!(match &r.stop {
+                            Some(s) => stop_text(stage, s, r),
+                            None if sims >= max && r.precision.sigma[k] <= r.goal[k] => format!(
+                                "budget of {} simulations spent: σ is at the target but its noise estimate has only {} dof, fewer than the {} needed to stop on it",
+                                p.budget,
+                                r.noise.iter().map(|n| n.dof).min().unwrap_or(0),
+                                seq::MIN_STOP_DOF
+                            ),
+                            None if sims >= max => format!(
+                                "budget of {} simulations spent ({max} usable) before the target was reached",
+                                p.budget
+                            ),
+                            None => format!(
+                                "the last round's points did not reach the target as predicted ({sims} of {max} simulations used)"
+                            ),
+                        });
+                    }
+                    Err(e) => v["stop_reason"] = json!(format!("no precision: {e}")),
+                }
+                v
+            })
+            .collect(),
+    )
 }

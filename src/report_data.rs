@@ -24,7 +24,7 @@ use demflow_engine_api::Engine;
 use demflow_report::{
     ChuteRow, Circle, DesignPoint, EngineInfo, FrameworkGraph, FrameworkStage, LabFile, LineFit,
     MassSeries, MissingStage, NodeStatus, OneDStage, PairPoint, PairStage, ParameterRow,
-    ParameterSource, Point2, PolyFit, ProvenanceRow, Quantity, Range, Region95, ReportData,
+    ParameterSource, Point2, PolyFit, ProvenanceRow, Quantity, Range, Region95, ReportData, RoundStep,
     SensitivityEntry, SensitivitySet, ShearSeries, SideView, SiloValidation, Solution1D, Surface,
     Target, TauSigmaPoint, Validation, VerificationRow, ViewLine, WallShear,
 };
@@ -510,10 +510,30 @@ impl<'a> Collector<'a> {
         }
         if let Some((runs, targets)) = self.fit_info(s) {
             for r in runs.first().into_iter().flatten() {
+                // A round's point: where its planner put it; an unused or
+                // undecided slot is not a point.
+                let (x, round) = match &r.slot {
+                    None => (r.x.first().copied().unwrap_or(f64::NAN), 0),
+                    Some(slot) => {
+                        let Some(x) = self
+                            .value(&slot.planner)
+                            .and_then(|v| v.pointer(&format!("/additions/{}/x/0", slot.index)))
+                            .and_then(Value::as_f64)
+                        else {
+                            continue;
+                        };
+                        let round = match self.inp.expanded.info.get(&slot.planner) {
+                            Some(NodeInfo::Round { round, .. }) => *round,
+                            _ => 0,
+                        };
+                        (x, round)
+                    }
+                };
                 st.points.push(DesignPoint {
-                    x: r.x.first().copied().unwrap_or(f64::NAN),
+                    x,
                     y: self.response(&r.node, &resp.response),
                     node: self.key(&r.node),
+                    round,
                 });
             }
             st.target = targets.first().and_then(|t| self.target_of(t));
@@ -566,6 +586,10 @@ impl<'a> Collector<'a> {
             });
         }
         st.warnings = string_list(fit.get("warnings"));
+        st.rounds = round_steps(fit, name);
+        st.precision_target = fit
+            .pointer(&format!("/parameters/{name}/precision/target"))
+            .and_then(Value::as_f64);
         st
     }
 
@@ -609,9 +633,20 @@ impl<'a> Collector<'a> {
                 ..Default::default()
             };
             for r in runs.get(k).into_iter().flatten() {
+                let x = match &r.slot {
+                    None => r.x.clone(),
+                    Some(slot) => match self
+                        .value(&slot.planner)
+                        .and_then(|v| v.pointer(&format!("/additions/{}/x", slot.index)))
+                        .and_then(Value::as_array)
+                    {
+                        Some(a) => a.iter().filter_map(Value::as_f64).collect(),
+                        None => continue,
+                    },
+                };
                 surf.points.push(PairPoint {
-                    x1: r.x.first().copied().unwrap_or(f64::NAN),
-                    x2: r.x.get(1).copied().unwrap_or(f64::NAN),
+                    x1: x.first().copied().unwrap_or(f64::NAN),
+                    x2: x.get(1).copied().unwrap_or(f64::NAN),
                     y: self.response(&r.node, &resp.response),
                     node: self.key(&r.node),
                 });
@@ -1209,6 +1244,36 @@ impl<'a> Collector<'a> {
         }
         out
     }
+}
+
+/// σ of `name` before each round that added points, and after the last
+/// (from the fit output's `rounds` and `precision`).
+fn round_steps(fit: &Value, name: &str) -> Vec<RoundStep> {
+    let Some(rounds) = fit.get("rounds").and_then(Value::as_array) else {
+        return Vec::new();
+    };
+    let mut out: Vec<RoundStep> = rounds
+        .iter()
+        .filter(|r| r["added"].as_u64().unwrap_or(0) > 0)
+        .map(|r| RoundStep {
+            round: r["round"].as_u64().unwrap_or(0) as usize,
+            simulations: r["runs_before"].as_u64().unwrap_or(0) as usize,
+            sigma: r.pointer(&format!("/sigma_before/{name}")).and_then(Value::as_f64),
+            added: r["added"].as_u64().unwrap_or(0) as usize,
+            stop_reason: None,
+        })
+        .collect();
+    let p = fit.pointer(&format!("/parameters/{name}/precision"));
+    out.push(RoundStep {
+        round: out.last().map(|r| r.round + 1).unwrap_or(1),
+        simulations: p
+            .and_then(|p| p["simulations"].as_u64())
+            .unwrap_or(0) as usize,
+        sigma: p.and_then(|p| p["achieved"].as_f64()),
+        added: 0,
+        stop_reason: p.and_then(|p| p["stop_reason"].as_str()).map(str::to_string),
+    });
+    out
 }
 
 fn string_list(v: Option<&Value>) -> Vec<String> {

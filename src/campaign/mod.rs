@@ -173,9 +173,70 @@ pub struct Stage {
     pub responses: Vec<Response>,
     /// Fit model.
     pub fit: FitModel,
+    /// Precision goals and budget (a sequential design), if any.
+    pub precision: Option<StagePrecision>,
+}
+
+/// Simulations per round of a sequential design when the stage does not
+/// say (`budget.batch`): what a small workstation runs at once. A campaign
+/// setting, not `-j`, so the rounds (and results) do not depend on how
+/// many simulations the machine happens to run in parallel.
+pub const DEFAULT_BATCH: usize = 4;
+
+/// Candidate-grid steps per design variable of a sequential design
+/// (`demflow_fit::sequential::SequentialOptions::grid`): new points lie on
+/// a 1/20 of the design range grid.
+pub const CANDIDATE_GRID: usize = 20;
+
+/// A stage's precision goals and budget.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StagePrecision {
+    /// Goal per calibrated parameter (in `calibrates` order; `None`: none).
+    pub goals: Vec<Option<demflow_fit::sequential::Goal>>,
+    /// Most simulations of the stage, initial design included.
+    pub budget: usize,
+    /// Simulations per round.
+    pub batch: usize,
+}
+
+impl StagePrecision {
+    /// Design points per round: the batch over the simulations per point
+    /// (one per distinct rig), at least 1.
+    pub fn points_per_round(&self, rigs: usize) -> usize {
+        (self.batch / rigs.max(1)).max(1)
+    }
 }
 
 impl Stage {
+    /// Design points the rounds may add: the budget left after the initial
+    /// design, in whole points (one simulation per distinct rig each).
+    pub fn extra_points(&self) -> usize {
+        match &self.precision {
+            Some(p) => (p.budget - self.declared_simulations()) / self.rigs().len().max(1),
+            None => 0,
+        }
+    }
+
+    /// Slots per round (the last round may be smaller); empty without precision.
+    pub fn rounds(&self) -> Vec<usize> {
+        let Some(p) = &self.precision else {
+            return Vec::new();
+        };
+        let per = p.points_per_round(self.rigs().len());
+        let mut left = self.extra_points();
+        let mut out = Vec::new();
+        while left > 0 {
+            out.push(per.min(left));
+            left -= per.min(left);
+        }
+        out
+    }
+
+    /// Most simulations the stage can run: the initial design plus every round.
+    pub fn max_simulations(&self) -> usize {
+        self.declared_simulations() + self.extra_points() * self.rigs().len()
+    }
+
     /// The distinct rigs of this stage with their settings, in first-use order.
     pub fn rigs(&self) -> Vec<(&str, &serde_json::Value)> {
         let mut out: Vec<(&str, &serde_json::Value)> = Vec::new();

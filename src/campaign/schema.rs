@@ -117,6 +117,34 @@ pub struct RawStage {
     pub responses: Vec<RawResponse>,
     /// Fit model.
     pub fit: RawFit,
+    /// Precision goals: parameter → target standard uncertainty, a number
+    /// (the parameter's unit) or a percentage of the value (`"10%"`).
+    #[serde(default)]
+    pub precision: Option<BTreeMap<String, RawGoal>>,
+    /// Simulation budget of a stage with precision goals.
+    #[serde(default)]
+    pub budget: Option<RawBudget>,
+}
+
+/// A precision goal as written: `5000` or `10%`.
+#[derive(Debug, Deserialize)]
+#[serde(untagged)]
+pub enum RawGoal {
+    /// Standard uncertainty in the parameter's unit.
+    Absolute(f64),
+    /// `"<number>%"` of the calibrated value.
+    Text(String),
+}
+
+/// `budget: {simulations: N, batch: B}`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawBudget {
+    /// Most simulations the stage may run, initial design included.
+    pub simulations: u32,
+    /// Simulations per round (default [`super::DEFAULT_BATCH`]).
+    #[serde(default)]
+    pub batch: Option<u32>,
 }
 
 /// A design: exactly one of `levels`, `points`, `ccd`.

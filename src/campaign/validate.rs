@@ -679,7 +679,7 @@ impl Validator {
                 target,
             });
         }
-        Ok(Stage {
+        let mut stage = Stage {
             name: s.name.clone(),
             index,
             calibrates: s.calibrates.clone(),
@@ -688,7 +688,105 @@ impl Validator {
             replicates,
             responses,
             fit,
-        })
+            precision: None,
+        };
+        stage.precision = self.stage_precision(s, &stage, loc, &field)?;
+        Ok(stage)
+    }
+
+    /// `precision` + `budget` of a stage: goals only on calibrated
+    /// parameters, positive, and a budget that holds the initial design.
+    fn stage_precision(
+        &self,
+        s: &RawStage,
+        stage: &Stage,
+        loc: Option<&Location>,
+        field: &str,
+    ) -> Result<Option<StagePrecision>, CampaignError> {
+        use demflow_fit::sequential::Goal;
+        let (goals, budget) = match (&s.precision, &s.budget) {
+            (None, None) => return Ok(None),
+            (Some(_), None) => {
+                return Err(self.err(
+                    loc,
+                    format!("{field}.budget"),
+                    "a precision target needs a simulation budget: add `budget: {simulations: N}` (the most simulations the stage may run, initial design included)",
+                ));
+            }
+            (None, Some(_)) => {
+                return Err(self.err(
+                    loc,
+                    format!("{field}.budget"),
+                    "a budget only bounds the rounds of a sequential design: add `precision: {PARAMETER: SIGMA}` or remove `budget`",
+                ));
+            }
+            (Some(g), Some(b)) => (g, b),
+        };
+        let mut out = vec![None; stage.calibrates.len()];
+        for (p, g) in goals {
+            let Some(k) = stage.calibrates.iter().position(|c| c == p) else {
+                return Err(self.err(
+                    loc,
+                    format!("{field}.precision.{p}"),
+                    format!(
+                        "stage `{}` does not calibrate `{p}` (it calibrates {}); a precision target applies to a calibrated parameter",
+                        stage.name,
+                        stage.calibrates.join(", ")
+                    ),
+                ));
+            };
+            let goal = match g {
+                RawGoal::Absolute(v) if v.is_finite() && *v > 0.0 => Goal::Absolute(*v),
+                RawGoal::Text(t) => match t.trim().strip_suffix('%').map(|n| n.trim().parse::<f64>()) {
+                    Some(Ok(v)) if v.is_finite() && v > 0.0 && v < 100.0 => Goal::Relative(v / 100.0),
+                    _ => {
+                        return Err(self.err(
+                            loc,
+                            format!("{field}.precision.{p}"),
+                            format!("`{t}`: expected a standard uncertainty > 0 (e.g. 5000) or a percentage of the value between 0 and 100 (e.g. 10%)"),
+                        ));
+                    }
+                },
+                RawGoal::Absolute(v) => {
+                    return Err(self.err(
+                        loc,
+                        format!("{field}.precision.{p}"),
+                        format!("{v}: expected a standard uncertainty > 0"),
+                    ));
+                }
+            };
+            out[k] = Some(goal);
+        }
+        if out.iter().all(Option::is_none) {
+            return Err(self.err(
+                loc,
+                format!("{field}.precision"),
+                "give a target for at least one calibrated parameter",
+            ));
+        }
+        let declared = stage.declared_simulations();
+        let budget_n = budget.simulations as usize;
+        if budget_n < declared {
+            return Err(self.err(
+                loc,
+                format!("{field}.budget.simulations"),
+                format!(
+                    "a budget of {budget_n} simulations is smaller than the initial design ({declared} simulations: {} points × {} rigs × {} replicates); raise the budget to at least {declared} or shrink the design",
+                    stage.points.len(),
+                    stage.rigs().len(),
+                    stage.replicates
+                ),
+            ));
+        }
+        let batch = budget.batch.map(|b| b as usize).unwrap_or(DEFAULT_BATCH);
+        if batch == 0 {
+            return Err(self.err(loc, format!("{field}.budget.batch"), "expected at least 1 simulation per round"));
+        }
+        Ok(Some(StagePrecision {
+            goals: out,
+            budget: budget_n,
+            batch,
+        }))
     }
 
     fn check(

@@ -505,4 +505,57 @@ impl Lcg {
     pub fn unit(&mut self) -> f64 {
         self.next() as f64 / (1u64 << 53) as f64
     }
+/// Seed noise of the moist split pipe in [`noisy_cohesion_import`] (deg).
+pub const COHESION_NOISE: f64 = 2.0;
+
+/// ED_c points with a result row in [`noisy_cohesion_import`]: the
+/// campaign's levels and the sequential design's candidate grid (1/20 of
+/// the design range, 75–225 kJ/m³).
+pub fn cohesion_points() -> Vec<f64> {
+    let mut v: Vec<f64> = EDC_LEVELS.to_vec();
+    for i in 0..=20 {
+        let x = if i == 20 {
+            225000.0
+        } else {
+            75000.0 + i as f64 * (225000.0 - 75000.0) / 20.0
+        };
+        if !v.iter().any(|y| (y - x).abs() < 1e-6) {
+            v.push(x);
+        }
+    }
+    v
+}
+
+/// [`synthetic_import`] whose cohesion rows carry seeded noise of
+/// [`COHESION_NOISE`] (a `noise.repose_angle` column), at every point of
+/// [`cohesion_points`], so replicates and new round points have answers.
+pub fn noisy_cohesion_import(full: bool) -> String {
+    let base = synthetic_import(full);
+    let mut out = String::new();
+    for line in base.lines() {
+        if line.starts_with('#') {
+            out.push_str(line);
+            out.push('\n');
+        } else if line.starts_with("rig,") {
+            out.push_str(line);
+            out.push_str(",noise.repose_angle\n");
+        } else {
+            // Drop the noiseless cohesion rows (moist split pipe with ed_c).
+            let cols: Vec<&str> = line.split(',').collect();
+            if cols[0] == "split_pipe" && cols[1] == "moist" && !cols[11].is_empty() {
+                continue;
+            }
+            out.push_str(line);
+            out.push_str(",\n");
+        }
+    }
+    for x in cohesion_points() {
+        writeln!(
+            out,
+            "split_pipe,moist,,,,,,,,,,{x},,{},,,,,,,{COHESION_NOISE}",
+            moist_split_angle(x)
+        )
+        .unwrap();
+    }
+    out
 }

@@ -231,6 +231,25 @@ pub struct DesignPoint {
     pub y: Option<f64>,
     /// Key of the simulation node.
     pub node: Option<String>,
+    /// The sequential-design round that added it (0: the initial design).
+    pub round: usize,
+}
+
+/// The standard uncertainty of a stage's calibrated value before a round
+/// of a sequential design, or after the last one.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct RoundStep {
+    /// 1-based round; the entry after the last round has `round` = rounds + 1.
+    pub round: usize,
+    /// Simulations so far (initial design and earlier rounds).
+    pub simulations: usize,
+    /// Standard uncertainty of the calibrated value at that point.
+    pub sigma: Option<f64>,
+    /// Points this round added (0 for the final entry).
+    pub added: usize,
+    /// Why the rounds stopped here, if they did.
+    pub stop_reason: Option<String>,
 }
 
 /// A polynomial fit `y = Σ coeffs[k] x^k`.
@@ -293,6 +312,11 @@ pub struct OneDStage {
     pub warnings: Vec<String>,
     /// Whether the stage's fit is in the cache.
     pub status: NodeStatus,
+    /// Uncertainty before each round of a sequential design and after the
+    /// last (empty without precision targets).
+    pub rounds: Vec<RoundStep>,
+    /// Precision target (standard uncertainty), when the stage has one.
+    pub precision_target: Option<f64>,
 }
 
 /// One simulated design point of the pair stage.

@@ -545,6 +545,34 @@ impl Page<'_> {
                     s.points.len()
                 );
             }
+            if !s.rounds.is_empty() {
+                let steps: Vec<String> = s
+                    .rounds
+                    .iter()
+                    .map(|r| {
+                        let sigma = r.sigma.map(fmt_num).unwrap_or_else(|| "–".into());
+                        let stop = r
+                            .stop_reason
+                            .as_deref()
+                            .map(|t| format!(" ({})", esc(t)))
+                            .unwrap_or_default();
+                        if r.added > 0 {
+                            format!("{sigma} before round {} (+{} points){stop}", r.round, r.added)
+                        } else {
+                            format!("{sigma} after {} simulations{stop}", r.simulations)
+                        }
+                    })
+                    .collect();
+                let _ = write!(
+                    cap,
+                    "; standard uncertainty of {}{}: {}",
+                    esc(&s.parameter.name),
+                    s.precision_target
+                        .map(|t| format!(" (target {})", fmt_num(t)))
+                        .unwrap_or_default(),
+                    steps.join(", ")
+                );
+            }
             cap.push('.');
             let rows: Vec<Vec<String>> = s
                 .points
@@ -554,6 +582,11 @@ impl Page<'_> {
                         fmt_num(p.x),
                         p.y.map(fmt_num)
                             .unwrap_or_else(|| "not simulated yet".into()),
+                        if p.round == 0 {
+                            "initial".to_string()
+                        } else {
+                            format!("round {}", p.round)
+                        },
                         key_cell(p.node.as_deref()),
                     ]
                 })
@@ -563,6 +596,7 @@ impl Page<'_> {
                 &[
                     &axis_text(&s.parameter),
                     &axis_text(&s.response),
+                    "added in",
                     "node key",
                 ],
                 &rows,

@@ -38,8 +38,8 @@
 //!         parameter: Quantity { name: "μ_pw,s".into(), unit: "-".into() },
 //!         response: Quantity { name: "φw".into(), unit: "deg".into() },
 //!         points: vec![
-//!             DesignPoint { x: 0.2, y: Some(13.8), node: None },
-//!             DesignPoint { x: 0.9, y: None, node: None },
+//!             DesignPoint { x: 0.2, y: Some(13.8), node: None, round: 0 },
+//!             DesignPoint { x: 0.9, y: None, node: None, round: 0 },
 //!         ],
 //!         ..Default::default()
 //!     }],

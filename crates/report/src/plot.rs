@@ -447,12 +447,17 @@ pub(crate) fn one_d(stage: &OneDStage) -> Result<String, String> {
     let xr = xb.padded(0.08);
     let yr = yb.padded(0.12);
 
-    let simulated: Vec<(f64, f64)> = stage
-        .points
-        .iter()
-        .filter_map(|p| p.y.map(|y| (p.x, y)))
-        .filter(|(x, y)| x.is_finite() && y.is_finite())
-        .collect();
+    let simulated_in = |round: usize| -> Vec<(f64, f64)> {
+        stage
+            .points
+            .iter()
+            .filter(|p| p.round == round)
+            .filter_map(|p| p.y.map(|y| (p.x, y)))
+            .filter(|(x, y)| x.is_finite() && y.is_finite())
+            .collect()
+    };
+    let simulated = simulated_in(0);
+    let last_round = stage.points.iter().map(|p| p.round).max().unwrap_or(0);
     let missing: Vec<f64> = stage
         .points
         .iter()
@@ -518,6 +523,15 @@ pub(crate) fn one_d(stage: &OneDStage) -> Result<String, String> {
     }
     if !simulated.is_empty() {
         legend.push((Mark::Dot(BLACK, true), "simulated design points".into()));
+    }
+    for k in 1..=last_round {
+        let n = simulated_in(k).len();
+        if n > 0 {
+            legend.push((
+                Mark::Dot(round_colour(k), true),
+                format!("round {k}: {n} points added"),
+            ));
+        }
     }
     if !missing.is_empty() {
         legend.push((
@@ -586,6 +600,15 @@ pub(crate) fn one_d(stage: &OneDStage) -> Result<String, String> {
             }
         }
         chart.draw_series(simulated.iter().map(|&p| Circle::new(p, 5, BLACK.filled())))?;
+        // Each round's points in their own colour, as triangles; a point
+        // replicated in a round sits on top of the earlier marker.
+        for k in 1..=last_round {
+            chart.draw_series(
+                simulated_in(k)
+                    .into_iter()
+                    .map(|p| TriangleMarker::new(p, 6, round_colour(k).filled())),
+            )?;
+        }
         let missing_y = yr.start + 0.04 * (yr.end - yr.start);
         chart.draw_series(
             missing
@@ -631,6 +654,13 @@ pub(crate) fn one_d(stage: &OneDStage) -> Result<String, String> {
         panel_legend(&bottom, &legend, 2, 46)?;
         Ok(())
     })
+}
+
+/// Marker colour of the points added in round `k` (1-based) of a
+/// sequential design: the darker half of viridis, cycling.
+fn round_colour(k: usize) -> RGBColor {
+    let (r, g, b) = VIRIDIS[(k - 1) % 6];
+    RGBColor(r, g, b)
 }
 
 /// Nine evenly spaced stops of matplotlib's viridis map, dark to light.

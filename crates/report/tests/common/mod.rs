@@ -151,6 +151,7 @@ fn one_d(
                 x,
                 y: Some(y),
                 node: Some(key(&format!("{id}/{x}"))),
+                round: 0,
             })
             .collect(),
         fits: vec![f1, f2],

@@ -1,0 +1,220 @@
+//! Issue 15 end to end: a cohesion stage with a precision target and a
+//! budget, on the import engine with seeded noise (SYNTHETIC results, see
+//! tests/common/mod.rs): rounds run, a rerun on the full cache runs
+//! nothing, and a new lab angle re-runs only the round points whose choice
+//! changed. Plus the campaign errors.
+
+mod common;
+
+use std::collections::BTreeSet;
+
+use common::*;
+use serde_json::Value;
+
+/// Budget 19 = 7 initial levels + 12 round points, batch 4: 3 rounds.
+const STAGE_EDIT: (&str, &str) = (
+    "    fit: {order: 1}\n\n# Each calibration",
+    "    fit: {order: 1}\n    precision: {ed_c: 30000}\n    budget: {simulations: 19, batch: 4}\n\n# Each calibration",
+);
+
+fn setup() -> Workspace {
+    let ws = Workspace::new();
+    std::fs::write(ws.path("results.csv"), noisy_cohesion_import(false)).unwrap();
+    edit(&ws.campaign(), STAGE_EDIT.0, STAGE_EDIT.1);
+    ws
+}
+
+fn args<'a>(ws: &'a Workspace, cmd: &'a str, campaign: &'a str) -> Vec<&'a str> {
+    let _ = ws;
+    vec![cmd, campaign, "cohesion", "--engine", "import:results.csv", "--json"]
+}
+
+/// (x, seed) chosen for every round slot, by slot node id.
+fn choices(plan: &Value) -> Vec<(String, Value)> {
+    let stage = plan["stages"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|s| s["name"] == "cohesion")
+        .unwrap();
+    let mut out = Vec::new();
+    for r in stage["rounds"].as_array().unwrap() {
+        for (j, p) in r["points"].as_array().into_iter().flatten().enumerate() {
+            out.push((
+                format!("sim/cohesion/split_pipe/k{}.{}", r["round"], j + 1),
+                serde_json::json!([p["x"], p["seed"]]),
+            ));
+        }
+    }
+    out
+}
+
+fn expensive_will_run(plan: &Value) -> BTreeSet<String> {
+    plan["nodes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|n| n["will_run"] == true && n["kind"] == "sim")
+        .map(|n| n["id"].as_str().unwrap().to_string())
+        .collect()
+}
+
+#[test]
+fn rounds_run_rerun_nothing_and_a_new_lab_angle_reruns_only_changed_choices() {
+    let ws = setup();
+    let c = ws.campaign();
+    let c = c.to_str().unwrap();
+    let plan0 = json(&ws.demflow(&args(&ws, "plan", c)));
+    let st = plan0["stages"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|s| s["name"] == "cohesion")
+        .unwrap()
+        .clone();
+    assert_eq!(st["max_simulations"], 19);
+    assert_eq!(st["to_run"], 7, "the initial design will run");
+    assert_eq!(st["pending"], 12, "round points depend on results");
+    assert!(st["rounds"].as_array().unwrap().iter().all(|r| r["status"] == "pending"));
+
+    let out = ws.demflow(&args(&ws, "run", c));
+    let run1 = json(&out);
+    assert_eq!(run1["success"], true, "{}", stderr(&out));
+
+    // Full cache: nothing runs, nothing would run.
+    let plan1 = json(&ws.demflow(&args(&ws, "plan", c)));
+    assert!(expensive_will_run(&plan1).is_empty());
+    assert_eq!(plan1["simulations_to_run"], 0);
+    assert_eq!(plan1["simulations_pending"], 0);
+    let rerun = json(&ws.demflow(&args(&ws, "run", c)));
+    assert_eq!(rerun["ran"].as_array().unwrap().len(), 0, "{rerun}");
+    let before = choices(&plan1);
+    assert!(!before.is_empty(), "the target is not met by the initial design: rounds add points");
+
+    // The fit reports the precision object.
+    let params = json(&ws.demflow(&[
+        "params", c, "--engine", "import:results.csv", "--json",
+    ]));
+    let p = &params["parameters"]["ed_c"]["precision"];
+    assert_eq!(p["target"], 30000.0);
+    assert_eq!(p["simulations"], 7 + before.len() as u64);
+    assert!(p["achieved"].as_f64().unwrap() > 0.0);
+    assert!(p["stop_reason"].as_str().unwrap().len() > 10, "{p}");
+
+    // New moist split-pipe angle (25 → 25.4 mean of 23.4/27.4 readings).
+    edit(
+        &ws.path("lab/iron-ore/angles_of_repose.csv"),
+        "split_pipe,moist_1.2pct,pipe_diameter_94mm,25,23,27",
+        "split_pipe,moist_1.2pct,pipe_diameter_94mm,25.4,23.4,27.4",
+    );
+    let out = ws.demflow(&args(&ws, "run", c));
+    let run2 = json(&out);
+    assert_eq!(run2["success"], true, "{}", stderr(&out));
+    let plan2 = json(&ws.demflow(&args(&ws, "plan", c)));
+    let after = choices(&plan2);
+    let ran: BTreeSet<String> = run2["ran"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_str().unwrap().to_string())
+        .filter(|id| id.starts_with("sim/"))
+        .collect();
+    // Exactly the slots whose (point, seed) was not run before ran (a
+    // choice that moved to another slot reuses that run's entry: keys do
+    // not depend on the slot); no initial run.
+    let changed: BTreeSet<String> = after
+        .iter()
+        .filter(|(_, ch)| !before.iter().any(|(_, bc)| bc == ch))
+        .map(|(id, _)| id.clone())
+        .collect();
+    let ran_active: BTreeSet<String> = ran
+        .iter()
+        .filter(|id| after.iter().any(|(a, _)| a == *id))
+        .cloned()
+        .collect();
+    assert_eq!(ran_active, changed, "ran {ran:?}");
+    assert!(ran.iter().all(|id| id.contains("/k")), "no initial-design run re-ran: {ran:?}");
+    assert_eq!(run2["simulations_ran"], changed.len() as u64);
+    let kept = after.len() - changed.len();
+    eprintln!(
+        "after the lab edit: {} round points, {} re-ran, {kept} kept their cached result",
+        after.len(),
+        changed.len()
+    );
+}
+
+#[test]
+fn precision_errors_name_the_field() {
+    let ws = Workspace::new();
+    let c = ws.campaign();
+    let cs = c.to_str().unwrap();
+    let cases = [
+        (
+            "    precision: {ed_c: 5000}\n    budget: {simulations: 5}\n",
+            "budget.simulations",
+            "smaller than the initial design (7 simulations",
+        ),
+        (
+            "    precision: {mu_pp_s: 0.01}\n    budget: {simulations: 20}\n",
+            "precision.mu_pp_s",
+            "does not calibrate `mu_pp_s`",
+        ),
+        (
+            "    precision: {ed_c: 5000}\n",
+            "budget",
+            "needs a simulation budget",
+        ),
+        (
+            "    precision: {ed_c: 10 percent}\n    budget: {simulations: 20}\n",
+            "precision.ed_c",
+            "percentage",
+        ),
+    ];
+    for (text, field, msg) in cases {
+        let original = std::fs::read_to_string(&c).unwrap();
+        edit(
+            &c,
+            STAGE_EDIT.0,
+            &format!("    fit: {{order: 1}}\n{text}\n# Each calibration"),
+        );
+        let out = ws.demflow(&["plan", cs]);
+        let err = stderr(&out);
+        assert!(!out.status.success());
+        assert!(err.contains(&format!("stages.cohesion.{field}")), "{err}");
+        assert!(err.contains(msg), "{err}");
+        std::fs::write(&c, original).unwrap();
+    }
+}
+
+#[test]
+fn lab_uncertainty_above_the_target_stops_with_the_reason() {
+    let ws = Workspace::new();
+    std::fs::write(ws.path("results.csv"), noisy_cohesion_import(false)).unwrap();
+    // The lab angle's uncertainty alone is ~1 ° / 5e-5 °/(J/m³) ≈ 2e4 J/m³.
+    edit(
+        &ws.campaign(),
+        STAGE_EDIT.0,
+        "    fit: {order: 1}\n    precision: {ed_c: 1000}\n    budget: {simulations: 11}\n\n# Each calibration",
+    );
+    let c = ws.campaign();
+    let c = c.to_str().unwrap();
+    let out = ws.demflow(&args(&ws, "run", c));
+    assert_eq!(json(&out)["success"], true, "{}", stderr(&out));
+    // Nothing beyond the initial design ran: every slot is "not needed".
+    let run = json(&out);
+    let initial = run["ran"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter_map(Value::as_str)
+        .filter(|id| id.starts_with("sim/") && !id.contains("/k"))
+        .count();
+    assert_eq!(run["simulations_ran"].as_u64().unwrap(), initial as u64);
+    let params = json(&ws.demflow(&["params", c, "--engine", "import:results.csv", "--json"]));
+    let p = &params["parameters"]["ed_c"]["precision"];
+    assert_eq!(p["simulations"], 7);
+    assert!(
+        p["stop_reason"].as_str().unwrap().contains("lab uncertainty alone"),
+        "{p}"
+    );
+}
