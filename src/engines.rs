@@ -400,12 +400,20 @@ impl ImportEngine {
                     .ok()
                     .filter(|v: &f64| v.is_finite() && *v >= 0.0)
                     .ok_or_else(|| {
-                        bad(line, format!("column `noise.{r}`: `{text}` is not a standard deviation >= 0"))
+                        bad(
+                            line,
+                            format!(
+                                "column `noise.{r}`: `{text}` is not a standard deviation >= 0"
+                            ),
+                        )
                     })?;
                 noise.insert(r.clone(), v);
             }
             if let Some(r) = noise.keys().find(|r| !responses.contains_key(*r)) {
-                return Err(bad(line, format!("column `noise.{r}` is filled but `{r}` is empty")));
+                return Err(bad(
+                    line,
+                    format!("column `noise.{r}` is filled but `{r}` is empty"),
+                ));
             }
             let settings: BTreeMap<String, String> = settings_cols
                 .iter()
@@ -676,8 +684,14 @@ mod tests {
         for seed in 0..2000u64 {
             let mut req = request("split_pipe", &[("ed_c", 40000.0)], MaterialState::Moist);
             req.seed = seed;
-            let a = e.run(&req, None, dir.path(), &NoProgress).unwrap().responses["repose_angle"];
-            let b = e.run(&req, None, dir.path(), &NoProgress).unwrap().responses["repose_angle"];
+            let a = e
+                .run(&req, None, dir.path(), &NoProgress)
+                .unwrap()
+                .responses["repose_angle"];
+            let b = e
+                .run(&req, None, dir.path(), &NoProgress)
+                .unwrap()
+                .responses["repose_angle"];
             assert_eq!(a, b, "same request, same answer");
             values.push(a);
         }

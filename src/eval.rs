@@ -116,13 +116,17 @@ fn slot_seed(
 ) -> Result<Option<u64>, NodeError> {
     match slot_choice(upstream, slot)? {
         None => Ok(None),
-        Some(a) => a.get("seed").and_then(Value::as_u64).map(Some).ok_or_else(|| {
-            NodeError::new(format!(
-                "`{}` slot {} has no seed",
-                slot.planner,
-                slot.index + 1
-            ))
-        }),
+        Some(a) => a
+            .get("seed")
+            .and_then(Value::as_u64)
+            .map(Some)
+            .ok_or_else(|| {
+                NodeError::new(format!(
+                    "`{}` slot {} has no seed",
+                    slot.planner,
+                    slot.index + 1
+                ))
+            }),
     }
 }
 

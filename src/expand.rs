@@ -945,7 +945,10 @@ impl<'a> Expander<'a> {
         }
         for rr in rig_runs {
             deps.extend(rr.iter().map(|r| r.node.clone()));
-            deps.extend(rr.iter().filter_map(|r| r.slot.as_ref().map(|s| s.planner.clone())));
+            deps.extend(
+                rr.iter()
+                    .filter_map(|r| r.slot.as_ref().map(|s| s.planner.clone())),
+            );
         }
         (runs, targets, deps)
     }
@@ -978,7 +981,10 @@ impl<'a> Expander<'a> {
         inputs.insert("grid".into(), crate::campaign::CANDIDATE_GRID.into());
         // Base of the replicate seeds the planner assigns.
         inputs.insert("seed".into(), self.c.seed.into());
-        inputs.insert("round_version".into(), crate::eval::ROUND_NODE_VERSION.into());
+        inputs.insert(
+            "round_version".into(),
+            crate::eval::ROUND_NODE_VERSION.into(),
+        );
         let id = format!("round/{}/{round}", s.name);
         self.nodes.push(NodeSpec {
             id: id.clone(),
@@ -1047,7 +1053,11 @@ impl<'a> Expander<'a> {
                 design.clone(),
                 &design,
                 responses,
-                format!("{rig}, round {round} point {} (chosen by {})", slot.index + 1, slot.planner),
+                format!(
+                    "{rig}, round {round} point {} (chosen by {})",
+                    slot.index + 1,
+                    slot.planner
+                ),
                 Some(label.clone()),
             );
             if let Err(e) = result {

@@ -5,8 +5,8 @@ use std::collections::BTreeMap;
 
 use demflow_core::NodeError;
 use demflow_fit::sequential::{
-    self as seq, Goal, RoundPlan, SequentialOptions, Stop, noise_of, noise_of_surface,
-    with_noise, with_noise_surface,
+    self as seq, Goal, RoundPlan, SequentialOptions, Stop, noise_of, noise_of_surface, with_noise,
+    with_noise_surface,
 };
 use demflow_fit::{FitError, PolyFit, Surface2};
 use serde_json::{Value, json};
@@ -152,8 +152,8 @@ fn poly(
     {
         warnings.push(w);
     }
-    if let Some(p) = precision(stage, std::slice::from_ref(d), order, lo, hi)
-        .and_then(|p| p.into_iter().next())
+    if let Some(p) =
+        precision(stage, std::slice::from_ref(d), order, lo, hi).and_then(|p| p.into_iter().next())
     {
         param["precision"] = p;
     }
@@ -288,7 +288,10 @@ fn surface(
 // ------------------------------------------------------------- rounds ---
 
 fn goals(stage: &Stage) -> Vec<Goal> {
-    let p = stage.precision.as_ref().expect("a stage with rounds has precision goals");
+    let p = stage
+        .precision
+        .as_ref()
+        .expect("a stage with rounds has precision goals");
     // A parameter without a goal never holds the rounds back.
     p.goals
         .iter()
@@ -331,7 +334,10 @@ fn decide(stage: &Stage, d: &[Data], order: usize, batch: usize) -> Result<Round
             seq::plan_round_pair(
                 &x,
                 [&d[0].y, &d[1].y],
-                [(d[0].target, d[0].target_sigma), (d[1].target, d[1].target_sigma)],
+                [
+                    (d[0].target, d[0].target_sigma),
+                    (d[1].target, d[1].target_sigma),
+                ],
                 [lo[0], lo[1]],
                 [hi[0], hi[1]],
                 [g[0], g[1]],
@@ -413,17 +419,28 @@ fn why_text(stage: &Stage, a: &seq::Addition, run: usize, r: &RoundPlan) -> Stri
             match noise.source {
                 seq::NoiseSource::PureError => "pure error of the replicates",
                 seq::NoiseSource::Residual => "fit residuals",
-                seq::NoiseSource::ResidualLackOfFit => "fit residuals, since the lack of fit is significant",
+                seq::NoiseSource::ResidualLackOfFit =>
+                    "fit residuals, since the lack of fit is significant",
             }
         ),
         "at_solution" => format!("new point {point}, the grid point nearest the current solution"),
         "grid" => format!("new point {point} on the candidate grid"),
         c => {
-            let i: usize = c.rsplit('_').next().and_then(|n| n.parse().ok()).unwrap_or(1);
+            let i: usize = c
+                .rsplit('_')
+                .next()
+                .and_then(|n| n.parse().ok())
+                .unwrap_or(1);
             if c.starts_with("along_contour") {
-                format!("new point {point} along the {} target contour, where it leaves the 95 % region", resp(i - 1))
+                format!(
+                    "new point {point} along the {} target contour, where it leaves the 95 % region",
+                    resp(i - 1)
+                )
             } else if c.starts_with("across_contour") {
-                format!("new point {point} across the {} target contour, at the edge of the 95 % region", resp(i - 1))
+                format!(
+                    "new point {point} across the {} target contour, at the edge of the 95 % region",
+                    resp(i - 1)
+                )
             } else {
                 format!(
                     "new point {point} on the {} axis of the 95 % region, at its edge",
@@ -492,7 +509,10 @@ pub fn plan_round(
     let mut points: Vec<Vec<f64>> = d[0].x.clone();
     let mut additions = Vec::new();
     for a in &r.additions {
-        let n = points.iter().filter(|p| same_point(p, &a.x, &lo, &hi)).count();
+        let n = points
+            .iter()
+            .filter(|p| same_point(p, &a.x, &lo, &hi))
+            .count();
         let why = why_text(stage, a, n + 1, &r);
         additions.push(json!({
             "x": a.x,

@@ -24,9 +24,9 @@ use demflow_engine_api::Engine;
 use demflow_report::{
     ChuteRow, Circle, DesignPoint, EngineInfo, FrameworkGraph, FrameworkStage, LabFile, LineFit,
     MassSeries, MissingStage, NodeStatus, OneDStage, PairPoint, PairStage, ParameterRow,
-    ParameterSource, Point2, PolyFit, ProvenanceRow, Quantity, Range, Region95, ReportData, RoundStep,
-    SensitivityEntry, SensitivitySet, ShearSeries, SideView, SiloValidation, Solution1D, Surface,
-    Target, TauSigmaPoint, Validation, VerificationRow, ViewLine, WallShear,
+    ParameterSource, Point2, PolyFit, ProvenanceRow, Quantity, Range, Region95, ReportData,
+    RoundStep, SensitivityEntry, SensitivitySet, ShearSeries, SideView, SiloValidation, Solution1D,
+    Surface, Target, TauSigmaPoint, Validation, VerificationRow, ViewLine, WallShear,
 };
 use serde_json::Value;
 
@@ -1258,7 +1258,9 @@ fn round_steps(fit: &Value, name: &str) -> Vec<RoundStep> {
         .map(|r| RoundStep {
             round: r["round"].as_u64().unwrap_or(0) as usize,
             simulations: r["runs_before"].as_u64().unwrap_or(0) as usize,
-            sigma: r.pointer(&format!("/sigma_before/{name}")).and_then(Value::as_f64),
+            sigma: r
+                .pointer(&format!("/sigma_before/{name}"))
+                .and_then(Value::as_f64),
             added: r["added"].as_u64().unwrap_or(0) as usize,
             stop_reason: None,
         })
@@ -1266,12 +1268,12 @@ fn round_steps(fit: &Value, name: &str) -> Vec<RoundStep> {
     let p = fit.pointer(&format!("/parameters/{name}/precision"));
     out.push(RoundStep {
         round: out.last().map(|r| r.round + 1).unwrap_or(1),
-        simulations: p
-            .and_then(|p| p["simulations"].as_u64())
-            .unwrap_or(0) as usize,
+        simulations: p.and_then(|p| p["simulations"].as_u64()).unwrap_or(0) as usize,
         sigma: p.and_then(|p| p["achieved"].as_f64()),
         added: 0,
-        stop_reason: p.and_then(|p| p["stop_reason"].as_str()).map(str::to_string),
+        stop_reason: p
+            .and_then(|p| p["stop_reason"].as_str())
+            .map(str::to_string),
     });
     out
 }

@@ -26,7 +26,14 @@ fn setup() -> Workspace {
 
 fn args<'a>(ws: &'a Workspace, cmd: &'a str, campaign: &'a str) -> Vec<&'a str> {
     let _ = ws;
-    vec![cmd, campaign, "cohesion", "--engine", "import:results.csv", "--json"]
+    vec![
+        cmd,
+        campaign,
+        "cohesion",
+        "--engine",
+        "import:results.csv",
+        "--json",
+    ]
 }
 
 /// (x, seed) chosen for every round slot, by slot node id.
@@ -75,7 +82,13 @@ fn rounds_run_rerun_nothing_and_a_new_lab_angle_reruns_only_changed_choices() {
     assert_eq!(st["max_simulations"], 19);
     assert_eq!(st["to_run"], 7, "the initial design will run");
     assert_eq!(st["pending"], 12, "round points depend on results");
-    assert!(st["rounds"].as_array().unwrap().iter().all(|r| r["status"] == "pending"));
+    assert!(
+        st["rounds"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .all(|r| r["status"] == "pending")
+    );
 
     let out = ws.demflow(&args(&ws, "run", c));
     let run1 = json(&out);
@@ -89,12 +102,13 @@ fn rounds_run_rerun_nothing_and_a_new_lab_angle_reruns_only_changed_choices() {
     let rerun = json(&ws.demflow(&args(&ws, "run", c)));
     assert_eq!(rerun["ran"].as_array().unwrap().len(), 0, "{rerun}");
     let before = choices(&plan1);
-    assert!(!before.is_empty(), "the target is not met by the initial design: rounds add points");
+    assert!(
+        !before.is_empty(),
+        "the target is not met by the initial design: rounds add points"
+    );
 
     // The fit reports the precision object.
-    let params = json(&ws.demflow(&[
-        "params", c, "--engine", "import:results.csv", "--json",
-    ]));
+    let params = json(&ws.demflow(&["params", c, "--engine", "import:results.csv", "--json"]));
     let p = &params["parameters"]["ed_c"]["precision"];
     assert_eq!(p["target"], 30000.0);
     assert_eq!(p["simulations"], 7 + before.len() as u64);
@@ -133,7 +147,10 @@ fn rounds_run_rerun_nothing_and_a_new_lab_angle_reruns_only_changed_choices() {
         .cloned()
         .collect();
     assert_eq!(ran_active, changed, "ran {ran:?}");
-    assert!(ran.iter().all(|id| id.contains("/k")), "no initial-design run re-ran: {ran:?}");
+    assert!(
+        ran.iter().all(|id| id.contains("/k")),
+        "no initial-design run re-ran: {ran:?}"
+    );
     assert_eq!(run2["simulations_ran"], changed.len() as u64);
     let kept = after.len() - changed.len();
     eprintln!(
@@ -214,7 +231,10 @@ fn lab_uncertainty_above_the_target_stops_with_the_reason() {
     let p = &params["parameters"]["ed_c"]["precision"];
     assert_eq!(p["simulations"], 7);
     assert!(
-        p["stop_reason"].as_str().unwrap().contains("lab uncertainty alone"),
+        p["stop_reason"]
+            .as_str()
+            .unwrap()
+            .contains("lab uncertainty alone"),
         "{p}"
     );
 }

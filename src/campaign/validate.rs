@@ -737,16 +737,20 @@ impl Validator {
             };
             let goal = match g {
                 RawGoal::Absolute(v) if v.is_finite() && *v > 0.0 => Goal::Absolute(*v),
-                RawGoal::Text(t) => match t.trim().strip_suffix('%').map(|n| n.trim().parse::<f64>()) {
-                    Some(Ok(v)) if v.is_finite() && v > 0.0 && v < 100.0 => Goal::Relative(v / 100.0),
-                    _ => {
-                        return Err(self.err(
+                RawGoal::Text(t) => {
+                    match t.trim().strip_suffix('%').map(|n| n.trim().parse::<f64>()) {
+                        Some(Ok(v)) if v.is_finite() && v > 0.0 && v < 100.0 => {
+                            Goal::Relative(v / 100.0)
+                        }
+                        _ => {
+                            return Err(self.err(
                             loc,
                             format!("{field}.precision.{p}"),
                             format!("`{t}`: expected a standard uncertainty > 0 (e.g. 5000) or a percentage of the value between 0 and 100 (e.g. 10%)"),
                         ));
+                        }
                     }
-                },
+                }
                 RawGoal::Absolute(v) => {
                     return Err(self.err(
                         loc,
@@ -780,7 +784,11 @@ impl Validator {
         }
         let batch = budget.batch.map(|b| b as usize).unwrap_or(DEFAULT_BATCH);
         if batch == 0 {
-            return Err(self.err(loc, format!("{field}.budget.batch"), "expected at least 1 simulation per round"));
+            return Err(self.err(
+                loc,
+                format!("{field}.budget.batch"),
+                "expected at least 1 simulation per round",
+            ));
         }
         Ok(Some(StagePrecision {
             goals: out,

@@ -505,6 +505,8 @@ impl Lcg {
     pub fn unit(&mut self) -> f64 {
         self.next() as f64 / (1u64 << 53) as f64
     }
+}
+
 /// Seed noise of the moist split pipe in [`noisy_cohesion_import`] (deg).
 pub const COHESION_NOISE: f64 = 2.0;
 

@@ -45,11 +45,11 @@
 use serde::{Deserialize, Serialize};
 
 use crate::error::FitError;
+use crate::inverse::solve_inverse;
 use crate::pair::{PairSolution, solve_pair};
 use crate::poly::{PolyFit, basis, quad_form};
 use crate::stats;
 use crate::surface::{Surface2, basis2};
-use crate::inverse::solve_inverse;
 
 /// Pure-error dof below which the residual error is used instead (one dof
 /// estimates σ to within a factor of ~3 at 95 %: too unstable to rely on).
@@ -388,11 +388,7 @@ fn snap(v: f64, lo: f64, hi: f64, grid: usize) -> f64 {
     let step = (hi - lo) / grid as f64;
     let i = ((v - lo) / step).round().clamp(0.0, grid as f64);
     // lo + i·step, with the ends exact.
-    if i == grid as f64 {
-        hi
-    } else {
-        lo + i * step
-    }
+    if i == grid as f64 { hi } else { lo + i * step }
 }
 
 fn same_point(a: &[f64], b: &[f64], lo: &[f64], hi: &[f64]) -> bool {
@@ -523,7 +519,12 @@ fn push_new(
 /// the target inside the range): replicates of the existing design points,
 /// those with the fewest runs first (first-listed on ties), so the fit
 /// firms up everywhere, as replicating the whole design would.
-pub fn replicate_design(points: &[Vec<f64>], lo: &[f64], hi: &[f64], batch: usize) -> Vec<Addition> {
+pub fn replicate_design(
+    points: &[Vec<f64>],
+    lo: &[f64],
+    hi: &[f64],
+    batch: usize,
+) -> Vec<Addition> {
     let existing = distinct(points, lo, hi);
     let mut counts: Vec<usize> = existing
         .iter()
@@ -567,7 +568,13 @@ pub fn plan_round_1d(
     // The steepest slope the fit supports at ~95 %: |f'| + t·se(f').
     let x0 = p.value[0];
     let d: Vec<f64> = (0..=order)
-        .map(|k| if k == 0 { 0.0 } else { k as f64 * x0.powi(k as i32 - 1) })
+        .map(|k| {
+            if k == 0 {
+                0.0
+            } else {
+                k as f64 * x0.powi(k as i32 - 1)
+            }
+        })
         .collect();
     let se_slope = quad_form(&fit.covariance, &d).max(0.0).sqrt();
     let steep = fit.derivative(x0).abs() + stats::t_quantile(0.975, fit.dof as f64) * se_slope;
@@ -601,7 +608,12 @@ pub fn plan_round_1d(
             &[hi],
         );
         for i in 0..=opts.grid {
-            let v = snap(lo + (hi - lo) * i as f64 / opts.grid as f64, lo, hi, opts.grid);
+            let v = snap(
+                lo + (hi - lo) * i as f64 / opts.grid as f64,
+                lo,
+                hi,
+                opts.grid,
+            );
             push_new(
                 &mut cands,
                 vec![v],
@@ -680,11 +692,27 @@ pub fn plan_round_pair(
         let phi = |v: &[f64]| basis2([v[0], v[1]]).to_vec();
         let mut cands = Vec::new();
         for e in &existing {
-            push_new(&mut cands, e.clone(), phi(e), String::new(), &existing, &lo_v, &hi_v);
+            push_new(
+                &mut cands,
+                e.clone(),
+                phi(e),
+                String::new(),
+                &existing,
+                &lo_v,
+                &hi_v,
+            );
         }
         let x0 = sol.x;
         let at = snap2(x0);
-        push_new(&mut cands, at.clone(), phi(&at), "at_solution".into(), &existing, &lo_v, &hi_v);
+        push_new(
+            &mut cands,
+            at.clone(),
+            phi(&at),
+            "at_solution".into(),
+            &existing,
+            &lo_v,
+            &hi_v,
+        );
         // Where a direction d from x0 leaves the linearised 95 % region:
         // x0 + r d with r² dᵀ Cov⁻¹ d = χ²₂(0.95).
         let det = cov[0][0] * cov[1][1] - cov[0][1] * cov[1][0];
@@ -700,7 +728,10 @@ pub fn plan_round_pair(
         // Axes of the region (eigenvectors of Cov).
         let tr = cov[0][0] + cov[1][1];
         let disc = ((cov[0][0] - cov[1][1]).powi(2) + 4.0 * cov[0][1] * cov[0][1]).sqrt();
-        for (k, lambda) in [0.5 * (tr + disc), 0.5 * (tr - disc)].into_iter().enumerate() {
+        for (k, lambda) in [0.5 * (tr + disc), 0.5 * (tr - disc)]
+            .into_iter()
+            .enumerate()
+        {
             let v = if cov[0][1].abs() > 0.0 {
                 [lambda - cov[1][1], cov[0][1]]
             } else if (cov[0][0] - lambda).abs() <= (cov[1][1] - lambda).abs() {
@@ -727,7 +758,15 @@ pub fn plan_round_pair(
                 let r = (CHI2_2_95 / q).sqrt();
                 for sign in [1.0, -1.0] {
                     let v = snap2([x0[0] + sign * r * d[0], x0[1] + sign * r * d[1]]);
-                    push_new(&mut cands, v.clone(), phi(&v), kind.clone(), &existing, &lo_v, &hi_v);
+                    push_new(
+                        &mut cands,
+                        v.clone(),
+                        phi(&v),
+                        kind.clone(),
+                        &existing,
+                        &lo_v,
+                        &hi_v,
+                    );
                 }
             }
         }

@@ -112,7 +112,10 @@ fn reported_covers(x: &[f64], y: &[f64], target: f64) -> bool {
     let fit = with_noise(&raw, &noise_of(&raw));
     // The interval ends do not depend on the Monte Carlo check; 20 draws
     // keep it cheap.
-    let mc = MonteCarloOptions { draws: 20, seed: 15 };
+    let mc = MonteCarloOptions {
+        draws: 20,
+        seed: 15,
+    };
     match interval_1d_with(&fit, target, LAB_SIGMA, 0.0, 80_000.0, mc) {
         Ok(iv) => iv.lo95 <= TRUTH && TRUTH <= iv.hi95,
         Err(_) => false,
@@ -147,9 +150,8 @@ fn naive_1d(rng: &mut ChaCha8Rng, target: f64) -> Outcome {
 /// Mean simulations of both methods and the sequential coverage per parameter.
 fn summarise(name: &str, seq: &[Outcome], naive: &[Outcome]) -> (f64, f64, [f64; 2]) {
     let mean = |o: &[Outcome]| o.iter().map(|o| o.sims as f64).sum::<f64>() / o.len() as f64;
-    let cov = |o: &[Outcome], k: usize| {
-        o.iter().filter(|o| o.covered[k]).count() as f64 / o.len() as f64
-    };
+    let cov =
+        |o: &[Outcome], k: usize| o.iter().filter(|o| o.covered[k]).count() as f64 / o.len() as f64;
     let reached = seq.iter().filter(|o| o.reached).count();
     let (ms, mn) = (mean(seq), mean(naive));
     eprintln!(
@@ -176,7 +178,10 @@ fn one_dimensional_stage_reaches_goal_with_fewer_runs_and_covers() {
         naive.push(naive_1d(&mut rng, t));
     }
     let (ms, mn, cov) = summarise("1-D", &seq, &naive);
-    assert!(seq.iter().all(|o| o.reached), "every replication reaches the goal within the budget");
+    assert!(
+        seq.iter().all(|o| o.reached),
+        "every replication reaches the goal within the budget"
+    );
     assert!(ms < mn, "sequential {ms} vs naive {mn}");
     assert!((0.92..=0.98).contains(&cov[0]), "coverage {cov:?}");
 }
@@ -203,7 +208,12 @@ fn f2(i: usize, x: [f64; 2]) -> f64 {
 
 fn box_of(design: &[[f64; 2]]) -> ([f64; 2], [f64; 2]) {
     let lo = [0, 1].map(|k| design.iter().map(|p| p[k]).fold(f64::INFINITY, f64::min));
-    let hi = [0, 1].map(|k| design.iter().map(|p| p[k]).fold(f64::NEG_INFINITY, f64::max));
+    let hi = [0, 1].map(|k| {
+        design
+            .iter()
+            .map(|p| p[k])
+            .fold(f64::NEG_INFINITY, f64::max)
+    });
     (lo, hi)
 }
 
@@ -266,7 +276,13 @@ fn sequential_pair(rng: &mut ChaCha8Rng, t: [f64; 2]) -> Outcome {
 /// Whether the pair's reported 95 % interval (the fit node's: Monte Carlo
 /// percentiles over targets and surface coefficients, pure-error noise)
 /// contains the truth, per parameter. 1000 draws put 25 in each tail.
-fn mc_covers(x: &[[f64; 2]], y: &[Vec<f64>; 2], t: [f64; 2], lo: [f64; 2], hi: [f64; 2]) -> [bool; 2] {
+fn mc_covers(
+    x: &[[f64; 2]],
+    y: &[Vec<f64>; 2],
+    t: [f64; 2],
+    lo: [f64; 2],
+    hi: [f64; 2],
+) -> [bool; 2] {
     let s = [0, 1].map(|i| {
         let raw = fit_surface2(x, &y[i]).unwrap();
         with_noise_surface(&raw, &noise_of_surface(&raw))
@@ -321,7 +337,8 @@ fn pair_stage_with_contours_20_degrees_apart_reaches_goal_with_fewer_runs_and_co
     let mut seq = Vec::new();
     let mut naive = Vec::new();
     for _ in 0..R {
-        let t = [0, 1].map(|i| f2(i, TRUTH2) + LAB2 * Normal::new(0.0, 1.0).unwrap().sample(&mut rng));
+        let t =
+            [0, 1].map(|i| f2(i, TRUTH2) + LAB2 * Normal::new(0.0, 1.0).unwrap().sample(&mut rng));
         seq.push(sequential_pair(&mut rng, t));
         naive.push(naive_pair(&mut rng, t));
     }
@@ -333,5 +350,3 @@ fn pair_stage_with_contours_20_degrees_apart_reaches_goal_with_fewer_runs_and_co
         assert!((0.92..=0.98).contains(&c), "coverage {cov:?}");
     }
 }
-
-

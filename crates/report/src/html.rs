@@ -557,7 +557,10 @@ impl Page<'_> {
                             .map(|t| format!(" ({})", esc(t)))
                             .unwrap_or_default();
                         if r.added > 0 {
-                            format!("{sigma} before round {} (+{} points){stop}", r.round, r.added)
+                            format!(
+                                "{sigma} before round {} (+{} points){stop}",
+                                r.round, r.added
+                            )
                         } else {
                             format!("{sigma} after {} simulations{stop}", r.simulations)
                         }
