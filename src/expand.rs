@@ -813,18 +813,7 @@ impl<'a> Expander<'a> {
         // runs per distinct rig
         let mut rig_runs: Vec<Vec<FitRun>> = vec![Vec::new(); rigs.len()];
         for (ri, (rig, settings)) in rigs.iter().enumerate() {
-            let multi_settings = rigs.iter().filter(|(r, _)| r == rig).count() > 1;
-            let rig_seg = if multi_settings {
-                format!("{rig}.{}", ri + 1)
-            } else {
-                rig.clone()
-            };
-            let responses: Vec<String> = s
-                .responses
-                .iter()
-                .filter(|r| &r.rig == rig && &r.settings == settings)
-                .map(|r| r.response.clone())
-                .collect();
+            let (rig_seg, responses) = rig_segment(s, &rigs, ri);
             for (pi, point) in s.points.iter().enumerate() {
                 let design: BTreeMap<String, f64> = s
                     .calibrates
@@ -1028,18 +1017,7 @@ impl<'a> Expander<'a> {
         self.slot = Some((slot.clone(), s.calibrates.clone()));
         let label = format!("k{round}.{}", slot.index + 1);
         for (ri, (rig, settings)) in rigs.iter().enumerate() {
-            let multi_settings = rigs.iter().filter(|(r, _)| r == rig).count() > 1;
-            let rig_seg = if multi_settings {
-                format!("{rig}.{}", ri + 1)
-            } else {
-                rig.clone()
-            };
-            let responses: Vec<String> = s
-                .responses
-                .iter()
-                .filter(|r| &r.rig == rig && &r.settings == settings)
-                .map(|r| r.response.clone())
-                .collect();
+            let (rig_seg, responses) = rig_segment(s, rigs, ri);
             let id = format!("sim/{}/{rig_seg}/{label}", s.name);
             let result = self.sim_node(
                 id.clone(),
@@ -1288,6 +1266,30 @@ impl<'a> Expander<'a> {
         self.info
             .insert("params".into(), NodeInfo::Params { params });
     }
+}
+
+/// The id segment of a stage's `ri`-th distinct rig (`split_pipe`, or
+/// `split_pipe.2` when the rig appears with other settings too) and the
+/// responses the stage reads from it.
+fn rig_segment(
+    s: &Stage,
+    rigs: &[(String, serde_json::Value)],
+    ri: usize,
+) -> (String, Vec<String>) {
+    let (rig, settings) = &rigs[ri];
+    let multi_settings = rigs.iter().filter(|(r, _)| r == rig).count() > 1;
+    let seg = if multi_settings {
+        format!("{rig}.{}", ri + 1)
+    } else {
+        rig.clone()
+    };
+    let responses = s
+        .responses
+        .iter()
+        .filter(|r| &r.rig == rig && &r.settings == settings)
+        .map(|r| r.response.clone())
+        .collect();
+    (seg, responses)
 }
 
 /// Per-variable min and max of a design.
