@@ -391,7 +391,9 @@ fn inactive_expensive_nodes_are_planned_like_cheap_ones() {
         p.get("slot1").unwrap().output.as_ref().unwrap().value,
         json!({ "inactive": true })
     );
-    assert!(matches!(p.get("sum").unwrap().reason, Reason::UpstreamWillRun { .. }));
+    // Downstream of the active slot: will run, output unknown until it has.
+    let sum = p.get("sum").unwrap();
+    assert!(sum.will_run && sum.output.is_none() && sum.key.is_none());
     let opts = RunOptions {
         jobs: 2,
         namespace: "t".into(),

@@ -169,6 +169,8 @@ fn one_d(
         design_range: Some(Range { lo, hi }),
         warnings: Vec::new(),
         status: NodeStatus::Computed,
+        rounds: Vec::new(),
+        precision_target: None,
     }
 }
 
