@@ -678,7 +678,7 @@ mod tests {
     #[test]
     fn noise_columns_scatter_by_seed_and_stay_deterministic() {
         let csv = "rig,ed_c,repose_angle,noise.repose_angle\nsplit_pipe,40000,30,2\n";
-        let e = ImportEngine::from_bytes(csv.as_bytes(), Path::new("r.csv")).unwrap();
+        let e = ImportEngine::from_bytes(csv.as_bytes(), Path::new("r.csv"), schemas()).unwrap();
         let dir = tempfile::tempdir().unwrap();
         let mut values = Vec::new();
         for seed in 0..2000u64 {
@@ -703,7 +703,7 @@ mod tests {
         assert!((mean - 30.0).abs() < 0.2, "mean {mean}");
         assert!((sd - 2.0).abs() < 0.2, "sd {sd}");
         let bad = "rig,ed_c,repose_angle,noise.repose_angle\nsplit_pipe,40000,,2\n";
-        assert!(ImportEngine::from_bytes(bad.as_bytes(), Path::new("r.csv")).is_err());
+        assert!(ImportEngine::from_bytes(bad.as_bytes(), Path::new("r.csv"), schemas()).is_err());
     }
 
     #[test]
