@@ -7,6 +7,7 @@ use std::sync::Mutex;
 use std::time::Instant;
 
 use demflow::campaign::{self, Campaign, CampaignError, Source};
+use demflow::cost::{CostModel, NodeCost, hms, literal_params, params_of};
 use demflow::engines::make_engine;
 use demflow::eval::{DemflowEvaluator, describe_source};
 use demflow::expand::{Expanded, NodeInfo, expand, select_targets};
@@ -160,19 +161,118 @@ fn reason_text(n: &PlannedNode) -> String {
     s
 }
 
+/// `plan` flags.
+pub struct PlanArgs {
+    pub json: bool,
+    /// Cores of the local executor (`run -j`).
+    pub jobs: usize,
+    /// `--executor local|slurm` (None: the campaign's `executor.type`).
+    pub executor: Option<String>,
+}
+
+/// The cost estimate of every node that will run and has one (simulations
+/// and fills), from the engine's model and the cache's history.
+fn node_costs(l: &Loaded, cache: &Cache, plan: &Plan) -> BTreeMap<String, NodeCost> {
+    let model =
+        CostModel::new(l.engine.as_ref(), demflow::default_parameters()).with_history(cache);
+    plan.nodes
+        .iter()
+        .filter(|n| n.will_run)
+        .filter_map(|n| {
+            let spec = l.graph.node(&n.id)?;
+            let mut params = l
+                .expanded
+                .info
+                .get(&n.id)
+                .map(literal_params)
+                .unwrap_or_default();
+            if let Some(r) = &n.resolved {
+                params.extend(params_of(r));
+            }
+            Some((n.id.clone(), model.node(spec, &params)?))
+        })
+        .collect()
+}
+
+/// How the run would go: executor name, concurrent jobs, threads per job
+/// (None: the local rule) and the estimated wall seconds of the nodes that
+/// will run.
+struct WallEstimate {
+    executor: &'static str,
+    jobs: usize,
+    cpus_per_job: Option<usize>,
+    wall_seconds: f64,
+}
+
+fn wall_estimate(
+    l: &Loaded,
+    plan: &Plan,
+    costs: &BTreeMap<String, NodeCost>,
+    jobs: usize,
+    slurm: Option<&demflow_slurm::ExecutorConfig>,
+) -> WallEstimate {
+    let nodes: Vec<&demflow_core::NodeSpec> = plan
+        .nodes
+        .iter()
+        .filter(|n| n.will_run)
+        .filter_map(|n| l.graph.node(&n.id))
+        .collect();
+    let cpu: Vec<f64> = nodes
+        .iter()
+        .map(|n| costs.get(&n.id).map_or(0.0, |c| c.cpu_seconds))
+        .collect();
+    let wall_of =
+        |i: usize, threads: usize| costs.get(&nodes[i].id).map_or(0.0, |c| c.wall(threads));
+    let (executor, jobs, cpus_per_job) = match slurm {
+        Some(cfg) => (
+            "slurm",
+            cfg.max_array_size,
+            Some(cfg.cpus.unwrap_or(1) as usize),
+        ),
+        None => ("local", jobs.max(1), None),
+    };
+    let model = demflow_core::WallModel {
+        jobs,
+        fixed_threads: cpus_per_job,
+        wall_of: &wall_of,
+    };
+    WallEstimate {
+        executor,
+        jobs,
+        cpus_per_job,
+        wall_seconds: demflow_core::estimate_wall(&nodes, &cpu, &model),
+    }
+}
+
 pub fn plan(
     path: &Path,
     targets: &[String],
-    as_json: bool,
+    args: PlanArgs,
     engine: Option<&str>,
     cache_dir: &Path,
 ) -> Result<ExitCode> {
+    let as_json = args.json;
     let l = load(path, engine)?;
     // Planning writes nothing, not even the skeleton of a new cache.
     let cache = Cache::at(cache_dir);
     let t = targets_of(&l, targets)?;
     let plan = do_plan(&l, &cache, &t)?;
     warn_corrupt(&plan);
+    let costs = node_costs(&l, &cache, &plan);
+    let executor = crate::slurm_exec::executor_config(path)?;
+    let slurm = crate::slurm_exec::executor_kind(&executor, args.executor.as_deref())?
+        == demflow_slurm::ExecutorKind::Slurm;
+    let wall = wall_estimate(&l, &plan, &costs, args.jobs, slurm.then_some(&executor));
+    let est_of = |stage: &str| -> f64 {
+        plan.nodes
+            .iter()
+            .filter(|n| n.stage.as_deref() == Some(stage))
+            .filter_map(|n| costs.get(&n.id))
+            .map(|c| c.cpu_seconds)
+            .sum()
+    };
+    let est_total: f64 = costs.values().map(|c| c.cpu_seconds).sum();
+    let with_history = costs.values().filter(|c| c.history.is_some()).count();
 
     let state = |n: &PlannedNode| slot_state(&l, n);
     // Definite simulations: not a slot still waiting for its planner, not
@@ -204,6 +304,7 @@ pub fn plan(
                 "pending": pending(&in_stage),
                 "in_plan": sims(&in_stage),
                 "rounds": rounds_of(&plan, &s.name, &s.rounds),
+                "est_cpu_seconds": est_of(&s.name),
             })
         })
         .collect();
@@ -212,7 +313,7 @@ pub fn plan(
         .filter(|sec| l.expanded.nodes.iter().any(|n| n.stage.as_deref() == Some(**sec)))
         .map(|sec| {
             let total = l.expanded.nodes.iter().filter(|n| n.kind == "sim" && n.stage.as_deref() == Some(*sec)).count();
-            json!({ "name": sec, "simulations": total, "to_run": sims(&|n| n.stage.as_deref() == Some(*sec) && n.will_run) })
+            json!({ "name": sec, "simulations": total, "to_run": sims(&|n| n.stage.as_deref() == Some(*sec) && n.will_run), "est_cpu_seconds": est_of(sec) })
         })
         .collect();
     let minimum_total: usize = l.expanded.stages.iter().map(|s| s.minimum).sum();
@@ -236,6 +337,11 @@ pub fn plan(
                     "root_causes": n.root_causes,
                     "key": n.key.as_ref().map(|k| k.as_str().to_string()),
                     "label": n.label,
+                    // 0 when cached; null for a node without a cost model
+                    // (lab, fit and summary nodes take seconds at most).
+                    "est_cpu_seconds": if n.will_run { costs.get(&n.id).map(|c| c.cpu_seconds) } else { Some(0.0) },
+                    "est_model_cpu_seconds": costs.get(&n.id).map(|c| c.model_cpu_seconds),
+                    "est_history_runs": costs.get(&n.id).and_then(|c| c.history).map(|h| h.runs),
                 })
             })
             .collect();
@@ -250,6 +356,12 @@ pub fn plan(
             "simulations_to_run": simulations_to_run,
             "simulations_pending": simulations_pending,
             "minimum_total": minimum_total,
+            "est_cpu_seconds": est_total,
+            "est_wall_seconds": wall.wall_seconds,
+            "est_executor": wall.executor,
+            "est_jobs": wall.jobs,
+            "est_cpus_per_job": wall.cpus_per_job,
+            "est_nodes_with_history": with_history,
             "warnings": l.expanded.warnings,
         });
         println!("{}", serde_json::to_string_pretty(&out).into_diagnostic()?);
@@ -274,12 +386,19 @@ pub fn plan(
         .unwrap_or(5)
         .max(5);
     println!(
-        "{:<idw$}  {:<8}  {:<stw$}  {:<9}  reason",
-        "node", "kind", "stage", "status"
+        "{:<idw$}  {:<8}  {:<stw$}  {:<9}  {:>9}  reason",
+        "node", "kind", "stage", "status", "est CPU"
     );
     for n in &plan.nodes {
+        let est = costs.get(&n.id).map_or_else(String::new, |c| {
+            format!(
+                "{}{}",
+                hms(c.cpu_seconds),
+                if c.history.is_some() { "*" } else { "" }
+            )
+        });
         println!(
-            "{:<idw$}  {:<8}  {:<stw$}  {:<9}  {}",
+            "{:<idw$}  {:<8}  {:<stw$}  {:<9}  {:>9}  {}",
             n.id,
             n.kind,
             n.stage.as_deref().unwrap_or("-"),
@@ -289,6 +408,7 @@ pub fn plan(
                 (_, true) => "will run",
                 (_, false) => "cached",
             },
+            est,
             match state(n) {
                 SlotState::Pending => "depends on the results of earlier rounds".to_string(),
                 SlotState::Inactive => "its round planner left this slot unused".to_string(),
@@ -298,8 +418,8 @@ pub fn plan(
     }
     println!();
     println!(
-        "{:<16} {:>11} {:>8} {:>7}",
-        "stage", "simulations", "minimum", "to run"
+        "{:<16} {:>11} {:>8} {:>7} {:>9}",
+        "stage", "simulations", "minimum", "to run", "CPU-h"
     );
     for s in &stages {
         let warn = if s["simulations"].as_u64() < s["minimum"].as_u64() {
@@ -309,11 +429,12 @@ pub fn plan(
         };
         let n = |k: &str| s[k].as_u64().unwrap_or(0);
         println!(
-            "{:<16} {:>11} {:>8} {:>7}{warn}",
+            "{:<16} {:>11} {:>8} {:>7} {:>9.2}{warn}",
             s["name"].as_str().unwrap_or(""),
             n("simulations"),
             n("minimum"),
-            n("to_run")
+            n("to_run"),
+            s["est_cpu_seconds"].as_f64().unwrap_or(0.0) / 3600.0
         );
     }
     println!(
@@ -323,11 +444,12 @@ pub fn plan(
     for s in &sections {
         let n = |k: &str| s[k].as_u64().unwrap_or(0);
         println!(
-            "{:<16} {:>11} {:>8} {:>7}",
+            "{:<16} {:>11} {:>8} {:>7} {:>9.2}",
             s["name"].as_str().unwrap_or(""),
             n("simulations"),
             "-",
-            n("to_run")
+            n("to_run"),
+            s["est_cpu_seconds"].as_f64().unwrap_or(0.0) / 3600.0
         );
     }
     for s in &stages {
@@ -345,6 +467,19 @@ pub fn plan(
         l.engine.name(),
         l.engine.version()
     );
+    if !costs.is_empty() {
+        let how = match wall.cpus_per_job {
+            Some(c) => format!("slurm, {} jobs of {c} CPU(s) at once", wall.jobs),
+            None => format!("local, -j {}", wall.jobs),
+        };
+        println!(
+            "estimated cost: {:.2} CPU-h, wall {} ({how}); {} of {} estimates refined by recorded runs (*)",
+            est_total / 3600.0,
+            hms(wall.wall_seconds),
+            with_history,
+            costs.len()
+        );
+    }
     Ok(ExitCode::SUCCESS)
 }
 
@@ -434,6 +569,29 @@ fn print_rounds(s: &Value) {
     }
 }
 
+/// What is left of a run, for its progress display: estimated CPU seconds
+/// and progress fraction of every simulation and fill not finished yet.
+struct Remaining {
+    left: BTreeMap<String, (f64, f64)>,
+    cores: usize,
+}
+
+impl Remaining {
+    /// Remaining wall seconds: the CPU seconds left spread over the cores,
+    /// but no less than the longest single simulation still to finish
+    /// (one simulation cannot use cores other simulations leave idle once
+    /// it has started).
+    fn wall_seconds(&self) -> f64 {
+        let (mut total, mut longest) = (0.0f64, 0.0f64);
+        for &(cpu, fraction) in self.left.values() {
+            let rest = cpu * (1.0 - fraction.clamp(0.0, 1.0));
+            total += rest;
+            longest = longest.max(rest);
+        }
+        (total / self.cores.max(1) as f64).max(longest)
+    }
+}
+
 /// `run` flags.
 pub struct RunArgs {
     pub jobs: usize,
@@ -459,11 +617,33 @@ pub fn run(
     for w in &l.expanded.warnings {
         eprintln!("warning: {w}");
     }
-    let closure = l
-        .graph
-        .upstream_closure(&t)
-        .map_err(|e| miette!("{e}"))?
-        .len();
+    let closure_nodes = l.graph.upstream_closure(&t).map_err(|e| miette!("{e}"))?;
+    let closure = closure_nodes.len();
+    // Estimates before anything runs: the engine's model with the values
+    // fixed in the campaign (later stages' calibrated values are not known
+    // yet), refined by the cache's history. They order the work (longest
+    // critical path first) and give the remaining time.
+    let model =
+        CostModel::new(l.engine.as_ref(), demflow::default_parameters()).with_history(&cache);
+    let costs: BTreeMap<String, NodeCost> = closure_nodes
+        .iter()
+        .filter_map(|n| {
+            let params = l
+                .expanded
+                .info
+                .get(&n.id)
+                .map(literal_params)
+                .unwrap_or_default();
+            Some((n.id.clone(), model.node(n, &params)?))
+        })
+        .collect();
+    let remaining = Mutex::new(Remaining {
+        left: costs
+            .iter()
+            .map(|(id, c)| (id.clone(), (c.cpu_seconds, 0.0)))
+            .collect(),
+        cores: args.jobs.max(1),
+    });
     let bar = ProgressBar::new(closure as u64);
     bar.set_style(
         ProgressStyle::with_template(
@@ -473,6 +653,12 @@ pub fn run(
     );
     let running: Mutex<BTreeMap<String, String>> = Mutex::new(BTreeMap::new());
     let show = |bar: &ProgressBar, running: &BTreeMap<String, String>| {
+        let left = remaining.lock().expect("not poisoned").wall_seconds();
+        let prefix = if left > 0.0 {
+            format!("~{} left; ", hms(left))
+        } else {
+            String::new()
+        };
         let msg: Vec<String> = running
             .iter()
             .map(|(id, m)| {
@@ -483,7 +669,10 @@ pub fn run(
                 }
             })
             .collect();
-        bar.set_message(msg.join(", "));
+        bar.set_message(format!("{prefix}{}", msg.join(", ")));
+    };
+    let done = |id: &str| {
+        remaining.lock().expect("not poisoned").left.remove(id);
     };
     let observer = |e: RunEvent| match e {
         // On stderr whether or not it is a terminal (the bar hides
@@ -507,12 +696,21 @@ pub fn run(
             show(&bar, &r);
         }
         RunEvent::Progress { id, progress } => {
+            if let Some(f) = progress.fraction
+                && let Some(e) = remaining.lock().expect("not poisoned").left.get_mut(&id)
+            {
+                e.1 = f;
+            }
             let mut r = running.lock().expect("not poisoned");
             r.insert(id, progress.message);
             show(&bar, &r);
         }
-        RunEvent::NodeCached { .. } => bar.inc(1),
+        RunEvent::NodeCached { id } => {
+            done(&id);
+            bar.inc(1)
+        }
         RunEvent::NodeFinished { id, wall_seconds } => {
+            done(&id);
             let mut r = running.lock().expect("not poisoned");
             r.remove(&id);
             show(&bar, &r);
@@ -522,13 +720,17 @@ pub fn run(
             }
         }
         RunEvent::NodeFailed { id, error } => {
+            done(&id);
             let mut r = running.lock().expect("not poisoned");
             r.remove(&id);
             show(&bar, &r);
             bar.inc(1);
             bar.println(format!("FAILED {id}: {error}"));
         }
-        RunEvent::NodeSkipped { .. } => bar.inc(1),
+        RunEvent::NodeSkipped { id, .. } => {
+            done(&id);
+            bar.inc(1)
+        }
     };
     let ev = DemflowEvaluator::new(&l.campaign, l.engine.as_ref(), &l.expanded);
     let executor = crate::slurm_exec::executor_config(path)?;
@@ -537,7 +739,15 @@ pub fn run(
     let opts = RunOptions {
         // On Slurm a thread waits for each submitted simulation: one per
         // node lets a whole design go into one array job.
-        jobs: if slurm { args.jobs.max(closure) } else { args.jobs.max(1) },
+        jobs: if slurm {
+            args.jobs.max(closure)
+        } else {
+            args.jobs.max(1)
+        },
+        estimates: costs
+            .iter()
+            .map(|(id, c)| (id.clone(), c.cpu_seconds))
+            .collect(),
         keep_going: args.keep_going,
         namespace: l.campaign.name.clone(),
         wait_for_lock: args.wait,
@@ -1056,7 +1266,10 @@ pub fn rig(
     } else {
         MaterialState::Dry
     };
+    // One simulation: it may use every core (results do not depend on it).
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
     let request = SimRequest {
+        threads,
         rig: name.into(),
         settings: settings.clone(),
         params,
@@ -1071,6 +1284,7 @@ pub fn rig(
     let fill_dir = match engine.fill_for(name, &settings, state) {
         Some(fill) => {
             let req = demflow_engine_api::FillRequest {
+                threads,
                 fill,
                 params: request.params.clone(),
                 material_state: state,

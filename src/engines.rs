@@ -594,6 +594,7 @@ mod tests {
 
     fn request(rig: &str, point: &[(&str, f64)], state: MaterialState) -> SimRequest {
         SimRequest {
+            threads: 1,
             rig: rig.into(),
             settings: serde_json::Value::Null,
             params: Default::default(),

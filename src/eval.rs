@@ -11,7 +11,7 @@ use demflow_core::{
     CachedOutput, Cost, EvalContext, Evaluator, NodeError, NodeId, NodeSpec, Output,
 };
 use demflow_engine_api::{
-    CheckpointSpec, Engine, FillRequest, Progress, ProgressSink, SimOutput, SimRequest,
+    CheckpointSpec, Engine, FillRequest, Progress, ProgressSink, SimOutput, SimRequest, SimStats,
 };
 use serde_json::{Value, json};
 
@@ -422,6 +422,7 @@ impl Evaluator for DemflowEvaluator<'_> {
                 ..
             } => {
                 let request = FillRequest {
+                    threads: ctx.threads,
                     fill: fill.clone(),
                     params: params_of(resolved),
                     material_state: *material,
@@ -429,9 +430,11 @@ impl Evaluator for DemflowEvaluator<'_> {
                     seed: resolved_seed(resolved, *seed),
                     checkpoint: checkpoint_spec(ctx)?,
                 };
-                self.engine
+                let stats = self
+                    .engine
                     .run_fill(&request, ctx.work_dir, &Sink(ctx))
                     .map_err(|e| NodeError::new(e.to_string()))?;
+                record_stats(ctx, &stats);
                 let files = list_files(ctx.work_dir)
                     .map_err(|e| NodeError::new(format!("listing fill files: {e}")))?;
                 Ok(Output {
@@ -466,6 +469,7 @@ impl Evaluator for DemflowEvaluator<'_> {
                     params.entry("ed_c".into()).or_insert(0.0);
                 }
                 let request = SimRequest {
+                    threads: ctx.threads,
                     rig: rig.clone(),
                     settings: settings.clone(),
                     params,
@@ -483,6 +487,7 @@ impl Evaluator for DemflowEvaluator<'_> {
                     .engine
                     .run(&request, fill_dir, ctx.work_dir, &Sink(ctx))
                     .map_err(|e| NodeError::new(e.to_string()))?;
+                record_stats(ctx, &out.stats);
                 let mut files: Vec<String> = out.files.clone();
                 files.extend(out.series.values().cloned());
                 files.sort();
@@ -596,6 +601,22 @@ impl Evaluator for DemflowEvaluator<'_> {
 /// A slot's seed is resolved from its planner; other nodes keep their own.
 fn resolved_seed(resolved: &BTreeMap<String, Value>, own: u64) -> u64 {
     resolved.get("seed").and_then(Value::as_u64).unwrap_or(own)
+}
+
+/// Puts a simulation's counts into its cache entry's cost record (the
+/// engine's CPU time in child processes, e.g. LIGGGHTS, included).
+fn record_stats(ctx: &EvalContext, stats: &SimStats) {
+    if let Some(cpu) = stats.child_cpu_seconds {
+        ctx.cost.add_child_cpu_seconds(cpu);
+    }
+    if let Ok(Value::Object(m)) = serde_json::to_value(stats) {
+        for (k, v) in m {
+            if k != "child_cpu_seconds" {
+                ctx.cost.metric(&k, v);
+            }
+        }
+    }
+    ctx.cost.metric("spheres_mean", json!(stats.spheres_mean()));
 }
 
 fn list_files(dir: &Path) -> std::io::Result<Vec<String>> {

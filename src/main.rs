@@ -63,6 +63,15 @@ enum Command {
         /// Machine-readable output.
         #[arg(long)]
         json: bool,
+        /// Cores `run -j` would use, for the wall-time estimate; 0 = one
+        /// per CPU core (as `run`).
+        #[arg(long, short = 'j', default_value_t = 0)]
+        jobs: usize,
+        /// Estimate for `local` or `slurm` (default: the campaign's
+        /// `executor.type`); Slurm runs `max_array_size` jobs of `cpus`
+        /// threads at once.
+        #[arg(long)]
+        executor: Option<String>,
         #[command(flatten)]
         engine: EngineArgs,
         #[command(flatten)]
@@ -268,12 +277,22 @@ fn main() -> ExitCode {
             campaign,
             targets,
             json,
+            jobs,
+            executor,
             engine,
             cache,
         } => commands::plan(
             &campaign,
             &targets,
-            json,
+            commands::PlanArgs {
+                json,
+                jobs: if jobs == 0 {
+                    std::thread::available_parallelism().map_or(1, |n| n.get())
+                } else {
+                    jobs
+                },
+                executor,
+            },
             engine.engine.as_deref(),
             &cache.cache,
         ),

@@ -512,6 +512,7 @@ fn the_import_file_parser_never_panics() {
     ]
     .into_iter()
     .map(|(rig, settings, point)| SimRequest {
+        threads: 1,
         rig: rig.into(),
         settings,
         params: Default::default(),

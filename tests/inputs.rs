@@ -55,6 +55,7 @@ fn swap_in(path: &Path, content: &str, tag: usize) {
 
 fn opts(c: &campaign::Campaign) -> RunOptions {
     RunOptions {
+        estimates: Default::default(),
         jobs: 1,
         keep_going: false,
         namespace: c.name.clone(),

@@ -206,6 +206,7 @@ fn file_based_parts_are_read_from_the_cache_entries() {
     let ev = DemflowEvaluator::new(&c, &engine, &x);
     let all = select_targets(&c, &x.nodes, &[]).unwrap();
     let opts = RunOptions {
+        estimates: Default::default(),
         jobs: 2,
         keep_going: false,
         namespace: c.name.clone(),

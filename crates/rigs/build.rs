@@ -2,7 +2,8 @@
 //! DEM engine, the measurements and these rigs) into `DEMFLOW_RESULTS_CODE_HASH`,
 //! which `EmbeddedEngine::version` puts into every cache key: a build whose
 //! physics, procedure or measurement code differs never answers from results
-//! computed by another. The rig files are not hashed here; their resolved
+//! computed by another (the cost model `src/cost.rs` excepted: it predicts
+//! costs and decides no result). The rig files are not hashed here; their resolved
 //! settings are keyed per simulation (`Engine::effective_settings`).
 
 use std::path::{Path, PathBuf};
@@ -37,8 +38,11 @@ fn main() {
     }
     // Relative names, sorted: the hash must not depend on the checkout path
     // or the directory listing order.
+    // The cost model (src/cost.rs) predicts what a run costs; it decides no
+    // result, so tuning it must not invalidate every cached simulation.
     let mut named: Vec<(String, PathBuf)> = files
         .into_iter()
+        .filter(|p| !p.ends_with("src/cost.rs"))
         .map(|p| {
             let rel = p
                 .strip_prefix(&here)

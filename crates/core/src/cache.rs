@@ -106,6 +106,25 @@ pub struct EntryMeta {
     pub wall_seconds: f64,
     /// The output hash (also in `output.json`).
     pub output_hash: String,
+    /// What the evaluation cost besides its wall time (entries written
+    /// before cost records existed have none).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cost: Option<RunCost>,
+}
+
+/// What evaluating a node cost: provenance for cost models, never part of
+/// a key or an output hash.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct RunCost {
+    /// CPU seconds (user + system) of the evaluation: its share of this
+    /// process's CPU time while it ran (split between the evaluations
+    /// running at the same time by their threads) plus the CPU time of the
+    /// child processes it waited for.
+    pub cpu_seconds: f64,
+    /// Worker threads the evaluation was allowed to use.
+    pub threads: usize,
+    /// Evaluator-defined counts (for a simulation: steps, spheres, engine).
+    pub metrics: BTreeMap<String, Value>,
 }
 
 /// A complete cache entry (or, during `plan`, an uncommitted evaluation of
@@ -146,6 +165,8 @@ pub struct NewEntry<'a> {
     pub resolved: &'a BTreeMap<String, Value>,
     /// Evaluation wall time.
     pub wall_seconds: f64,
+    /// CPU time, threads and the evaluator's counts.
+    pub cost: Option<&'a RunCost>,
 }
 
 /// A fresh directory under the cache's `tmp/` in which an entry is built.
@@ -551,6 +572,7 @@ impl Cache {
             created_unix: now_unix(),
             wall_seconds: entry.wall_seconds,
             output_hash: output_hash.clone(),
+            cost: entry.cost.cloned(),
         };
         let meta_bytes = serde_json::to_vec_pretty(&meta).expect("meta serialises");
         let record = OutputRecord {

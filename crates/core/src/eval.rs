@@ -66,6 +66,44 @@ pub struct EvalContext<'a> {
     /// state that should survive a killed attempt (checkpoints); removed
     /// once the result is committed. `None` while `planning`.
     pub work_area: Option<&'a Path>,
+    /// Worker threads the evaluation may use (at least 1): the executor
+    /// gives a node more than one when fewer nodes are runnable than it has
+    /// cores. Must not change the result.
+    pub threads: usize,
+    /// Where the evaluation records what it cost (kept in the entry's
+    /// metadata, never in its key or output hash).
+    pub cost: &'a CostRecorder,
+}
+
+/// Collects an evaluation's cost notes: the CPU time of child processes it
+/// waited for (which this process's CPU clock does not see) and
+/// evaluator-defined counts.
+#[derive(Debug, Default)]
+pub struct CostRecorder {
+    inner: std::sync::Mutex<(f64, BTreeMap<String, Value>)>,
+}
+
+impl CostRecorder {
+    /// Adds the CPU seconds of a child process the evaluation ran.
+    pub fn add_child_cpu_seconds(&self, seconds: f64) {
+        if seconds.is_finite() && seconds > 0.0 {
+            self.inner.lock().expect("cost recorder poisoned").0 += seconds;
+        }
+    }
+
+    /// Records a named count (replacing an earlier one of that name).
+    pub fn metric(&self, name: &str, value: Value) {
+        self.inner
+            .lock()
+            .expect("cost recorder poisoned")
+            .1
+            .insert(name.to_string(), value);
+    }
+
+    /// `(child CPU seconds, metrics)` recorded so far.
+    pub fn take(&self) -> (f64, BTreeMap<String, Value>) {
+        std::mem::take(&mut *self.inner.lock().expect("cost recorder poisoned"))
+    }
 }
 
 impl EvalContext<'_> {

@@ -1,8 +1,7 @@
 //! The executor: runs the upstream closure of the targets in parallel,
 //! committing every finished node to the cache at once.
 
-use std::cmp::Reverse;
-use std::collections::{BTreeMap, BinaryHeap, HashMap};
+use std::collections::{BTreeMap, HashMap};
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::sync::{Arc, Condvar, Mutex};
 use std::time::Instant;
@@ -11,9 +10,9 @@ use serde::Serialize;
 use serde_json::Value;
 
 use crate::CoreError;
-use crate::cache::{self, Cache, CacheLock, CachedOutput, Manifest, NewEntry};
-use crate::eval::{EvalContext, Evaluator, ProgressEvent};
-use crate::graph::{Graph, NodeId, NodeSpec};
+use crate::cache::{self, Cache, CacheLock, CachedOutput, Manifest, NewEntry, RunCost};
+use crate::eval::{CostRecorder, EvalContext, Evaluator, ProgressEvent};
+use crate::graph::{Cost, Graph, NodeId, NodeSpec};
 use crate::key::{self, Key};
 use crate::plan::inputs_summary;
 use crate::verify::{Corruption, Lookup, ManifestRead};
@@ -21,8 +20,17 @@ use crate::verify::{Corruption, Lookup, ManifestRead};
 /// Options for [`run`].
 #[derive(Clone, Debug)]
 pub struct RunOptions {
-    /// Worker threads (0 is treated as 1).
+    /// Cores the run may use (0 is treated as 1): at most this many nodes
+    /// run at once, and an expensive node that starts while fewer
+    /// expensive nodes are ready than cores are free is given the spare
+    /// cores as threads ([`EvalContext::threads`]).
     pub jobs: usize,
+    /// Estimated CPU seconds per node (missing: 0). Ready nodes start
+    /// longest critical path first: a node's own estimate plus the longest
+    /// chain of estimates downstream of it, so the long simulations of a
+    /// stage start before its short ones and the run does not end on one
+    /// long simulation while the other cores idle.
+    pub estimates: BTreeMap<NodeId, f64>,
     /// After a failure, keep running everything that does not depend on it.
     pub keep_going: bool,
     /// Manifest namespace (usually the campaign name).
@@ -36,6 +44,7 @@ impl Default for RunOptions {
     fn default() -> RunOptions {
         RunOptions {
             jobs: 1,
+            estimates: BTreeMap::new(),
             keep_going: false,
             namespace: "default".into(),
             wait_for_lock: true,
@@ -166,13 +175,180 @@ enum Status {
 }
 
 struct State {
-    ready: BinaryHeap<Reverse<usize>>,
+    /// Ready nodes (all dependencies done), not yet started.
+    ready: Vec<usize>,
     missing_deps: Vec<usize>,
     status: Vec<Status>,
     outputs: Vec<Option<Arc<CachedOutput>>>,
     failures: Vec<Option<String>>,
     running: usize,
+    /// Cores held by running expensive nodes (their threads).
+    cores_busy: usize,
+    /// Threads of each running node (0 when not running).
+    threads: Vec<usize>,
+    cpu: CpuMeter,
     stop: bool,
+}
+
+/// Splits this process's CPU time between the nodes running at the same
+/// time, in proportion to their threads. Between two scheduler events the
+/// set of running nodes is fixed, so each interval's CPU time is shared out
+/// among exactly the nodes that spent it (up to how evenly their threads
+/// kept busy: simulations keep theirs busy, cheap nodes are short).
+struct CpuMeter {
+    last: f64,
+    acc: Vec<f64>,
+}
+
+impl CpuMeter {
+    fn settle(&mut self, threads: &[usize]) {
+        let now = process_cpu_seconds();
+        let delta = (now - self.last).max(0.0);
+        self.last = now;
+        let total: usize = threads.iter().sum();
+        if total == 0 {
+            return;
+        }
+        for (acc, &t) in self.acc.iter_mut().zip(threads) {
+            if t > 0 {
+                *acc += delta * t as f64 / total as f64;
+            }
+        }
+    }
+}
+
+/// User + system CPU seconds of this process so far (all threads).
+pub fn process_cpu_seconds() -> f64 {
+    // SAFETY: getrusage writes one plain-old-data struct we own.
+    let mut ru: libc::rusage = unsafe { std::mem::zeroed() };
+    if unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut ru) } != 0 {
+        return 0.0;
+    }
+    let tv = |t: libc::timeval| t.tv_sec as f64 + t.tv_usec as f64 * 1e-6;
+    tv(ru.ru_utime) + tv(ru.ru_stime)
+}
+
+/// Each node's critical path: its estimate plus the longest chain of
+/// estimates through its dependents (`closure` in topological order).
+fn critical_paths(
+    closure: &[&NodeSpec],
+    dependents: &[Vec<usize>],
+    est: &BTreeMap<NodeId, f64>,
+) -> Vec<f64> {
+    let mut cp = vec![0.0; closure.len()];
+    for i in (0..closure.len()).rev() {
+        let own = est
+            .get(&closure[i].id)
+            .copied()
+            .filter(|x| x.is_finite())
+            .unwrap_or(0.0)
+            .max(0.0);
+        let down = dependents[i].iter().map(|&j| cp[j]).fold(0.0, f64::max);
+        cp[i] = own + down;
+    }
+    cp
+}
+
+/// The next ready node to start, longest critical path first (ties: the
+/// topologically first), with its threads; `None` when none may start now.
+/// An expensive node needs a free core and gets the free cores shared
+/// between the ready expensive nodes (`fixed_threads`: exactly that many,
+/// as a batch system gives each job); a cheap node needs only a worker.
+fn pick(
+    ready: &[usize],
+    cores_busy: usize,
+    expensive: &dyn Fn(usize) -> bool,
+    cp: &[f64],
+    jobs: usize,
+    fixed_threads: Option<usize>,
+) -> Option<(usize, usize)> {
+    let free = jobs.saturating_sub(cores_busy);
+    let expensive_ready = ready.iter().filter(|&&i| expensive(i)).count();
+    let best = ready
+        .iter()
+        .copied()
+        .filter(|&i| !expensive(i) || free > 0)
+        .max_by(|&a, &b| cp[a].total_cmp(&cp[b]).then(b.cmp(&a)))?;
+    let threads = match (expensive(best), fixed_threads) {
+        (false, _) => 1,
+        (true, Some(t)) => t.max(1),
+        (true, None) => (free / expensive_ready.max(1)).max(1),
+    };
+    Some((best, threads))
+}
+
+/// How [`estimate_wall`] runs the nodes.
+pub struct WallModel<'a> {
+    /// Cores (the executor's `jobs`), or the batch system's concurrent jobs.
+    pub jobs: usize,
+    /// Threads of every expensive node (a batch job's cpus); `None`: the
+    /// local executor's rule (spare cores go to the last runnable nodes).
+    pub fixed_threads: Option<usize>,
+    /// Wall seconds of node `i` (index into the nodes given) on `threads`
+    /// threads.
+    pub wall_of: &'a dyn Fn(usize, usize) -> f64,
+}
+
+/// The wall time of running `nodes` (topologically ordered; dependencies
+/// outside the list count as done) with the executor's policy: longest
+/// critical path first by `cpu` (estimated CPU seconds per node), spare
+/// cores to the last runnable expensive nodes, at most `jobs` at once.
+/// An event simulation of [`run`]'s scheduler, for `plan`.
+pub fn estimate_wall(nodes: &[&NodeSpec], cpu: &[f64], model: &WallModel) -> f64 {
+    let n = nodes.len();
+    let pos: HashMap<&str, usize> = nodes
+        .iter()
+        .enumerate()
+        .map(|(i, s)| (s.id.as_str(), i))
+        .collect();
+    let mut dependents: Vec<Vec<usize>> = vec![Vec::new(); n];
+    let mut missing = vec![0usize; n];
+    for (i, s) in nodes.iter().enumerate() {
+        for d in &s.deps {
+            if let Some(&j) = pos.get(d.as_str()) {
+                dependents[j].push(i);
+                missing[i] += 1;
+            }
+        }
+    }
+    let est: BTreeMap<NodeId, f64> = nodes
+        .iter()
+        .zip(cpu)
+        .map(|(s, &c)| (s.id.clone(), c))
+        .collect();
+    let cp = critical_paths(nodes, &dependents, &est);
+    let expensive = |i: usize| nodes[i].cost == Cost::Expensive;
+    let jobs = model.jobs.max(1);
+    let mut ready: Vec<usize> = (0..n).filter(|&i| missing[i] == 0).collect();
+    // (finish time, node, threads)
+    let mut running: Vec<(f64, usize, usize)> = Vec::new();
+    let (mut now, mut busy) = (0.0f64, 0usize);
+    loop {
+        while running.len() < jobs
+            && let Some((i, t)) = pick(&ready, busy, &expensive, &cp, jobs, model.fixed_threads)
+        {
+            ready.retain(|&r| r != i);
+            if expensive(i) {
+                busy += t;
+            }
+            running.push((now + (model.wall_of)(i, t).max(0.0), i, t));
+        }
+        let Some(k) = (0..running.len()).min_by(|&a, &b| running[a].0.total_cmp(&running[b].0))
+        else {
+            return now;
+        };
+        let (t_end, i, t) = running.swap_remove(k);
+        now = t_end;
+        if expensive(i) {
+            busy -= t;
+        }
+        for &j in &dependents[i] {
+            missing[j] -= 1;
+            if missing[j] == 0 {
+                ready.push(j);
+            }
+        }
+    }
 }
 
 enum Outcome {
@@ -215,10 +391,10 @@ pub fn run<E: Evaluator + ?Sized>(
             dependents[pos[d.as_str()]].push(i);
         }
     }
-    let ready = (0..n)
-        .filter(|&i| missing_deps[i] == 0)
-        .map(Reverse)
-        .collect();
+    let ready = (0..n).filter(|&i| missing_deps[i] == 0).collect();
+    let cp = critical_paths(&closure, &dependents, &opts.estimates);
+    let expensive = |i: usize| closure[i].cost == Cost::Expensive;
+    let jobs = opts.jobs.max(1);
     let state = Mutex::new(State {
         ready,
         missing_deps,
@@ -226,27 +402,49 @@ pub fn run<E: Evaluator + ?Sized>(
         outputs: vec![None; n],
         failures: vec![None; n],
         running: 0,
+        cores_busy: 0,
+        threads: vec![0; n],
+        cpu: CpuMeter {
+            last: process_cpu_seconds(),
+            acc: vec![0.0; n],
+        },
         stop: false,
     });
     let wake = Condvar::new();
-    let workers = opts.jobs.max(1).min(n.max(1));
+    let workers = jobs.min(n.max(1));
+    // The CPU time node `i` has spent so far (settles the meter first).
+    let cpu_of = |i: usize| {
+        let mut st = state.lock().expect("executor state poisoned");
+        let State { cpu, threads, .. } = &mut *st;
+        cpu.settle(threads);
+        cpu.acc[i]
+    };
 
     let worker = || {
         loop {
-            let (i, upstream) = {
+            let (i, threads, upstream) = {
                 let mut st = state.lock().expect("executor state poisoned");
-                let i = loop {
+                let (i, threads) = loop {
                     if !st.stop
-                        && let Some(Reverse(i)) = st.ready.pop()
+                        && let Some(p) = pick(&st.ready, st.cores_busy, &expensive, &cp, jobs, None)
                     {
-                        break i;
+                        break p;
                     }
                     if st.running == 0 && (st.stop || st.ready.is_empty()) {
                         return;
                     }
                     st = wake.wait(st).expect("executor state poisoned");
                 };
+                st.ready.retain(|&r| r != i);
+                let State {
+                    cpu, threads: held, ..
+                } = &mut *st;
+                cpu.settle(held);
                 st.running += 1;
+                st.threads[i] = threads;
+                if closure[i].cost == Cost::Expensive {
+                    st.cores_busy += threads;
+                }
                 st.status[i] = Status::Running;
                 let upstream: Vec<(NodeId, Arc<CachedOutput>)> = closure[i]
                     .deps
@@ -260,10 +458,14 @@ pub fn run<E: Evaluator + ?Sized>(
                         )
                     })
                     .collect();
-                (i, upstream)
+                (i, threads, upstream)
             };
             let node = closure[i];
             let outcome = catch_unwind(AssertUnwindSafe(|| {
+                let run = NodeRun {
+                    threads,
+                    cpu_seconds: &|| cpu_of(i),
+                };
                 process(
                     node,
                     evaluator,
@@ -272,6 +474,7 @@ pub fn run<E: Evaluator + ?Sized>(
                     &opts.namespace,
                     &upstream,
                     observer,
+                    &run,
                 )
             }))
             .unwrap_or_else(|panic| {
@@ -287,7 +490,15 @@ pub fn run<E: Evaluator + ?Sized>(
                 ))
             });
             let mut st = state.lock().expect("executor state poisoned");
+            let State {
+                cpu, threads: held, ..
+            } = &mut *st;
+            cpu.settle(held);
             st.running -= 1;
+            st.threads[i] = 0;
+            if node.cost == Cost::Expensive {
+                st.cores_busy -= threads;
+            }
             match outcome {
                 Outcome::Cached(o) => {
                     observer.event(RunEvent::NodeCached {
@@ -363,9 +574,16 @@ fn finish(st: &mut State, i: usize, status: Status, o: CachedOutput, dependents:
     for &j in &dependents[i] {
         st.missing_deps[j] -= 1;
         if st.missing_deps[j] == 0 && st.status[j] == Status::Waiting {
-            st.ready.push(Reverse(j));
+            st.ready.push(j);
         }
     }
+}
+
+/// How the executor runs one node: its threads and its CPU clock.
+struct NodeRun<'a> {
+    threads: usize,
+    /// CPU seconds the node has used so far (its share of the process).
+    cpu_seconds: &'a dyn Fn() -> f64,
 }
 
 fn process<E: Evaluator + ?Sized>(
@@ -376,6 +594,7 @@ fn process<E: Evaluator + ?Sized>(
     namespace: &str,
     upstream: &[(NodeId, Arc<CachedOutput>)],
     observer: &dyn Observer,
+    run: &NodeRun,
 ) -> Outcome {
     // Damaged objects are moved aside before anything replaces them, so
     // the evidence survives and nothing reads them again.
@@ -478,6 +697,7 @@ fn process<E: Evaluator + ?Sized>(
     };
     let jobs_dir = cache.jobs_dir();
     let work_area = cache.work_area(&key);
+    let recorder = CostRecorder::default();
     let ctx = EvalContext {
         node_id: &node.id,
         work_dir: work.path(),
@@ -486,19 +706,29 @@ fn process<E: Evaluator + ?Sized>(
         key: &key,
         jobs_dir: &jobs_dir,
         work_area: Some(&work_area),
+        threads: run.threads,
+        cost: &recorder,
     };
     let t0 = Instant::now();
+    let cpu0 = (run.cpu_seconds)();
     let output = match evaluator.evaluate(node, &resolved, &up, &ctx) {
         Ok(o) => o,
         Err(e) => return fail(Some(&resolved), e.to_string()),
     };
     let wall_seconds = t0.elapsed().as_secs_f64();
+    let (child_cpu, metrics) = recorder.take();
+    let cost = RunCost {
+        cpu_seconds: (run.cpu_seconds)() - cpu0 + child_cpu,
+        threads: run.threads,
+        metrics,
+    };
     let entry = NewEntry {
         node_id: &node.id,
         kind: &node.kind,
         inputs: &node.inputs,
         resolved: &resolved,
         wall_seconds,
+        cost: Some(&cost),
     };
     // An evaluator that delegates to another process (a batch worker) may
     // have committed the entry itself; then that entry is the result.

@@ -51,7 +51,8 @@
 //!   lock                          lock file; `run`/`gc` lock it *and* the root directory (see [`lock`])
 //!   objects/<k0k1>/<key>/         one complete entry per key (k0k1 = first two hex digits)
 //!       output.json               {"value", "files", "output_hash", "meta_hash"}; written last
-//!       meta.json                 node id, kind, inputs, resolved, created, wall seconds, output hash
+//!       meta.json                 node id, kind, inputs, resolved, created, wall seconds, output hash,
+//!                                 cost (CPU seconds, threads, the evaluator's counts: RunCost)
 //!       <files...>                the evaluator's files, names relative to the entry dir
 //!   tmp/<unique>/                 entries being built; manifests being written
 //!   manifests/<namespace>/<blake3(node id)>.json
@@ -109,7 +110,17 @@
 //!   planner left unused) is evaluated during `plan` like a cheap one and
 //!   reported with [`PlannedNode::cost`] `Cheap`.
 //! * **Run walk.** The same, executed: ready nodes (all dependencies done)
-//!   go to `jobs` worker threads in topological order; each finished node
+//!   go to `jobs` worker threads, longest critical path first (a node's
+//!   estimated CPU seconds, [`RunOptions::estimates`], plus the longest
+//!   chain of estimates below it; ties in topological order). `jobs` is a
+//!   core budget: an expensive node that starts while fewer expensive nodes
+//!   are ready than cores are free gets the free cores as threads
+//!   ([`EvalContext::threads`]); cheap nodes need only a free worker. Every
+//!   evaluated node's entry records its CPU seconds (this process's CPU
+//!   time split among the nodes running at the same time by their threads,
+//!   plus child processes' CPU the evaluator reports through
+//!   [`EvalContext::cost`]) and threads ([`RunCost`]); [`estimate_wall`]
+//!   simulates the same policy for `plan`. Each finished node
 //!   is committed and its manifest updated immediately, so a killed run
 //!   resumes where it stopped. A failure skips everything downstream of it;
 //!   without `keep_going` no new node starts (running ones finish and are
@@ -182,10 +193,14 @@ pub mod verify;
 
 pub use cache::{
     Cache, CacheError, CacheLock, CachedOutput, EntryMeta, GcEntry, GcReport, Manifest, NewEntry,
-    WorkDir,
+    RunCost, WorkDir,
 };
-pub use eval::{EvalContext, Evaluator, NodeError, Output, ProgressEvent, default_resolve};
-pub use exec::{NoopObserver, Observer, RunEvent, RunOptions, RunReport, run};
+pub use eval::{
+    CostRecorder, EvalContext, Evaluator, NodeError, Output, ProgressEvent, default_resolve,
+};
+pub use exec::{
+    NoopObserver, Observer, RunEvent, RunOptions, RunReport, WallModel, estimate_wall, run,
+};
 pub use fsck::{Finding, FindingKind, VerifyReport};
 pub use graph::{Cost, Graph, GraphError, NodeId, NodeSpec};
 pub use key::{Key, KeyError, canonical_json, finite, node_key, output_hash};

@@ -8,7 +8,7 @@ use serde_json::Value;
 
 use crate::CoreError;
 use crate::cache::{self, Cache, CachedOutput, EntryMeta, Manifest};
-use crate::eval::{EvalContext, Evaluator, ProgressEvent};
+use crate::eval::{CostRecorder, EvalContext, Evaluator, ProgressEvent};
 use crate::graph::{Cost, Graph, NodeId, NodeSpec};
 use crate::key::{self, Key};
 use crate::verify::{Corruption, Lookup, ManifestRead};
@@ -444,6 +444,7 @@ pub fn plan<E: Evaluator + ?Sized>(
                     corrupt.push(*c);
                 }
                 if planned.cost == Cost::Cheap {
+                    let cost = CostRecorder::default();
                     let dir = tempfile::Builder::new()
                         .prefix("demflow-plan-")
                         .tempdir()
@@ -461,6 +462,8 @@ pub fn plan<E: Evaluator + ?Sized>(
                         key: &key,
                         jobs_dir: &jobs_dir,
                         work_area: None,
+                        threads: 1,
+                        cost: &cost,
                     };
                     let output = evaluator
                         .evaluate(node, &resolved, &upstream, &ctx)
@@ -492,6 +495,7 @@ pub fn plan<E: Evaluator + ?Sized>(
                             created_unix: cache::now_unix(),
                             wall_seconds: 0.0,
                             output_hash,
+                            cost: None,
                         },
                     });
                     scratch.push(dir);

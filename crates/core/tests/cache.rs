@@ -44,6 +44,7 @@ fn put_work(
         inputs: &inputs,
         resolved: &inputs,
         wall_seconds: 0.0,
+        cost: None,
     };
     cache.put(
         key,
@@ -220,6 +221,7 @@ fn lock_contention_between_threads() {
     // ... or waits, saying why, and proceeds once the holder lets go.
     let waited = Mutex::new(Vec::new());
     let opts = RunOptions {
+        estimates: Default::default(),
         wait_for_lock: true,
         ..opts
     };
@@ -515,6 +517,7 @@ fn a_changed_output_file_is_never_used() {
 
     let events = Mutex::new(Vec::new());
     let opts = RunOptions {
+        estimates: Default::default(),
         jobs: 1,
         keep_going: false,
         namespace: "t".into(),
@@ -600,6 +603,7 @@ impl Evaluator for SelfCommitting {
             inputs: &node.inputs,
             resolved,
             wall_seconds: 2.5,
+            cost: None,
         };
         worker_cache
             .put(

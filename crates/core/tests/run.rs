@@ -30,6 +30,7 @@ fn diamond_runs_in_parallel_once() {
     let events = Mutex::new(Vec::new());
     let obs = |e: RunEvent| events.lock().unwrap().push(e);
     let opts = RunOptions {
+        estimates: Default::default(),
         jobs: 2,
         keep_going: false,
         namespace: "t".into(),
@@ -326,6 +327,7 @@ fn random_dags_keep_scheduling_invariants() {
         let events = Mutex::new(Vec::new());
         let obs = |e: RunEvent| events.lock().unwrap().push(e);
         let opts = RunOptions {
+            estimates: Default::default(),
             jobs: 1 + round % 3,
             keep_going,
             namespace: "t".into(),

@@ -136,8 +136,14 @@ impl ParticleModel {
     pub fn iron_ore_clump() -> Self {
         ParticleModel {
             spheres: vec![
-                TemplateSphere { center: [0.0, 0.0, 0.0], radius: 1.5e-3 },
-                TemplateSphere { center: [2.0e-3, 0.0, 0.0], radius: 0.5e-3 },
+                TemplateSphere {
+                    center: [0.0, 0.0, 0.0],
+                    radius: 1.5e-3,
+                },
+                TemplateSphere {
+                    center: [2.0e-3, 0.0, 0.0],
+                    radius: 0.5e-3,
+                },
             ],
             scale: 1.0,
         }
@@ -162,7 +168,12 @@ impl ParticleModel {
     }
 }
 
-/// Everything that determines one simulation's result.
+fn one_thread() -> usize {
+    1
+}
+
+/// Everything that determines one simulation's result (and, in
+/// `threads`, how many cores it may use).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SimRequest {
     /// Canonical rig name, e.g. `split_pipe`.
@@ -181,6 +192,12 @@ pub struct SimRequest {
     /// The values of the enclosing stage's design variables at this point
     /// (empty outside a design). The `import` engine matches on these.
     pub design_point: BTreeMap<String, f64>,
+    /// Worker threads the engine may use (at least 1). Results do not
+    /// depend on it (engines are deterministic across thread counts), so it
+    /// is in no key; the executor raises it when fewer simulations are
+    /// runnable than cores.
+    #[serde(default = "one_thread")]
+    pub threads: usize,
     /// Where and how often to checkpoint the run (`None`: never). Not part
     /// of what determines the result: a resumed run returns bit for bit
     /// what the uninterrupted one would.
@@ -238,6 +255,12 @@ pub struct FillRequest {
     pub particle: ParticleModel,
     /// Random seed.
     pub seed: u64,
+    /// Worker threads the engine may use (at least 1). Results do not
+    /// depend on it (engines are deterministic across thread counts), so it
+    /// is in no key; the executor raises it when fewer simulations are
+    /// runnable than cores.
+    #[serde(default = "one_thread")]
+    pub threads: usize,
     /// Where and how often to checkpoint the fill (`None`: never); as
     /// [`SimRequest::checkpoint`].
     #[serde(default)]
@@ -258,6 +281,127 @@ pub struct SimOutput {
     /// Measurement details worth keeping (per-sector angles, fit quality,
     /// particle counts, simulated time, step counters): free-form JSON.
     pub details: serde_json::Value,
+    /// What the run cost, as the engine counted it. Not part of the result
+    /// (never serialised with it), so it cannot change an output hash; the
+    /// pipeline records it in the cache entry's metadata.
+    #[serde(skip)]
+    pub stats: SimStats,
+}
+
+/// The work one simulation (or fill) did, as its engine counted it: what a
+/// cost model multiplies by a cost per sphere-step. All zero when the
+/// engine does not count (the `import` engine).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct SimStats {
+    /// Engine name (`embedded`, `liggghts`).
+    pub engine: String,
+    /// Time steps this run took (a run from a fill counts only its own).
+    pub steps: u64,
+    /// Simulated time this run advanced, seconds.
+    pub simulated_seconds: f64,
+    /// Largest sphere count during the run.
+    pub spheres_max: u64,
+    /// Σ over steps of the sphere count, in steps while no mesh wall existed.
+    pub sphere_steps_plain: f64,
+    /// Σ over steps of the sphere count, in steps with at least one mesh wall.
+    pub sphere_steps_mesh: f64,
+    /// Worker threads (the embedded engine) or MPI processes (LIGGGHTS).
+    pub threads: usize,
+    /// CPU seconds spent in child processes the engine ran and waited for
+    /// (LIGGGHTS); `None` when the engine computes in-process, where the
+    /// caller's CPU clock sees the work.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub child_cpu_seconds: Option<f64>,
+}
+
+impl SimStats {
+    /// Mean sphere count over the run's steps (0 for a run without steps).
+    pub fn spheres_mean(&self) -> f64 {
+        if self.steps == 0 {
+            0.0
+        } else {
+            (self.sphere_steps_plain + self.sphere_steps_mesh) / self.steps as f64
+        }
+    }
+
+    /// Adds another run's counts (a rig's phases, or a fill and its run).
+    pub fn add(&mut self, other: &SimStats) {
+        if self.engine.is_empty() {
+            self.engine = other.engine.clone();
+        }
+        self.steps += other.steps;
+        self.simulated_seconds += other.simulated_seconds;
+        self.spheres_max = self.spheres_max.max(other.spheres_max);
+        self.sphere_steps_plain += other.sphere_steps_plain;
+        self.sphere_steps_mesh += other.sphere_steps_mesh;
+        self.threads = self.threads.max(other.threads);
+        if let Some(c) = other.child_cpu_seconds {
+            *self.child_cpu_seconds.get_or_insert(0.0) += c;
+        }
+    }
+}
+
+/// A cost model's prediction for one simulation or fill, before it runs:
+/// the work ([`SimStats`]'s counts, predicted) and the CPU time it takes.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct CostEstimate {
+    /// Predicted phases, in order.
+    pub phases: Vec<PhaseEstimate>,
+    /// Predicted CPU seconds on one thread.
+    pub cpu_seconds: f64,
+    /// Extra CPU time per extra thread, as a fraction of `cpu_seconds`
+    /// (threads save wall time, not CPU time): on `t` threads the run
+    /// takes `cpu_seconds × (1 + thread_overhead × (t − 1)) / t` wall.
+    pub thread_overhead: f64,
+    /// Where the cost per sphere-step came from (one line, for `plan`).
+    pub basis: String,
+}
+
+impl CostEstimate {
+    /// Predicted sphere-steps with and without mesh walls, `(plain, mesh)`.
+    pub fn sphere_steps(&self) -> (f64, f64) {
+        let mut plain = 0.0;
+        let mut mesh = 0.0;
+        for p in &self.phases {
+            if p.mesh {
+                mesh += p.sphere_steps();
+            } else {
+                plain += p.sphere_steps();
+            }
+        }
+        (plain, mesh)
+    }
+
+    /// Predicted simulated seconds.
+    pub fn simulated_seconds(&self) -> f64 {
+        self.phases.iter().map(|p| p.simulated_seconds).sum()
+    }
+}
+
+/// One phase of a [`CostEstimate`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PhaseEstimate {
+    /// Phase name as the rig reports it (`fill`, `lift`, `settle`, ...).
+    pub name: String,
+    /// Predicted simulated time, seconds.
+    pub simulated_seconds: f64,
+    /// Time step, seconds.
+    pub dt: f64,
+    /// Mean sphere count during the phase.
+    pub spheres: f64,
+    /// Whether mesh walls are present (mesh-facet contacts cost more).
+    pub mesh: bool,
+}
+
+impl PhaseEstimate {
+    /// Steps × mean spheres.
+    pub fn sphere_steps(&self) -> f64 {
+        if self.dt > 0.0 {
+            (self.simulated_seconds / self.dt).ceil() * self.spheres
+        } else {
+            0.0
+        }
+    }
 }
 
 /// Progress of a running simulation, reported to the caller.
@@ -413,23 +557,60 @@ pub trait Engine: Send + Sync {
     }
 
     /// If this rig starts from a shared, cacheable fill state, describe it.
-    fn fill_for(&self, rig: &str, settings: &serde_json::Value, state: MaterialState) -> Option<FillSpec> {
+    fn fill_for(
+        &self,
+        rig: &str,
+        settings: &serde_json::Value,
+        state: MaterialState,
+    ) -> Option<FillSpec> {
         let _ = (rig, settings, state);
         None
     }
 
-    /// Compute a fill state into `out_dir` (which the caller caches whole).
+    /// Compute a fill state into `out_dir` (which the caller caches whole);
+    /// returns what it cost.
     fn run_fill(
         &self,
         request: &FillRequest,
         out_dir: &Path,
         progress: &dyn ProgressSink,
-    ) -> Result<(), EngineError> {
+    ) -> Result<SimStats, EngineError> {
         let _ = (out_dir, progress);
         Err(EngineError::Failed {
             rig: request.fill.name.clone(),
             message: format!("engine `{}` does not compute fill states", self.name()),
         })
+    }
+
+    /// The cost model: what running `rig` with these settings, parameters
+    /// and particle model will cost on this engine, before it runs. `None`
+    /// when the engine cannot tell (the `import` engine costs nothing
+    /// worth predicting). `params` holds the values known before the run
+    /// (later stages' calibrated values are not): the engine says which
+    /// ones it needs and what it assumes for a missing one in
+    /// [`CostEstimate::basis`].
+    fn estimate(
+        &self,
+        rig: &str,
+        settings: &serde_json::Value,
+        state: MaterialState,
+        params: &ParamSet,
+        particle: &ParticleModel,
+    ) -> Option<CostEstimate> {
+        let _ = (rig, settings, state, params, particle);
+        None
+    }
+
+    /// The cost model of a fill ([`Engine::estimate`] for [`FillSpec`]s).
+    fn estimate_fill(
+        &self,
+        fill: &FillSpec,
+        state: MaterialState,
+        params: &ParamSet,
+        particle: &ParticleModel,
+    ) -> Option<CostEstimate> {
+        let _ = (fill, state, params, particle);
+        None
     }
 
     /// Run one simulation. `fill_dir` holds the fill state when

@@ -69,6 +69,7 @@ fn main() {
     {
         std::fs::create_dir_all(&fill_dir).unwrap();
         let req = FillRequest {
+            threads: 1,
             fill: spec.clone(),
             params: params.clone(),
             material_state: state,
@@ -81,6 +82,7 @@ fn main() {
         println!("fill: {:.1} s", t.elapsed().as_secs_f64());
     }
     let req = SimRequest {
+        threads: 1,
         rig: rig.into(),
         settings,
         params,

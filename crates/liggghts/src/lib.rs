@@ -252,12 +252,43 @@ impl Engine for LiggghtsEngine {
         EmbeddedEngine::new().fill_for(rig, settings, state)
     }
 
+    /// The embedded engine's phase model at LIGGGHTS's measured cost: the
+    /// whole quick campaign took 2 544 CPU s in LIGGGHTS 3.8 (1 process per
+    /// simulation) against 1 370 embedded (docs/PERFORMANCE.md, runs N and
+    /// O), so [`LIGGGHTS_CPU_RATIO`] × the embedded estimate. The executor's
+    /// threads do not speed LIGGGHTS up (its processes are `np`).
+    fn estimate(
+        &self,
+        rig: &str,
+        settings: &serde_json::Value,
+        state: MaterialState,
+        params: &demflow_engine_api::ParamSet,
+        particle: &demflow_engine_api::ParticleModel,
+    ) -> Option<demflow_engine_api::CostEstimate> {
+        if !SUPPORTED_RIGS.contains(&rig) {
+            return None;
+        }
+        let e = EmbeddedEngine::new().estimate(rig, settings, state, params, particle)?;
+        Some(as_liggghts(e))
+    }
+
+    fn estimate_fill(
+        &self,
+        fill: &FillSpec,
+        state: MaterialState,
+        params: &demflow_engine_api::ParamSet,
+        particle: &demflow_engine_api::ParticleModel,
+    ) -> Option<demflow_engine_api::CostEstimate> {
+        let e = EmbeddedEngine::new().estimate_fill(fill, state, params, particle)?;
+        Some(as_liggghts(e))
+    }
+
     fn run_fill(
         &self,
         request: &FillRequest,
         out_dir: &Path,
         progress: &dyn ProgressSink,
-    ) -> Result<(), EngineError> {
+    ) -> Result<demflow_engine_api::SimStats, EngineError> {
         rigs::run_fill(&self.launcher, request, out_dir, progress)
     }
 
@@ -277,6 +308,22 @@ impl Engine for LiggghtsEngine {
             serde_json::to_value(request.material_state).expect("serialises");
         Ok(out)
     }
+}
+
+/// LIGGGHTS CPU seconds per embedded-engine CPU second on the same rigs:
+/// 2 544 / 1 370, the whole quick campaign in both engines on this
+/// repository's machine (docs/PERFORMANCE.md, runs N and O).
+pub const LIGGGHTS_CPU_RATIO: f64 = 2544.0 / 1370.0;
+
+fn as_liggghts(mut e: demflow_engine_api::CostEstimate) -> demflow_engine_api::CostEstimate {
+    e.cpu_seconds *= LIGGGHTS_CPU_RATIO;
+    // Extra executor threads give LIGGGHTS no speed-up: wall = CPU.
+    e.thread_overhead = 1.0;
+    e.basis = format!(
+        "{} × {LIGGGHTS_CPU_RATIO:.2} (LIGGGHTS/embedded, quick campaign)",
+        e.basis
+    );
+    e
 }
 
 #[cfg(test)]

@@ -42,6 +42,7 @@ use serde_json::{Value, json};
 use crate::dump::{Dump, phases_from_log, read_table};
 use crate::run::Launcher;
 use crate::script::{ContactModel, PARTICLE_TYPE, Script, WALL_TYPE, num, prime_seed};
+use demflow_engine_api::SimStats;
 
 fn failed(rig: &str, message: impl Into<String>) -> EngineError {
     EngineError::Failed {
@@ -80,6 +81,11 @@ struct Ctx<'a> {
     r_max: f64,
     clump_volume: f64,
     rayleigh: f64,
+    /// The work of every LIGGGHTS invocation so far.
+    stats: std::cell::RefCell<SimStats>,
+    /// The phase and target of the last [`Ctx::report`], for the progress
+    /// read from the thermo output while LIGGGHTS runs.
+    reported: std::cell::Cell<(&'static str, f64)>,
 }
 
 impl<'a> Ctx<'a> {
@@ -98,7 +104,7 @@ impl<'a> Ctx<'a> {
         // The embedded scene computes Δt, the clump's mass properties and
         // sizes; building it costs microseconds and guarantees the two
         // engines agree on them.
-        let scene = Scene::new(rig, &params, particle, &settings)?;
+        let scene = Scene::new(rig, &params, particle, &settings, 1)?;
         let spheres = particle
             .simulated_spheres()
             .iter()
@@ -120,6 +126,8 @@ impl<'a> Ctx<'a> {
             r_max: scene.r_max,
             clump_volume: scene.clump_volume,
             rayleigh: scene.rayleigh,
+            stats: Default::default(),
+            reported: std::cell::Cell::new(("liggghts", 0.0)),
         })
     }
 
@@ -187,6 +195,7 @@ impl<'a> Ctx<'a> {
     }
 
     fn report(&self, phase: &'static str, simulated: f64, target: f64) {
+        self.reported.set((phase, target));
         self.progress.report(Progress {
             simulated,
             target,
@@ -195,7 +204,36 @@ impl<'a> Ctx<'a> {
     }
 
     fn run(&self, name: &str, script: &Script) -> Result<crate::run::RunLog, EngineError> {
-        self.launcher.run(self.rig, self.out_dir, name, script)
+        self.run_with(self.launcher, name, script)
+    }
+
+    /// Runs `script` with `launcher`, reporting its thermo rows as progress
+    /// (LIGGGHTS's own simulated time, against the target of the last
+    /// report) and adding its work to the run's stats.
+    fn run_with(
+        &self,
+        launcher: &Launcher,
+        name: &str,
+        script: &Script,
+    ) -> Result<crate::run::RunLog, EngineError> {
+        let watch = |t: &crate::run::Thermo| {
+            let (phase, target) = self.reported.get();
+            self.progress.report(Progress {
+                simulated: t.simulated,
+                target,
+                phase,
+            });
+        };
+        let log = launcher.run(self.rig, self.out_dir, name, script, &watch)?;
+        let mut st = log.stats.clone();
+        st.simulated_seconds = st.steps as f64 * self.dt;
+        self.stats.borrow_mut().add(&st);
+        Ok(log)
+    }
+
+    /// The work of every invocation so far.
+    fn take_stats(&self) -> SimStats {
+        self.stats.take()
     }
 
     fn details(&self, log: &crate::run::RunLog, clumps: usize) -> Value {
@@ -258,7 +296,7 @@ pub fn run_fill(
     request: &FillRequest,
     out_dir: &Path,
     progress: &dyn ProgressSink,
-) -> Result<(), EngineError> {
+) -> Result<SimStats, EngineError> {
     let name = request.fill.name.as_str();
     let rig = match name {
         "pipe_fill" => "split_pipe",
@@ -292,7 +330,8 @@ pub fn run_fill(
         "double_cell_fill" => bins::double_cell_fill(&ctx),
         "silo_fill" => bins::silo_fill(&ctx),
         _ => column_fill(&ctx, FillKind::Ring),
-    }
+    }?;
+    Ok(ctx.take_stats())
 }
 
 /// Runs one rig.
@@ -330,7 +369,7 @@ pub fn run(
             )
         })
     };
-    match rig {
+    let mut out = match rig {
         "inclined_plane" => inclined_plane(&ctx),
         "bulk_density" => bulk(&ctx),
         "split_pipe" => pipe(&ctx, need_fill()?, false),
@@ -344,7 +383,11 @@ pub fn run(
             rig: other.into(),
             known: crate::SUPPORTED_RIGS.join(", "),
         }),
-    }
+    }?;
+    // A rig that ran on a modified copy of the context returned that
+    // copy's work in its output; add this context's.
+    out.stats.add(&ctx.take_stats());
+    Ok(out)
 }
 
 // ---------------------------------------------------------------- inclined plane
@@ -472,7 +515,7 @@ fn inclined_plane(ctx: &Ctx) -> Result<SimOutput, EngineError> {
         binary: ctx.launcher.binary.clone(),
         np: 1,
     };
-    let log = serial.run(rig, ctx.out_dir, "inclined_plane", &s)?;
+    let log = ctx.run_with(&serial, "inclined_plane", &s)?;
     let dump = Dump::read(&ctx.out_dir.join("final.dump")).map_err(dump_err(rig))?;
     let mut ids: Vec<(u64, f64)> = dump.spheres.iter().map(|x| (x.id, x.radius)).collect();
     ids.sort_by_key(|x| x.0);
@@ -535,6 +578,7 @@ fn inclined_plane(ctx: &Ctx) -> Result<SimOutput, EngineError> {
     details["mu_pw_r_used"] = json!(params.mu_pw_r);
     details["samples"] = json!(series.len());
     Ok(SimOutput {
+        stats: ctx.take_stats(),
         responses: [("sliding_angle".to_string(), onset.onset_tilt_deg)]
             .into_iter()
             .collect(),
@@ -606,6 +650,9 @@ fn clone_ctx<'a>(c: &Ctx<'a>) -> Ctx<'a> {
         r_max: c.r_max,
         clump_volume: c.clump_volume,
         rayleigh: c.rayleigh,
+        // The clone's runs are its own; its rig returns them in its output.
+        stats: Default::default(),
+        reported: c.reported.clone(),
     }
 }
 
@@ -721,6 +768,7 @@ fn bulk(ctx: &Ctx) -> Result<SimOutput, EngineError> {
         json!({"name": container, "radius": radius, "depth": depth, "volume": volume});
     details["poured"] = json!({"count": count, "rate": rate, "pour_time": pour_time});
     Ok(SimOutput {
+        stats: SimStats::default(),
         responses: [("bulk_density".to_string(), bd.value)]
             .into_iter()
             .collect(),
@@ -1056,6 +1104,7 @@ fn pipe(ctx: &Ctx, fill_dir: &Path, lift: bool) -> Result<SimOutput, EngineError
     );
     details["fill"] = json!({"clumps": f.meta["clumps"], "phases": f.meta["phases"]});
     Ok(SimOutput {
+        stats: SimStats::default(),
         responses: [("repose_angle".to_string(), heap.mean_deg)]
             .into_iter()
             .collect(),
@@ -1204,6 +1253,7 @@ fn wall_shear(ctx: &Ctx, fill_dir: &Path) -> Result<SimOutput, EngineError> {
     details["ring_area"] = json!(area);
     details["fill"] = json!({"clumps": f.meta["clumps"], "phases": f.meta["phases"]});
     Ok(SimOutput {
+        stats: SimStats::default(),
         responses: [("wall_friction_angle".to_string(), wf.angle_deg)]
             .into_iter()
             .collect(),

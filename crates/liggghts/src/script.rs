@@ -256,6 +256,9 @@ impl Script {
             .cmd("variable keclump equal v_ke/(v_nclumps+1e-300)")
             .cmd("variable simtime equal step*dt")
             .cmd("thermo_style custom step atoms v_simtime v_ke cpu")
+            // A row about every 0.01 s of simulated time: the run's
+            // progress, read while LIGGGHTS runs (output only, no physics).
+            .cmd(format!("thermo {}", ((0.01 / dt).round() as u64).max(1)))
             .cmd("thermo_modify lost ignore norm no")
     }
 

@@ -65,6 +65,7 @@ fn run(
     let fill = engine.fill_for(rig, settings, state);
     if let Some(spec) = &fill {
         let req = FillRequest {
+            threads: 1,
             fill: spec.clone(),
             params: p.clone(),
             material_state: state,
@@ -79,6 +80,7 @@ fn run(
             .unwrap_or_else(|e| panic!("{} fill of {rig}: {e}", engine.name()));
     }
     let req = SimRequest {
+        threads: 1,
         rig: rig.into(),
         settings: settings.clone(),
         params: p.clone(),

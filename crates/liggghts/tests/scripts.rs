@@ -44,6 +44,7 @@ fn params() -> demflow_engine_api::ParamSet {
 /// A dry quick-preset request for `rig` with the test parameters and seed 5.
 fn quick_request(rig: &str) -> SimRequest {
     SimRequest {
+        threads: 1,
         rig: rig.into(),
         settings: serde_json::json!({"preset": "quick"}),
         params: params(),
@@ -88,6 +89,7 @@ fn generated_scripts_follow_the_liggghts_rules() {
         .fill_for("split_pipe", &settings, MaterialState::Dry)
         .expect("split_pipe has a fill");
     let req = FillRequest {
+        threads: 1,
         fill: spec,
         params: params(),
         material_state: MaterialState::Dry,
@@ -152,6 +154,7 @@ fn fill_script(rig: &str, state: MaterialState) -> (String, tempfile::TempDir) {
         p.insert("ed_c".into(), 150_000.0);
     }
     let req = FillRequest {
+        threads: 1,
         fill: spec,
         params: p,
         material_state: state,

@@ -77,6 +77,7 @@ fn main() {
         let fd = dir.path().join("fill");
         std::fs::create_dir_all(&fd).unwrap();
         let req = FillRequest {
+            threads: 1,
             fill,
             params: params.clone(),
             material_state: state,
@@ -89,6 +90,7 @@ fn main() {
         fd
     });
     let req = SimRequest {
+        threads: 1,
         rig: rig.clone(),
         settings,
         params,

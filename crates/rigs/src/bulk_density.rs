@@ -36,7 +36,7 @@ pub fn run(ctx: &RunCtx) -> Result<SimOutput, EngineError> {
     let s = &ctx.settings;
     let rig = ctx.rig;
     let e = dem_err(rig);
-    let mut scene = Scene::new(rig, &ctx.params, ctx.particle, s)?;
+    let mut scene = Scene::new(rig, &ctx.params, ctx.particle, s, ctx.threads)?;
     let scale = s.f64("scale");
     let container = s.str("container");
     let (d, depth, overfill) = match container {
@@ -205,6 +205,7 @@ pub fn run(ctx: &RunCtx) -> Result<SimOutput, EngineError> {
         json!({"name": container, "radius": radius, "depth": depth, "volume": volume});
     details["poured"] = json!({"count": count, "rate": rate, "pour_time": pour_time});
     Ok(SimOutput {
+        stats: runner.stats.clone(),
         responses: [("bulk_density".to_string(), bd.value)]
             .into_iter()
             .collect(),

@@ -11,7 +11,7 @@ use demflow_dem::{
     ClumpTemplate, DemError, Interaction, Material, MaterialId, Region, SimConfig, StopCondition,
     StopReason, TemplateId, Vec3, World,
 };
-use demflow_engine_api::{EngineError, MaterialState, ParamSet, Progress, ProgressSink};
+use demflow_engine_api::{EngineError, MaterialState, ParamSet, Progress, ProgressSink, SimStats};
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 use serde_json::{Value, json};
@@ -264,18 +264,6 @@ pub fn rayleigh_time(r_min: f64, rho: f64, young: f64, nu: f64) -> f64 {
     std::f64::consts::PI * r_min * (rho / g).sqrt() / (0.1631 * nu + 0.8766)
 }
 
-/// Worker threads for the DEM engine: `DEMFLOW_DEM_THREADS` or 1. Results
-/// do not depend on it (the engine is bitwise deterministic across thread
-/// counts), so it is not part of any cache key; the pipeline runs several
-/// simulations in parallel instead.
-pub fn threads() -> usize {
-    std::env::var("DEMFLOW_DEM_THREADS")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .filter(|&n| n > 0)
-        .unwrap_or(1)
-}
-
 /// The materials, template and timestep of one rig run.
 pub struct Scene {
     /// The world.
@@ -304,12 +292,15 @@ impl Scene {
     /// A world with the particle and wall materials, the pair table from
     /// `params`, and the campaign's clump (`particle.simulated_spheres()`:
     /// the one particle model of the campaign; no rig setting changes it).
-    /// Δt = `dt_factor` × Rayleigh time unless `dt_fixed` > 0.
+    /// Δt = `dt_factor` × Rayleigh time unless `dt_fixed` > 0. `threads`
+    /// worker threads step it (results do not depend on them: the engine is
+    /// bitwise deterministic across thread counts).
     pub fn new(
         rig: &str,
         params: &Params,
         particle: &demflow_engine_api::ParticleModel,
         settings: &Settings,
+        threads: usize,
     ) -> Result<Scene, EngineError> {
         let spheres: Vec<demflow_dem::TemplateSphere> = particle
             .simulated_spheres()
@@ -350,7 +341,7 @@ impl Scene {
             // Half the large radius: rebuilds stay rare at settling speeds
             // while the neighbour lists stay short.
             skin: 0.5 * r_max,
-            threads: threads(),
+            threads: threads.max(1),
             check_timestep: true,
         };
         let e = dem_err(rig);
@@ -423,6 +414,7 @@ impl Scene {
         rig: &str,
         fill_dir: &Path,
         params: &Params,
+        threads: usize,
     ) -> Result<(Scene, Value), EngineError> {
         let meta_path = fill_dir.join("fill.json");
         let meta: Value =
@@ -434,7 +426,7 @@ impl Scene {
         let state_path = fill_dir.join("state.json");
         let state = demflow_dem::WorldState::load(&state_path).map_err(dem_err(rig))?;
         let mut world = World::from_state(state).map_err(dem_err(rig))?;
-        world.set_threads(threads()).map_err(dem_err(rig))?;
+        world.set_threads(threads).map_err(dem_err(rig))?;
         let f = |k: &str| meta["scene"][k].as_f64().unwrap_or(f64::NAN);
         let mut scene = Scene {
             world,
@@ -453,16 +445,22 @@ impl Scene {
     }
 
     /// Saves the state and `meta` (rig geometry the run needs) into `dir`.
-    pub fn save(&self, rig: &str, dir: &Path, mut meta: Value) -> Result<(), EngineError> {
+    ///
+    /// The state is saved as of one thread: the thread count is in the
+    /// engine's state but is no physics, and a fill's files make its output
+    /// hash, which keys every run from it; a fill computed on 2 threads
+    /// must be the same fill as on 1.
+    pub fn save(&mut self, rig: &str, dir: &Path, mut meta: Value) -> Result<(), EngineError> {
         meta["scene"] = json!({
             "clump_mass": self.clump_mass, "clump_volume": self.clump_volume, "clump_length": self.clump_length, "r_max": self.r_max,
             "rayleigh": self.rayleigh, "dt": self.dt,
         });
         let state_path = dir.join("state.json");
-        self.world
-            .save_state()
-            .save(&state_path)
-            .map_err(dem_err(rig))?;
+        let threads = self.world.config().threads;
+        self.world.set_threads(1).map_err(dem_err(rig))?;
+        let state = self.world.save_state();
+        self.world.set_threads(threads).map_err(dem_err(rig))?;
+        state.save(&state_path).map_err(dem_err(rig))?;
         let meta_path = dir.join("fill.json");
         std::fs::write(
             &meta_path,
@@ -517,6 +515,9 @@ pub struct Runner<'a> {
     ckpt: Option<Checkpointer>,
     /// Phases begun so far (the index of the next one).
     phase_count: usize,
+    /// The work of every phase so far (steps, sphere-steps with and
+    /// without mesh walls), for the cost record.
+    pub stats: SimStats,
 }
 
 /// A rig-specific column of a [`TimeSeries`]: a scalar of the world.
@@ -748,6 +749,10 @@ impl<'a> Runner<'a> {
             series: TimeSeries::new(0.01),
             ckpt,
             phase_count: 0,
+            stats: SimStats {
+                engine: "embedded".into(),
+                ..SimStats::default()
+            },
         })
     }
 
@@ -897,6 +902,7 @@ impl<'a> Runner<'a> {
                 &mut self.series,
                 &mut self.ckpt,
             );
+            let spheres_before = world.sphere_count();
             let outcome = world
                 .run_continued(already, &stop, every, |w| {
                     // Progress about every 0.02 s of simulated time.
@@ -950,6 +956,7 @@ impl<'a> Runner<'a> {
                 return Err(e);
             }
             steps += outcome.steps;
+            count_work(&mut self.stats, world, outcome.steps, spheres_before);
             if let Some(z) = self.kill_below {
                 removed += world.remove_bodies_where(|b| b.position.z < z);
             }
@@ -988,6 +995,29 @@ impl<'a> Runner<'a> {
         }
         Ok(settled)
     }
+}
+
+/// Adds `steps` steps of `world` to `stats`: the sphere count is taken as
+/// the mean of the counts before and after the steps (insertion and removal
+/// change it within a chunk), and the steps count as mesh steps when any
+/// live wall is a mesh (mesh-facet contacts cost more per sphere).
+fn count_work(stats: &mut SimStats, world: &World, steps: u64, spheres_before: usize) {
+    let after = world.sphere_count();
+    let mean = 0.5 * (spheres_before + after) as f64;
+    let mesh = world
+        .live_walls()
+        .into_iter()
+        .any(|id| world.wall_mesh(id).is_some());
+    let work = steps as f64 * mean;
+    if mesh {
+        stats.sphere_steps_mesh += work;
+    } else {
+        stats.sphere_steps_plain += work;
+    }
+    stats.steps += steps;
+    stats.simulated_seconds += steps as f64 * world.config().dt;
+    stats.spheres_max = stats.spheres_max.max(spheres_before.max(after) as u64);
+    stats.threads = stats.threads.max(world.config().threads);
 }
 
 /// Writes a CSV with a header and rows.

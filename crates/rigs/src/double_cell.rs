@@ -11,7 +11,7 @@
 use std::ops::ControlFlow;
 
 use demflow_dem::{TriMesh, Vec3, Wall, WallId};
-use demflow_engine_api::{EngineError, SimOutput};
+use demflow_engine_api::{EngineError, SimOutput, SimStats};
 use demflow_measure::{DoubleCellLayout, PlanarConfig, PlanarRegion, double_cell_angles};
 use serde_json::json;
 
@@ -135,12 +135,12 @@ pub fn meshes(g: &Geometry) -> (TriMesh, TriMesh, TriMesh) {
 }
 
 /// The double-cell fill: the upper cell filled and levelled at the fill height.
-pub fn fill(ctx: &RunCtx) -> Result<(), EngineError> {
+pub fn fill(ctx: &RunCtx) -> Result<SimStats, EngineError> {
     let s = &ctx.settings;
     let rig = ctx.rig;
     let e = dem_err(rig);
     let g = geometry(&ctx.settings);
-    let mut scene = Scene::new(rig, &ctx.params, ctx.particle, s)?;
+    let mut scene = Scene::new(rig, &ctx.params, ctx.particle, s, ctx.threads)?;
     let (lower, upper, gate) = meshes(&g);
     scene
         .world
@@ -201,7 +201,8 @@ pub fn fill(ctx: &RunCtx) -> Result<(), EngineError> {
     });
     // The fill's own record (collapse of the loose column, settling).
     runner.write_series(ctx.out_dir, "fill_series")?;
-    scene.save(rig, ctx.out_dir, meta)
+    scene.save(rig, ctx.out_dir, meta)?;
+    Ok(runner.stats)
 }
 
 /// Opens the gate and measures the drained and poured angles.
@@ -213,7 +214,7 @@ pub fn run(ctx: &RunCtx) -> Result<SimOutput, EngineError> {
     let fill_dir = ctx
         .fill_dir
         .ok_or_else(|| failed(rig, "no double-cell fill"))?;
-    let (mut scene, fill_meta) = Scene::restore(rig, fill_dir, &ctx.params)?;
+    let (mut scene, fill_meta) = Scene::restore(rig, fill_dir, &ctx.params, ctx.threads)?;
     let settle_time = s.f64("settle_time");
     let mut runner = Runner::new(ctx, scene.world.time() + settle_time)?;
     runner.kill_below = Some(-0.05);
@@ -301,6 +302,7 @@ pub fn run(ctx: &RunCtx) -> Result<SimOutput, EngineError> {
         responses.insert("poured_angle".to_string(), angles.poured_mean_deg);
     }
     Ok(SimOutput {
+        stats: runner.stats.clone(),
         responses,
         series,
         files,

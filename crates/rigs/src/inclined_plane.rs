@@ -115,7 +115,7 @@ pub fn run(ctx: &RunCtx) -> Result<SimOutput, EngineError> {
     let rig = ctx.rig;
     let mut params = ctx.params;
     params.mu_pw_r = s.f64("mu_pw_r");
-    let mut scene = Scene::new(rig, &params, ctx.particle, s)?;
+    let mut scene = Scene::new(rig, &params, ctx.particle, s, ctx.threads)?;
     let e = dem_err(rig);
     let (len, wid) = (
         s.f64("plate_length_mm") * 1e-3,
@@ -237,6 +237,7 @@ pub fn run(ctx: &RunCtx) -> Result<SimOutput, EngineError> {
     details["mu_pw_r_used"] = json!(params.mu_pw_r);
     details["samples"] = json!(series.len());
     Ok(SimOutput {
+        stats: runner.stats.clone(),
         responses: [("sliding_angle".to_string(), onset.onset_tilt_deg)]
             .into_iter()
             .collect(),

@@ -53,6 +53,7 @@
 
 pub mod bulk_density;
 pub mod common;
+pub mod cost;
 pub mod double_cell;
 pub mod inclined_plane;
 pub mod pipe;
@@ -65,7 +66,7 @@ use std::path::Path;
 
 use demflow_engine_api::{
     CheckpointSpec, Engine, EngineError, FillRequest, FillSpec, MaterialState, ParticleModel,
-    ProgressSink, SimOutput, SimRequest,
+    ProgressSink, SimOutput, SimRequest, SimStats,
 };
 
 pub use common::Params;
@@ -91,6 +92,8 @@ pub struct RunCtx<'a> {
     pub out_dir: &'a Path,
     /// Progress reports.
     pub progress: &'a dyn ProgressSink,
+    /// Worker threads of the DEM engine (results do not depend on them).
+    pub threads: usize,
     /// Checkpointing, when the request asks for it.
     pub checkpoint: Option<CheckpointCtx<'a>>,
 }
@@ -130,6 +133,9 @@ fn request_json(r: &impl serde::Serialize) -> serde_json::Value {
     let mut v = serde_json::to_value(r).expect("a request serialises");
     if let Some(m) = v.as_object_mut() {
         m.remove("checkpoint");
+        // Threads change nothing a run computes: a checkpoint written on 2
+        // threads resumes on 1.
+        m.remove("threads");
     }
     v
 }
@@ -162,6 +168,18 @@ fn fill_of(rig: &str) -> Option<(&'static str, &'static [&'static str])> {
         "silo" | "chute" => Some(("silo_fill", silo::FILL_SETTINGS)),
         _ => None,
     }
+}
+
+/// The rig whose settings a fill's settings are a subset of (they resolve
+/// as that rig's).
+fn fill_rig(fill: &str) -> Option<&'static str> {
+    Some(match fill {
+        "pipe_fill" => "split_pipe",
+        "ring_fill" => "wall_shear",
+        "double_cell_fill" => "double_cell",
+        "silo_fill" => "silo",
+        _ => return None,
+    })
 }
 
 fn check_rig(rig: &str) -> Result<(), EngineError> {
@@ -259,21 +277,39 @@ impl Engine for EmbeddedEngine {
         })
     }
 
+    /// The embedded rigs' cost model ([`cost`]).
+    fn estimate(
+        &self,
+        rig: &str,
+        settings: &serde_json::Value,
+        state: MaterialState,
+        params: &demflow_engine_api::ParamSet,
+        particle: &ParticleModel,
+    ) -> Option<demflow_engine_api::CostEstimate> {
+        let s = Settings::resolve(rig, settings).ok()?;
+        cost::estimate(rig, &s, state, params, particle)
+    }
+
+    fn estimate_fill(
+        &self,
+        fill: &FillSpec,
+        state: MaterialState,
+        params: &demflow_engine_api::ParamSet,
+        particle: &ParticleModel,
+    ) -> Option<demflow_engine_api::CostEstimate> {
+        let rig = fill_rig(&fill.name)?;
+        let s = Settings::resolve(rig, &fill.settings).ok()?;
+        cost::estimate_fill(&fill.name, &s, state, params, particle)
+    }
+
     fn run_fill(
         &self,
         request: &FillRequest,
         out_dir: &Path,
         progress: &dyn ProgressSink,
-    ) -> Result<(), EngineError> {
+    ) -> Result<SimStats, EngineError> {
         let name = request.fill.name.as_str();
-        // The fill's settings are a subset of a rig's; resolve them as that rig's.
-        let rig = match name {
-            "pipe_fill" => "split_pipe",
-            "ring_fill" => "wall_shear",
-            "double_cell_fill" => "double_cell",
-            "silo_fill" => "silo",
-            other => return Err(failed(other, "unknown fill")),
-        };
+        let rig = fill_rig(name).ok_or_else(|| failed(name, "unknown fill"))?;
         let settings = Settings::resolve(rig, &request.fill.settings)?;
         let fixed = settings.params("fill_params");
         let used = fill_parameters(&fixed, request.material_state);
@@ -294,6 +330,7 @@ impl Engine for EmbeddedEngine {
                 &self.version(),
                 &request_json(request),
             ),
+            threads: request.threads,
         };
         match name {
             "pipe_fill" => pipe::fill(&ctx),
@@ -337,6 +374,7 @@ impl Engine for EmbeddedEngine {
                 &self.version(),
                 &request_json(request),
             ),
+            threads: request.threads,
         };
         let mut out = match rig {
             "inclined_plane" => inclined_plane::run(&ctx)?,

@@ -12,13 +12,14 @@
 use std::ops::ControlFlow;
 
 use demflow_dem::{Vec3, Wall, WallId, WallMotion};
-use demflow_engine_api::{EngineError, SimOutput};
+use demflow_engine_api::{EngineError, SimOutput, SimStats};
 use demflow_measure::{HeapCentre, HeapConfig, Pedestal, repose_angle};
 use serde_json::json;
 
 use crate::common::{
     Footprint, Runner, Scene, Settle, base_details, dem_err, insert_column, sub_seed, write_final,
 };
+use crate::settings::Settings;
 use crate::{RunCtx, failed};
 
 /// Settings that determine the pipe fill (the fill node's key); full_pipe
@@ -48,14 +49,13 @@ pub enum Removal {
 
 const PIPE: WallId = WallId(1);
 
-struct Geometry {
-    radius: f64,
-    height: f64,
-    pedestal_radius: f64,
+pub(crate) struct Geometry {
+    pub(crate) radius: f64,
+    pub(crate) height: f64,
+    pub(crate) pedestal_radius: f64,
 }
 
-fn geometry(ctx: &RunCtx) -> Geometry {
-    let s = &ctx.settings;
+pub(crate) fn geometry(s: &Settings) -> Geometry {
     let k = 1e-3 * s.f64("scale");
     Geometry {
         radius: 0.5 * s.f64("pipe_diameter_mm") * k,
@@ -65,11 +65,11 @@ fn geometry(ctx: &RunCtx) -> Geometry {
 }
 
 /// The pipe fill.
-pub fn fill(ctx: &RunCtx) -> Result<(), EngineError> {
+pub fn fill(ctx: &RunCtx) -> Result<SimStats, EngineError> {
     let s = &ctx.settings;
     let rig = ctx.rig;
     let e = dem_err(rig);
-    let g = geometry(ctx);
+    let g = geometry(&ctx.settings);
     if g.pedestal_radius <= g.radius {
         return Err(EngineError::InvalidSetting {
             rig: "split_pipe".into(),
@@ -77,7 +77,7 @@ pub fn fill(ctx: &RunCtx) -> Result<(), EngineError> {
             message: "the pedestal must be wider than the pipe".into(),
         });
     }
-    let mut scene = Scene::new(rig, &ctx.params, ctx.particle, s)?;
+    let mut scene = Scene::new(rig, &ctx.params, ctx.particle, s, ctx.threads)?;
     let segments = s.f64("pipe_segments") as usize;
     let pedestal = demflow_dem::mesh::disc(Vec3::zeros(), g.pedestal_radius, 2 * segments);
     scene
@@ -140,7 +140,8 @@ pub fn fill(ctx: &RunCtx) -> Result<(), EngineError> {
         "fill": "pipe_fill", "inserted": count, "scraped": scraped, "clumps": scene.world.body_count(),
         "phases": runner.phases, "warnings": runner.warnings, "settings": s.to_json(),
     });
-    scene.save(rig, ctx.out_dir, meta)
+    scene.save(rig, ctx.out_dir, meta)?;
+    Ok(runner.stats)
 }
 
 /// Runs the full pipe (lift) or the split pipe from the pipe fill.
@@ -148,9 +149,9 @@ pub fn run(ctx: &RunCtx, removal: Removal) -> Result<SimOutput, EngineError> {
     let s = &ctx.settings;
     let rig = ctx.rig;
     let e = dem_err(rig);
-    let g = geometry(ctx);
+    let g = geometry(&ctx.settings);
     let fill_dir = ctx.fill_dir.ok_or_else(|| failed(rig, "no pipe fill"))?;
-    let (mut scene, fill_meta) = Scene::restore(rig, fill_dir, &ctx.params)?;
+    let (mut scene, fill_meta) = Scene::restore(rig, fill_dir, &ctx.params, ctx.threads)?;
     let settle = Settle {
         ke_per_clump: s.f64("settle_ke_per_clump"),
         min_duration: 0.1,
@@ -260,6 +261,7 @@ pub fn run(ctx: &RunCtx, removal: Removal) -> Result<SimOutput, EngineError> {
     );
     details["fill"] = json!({"clumps": fill_meta["clumps"], "warnings": fill_meta["warnings"]});
     Ok(SimOutput {
+        stats: runner.stats.clone(),
         responses: [("repose_angle".to_string(), heap.mean_deg)]
             .into_iter()
             .collect(),

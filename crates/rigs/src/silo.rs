@@ -13,7 +13,7 @@
 use std::ops::ControlFlow;
 
 use demflow_dem::{TriMesh, Vec3, Wall, WallId};
-use demflow_engine_api::{EngineError, MaterialState, SimOutput};
+use demflow_engine_api::{EngineError, MaterialState, SimOutput, SimStats};
 use demflow_measure::{
     DEFAULT_SNAPSHOT_FRACTIONS, OrientedBox, mass_flow_rate, mass_in_region, snapshot_times,
 };
@@ -24,6 +24,7 @@ use crate::common::{
     Footprint, Runner, Scene, Settle, add_sleeve_if_overfull, base_details, dem_err, insert_column,
     sub_seed, write_final,
 };
+use crate::settings::Settings;
 use crate::{RunCtx, failed};
 
 /// Settings that determine the silo fill (the fill node's key); silo and
@@ -47,16 +48,15 @@ pub const FILL_SETTINGS: &[&str] = &[
 
 const GATE: WallId = WallId(2);
 
-struct Geometry {
-    bin_x: f64,
-    bin_y: f64,
-    bin_h: f64,
-    hopper_h: f64,
-    slot: f64,
+pub(crate) struct Geometry {
+    pub(crate) bin_x: f64,
+    pub(crate) bin_y: f64,
+    pub(crate) bin_h: f64,
+    pub(crate) hopper_h: f64,
+    pub(crate) slot: f64,
 }
 
-fn geometry(ctx: &RunCtx) -> Geometry {
-    let s = &ctx.settings;
+pub(crate) fn geometry(s: &Settings) -> Geometry {
     let k = 1e-3 * s.f64("scale");
     Geometry {
         bin_x: s.f64("bin_x_mm") * k,
@@ -67,9 +67,8 @@ fn geometry(ctx: &RunCtx) -> Geometry {
     }
 }
 
-fn fill_level(ctx: &RunCtx) -> f64 {
-    let s = &ctx.settings;
-    let mm = match ctx.state {
+pub(crate) fn fill_level(s: &Settings, state: MaterialState) -> f64 {
+    let mm = match state {
         MaterialState::Dry => s.f64("fill_level_dry_mm"),
         MaterialState::Moist => s.f64("fill_level_moist_mm"),
     };
@@ -82,11 +81,11 @@ fn quarter_turn(m: TriMesh) -> TriMesh {
 }
 
 /// The silo fill.
-pub fn fill(ctx: &RunCtx) -> Result<(), EngineError> {
+pub fn fill(ctx: &RunCtx) -> Result<SimStats, EngineError> {
     let s = &ctx.settings;
     let rig = ctx.rig;
     let e = dem_err(rig);
-    let g = geometry(ctx);
+    let g = geometry(&ctx.settings);
     if g.slot >= g.bin_x {
         return Err(EngineError::InvalidSetting {
             rig: "silo".into(),
@@ -94,7 +93,7 @@ pub fn fill(ctx: &RunCtx) -> Result<(), EngineError> {
             message: "the slot must be narrower than the bin".into(),
         });
     }
-    let mut scene = Scene::new(rig, &ctx.params, ctx.particle, s)?;
+    let mut scene = Scene::new(rig, &ctx.params, ctx.particle, s, ctx.threads)?;
     // hopper_wedge converges along y; build with the bin's x side as its y and turn.
     let hopper = quarter_turn(demflow_dem::mesh::hopper_wedge(
         g.bin_y, g.bin_x, g.slot, g.hopper_h, 0.0,
@@ -114,7 +113,7 @@ pub fn fill(ctx: &RunCtx) -> Result<(), EngineError> {
         .world
         .add_wall(Wall::mesh("gate", gate, scene.wall))
         .map_err(&e)?;
-    let level = fill_level(ctx);
+    let level = fill_level(&ctx.settings, ctx.state);
     let volume = 0.5 * (g.bin_x + g.slot) * g.bin_y * g.hopper_h + g.bin_x * g.bin_y * level;
     let count = (s.f64("fill_overfill") * 0.6 * volume / scene.clump_volume).ceil() as usize;
     let (hx, hy) = (0.5 * g.bin_x, 0.5 * g.bin_y);
@@ -161,7 +160,8 @@ pub fn fill(ctx: &RunCtx) -> Result<(), EngineError> {
     });
     // The fill's own record (collapse of the loose column, settling).
     runner.write_series(ctx.out_dir, "fill_series")?;
-    scene.save(rig, ctx.out_dir, meta)
+    scene.save(rig, ctx.out_dir, meta)?;
+    Ok(runner.stats)
 }
 
 /// The chute below the slot: surface, side walls and ledges, and the box
@@ -243,9 +243,9 @@ pub fn run(ctx: &RunCtx, with_chute: bool) -> Result<SimOutput, EngineError> {
     let s = &ctx.settings;
     let rig = ctx.rig;
     let e = dem_err(rig);
-    let g = geometry(ctx);
+    let g = geometry(&ctx.settings);
     let fill_dir = ctx.fill_dir.ok_or_else(|| failed(rig, "no silo fill"))?;
-    let (mut scene, fill_meta) = Scene::restore(rig, fill_dir, &ctx.params)?;
+    let (mut scene, fill_meta) = Scene::restore(rig, fill_dir, &ctx.params, ctx.threads)?;
     let max_time = s.f64("max_time");
     let mut runner = Runner::new(ctx, scene.world.time() + max_time)?;
     let mut chute_region = None;
@@ -412,6 +412,7 @@ pub fn run(ctx: &RunCtx, with_chute: bool) -> Result<SimOutput, EngineError> {
     details["retained_in_silo_kg"] = json!(retained + 0.0); // + 0.0: no −0 of an empty sum
     details["fill"] = json!({"clumps": fill_meta["clumps"], "mass": fill_meta["mass"], "warnings": fill_meta["warnings"]});
     Ok(SimOutput {
+        stats: runner.stats.clone(),
         responses,
         series: series_files,
         files,

@@ -11,7 +11,7 @@
 use std::ops::ControlFlow;
 
 use demflow_dem::{ServoSpec, Vec3, Wall, WallId, WallMotion, WorldState};
-use demflow_engine_api::{EngineError, SimOutput};
+use demflow_engine_api::{EngineError, SimOutput, SimStats};
 use demflow_measure::{
     ShearSample, ShearWindow, ring_area, steady_stress, wall_friction_from_stresses,
 };
@@ -22,6 +22,7 @@ use crate::common::{
     write_final,
 };
 use crate::resume::ExactRows;
+use crate::settings::Settings;
 use crate::{RunCtx, failed};
 
 /// Settings that determine the ring fill (the fill node's key).
@@ -39,13 +40,12 @@ pub const FILL_SETTINGS: &[&str] = &[
     "fill_params",
 ];
 
-struct Geometry {
-    radius: f64,
-    depth: f64,
+pub(crate) struct Geometry {
+    pub(crate) radius: f64,
+    pub(crate) depth: f64,
 }
 
-fn geometry(ctx: &RunCtx) -> Geometry {
-    let s = &ctx.settings;
+pub(crate) fn geometry(s: &Settings) -> Geometry {
     let scale = s.f64("scale");
     Geometry {
         radius: 0.5 * s.f64("ring_diameter_mm") * 1e-3 * scale,
@@ -54,12 +54,12 @@ fn geometry(ctx: &RunCtx) -> Geometry {
 }
 
 /// The ring fill: ring and liner, filled to overflowing, settled, scraped level.
-pub fn fill(ctx: &RunCtx) -> Result<(), EngineError> {
+pub fn fill(ctx: &RunCtx) -> Result<SimStats, EngineError> {
     let s = &ctx.settings;
     let rig = ctx.rig;
     let e = dem_err(rig);
-    let g = geometry(ctx);
-    let mut scene = Scene::new(rig, &ctx.params, ctx.particle, s)?;
+    let g = geometry(&ctx.settings);
+    let mut scene = Scene::new(rig, &ctx.params, ctx.particle, s, ctx.threads)?;
     let margin = s.f64("liner_margin_mm") * 1e-3 * s.f64("scale");
     let half = g.radius + margin;
     let liner = demflow_dem::mesh::rectangle(
@@ -129,7 +129,8 @@ pub fn fill(ctx: &RunCtx) -> Result<(), EngineError> {
         "fill": "ring_fill", "inserted": count, "scraped": scraped,
         "phases": runner.phases, "warnings": runner.warnings, "settings": s.to_json(),
     });
-    scene.save(rig, ctx.out_dir, meta)
+    scene.save(rig, ctx.out_dir, meta)?;
+    Ok(runner.stats)
 }
 
 /// Runs the four loads from the ring fill.
@@ -137,9 +138,9 @@ pub fn run(ctx: &RunCtx) -> Result<SimOutput, EngineError> {
     let s = &ctx.settings;
     let rig = ctx.rig;
     let e = dem_err(rig);
-    let g = geometry(ctx);
+    let g = geometry(&ctx.settings);
     let fill_dir = ctx.fill_dir.ok_or_else(|| failed(rig, "no ring fill"))?;
-    let (scene0, _meta) = Scene::restore(rig, fill_dir, &ctx.params)?;
+    let (scene0, _meta) = Scene::restore(rig, fill_dir, &ctx.params, ctx.threads)?;
     let scale = s.f64("scale");
     let area = ring_area(2.0 * g.radius);
     let window = ShearWindow {
@@ -297,6 +298,7 @@ pub fn run(ctx: &RunCtx) -> Result<SimOutput, EngineError> {
     details["loads_N"] = json!(loads);
     details["ring_area"] = json!(area);
     Ok(SimOutput {
+        stats: runner.stats.clone(),
         responses: [("wall_friction_angle".to_string(), wf.angle_deg)]
             .into_iter()
             .collect(),

@@ -28,6 +28,12 @@ const CHILD_ENV: &str = "DEMFLOW_RESUME_TEST_DIR";
 /// removed between chunks, and a time series.
 fn request(checkpoint: Option<CheckpointSpec>) -> SimRequest {
     SimRequest {
+        // The child's engine threads (`spawn` sets them): requests carry
+        // their threads since the executor chooses them per simulation.
+        threads: std::env::var("DEMFLOW_DEM_THREADS")
+            .ok()
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(1),
         rig: "bulk_density".into(),
         settings: json!({"preset": "quick", "scale": 0.5, "settle_time": 0.1,
             "final_settle_time": 0.06, "blade_speed": 0.8}),

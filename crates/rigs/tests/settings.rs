@@ -87,7 +87,7 @@ fn every_rig_and_preset_builds_the_campaigns_clump_and_no_other() {
             for preset in ["quick", "full"] {
                 let settings = Settings::resolve(rig, &json!({"preset": preset})).unwrap();
                 let scene =
-                    demflow_rigs::common::Scene::new(rig, &params, &model, &settings).unwrap();
+                    demflow_rigs::common::Scene::new(rig, &params, &model, &settings, 1).unwrap();
                 // Relative 1e-12: the mass integral's rounding, far below any scale change.
                 assert!(
                     (scene.clump_mass / (3000.0 * volume) - 1.0).abs() < 1e-12,

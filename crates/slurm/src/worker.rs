@@ -179,6 +179,13 @@ fn execute_inner<E: Evaluator + ?Sized>(
     fs::create_dir_all(&work).map_err(io_err(&work))?;
     let jobs_dir = spec.cache_dir.join("jobs");
     let work_area = cache.work_area(&spec.key);
+    // The task's CPUs (`--cpus-per-task`) are the simulation's threads.
+    let threads = std::env::var("SLURM_CPUS_PER_TASK")
+        .ok()
+        .and_then(|v| v.parse::<usize>().ok())
+        .filter(|&n| n > 0)
+        .unwrap_or(1);
+    let recorder = demflow_core::CostRecorder::default();
     let ctx = EvalContext {
         node_id: &node.id,
         work_dir: &work,
@@ -187,7 +194,11 @@ fn execute_inner<E: Evaluator + ?Sized>(
         key: &spec.key,
         jobs_dir: &jobs_dir,
         work_area: Some(&work_area),
+        threads,
+        cost: &recorder,
     };
+    // One worker process evaluates one node: its CPU time is the node's.
+    let cpu0 = demflow_core::exec::process_cpu_seconds();
     let t0 = Instant::now();
     let output = evaluator
         .evaluate(node, &resolved, &upstream, &ctx)
@@ -200,12 +211,19 @@ fn execute_inner<E: Evaluator + ?Sized>(
             return Err(e);
         }
     };
+    let (child_cpu, metrics) = recorder.take();
+    let cost = demflow_core::RunCost {
+        cpu_seconds: demflow_core::exec::process_cpu_seconds() - cpu0 + child_cpu,
+        threads,
+        metrics,
+    };
     let entry = NewEntry {
         node_id: &node.id,
         kind: &node.kind,
         inputs: &node.inputs,
         resolved: &resolved,
         wall_seconds,
+        cost: Some(&cost),
     };
     // The commit goes through a fresh tmp/ dir (the only kind `put`
     // accepts). A driver taking the cache lock right then would remove

@@ -157,6 +157,7 @@ fn slurm_eval(cluster_conf: &Path, retry: u32) -> SlurmEvaluator<Toy> {
 
 fn run_graph<E: Evaluator>(g: &Graph, ev: &E, cache: &Cache, keep_going: bool) -> RunReport {
     let opts = RunOptions {
+        estimates: Default::default(),
         jobs: 64,
         keep_going,
         namespace: "toy".into(),

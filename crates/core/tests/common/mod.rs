@@ -184,6 +184,7 @@ pub fn run_all(
     keep_going: bool,
 ) -> RunReport {
     let opts = RunOptions {
+        estimates: Default::default(),
         jobs,
         keep_going,
         namespace: "t".into(),

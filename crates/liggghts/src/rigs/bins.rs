@@ -456,6 +456,7 @@ pub(super) fn double_cell(ctx: &Ctx, fill_dir: &Path) -> Result<SimOutput, Engin
         responses.insert("poured_angle".to_string(), angles.poured_mean_deg);
     }
     Ok(SimOutput {
+        stats: Default::default(),
         responses,
         series: Default::default(),
         files: vec![
@@ -750,6 +751,7 @@ pub(super) fn silo(ctx: &Ctx, fill_dir: &Path, with_chute: bool) -> Result<SimOu
     all_files.extend(files);
     all_files.extend(out_files);
     Ok(SimOutput {
+        stats: Default::default(),
         responses,
         series: [("discharge".to_string(), "discharge.csv".to_string())]
             .into_iter()

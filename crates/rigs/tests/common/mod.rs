@@ -48,11 +48,24 @@ pub fn fill(
     state: MaterialState,
     dir: &std::path::Path,
 ) -> Option<std::path::PathBuf> {
+    fill_threads(rig, settings, p, state, dir, 1)
+}
+
+/// [`fill`] on `threads` worker threads.
+pub fn fill_threads(
+    rig: &str,
+    settings: &serde_json::Value,
+    p: &BTreeMap<String, f64>,
+    state: MaterialState,
+    dir: &std::path::Path,
+    threads: usize,
+) -> Option<std::path::PathBuf> {
     let engine = EmbeddedEngine::new();
     let spec = engine.fill_for(rig, settings, state)?;
-    let fd = dir.join(format!("fill-{}", spec.name));
+    let fd = dir.join(format!("fill-{}-{threads}", spec.name));
     std::fs::create_dir_all(&fd).unwrap();
     let req = FillRequest {
+        threads,
         fill: spec,
         params: p.clone(),
         material_state: state,
@@ -76,9 +89,25 @@ pub fn run_from(
     dir: &std::path::Path,
     tag: &str,
 ) -> SimOutput {
+    run_from_threads(rig, settings, p, state, fill_dir, dir, tag, 1)
+}
+
+/// [`run_from`] on `threads` worker threads.
+#[allow(clippy::too_many_arguments)]
+pub fn run_from_threads(
+    rig: &str,
+    settings: &serde_json::Value,
+    p: &BTreeMap<String, f64>,
+    state: MaterialState,
+    fill_dir: Option<&std::path::Path>,
+    dir: &std::path::Path,
+    tag: &str,
+    threads: usize,
+) -> SimOutput {
     let engine = EmbeddedEngine::new();
     engine.validate_settings(rig, settings).unwrap();
     let req = SimRequest {
+        threads,
         rig: rig.into(),
         settings: settings.clone(),
         params: p.clone(),
