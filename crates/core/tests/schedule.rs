@@ -28,10 +28,11 @@ impl Evaluator for Recorder {
             .unwrap()
             .push((node.id.clone(), ctx.threads));
         ctx.cost.metric("steps", json!(7));
-        let t0 = std::time::Instant::now();
+        // A fixed amount of work (not of wall time: on a loaded machine a
+        // wall-time loop may get no CPU at all): ~10–50 ms.
         let mut x = 0u64;
-        while t0.elapsed().as_millis() < 30 {
-            x = x.wrapping_mul(6364136223846793005).wrapping_add(1);
+        for _ in 0..20_000_000u64 {
+            x = std::hint::black_box(x.wrapping_mul(6364136223846793005).wrapping_add(1));
         }
         Ok(Output::value(json!({ "id": node.id, "x": x % 2 })))
     }
@@ -114,9 +115,10 @@ fn a_lone_expensive_node_gets_the_spare_cores_and_a_cost_record() {
     let cost = meta.cost.as_ref().expect("a cost record");
     assert_eq!(cost.threads, 2);
     assert_eq!(cost.metrics["steps"], json!(7));
-    // The node burnt ~30 ms of CPU on one thread; the process clock ticks
-    // at least every 10 ms and the split cannot hand a node more CPU time
-    // than the process spent while it ran: (0, wall × cores].
+    // The node burnt 10–50 ms of CPU on one thread (getrusage counts it to
+    // the microsecond), and the split cannot hand a node more CPU time than
+    // the process spent while it ran: (0, wall × cores] (+ 20 ms for the
+    // bookkeeping around the evaluation).
     assert!(
         cost.cpu_seconds > 0.0 && cost.cpu_seconds <= meta.wall_seconds * 2.0 + 0.02,
         "{cost:?} wall {}",

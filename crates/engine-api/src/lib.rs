@@ -391,6 +391,10 @@ pub struct PhaseEstimate {
     pub spheres: f64,
     /// Whether mesh walls are present (mesh-facet contacts cost more).
     pub mesh: bool,
+    /// A loose, falling packing (a fill's insertion column): fewer contacts
+    /// per sphere than a settled bed.
+    #[serde(default)]
+    pub loose: bool,
 }
 
 impl PhaseEstimate {

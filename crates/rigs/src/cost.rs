@@ -24,23 +24,33 @@ use demflow_engine_api::{CostEstimate, MaterialState, ParamSet, ParticleModel, P
 
 use crate::settings::Settings;
 
-/// CPU seconds per sphere-step while mesh walls exist (every rig has some:
-/// cups, pipes, rings, liners, cells, hoppers, plates). Calibrated on the
-/// quick `bulk_density` rig (`demflow rig bulk_density --preset quick`,
-/// 1 thread): see `docs/PERFORMANCE.md`, "Cost model".
-pub const C_MESH: f64 = 2.0e-7;
+/// CPU seconds per sphere-step in a dense packing with mesh walls (every
+/// rig has some: cups, pipes, rings, liners, cells, hoppers, plates): the
+/// quick `wall_shear` runs p1–p3 of the recorded quick campaign
+/// (`tests/data/quick-costs.json`), 2.43–2.55e-7 on one thread.
+pub const C_MESH: f64 = 2.5e-7;
 
-/// CPU seconds per sphere-step with planar walls only: the pour benchmark
-/// (`demflow bench pour --threads 1`, 5e8 sphere-steps).
-pub const C_PLAIN: f64 = 1.1e-7;
+/// The same with planar walls only: the pour benchmark, run K of
+/// `docs/PERFORMANCE.md` (5e8 sphere-steps, 32.1 s wall on 2 threads, i.e.
+/// ~64 CPU s, ~51 on one thread by [`THREAD_OVERHEAD`]).
+pub const C_PLAIN: f64 = 1.0e-7;
+
+/// The falling, loose column of a fill's `fill` phase costs this fraction of
+/// [`C_MESH`] per sphere-step (few contacts per sphere for much of it):
+/// the recorded quick `ring_fill` (17.8 CPU s on 2 threads, of which 2.8
+/// are its dense settling phase at [`C_MESH`]).
+pub const FILL_FACTOR: f64 = 0.6;
 
 /// CPU seconds per step independent of the sphere count (stop checks,
-/// wall updates, the thread pool entry of each batch): the one-clump
-/// `inclined_plane` rig, where it is all the cost.
-pub const C_STEP: f64 = 2.0e-6;
+/// wall updates, entering the thread pool): `demflow rig inclined_plane
+/// --preset quick` (one clump, 1 030 284 steps, 1.13 s user CPU, of which
+/// 0.52 s are its 2.06e6 sphere-steps at [`C_MESH`]).
+pub const C_STEP: f64 = 0.6e-6;
 
 /// Extra CPU time per extra thread, as a fraction of the 1-thread CPU time
-/// (synchronisation and the serial parts the other threads wait through).
+/// (synchronisation, and the serial parts other threads spin through): 2
+/// threads run the pour ~1.6× faster than 1 (`docs/PERFORMANCE.md`,
+/// session 3), i.e. 2/1.6 = 1.25× the CPU time.
 pub const THREAD_OVERHEAD: f64 = 0.25;
 
 /// Measured fraction of a settling phase's maximum time that settling took:
@@ -51,7 +61,15 @@ pub const THREAD_OVERHEAD: f64 = 0.25;
 /// recorded run of it. From the phase records (`details.phases`, `from` /
 /// `to`; the fills' `fill.json`) of the quick campaign's runs, mean over
 /// the design points (docs/PERFORMANCE.md, "Cost model").
-pub const SETTLED: &[(&str, &str, f64, f64)] = &[];
+pub const SETTLED: &[(&str, &str, f64, f64)] = &[
+    // Recorded quick ring fill: settled at 0.270 s of 0.5, then at its
+    // 0.05 s minimum of 0.1.
+    ("ring_fill", "fill", 3.0e-11, 0.54),
+    ("ring_fill", "settle_after_scrape", 3.0e-11, 0.5),
+    // Recorded quick pipe fill: 0.530 s of 0.6, then 0.060 s of 0.12.
+    ("pipe_fill", "fill", 2.0e-10, 0.88),
+    ("pipe_fill", "settle_after_scrape", 2.0e-10, 0.5),
+];
 
 /// The particle model as every rig simulates it (its coarse-graining scale
 /// applied): the campaign's, never a rig setting.
@@ -129,6 +147,7 @@ impl Phases<'_> {
             dt: self.c.dt,
             spheres: clumps * self.c.spheres,
             mesh: true,
+            loose: false,
         });
     }
 
@@ -158,7 +177,8 @@ pub fn cpu_seconds(phases: &[PhaseEstimate]) -> f64 {
             } else {
                 0.0
             };
-            steps * C_STEP + p.sphere_steps() * if p.mesh { C_MESH } else { C_PLAIN }
+            let per = if p.mesh { C_MESH } else { C_PLAIN };
+            steps * C_STEP + p.sphere_steps() * per * if p.loose { FILL_FACTOR } else { 1.0 }
         })
         .sum()
 }
@@ -175,7 +195,7 @@ fn finish(rig: &str, phases: Vec<PhaseEstimate>) -> CostEstimate {
         thread_overhead: THREAD_OVERHEAD,
         phases,
         basis: format!(
-            "embedded cost model: {C_MESH:.2e} CPU s per sphere-step with mesh walls, {C_STEP:.1e} per step (docs/PERFORMANCE.md, Cost model)"
+            "embedded cost model: {C_MESH:.2e} CPU s per sphere-step with mesh walls ({FILL_FACTOR} of it in a falling fill), {C_STEP:.1e} per step (docs/PERFORMANCE.md, Cost model)"
         ),
     }
 }
@@ -235,6 +255,9 @@ pub fn estimate_fill(
     };
     let ke = s.f64("fill_settle_ke_per_clump");
     p.settling("fill", max, 0.05, ke, inserted);
+    if let Some(f) = p.out.last_mut() {
+        f.loose = true;
+    }
     p.settling(second, 0.2 * max, 0.05, ke, kept);
     Some(finish(fill, p.out))
 }
