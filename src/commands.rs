@@ -177,7 +177,9 @@ fn node_costs(l: &Loaded, cache: &Cache, plan: &Plan) -> BTreeMap<String, NodeCo
         CostModel::new(l.engine.as_ref(), demflow::default_parameters()).with_history(cache);
     plan.nodes
         .iter()
-        .filter(|n| n.will_run)
+        // Expensive only: a sequential-design slot its planner left unused
+        // is cheap and computes nothing.
+        .filter(|n| n.will_run && n.cost == demflow_core::Cost::Expensive)
         .filter_map(|n| {
             let spec = l.graph.node(&n.id)?;
             let mut params = l
@@ -768,9 +770,10 @@ pub fn run(
         .iter()
         .filter(|id| l.graph.node(id).is_some_and(|n| n.kind == "sim"))
         .filter(|id| {
-            report.outputs.get(*id).is_none_or(|o| {
-                o.value.get(demflow::eval::INACTIVE) != Some(&Value::Bool(true))
-            })
+            report
+                .outputs
+                .get(*id)
+                .is_none_or(|o| o.value.get(demflow::eval::INACTIVE) != Some(&Value::Bool(true)))
         })
         .count();
     if args.json {
@@ -1069,9 +1072,8 @@ pub fn report(
     let l = load(path, engine)?;
     let cache = Cache::at(cache_dir);
     let ev = DemflowEvaluator::new(&l.campaign, l.engine.as_ref(), &l.expanded);
-    let (plan, failed) =
-        demflow::report_data::plan_all(&l.graph, &ev, &cache, &l.campaign.name)
-            .map_err(|e| miette!("{e}"))?;
+    let (plan, failed) = demflow::report_data::plan_all(&l.graph, &ev, &cache, &l.campaign.name)
+        .map_err(|e| miette!("{e}"))?;
     warn_corrupt(&plan);
     let mut run_command = format!("demflow run {}", path.display());
     if let Some(e) = engine {
