@@ -69,8 +69,7 @@ fn run(
             fill: spec.clone(),
             params: p.clone(),
             material_state: state,
-            // The quick campaign's model, which the quick presets are sized for.
-            particle: ParticleModel::iron_ore_clump().with_scale(2.0),
+            particle: particle_for(rig),
             seed,
             checkpoint: None,
         };
@@ -85,8 +84,7 @@ fn run(
         settings: settings.clone(),
         params: p.clone(),
         material_state: state,
-        // The quick campaign's model, which the quick presets are sized for.
-            particle: ParticleModel::iron_ore_clump().with_scale(2.0),
+        particle: particle_for(rig),
         seed,
         design_point: Default::default(),
         checkpoint: None,
@@ -100,6 +98,16 @@ fn run(
             &NoProgress,
         )
         .unwrap_or_else(|e| panic!("{} run of {rig}: {e}", engine.name()))
+}
+
+/// The particle model of each tiny cross-engine rig: the quick campaign's ×2
+/// clumps, which the quick presets are sized for, except in the tiny shear
+/// ring, which is 10.5 mm deep: ×2 clumps (8 mm long) would fill it one
+/// layer deep, a sample with no bulk at all. It keeps the full-size clumps
+/// (3.75 lengths deep) the test was measured with.
+fn particle_for(rig: &str) -> ParticleModel {
+    let scale = if rig == "wall_shear" { 1.0 } else { 2.0 };
+    ParticleModel::iron_ore_clump().with_scale(scale)
 }
 
 /// Both engines' mean of `response` over `seeds`, printed for the test log.
@@ -216,7 +224,9 @@ fn wall_friction_angle_agrees_within_one_and_a_half_degrees() {
     // window averages ~50 samples, and the two loads' fit leaves an angle
     // uncertainty of a few tenths of a degree, well inside 1.5°.
     // Measured: seed 1 embedded 24.79°, LIGGGHTS 24.95°.
-    let s = json!({"preset": "quick", "scale": 0.35, "ring_depth_mm": 30.0, "fill_max_time": 0.3});
+    // The preset's settle threshold is sized for ×2 clumps (8× heavier); the
+    // full-size clumps here keep the 3e-11 J the test was measured with.
+    let s = json!({"preset": "quick", "scale": 0.35, "ring_depth_mm": 30.0, "fill_max_time": 0.3, "fill_settle_ke_per_clump": 3.0e-11});
     let Some((a, b)) = both("wall_shear", s, "wall_friction_angle", &[1]) else {
         return;
     };
