@@ -3,7 +3,7 @@
 //! It computes the same physics as LIGGGHTS 3.8 with `pair_style gran model
 //! hertz tangential history rolling_friction cdt` (+ `cohesion sjkr`), `fix
 //! multisphere` clumps and `fix wall/gran` planes and triangle meshes, as
-//! written out in the project's `shared/spec/contact-model.md`. It is a
+//! written out equation by equation in `docs/physics.md`. It is a
 //! library that knows nothing about pipelines: a caller builds a [`World`]
 //! (materials, interactions, clump templates, walls, insertions), steps it
 //! with [`World::step`] or [`World::run`], and reads positions, energies and

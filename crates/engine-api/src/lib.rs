@@ -22,7 +22,7 @@ pub use schema::{RigSchema, SettingKind, SettingSchema};
 /// Canonical DEM parameter names (SI units; energy densities in J/m³).
 ///
 /// Order follows the framework's parameter table
-/// (`shared/spec/framework.md`).
+/// (`docs/physics.md` §1, "From campaign parameters to pair coefficients").
 pub const PARAMETERS: [&str; 13] = [
     "E_particle",
     "E_wall",

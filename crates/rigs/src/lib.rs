@@ -5,7 +5,7 @@
 //! (`demflow-engine-api`); they know nothing about campaigns, graphs or caches.
 //!
 //! Each rig is the numerical twin of a physical test of
-//! `shared/spec/rigs.md`, following the procedure of the dissertation's
+//! `docs/rigs.md`, following the procedure of the dissertation's
 //! LIGGGHTS input files (appendix B) so that a LIGGGHTS backend can run the
 //! same rig. Its geometry, procedure settings, their defaults, units and
 //! presets live in a rig file `rigs/<rig>.yaml` (see [`settings`]), embedded
