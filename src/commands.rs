@@ -271,9 +271,11 @@ pub fn plan(
             .filter(|n| n.stage.as_deref() == Some(stage))
             .filter_map(|n| costs.get(&n.id))
             .map(|c| c.cpu_seconds)
-            .sum()
+            .sum::<f64>()
+            // An empty f64 sum is −0.0 (IEEE), which prints as "-0.00".
+            + 0.0
     };
-    let est_total: f64 = costs.values().map(|c| c.cpu_seconds).sum();
+    let est_total: f64 = costs.values().map(|c| c.cpu_seconds).sum::<f64>() + 0.0;
     let with_history = costs.values().filter(|c| c.history.is_some()).count();
 
     let state = |n: &PlannedNode| slot_state(&l, n);
@@ -1239,25 +1241,7 @@ pub fn rig(
     let engine =
         make_engine(engine.unwrap_or("embedded"), Path::new(".")).map_err(|e| miette!("{e}"))?;
     engine.check_available().map_err(|e| miette!("{e}"))?;
-    let mut params = demflow::default_parameters();
-    let mut design_point = BTreeMap::new();
-    for s in set {
-        let (k, v) = s
-            .split_once('=')
-            .ok_or_else(|| miette!("--set {s}: expected PARAM=VALUE"))?;
-        if demflow_rigs::settings::PARTICLE_MODEL_SETTINGS.contains(&k) {
-            return Err(miette!(
-                "--set {s}: {}",
-                demflow_rigs::settings::particle_setting_error(k)
-            ));
-        }
-        let v: f64 = v
-            .parse()
-            .map_err(|_| miette!("--set {s}: `{v}` is not a number"))?;
-        campaign::check_parameter_value(k, v).map_err(|m| miette!("--set {k}: {m}"))?;
-        params.insert(k.to_string(), v);
-        design_point.insert(k.to_string(), v);
-    }
+    let (params, design_point) = param_overrides(set)?;
     let settings =
         json!({ "preset": match preset { Preset::Quick => "quick", Preset::Full => "full" } });
     engine
@@ -1281,34 +1265,9 @@ pub fn rig(
         design_point,
         checkpoint: None,
     };
-    let dir = tempfile::tempdir().into_diagnostic()?;
     let spinner = Spinner(ProgressBar::new_spinner());
-    let fill_dir = match engine.fill_for(name, &settings, state) {
-        Some(fill) => {
-            let req = demflow_engine_api::FillRequest {
-                threads,
-                fill,
-                params: request.params.clone(),
-                material_state: state,
-                particle: request.particle.clone(),
-                seed,
-                checkpoint: None,
-            };
-            let fd = dir.path().join("fill");
-            std::fs::create_dir_all(&fd).into_diagnostic()?;
-            engine
-                .run_fill(&req, &fd, &spinner)
-                .map_err(|e| miette!("{e}"))?;
-            Some(fd)
-        }
-        None => None,
-    };
-    let out_dir = dir.path().join("out");
-    std::fs::create_dir_all(&out_dir).into_diagnostic()?;
     let started = Instant::now();
-    let out = engine
-        .run(&request, fill_dir.as_deref(), &out_dir, &spinner)
-        .map_err(|e| miette!("{e}"))?;
+    let out = run_once(engine.as_ref(), &request, &spinner)?;
     drop(spinner);
     if as_json {
         let v = json!({ "rig": name, "engine": engine.name(), "particle": demflow::particle::summary(&request.particle, request.params.get("rho_p").copied()), "params": request.params, "responses": out.responses, "details": out.details, "wall_seconds": started.elapsed().as_secs_f64() });
@@ -1331,9 +1290,73 @@ pub fn rig(
     Ok(ExitCode::SUCCESS)
 }
 
+/// `demflow::default_parameters()` with the `--set PARAM=VALUE` overrides,
+/// and the overrides alone (the ad-hoc run's design point).
+pub(crate) fn param_overrides(
+    set: &[String],
+) -> Result<(demflow_engine_api::ParamSet, BTreeMap<String, f64>)> {
+    let mut params = demflow::default_parameters();
+    let mut design_point = BTreeMap::new();
+    for s in set {
+        let (k, v) = s
+            .split_once('=')
+            .ok_or_else(|| miette!("--set {s}: expected PARAM=VALUE"))?;
+        if demflow_rigs::settings::PARTICLE_MODEL_SETTINGS.contains(&k) {
+            return Err(miette!(
+                "--set {s}: {}",
+                demflow_rigs::settings::particle_setting_error(k)
+            ));
+        }
+        let v: f64 = v
+            .parse()
+            .map_err(|_| miette!("--set {s}: `{v}` is not a number"))?;
+        campaign::check_parameter_value(k, v).map_err(|m| miette!("--set {k}: {m}"))?;
+        params.insert(k.to_string(), v);
+        design_point.insert(k.to_string(), v);
+    }
+    Ok((params, design_point))
+}
+
+/// Runs `request` (its fill first, when the rig has one) in a temporary
+/// directory: one ad-hoc simulation, as `demflow rig` and `demflow
+/// fidelity` run them.
+pub(crate) fn run_once(
+    engine: &dyn Engine,
+    request: &SimRequest,
+    progress: &dyn ProgressSink,
+) -> Result<demflow_engine_api::SimOutput> {
+    let dir = tempfile::tempdir().into_diagnostic()?;
+    let state = request.material_state;
+    let fill_dir = match engine.fill_for(&request.rig, &request.settings, state) {
+        Some(fill) => {
+            let req = demflow_engine_api::FillRequest {
+                threads: request.threads,
+                fill,
+                params: request.params.clone(),
+                material_state: state,
+                particle: request.particle.clone(),
+                seed: request.seed,
+                checkpoint: None,
+            };
+            let fd = dir.path().join("fill");
+            std::fs::create_dir_all(&fd).into_diagnostic()?;
+            engine
+                .run_fill(&req, &fd, progress)
+                .map_err(|e| miette!("{e}"))?;
+            Some(fd)
+        }
+        None => None,
+    };
+    let out_dir = dir.path().join("out");
+    std::fs::create_dir_all(&out_dir).into_diagnostic()?;
+    engine
+        .run(request, fill_dir.as_deref(), &out_dir, progress)
+        .map_err(|e| miette!("{e}"))
+}
+
 /// The particle model of `demflow rig`: a campaign's, or the iron-ore clump
 /// at `--particle-scale`.
-fn rig_particle(p: &crate::ParticleArgs) -> Result<demflow_engine_api::ParticleModel> {
+pub(crate) fn rig_particle(p: &crate::ParticleArgs) -> Result<demflow_engine_api::ParticleModel> {
     if let Some(path) = &p.particle_from {
         return Ok(campaign::load(path).map_err(campaign_error)?.particle);
     }
@@ -1431,7 +1454,7 @@ pub fn bench_pour(
 
 /// Progress of an ad-hoc rig run: a spinner with the phase and simulated
 /// time (hidden when stderr is not a terminal).
-struct Spinner(ProgressBar);
+pub(crate) struct Spinner(pub(crate) ProgressBar);
 
 impl ProgressSink for Spinner {
     fn report(&self, p: Progress) {

@@ -15,6 +15,7 @@ pub mod cost;
 pub mod engines;
 pub mod eval;
 pub mod expand;
+pub mod fidelity;
 pub mod fitnode;
 pub mod particle;
 pub mod report_data;

@@ -1,6 +1,7 @@
 //! The `demflow` command line. The only code in the workspace that prints.
 
 mod commands;
+mod fidelity_cmd;
 mod slurm_exec;
 
 use std::path::PathBuf;
@@ -207,6 +208,61 @@ enum Command {
         #[command(flatten)]
         engine: EngineArgs,
     },
+    /// Measure a rig shortcut: one rig over a ladder of one setting's values
+    /// at one parameter point, N seeds per rung: response mean ± seed
+    /// scatter, bias against the lab-faithful rung and CPU cost per rung.
+    Fidelity(FidelityArgs),
+}
+
+/// `demflow fidelity`: one rig over a ladder of one setting.
+#[derive(clap::Args, Debug, Clone)]
+pub struct FidelityArgs {
+    /// Canonical rig name.
+    pub rig: String,
+    /// The ladder: one rig setting and its values, e.g. `lift_speed=0.005,0.01,0.03`.
+    #[arg(long, value_name = "SETTING=V1,V2,...")]
+    pub vary: String,
+    /// Seeds per rung (the first is --seed, the others derived from it as
+    /// a campaign's replicates are).
+    #[arg(long, default_value_t = 3)]
+    pub seeds: u32,
+    /// Base seed.
+    #[arg(long, default_value_t = 10007)]
+    pub seed: u64,
+    /// Settings preset every rung starts from.
+    #[arg(long, value_enum, default_value = "quick")]
+    pub preset: Preset,
+    /// Other rig settings of every rung, `SETTING=VALUE` (over the preset).
+    #[arg(long = "setting", value_name = "SETTING=VALUE")]
+    pub settings: Vec<String>,
+    /// Parameter overrides, `name=value` (the one parameter point).
+    #[arg(long = "set", value_name = "PARAM=VALUE")]
+    pub set: Vec<String>,
+    /// Moist material.
+    #[arg(long)]
+    pub moist: bool,
+    /// The lab-faithful rung's value (default: the setting's default in
+    /// rigs/RIG.yaml, which the full preset uses).
+    #[arg(long, value_name = "VALUE")]
+    pub reference: Option<String>,
+    /// Accept a rung within this lab uncertainty of the lab-faithful one,
+    /// `RESPONSE=U` (default: within the lab-faithful rung's seed scatter).
+    #[arg(long = "tolerance", value_name = "RESPONSE=U")]
+    pub tolerance: Vec<String>,
+    /// Where to save the ladder as JSON (default fidelity-RIG-SETTING.json).
+    #[arg(long, value_name = "FILE")]
+    pub out: Option<PathBuf>,
+    /// Print the saved JSON instead of the table.
+    #[arg(long)]
+    pub json: bool,
+    /// Threads per run (default: every core; CPU cost is compared across
+    /// rungs run with the same count).
+    #[arg(long, value_name = "N")]
+    pub threads: Option<usize>,
+    #[command(flatten)]
+    pub particle: ParticleArgs,
+    #[command(flatten)]
+    pub engine: EngineArgs,
 }
 
 /// `demflow cache ...`.
@@ -392,6 +448,7 @@ fn main() -> ExitCode {
             &particle,
             engine.engine.as_deref(),
         ),
+        Command::Fidelity(args) => fidelity_cmd::fidelity(&args),
     };
     match result {
         Ok(code) => code,

@@ -228,6 +228,18 @@ pub fn process_cpu_seconds() -> f64 {
     tv(ru.ru_utime) + tv(ru.ru_stime)
 }
 
+/// User + system CPU seconds of this process's waited-for child processes
+/// so far (an external engine's runs).
+pub fn children_cpu_seconds() -> f64 {
+    // SAFETY: as in `process_cpu_seconds`.
+    let mut ru: libc::rusage = unsafe { std::mem::zeroed() };
+    if unsafe { libc::getrusage(libc::RUSAGE_CHILDREN, &mut ru) } != 0 {
+        return 0.0;
+    }
+    let tv = |t: libc::timeval| t.tv_sec as f64 + t.tv_usec as f64 * 1e-6;
+    tv(ru.ru_utime) + tv(ru.ru_stime)
+}
+
 /// Each node's critical path: its estimate plus the longest chain of
 /// estimates through its dependents (`closure` in topological order).
 fn critical_paths(
