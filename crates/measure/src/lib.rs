@@ -35,6 +35,7 @@ pub mod region;
 pub mod shear;
 pub mod silo;
 pub mod sliding;
+pub mod slip;
 pub mod surface;
 pub mod view;
 pub mod warning;
@@ -55,6 +56,7 @@ pub use silo::{
     snapshot_times,
 };
 pub use sliding::{SlidingConfig, SlidingOnset, TiltSample, sliding_onset};
+pub use slip::{BodySample, FailureMode, LinerContact, SlipAccumulator, SlipDiagnostic};
 pub use surface::SurfaceConfig;
 pub use view::{ViewAxis, side_view};
 pub use warning::Warning;
