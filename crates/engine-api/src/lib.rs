@@ -391,10 +391,26 @@ pub struct PhaseEstimate {
     pub spheres: f64,
     /// Whether mesh walls are present (mesh-facet contacts cost more).
     pub mesh: bool,
-    /// A loose, falling packing (a fill's insertion column): fewer contacts
-    /// per sphere than a settled bed.
+    /// How densely the spheres touch, which sets the cost per sphere-step.
     #[serde(default)]
-    pub loose: bool,
+    pub packing: Packing,
+}
+
+/// How densely a phase's spheres touch one another: contacts per sphere
+/// set the cost of a sphere-step.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Packing {
+    /// A settled bed at rest or in slow flow.
+    #[default]
+    Settled,
+    /// A loose, falling packing (a fill's insertion column).
+    Loose,
+    /// A heap spreading after its support is removed, part of it flowing
+    /// out of the domain (the split pipe).
+    Spreading,
+    /// A bed pressed by a servo lid (the wall-shear sample under load).
+    Loaded,
 }
 
 impl PhaseEstimate {

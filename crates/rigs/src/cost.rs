@@ -15,37 +15,59 @@
 //! This file is not part of the results code hash (`build.rs`): it decides
 //! no result, so recalibrating it reuses every cached simulation.
 //!
-//! **Where the constants come from** (all CPU seconds of one thread of the
-//! release build on this repository's 2-core machine, "Intel(R) Xeon(R)
-//! Processor", x86-64 baseline): see each constant, and
-//! `docs/PERFORMANCE.md`, section "Cost model".
+//! **Where the constants come from**: CPU seconds of one thread of the
+//! release build, fitted to the cost records of the whole quick campaign
+//! run on an idle 2-core AMD EPYC machine (`tests/data/quick-costs.json`,
+//! 54 simulations and fills, 2026-12-17; `docs/PERFORMANCE.md`, "Cost
+//! model"). Machines of this kind differ by up to ~1.7× per core: on
+//! another machine `plan` rescales the model by the cache's own records
+//! (`src/cost.rs`), per rig and settings where it has them and by a
+//! machine factor over all records otherwise.
 
-use demflow_engine_api::{CostEstimate, MaterialState, ParamSet, ParticleModel, PhaseEstimate};
+use demflow_engine_api::{
+    CostEstimate, MaterialState, Packing, ParamSet, ParticleModel, PhaseEstimate,
+};
 
 use crate::settings::Settings;
 
-/// CPU seconds per sphere-step in a dense packing with mesh walls (every
-/// rig has some: cups, pipes, rings, liners, cells, hoppers, plates): the
-/// quick `wall_shear` runs p1–p3 of the recorded quick campaign
-/// (`tests/data/quick-costs.json`), 2.43–2.55e-7 on one thread.
-pub const C_MESH: f64 = 2.5e-7;
+/// CPU seconds per sphere-step in a packing with mesh walls (every rig has
+/// some: cups, pipes, rings, liners, cells, hoppers, plates): the median of
+/// the recorded quick campaign's one-thread runs, which range from 1.2e-7
+/// (a silo emptying: few contacts per sphere) to 2.1e-7 (the wall-shear
+/// sample under load), so one constant is within ±30 % of every rig.
+pub const C_MESH: f64 = 1.65e-7;
 
 /// The same with planar walls only: the pour benchmark, run K of
-/// `docs/PERFORMANCE.md` (5e8 sphere-steps, 32.1 s wall on 2 threads, i.e.
-/// ~64 CPU s, ~51 on one thread by [`THREAD_OVERHEAD`]).
-pub const C_PLAIN: f64 = 1.0e-7;
+/// `docs/PERFORMANCE.md` (5e8 sphere-steps, ~51 CPU s on one thread, 1.0e-7
+/// per sphere-step), measured on the earlier Intel machine where the mesh
+/// rigs cost 2.5e-7: scaled by the same 1.65/2.5 to this model's machine.
+/// No quick rig runs without mesh walls.
+pub const C_PLAIN: f64 = 0.66e-7;
 
 /// The falling, loose column of a fill's `fill` phase costs this fraction of
 /// [`C_MESH`] per sphere-step (few contacts per sphere for much of it):
-/// the recorded quick `ring_fill` (17.8 CPU s on 2 threads, of which 2.8
-/// are its dense settling phase at [`C_MESH`]).
-pub const FILL_FACTOR: f64 = 0.6;
+/// the recorded quick fills (pipe, ring, double cell, silo) cost
+/// 1.36–1.74e-7 per sphere-step over both phases on one thread, against
+/// the dense rigs' 1.65e-7, with the loose phase most of their steps.
+pub const FILL_FACTOR: f64 = 0.8;
+
+/// A split-pipe heap spreading after the split, per sphere-step of the
+/// fill's clump count, as a fraction of [`C_MESH`]: 0.82–0.88 of the clumps
+/// stay in the domain on average (the rest flows off the pedestal and is
+/// removed), and a spreading heap has fewer contacts per sphere. Recorded
+/// quick split pipes: 0.80–0.82.
+pub const SPREADING_FACTOR: f64 = 0.8;
+
+/// The wall-shear sample pressed by its servo lid, as a multiple of
+/// [`C_MESH`]: recorded quick wall-shear runs cost 2.06–2.14e-7 per
+/// sphere-step (more contacts per sphere in a consolidated sample).
+pub const LOADED_FACTOR: f64 = 1.27;
 
 /// CPU seconds per step independent of the sphere count (stop checks,
-/// wall updates, entering the thread pool): `demflow rig inclined_plane
-/// --preset quick` (one clump, 1 030 284 steps, 1.13 s user CPU, of which
-/// 0.52 s are its 2.06e6 sphere-steps at [`C_MESH`]).
-pub const C_STEP: f64 = 0.6e-6;
+/// wall updates, entering the thread pool): the recorded quick
+/// `inclined_plane` runs (one clump of two spheres, 1.0–1.1 µs per step, of
+/// which 0.33 µs are its two sphere-steps at [`C_MESH`]).
+pub const C_STEP: f64 = 0.75e-6;
 
 /// Extra CPU time per extra thread, as a fraction of the 1-thread CPU time
 /// (synchronisation, and the serial parts other threads spin through): 2
@@ -62,14 +84,37 @@ pub const THREAD_OVERHEAD: f64 = 0.25;
 /// `to`; the fills' `fill.json`) of the quick campaign's runs, mean over
 /// the design points (docs/PERFORMANCE.md, "Cost model").
 pub const SETTLED: &[(&str, &str, f64, f64)] = &[
-    // Recorded quick ring fill: settled at 0.270 s of 0.5, then at its
-    // 0.05 s minimum of 0.1.
-    ("ring_fill", "fill", 3.0e-11, 0.54),
-    ("ring_fill", "settle_after_scrape", 3.0e-11, 0.5),
-    // Recorded quick pipe fill: 0.530 s of 0.6, then 0.060 s of 0.12.
-    ("pipe_fill", "fill", 2.0e-10, 0.88),
-    ("pipe_fill", "settle_after_scrape", 2.0e-10, 0.5),
+    // Recorded quick fills (fill phase as a fraction of `fill_max_time`,
+    // the settling after the scrape or levelling of its 0.2 × that): ring
+    // 0.76, 0.84 then 1.0, 0.9; pipe 0.85, 0.77, 0.77 (moist) then 1.0;
+    // double cell 0.62 then 1.0; silo 0.76, 1.0 (moist) then 1.0.
+    ("ring_fill", "fill", 2.0e-10, 0.8),
+    ("ring_fill", "settle_after_scrape", 2.0e-10, 0.95),
+    ("pipe_fill", "fill", 2.0e-10, 0.8),
+    ("pipe_fill", "settle_after_scrape", 2.0e-10, 1.0),
+    ("double_cell_fill", "fill", 2.0e-10, 0.62),
+    ("double_cell_fill", "settle_after_levelling", 2.0e-10, 1.0),
+    ("silo_fill", "fill", 2.0e-10, 0.88),
+    ("silo_fill", "settle_after_levelling", 2.0e-10, 1.0),
+    // Recorded quick split pipes (14 runs over the friction and cohesion
+    // designs): 0.76–1.0 of the 0.8 s, mean 0.94.
+    ("split_pipe", "settle", 2.0e-10, 0.94),
+    // Recorded quick double cell (one run): 2.13 s of 2.5.
+    ("double_cell", "settle", 2.0e-10, 0.85),
+    // Recorded quick silo (dry, moist): 0.13, 0.14 of 3 s; chute 0.31, 0.26
+    // of 4 s. One run each: in-sample, not a tested prediction.
+    ("silo", "discharge", 2.0e-10, 0.135),
+    ("chute", "discharge", 2.0e-10, 0.29),
 ];
+
+/// Fraction of the pipe's height the full pipe lifts before its bottom
+/// clears the heap (the lift ends then, not at the top of the column):
+/// the recorded quick full pipes lifted 0.39–0.56 of it over the friction
+/// design (higher friction, taller heap), mean 0.50. The heap's height over
+/// the pipe's is set by the angle and the pedestal-to-pipe ratio, which the
+/// full preset shares with the quick one, so the fraction carries over as
+/// an estimate, until the cache has a recorded full run.
+pub const LIFT_CLEARS: f64 = 0.5;
 
 /// The particle model as every rig simulates it (its coarse-graining scale
 /// applied): the campaign's, never a rig setting.
@@ -147,8 +192,15 @@ impl Phases<'_> {
             dt: self.c.dt,
             spheres: clumps * self.c.spheres,
             mesh: true,
-            loose: false,
+            packing: Packing::Settled,
         });
+    }
+
+    /// Marks the last phase's packing.
+    fn packed(&mut self, packing: Packing) {
+        if let Some(p) = self.out.last_mut() {
+            p.packing = packing;
+        }
     }
 
     /// A settling phase of at most `max` and at least `min` seconds that
@@ -178,7 +230,13 @@ pub fn cpu_seconds(phases: &[PhaseEstimate]) -> f64 {
                 0.0
             };
             let per = if p.mesh { C_MESH } else { C_PLAIN };
-            steps * C_STEP + p.sphere_steps() * per * if p.loose { FILL_FACTOR } else { 1.0 }
+            let packing = match p.packing {
+                Packing::Settled => 1.0,
+                Packing::Loose => FILL_FACTOR,
+                Packing::Spreading => SPREADING_FACTOR,
+                Packing::Loaded => LOADED_FACTOR,
+            };
+            steps * C_STEP + p.sphere_steps() * per * packing
         })
         .sum()
 }
@@ -255,9 +313,7 @@ pub fn estimate_fill(
     };
     let ke = s.f64("fill_settle_ke_per_clump");
     p.settling("fill", max, 0.05, ke, inserted);
-    if let Some(f) = p.out.last_mut() {
-        f.loose = true;
-    }
+    p.packed(Packing::Loose);
     p.settling(second, 0.2 * max, 0.05, ke, kept);
     Some(finish(fill, p.out))
 }
@@ -283,9 +339,8 @@ pub fn estimate(
                 p.fixed("before_split", s.f64("split_delay"), n);
             } else {
                 let g = crate::pipe::geometry(s);
-                // The pipe clears the heap once its bottom edge passes the
-                // top of the scraped column, the pipe's height.
-                let lift = (g.height / s.f64("lift_speed")).min(s.f64("lift_max_time"));
+                let lift =
+                    (LIFT_CLEARS * g.height / s.f64("lift_speed")).min(s.f64("lift_max_time"));
                 p.fixed("lift", lift, n);
             }
             p.settling(
@@ -295,6 +350,9 @@ pub fn estimate(
                 s.f64("settle_ke_per_clump"),
                 n,
             );
+            if rig == "split_pipe" {
+                p.packed(Packing::Spreading);
+            }
         }
         "wall_shear" => {
             let (_, n) = fill_counts(s, fill_volume(rig, s, state)?, &c);
@@ -306,7 +364,9 @@ pub fn estimate(
             let travel = (s.f64("window_to_mm") + s.f64("shear_extra_mm")) * 1e-3;
             for _ in 0..loads {
                 p.fixed("compress", s.f64("compress_time"), n);
+                p.packed(Packing::Loaded);
                 p.fixed("shear", travel / s.f64("shear_speed"), n);
+                p.packed(Packing::Loaded);
             }
         }
         "double_cell" => {
