@@ -276,7 +276,13 @@ pub fn plan(
             + 0.0
     };
     let est_total: f64 = costs.values().map(|c| c.cpu_seconds).sum::<f64>() + 0.0;
-    let with_history = costs.values().filter(|c| c.history.is_some()).count();
+    let with_history = costs
+        .values()
+        .filter(|c| c.history.is_some_and(|h| h.same_rig))
+        .count();
+    let machine_factor = costs
+        .values()
+        .find_map(|c| c.history.filter(|h| !h.same_rig));
 
     let state = |n: &PlannedNode| slot_state(&l, n);
     // Definite simulations: not a slot still waiting for its planner, not
@@ -345,7 +351,8 @@ pub fn plan(
                     // (lab, fit and summary nodes take seconds at most).
                     "est_cpu_seconds": if n.will_run { costs.get(&n.id).map(|c| c.cpu_seconds) } else { Some(0.0) },
                     "est_model_cpu_seconds": costs.get(&n.id).map(|c| c.model_cpu_seconds),
-                    "est_history_runs": costs.get(&n.id).and_then(|c| c.history).map(|h| h.runs),
+                    "est_history_runs": costs.get(&n.id).and_then(|c| c.history).filter(|h| h.same_rig).map(|h| h.runs),
+                    "est_machine_factor": costs.get(&n.id).and_then(|c| c.history).filter(|h| !h.same_rig).map(|h| h.ratio),
                 })
             })
             .collect();
@@ -398,7 +405,11 @@ pub fn plan(
             format!(
                 "{}{}",
                 hms(c.cpu_seconds),
-                if c.history.is_some() { "*" } else { "" }
+                match c.history {
+                    Some(h) if h.same_rig => "*",
+                    Some(_) => "~",
+                    None => "",
+                }
             )
         });
         println!(
@@ -477,11 +488,15 @@ pub fn plan(
             None => format!("local, -j {}", wall.jobs),
         };
         println!(
-            "estimated cost: {:.2} CPU-h, wall {} ({how}); {} of {} estimates refined by recorded runs (*)",
+            "estimated cost: {:.2} CPU-h, wall {} ({how}); {} of {} estimates refined by recorded runs of the same rig and settings (*){}",
             est_total / 3600.0,
             hms(wall.wall_seconds),
             with_history,
-            costs.len()
+            costs.len(),
+            machine_factor.map_or(String::new(), |h| format!(
+                ", the others scaled by this machine's speed, ×{:.2} the model's from {} recorded runs (~)",
+                h.ratio, h.runs
+            ))
         );
     }
     Ok(ExitCode::SUCCESS)

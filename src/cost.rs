@@ -42,13 +42,24 @@ pub struct History {
     /// Σ recorded CPU seconds (per thread-normalised) / Σ their model
     /// estimates: the factor applied to the model.
     pub ratio: f64,
+    /// Whether the runs were of the same rig and settings (`false`: the
+    /// machine factor over every recorded run, for a rig without its own).
+    pub same_rig: bool,
 }
+
+/// Recorded runs (of any rig) a machine factor needs before it is applied:
+/// one rig's ratio varies by ±30 % around the model (tests/cost_model.rs),
+/// so a factor from fewer runs would mostly carry one rig's deviation.
+pub const MACHINE_FACTOR_MIN_RUNS: usize = 3;
 
 /// The engine's cost model plus the cache's history.
 pub struct CostModel<'a> {
     engine: &'a dyn Engine,
     /// history key → (Σ recorded 1-thread CPU s, Σ model CPU s, runs).
     history: HashMap<String, (f64, f64, usize)>,
+    /// The same over every recorded run: this machine's speed against the
+    /// model's reference machine.
+    machine: (f64, f64, usize),
     defaults: ParamSet,
 }
 
@@ -74,6 +85,7 @@ impl<'a> CostModel<'a> {
         CostModel {
             engine,
             history: HashMap::new(),
+            machine: (0.0, 0.0, 0),
             defaults,
         }
     }
@@ -109,6 +121,9 @@ impl<'a> CostModel<'a> {
             h.0 += one_thread;
             h.1 += est.cpu_seconds;
             h.2 += 1;
+            self.machine.0 += one_thread;
+            self.machine.1 += est.cpu_seconds;
+            self.machine.2 += 1;
         }
         self
     }
@@ -155,6 +170,15 @@ impl<'a> CostModel<'a> {
             .map(|h| History {
                 runs: h.2,
                 ratio: h.0 / h.1,
+                same_rig: true,
+            })
+            .or_else(|| {
+                let m = self.machine;
+                (m.2 >= MACHINE_FACTOR_MIN_RUNS && m.1 > 0.0).then(|| History {
+                    runs: m.2,
+                    ratio: m.0 / m.1,
+                    same_rig: false,
+                })
             });
         Some(NodeCost {
             cpu_seconds: est.cpu_seconds * history.map_or(1.0, |h| h.ratio),
