@@ -260,11 +260,36 @@ pub fn plan(
     let t = targets_of(&l, targets)?;
     let plan = do_plan(&l, &cache, &t)?;
     warn_corrupt(&plan);
-    let costs = node_costs(&l, &cache, &plan);
+    let all_costs = node_costs(&l, &cache, &plan);
+    // Slots of sequential-design rounds still waiting for their planner
+    // may or may not run: their cost is stated apart, as an upper bound.
+    let pending_ids: HashSet<&str> = plan
+        .nodes
+        .iter()
+        .filter(|n| slot_state(&l, n) == SlotState::Pending)
+        .map(|n| n.id.as_str())
+        .collect();
+    let (pending_costs, costs): (BTreeMap<String, NodeCost>, BTreeMap<String, NodeCost>) =
+        all_costs
+            .clone()
+            .into_iter()
+            .partition(|(id, _)| pending_ids.contains(id.as_str()));
     let executor = crate::slurm_exec::executor_config(path)?;
     let slurm = crate::slurm_exec::executor_kind(&executor, args.executor.as_deref())?
         == demflow_slurm::ExecutorKind::Slurm;
     let wall = wall_estimate(&l, &plan, &costs, args.jobs, slurm.then_some(&executor));
+    let wall_max = (!pending_costs.is_empty())
+        .then(|| wall_estimate(&l, &plan, &all_costs, args.jobs, slurm.then_some(&executor)));
+    let est_pending_of = |stage: &str| -> f64 {
+        plan.nodes
+            .iter()
+            .filter(|n| n.stage.as_deref() == Some(stage))
+            .filter_map(|n| pending_costs.get(&n.id))
+            .map(|c| c.cpu_seconds)
+            .sum::<f64>()
+            + 0.0
+    };
+    let est_pending_total: f64 = pending_costs.values().map(|c| c.cpu_seconds).sum::<f64>() + 0.0;
     let est_of = |stage: &str| -> f64 {
         plan.nodes
             .iter()
@@ -315,6 +340,8 @@ pub fn plan(
                 "in_plan": sims(&in_stage),
                 "rounds": rounds_of(&plan, &s.name, &s.rounds),
                 "est_cpu_seconds": est_of(&s.name),
+                // Upper bound: every pending round slot run.
+                "est_cpu_seconds_pending": est_pending_of(&s.name),
             })
         })
         .collect();
@@ -350,6 +377,7 @@ pub fn plan(
                     // 0 when cached; null for a node without a cost model
                     // (lab, fit and summary nodes take seconds at most).
                     "est_cpu_seconds": if n.will_run { costs.get(&n.id).map(|c| c.cpu_seconds) } else { Some(0.0) },
+                    "est_cpu_seconds_if_run": pending_costs.get(&n.id).map(|c| c.cpu_seconds),
                     "est_model_cpu_seconds": costs.get(&n.id).map(|c| c.model_cpu_seconds),
                     "est_history_runs": costs.get(&n.id).and_then(|c| c.history).filter(|h| h.same_rig).map(|h| h.runs),
                     "est_machine_factor": costs.get(&n.id).and_then(|c| c.history).filter(|h| !h.same_rig).map(|h| h.ratio),
@@ -369,6 +397,8 @@ pub fn plan(
             "minimum_total": minimum_total,
             "est_cpu_seconds": est_total,
             "est_wall_seconds": wall.wall_seconds,
+            "est_cpu_seconds_pending": est_pending_total,
+            "est_wall_seconds_max": wall_max.as_ref().map_or(wall.wall_seconds, |w| w.wall_seconds),
             "est_executor": wall.executor,
             "est_jobs": wall.jobs,
             "est_cpus_per_job": wall.cpus_per_job,
@@ -401,9 +431,14 @@ pub fn plan(
         "node", "kind", "stage", "status", "est CPU"
     );
     for n in &plan.nodes {
-        let est = costs.get(&n.id).map_or_else(String::new, |c| {
+        let (c, bound) = match (costs.get(&n.id), pending_costs.get(&n.id)) {
+            (Some(c), _) => (Some(c), ""),
+            (None, Some(c)) => (Some(c), "≤"),
+            _ => (None, ""),
+        };
+        let est = c.map_or_else(String::new, |c| {
             format!(
-                "{}{}",
+                "{bound}{}{}",
                 hms(c.cpu_seconds),
                 match c.history {
                     Some(h) if h.same_rig => "*",
@@ -498,6 +533,13 @@ pub fn plan(
                 h.ratio, h.runs
             ))
         );
+        if let Some(w) = &wall_max {
+            println!(
+                "  plus at most {:.2} CPU-h (wall {} in all) if every sequential-design round runs to its budget (≤)",
+                est_pending_total / 3600.0,
+                hms(w.wall_seconds)
+            );
+        }
     }
     Ok(ExitCode::SUCCESS)
 }
@@ -559,18 +601,24 @@ fn print_rounds(s: &Value) {
     };
     let name = s["name"].as_str().unwrap_or("");
     let n = |k: &str| s[k].as_u64().unwrap_or(0);
+    let pending_h = s["est_cpu_seconds_pending"].as_f64().unwrap_or(0.0) / 3600.0;
     println!(
-        "\nstage {name}: initial design {} simulations; up to {} more in {} rounds, depending on results (at most {} in all)",
+        "\nstage {name}: initial design {} simulations; up to {} more in {} rounds, depending on results (at most {} in all){}",
         n("simulations"),
         n("max_simulations") - n("simulations"),
         rounds.len(),
-        n("max_simulations")
+        n("max_simulations"),
+        if pending_h > 0.0 {
+            format!("; the rounds still to decide cost at most {pending_h:.2} CPU-h")
+        } else {
+            String::new()
+        }
     );
     for r in rounds {
         let k = r["round"].as_u64().unwrap_or(0);
         match r["status"].as_str() {
             Some("pending") => println!(
-                "  round {k}: up to {} points, decided after the runs before it",
+                "  round {k}: up to {} point(s), decided after the runs before it",
                 r["slots"]
             ),
             Some("stopped") => println!(

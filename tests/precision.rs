@@ -238,3 +238,65 @@ fn lab_uncertainty_above_the_target_stops_with_the_reason() {
         "{p}"
     );
 }
+
+#[test]
+fn plan_states_the_cost_of_undecided_rounds_apart_as_a_bound() {
+    // The embedded engine's cost model (plan runs no simulation): the
+    // quick precision campaign's friction and cohesion rounds are pending
+    // on an empty cache.
+    let ws = Workspace::new();
+    let c = ws.path("iron-ore-quick-precision.yaml");
+    std::fs::copy(root().join("pipelines/iron-ore-quick-precision.yaml"), &c).unwrap();
+    let plan = json(&ws.demflow(&["plan", c.to_str().unwrap(), "--json"]));
+    let nodes = plan["nodes"].as_array().unwrap();
+    let pending: Vec<&Value> = nodes
+        .iter()
+        .filter(|n| n["est_cpu_seconds_if_run"].is_number())
+        .collect();
+    assert!(!pending.is_empty(), "round slots are pending");
+    for n in &pending {
+        // A pending slot is not in the definite total...
+        assert!(n["est_cpu_seconds"].is_null(), "{n}");
+        assert!(
+            n["id"].as_str().unwrap().contains("/k"),
+            "only round slots: {n}"
+        );
+    }
+    let sum = |f: &dyn Fn(&Value) -> bool, field: &str| -> f64 {
+        nodes
+            .iter()
+            .filter(|n| f(n))
+            .filter_map(|n| n[field].as_f64())
+            .sum()
+    };
+    // ...and the totals are the sums of their parts (1e-9: float sums in
+    // another order).
+    let definite = sum(&|_| true, "est_cpu_seconds");
+    let bound = sum(&|_| true, "est_cpu_seconds_if_run");
+    assert!((plan["est_cpu_seconds"].as_f64().unwrap() - definite).abs() < 1e-9 * definite);
+    assert!((plan["est_cpu_seconds_pending"].as_f64().unwrap() - bound).abs() < 1e-9 * bound);
+    let stage = |name: &str| {
+        plan["stages"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|s| s["name"] == name)
+            .unwrap()
+            .clone()
+    };
+    for name in ["friction", "cohesion"] {
+        let s = stage(name);
+        let own = sum(
+            &|n| n["stage"] == name && n["est_cpu_seconds_if_run"].is_number(),
+            "est_cpu_seconds_if_run",
+        );
+        assert!(
+            own > 0.0 && (s["est_cpu_seconds_pending"].as_f64().unwrap() - own).abs() < 1e-9 * own,
+            "{s}"
+        );
+    }
+    assert_eq!(stage("density")["est_cpu_seconds_pending"], 0.0);
+    assert!(
+        plan["est_wall_seconds_max"].as_f64().unwrap() > plan["est_wall_seconds"].as_f64().unwrap()
+    );
+}
