@@ -1285,12 +1285,24 @@ pub fn cache_verify(cache_dir: &Path, repair: bool, as_json: bool) -> Result<Exi
     })
 }
 
+/// `demflow rig`'s options beyond the parameter point.
+pub struct RigRunOptions {
+    /// `SETTING=VALUE` overrides over the preset.
+    pub settings: Vec<String>,
+    /// Keep the run's files here.
+    pub out: Option<PathBuf>,
+    /// Threads (default every core).
+    pub threads: Option<usize>,
+}
+
+#[allow(clippy::too_many_arguments)]
 pub fn rig(
     name: &str,
     set: &[String],
     preset: Preset,
     moist: bool,
     seed: u64,
+    opts: &RigRunOptions,
     as_json: bool,
     particle: &crate::ParticleArgs,
     engine: Option<&str>,
@@ -1305,8 +1317,22 @@ pub fn rig(
         make_engine(engine.unwrap_or("embedded"), Path::new(".")).map_err(|e| miette!("{e}"))?;
     engine.check_available().map_err(|e| miette!("{e}"))?;
     let (params, design_point) = param_overrides(set)?;
-    let settings =
-        json!({ "preset": match preset { Preset::Quick => "quick", Preset::Full => "full" } });
+    let schema = engine.rig_schema(name).map_err(|e| miette!("{e}"))?;
+    let mut settings = serde_json::Map::new();
+    settings.insert(
+        "preset".into(),
+        json!(match preset {
+            Preset::Quick => "quick",
+            Preset::Full => "full",
+        }),
+    );
+    for s in &opts.settings {
+        let (k, v) = s
+            .split_once('=')
+            .ok_or_else(|| miette!("--setting {s}: expected SETTING=VALUE"))?;
+        settings.insert(k.into(), setting_value(&schema, k, v, "--setting")?);
+    }
+    let settings = Value::Object(settings);
     engine
         .validate_settings(name, &settings)
         .map_err(|e| miette!("{e}"))?;
@@ -1315,8 +1341,12 @@ pub fn rig(
     } else {
         MaterialState::Dry
     };
+    check_parameters_used(engine.as_ref(), name, state, moist, &design_point)?;
+    let keep = opts.out.as_deref().map(new_output_dir).transpose()?;
     // One simulation: it may use every core (results do not depend on it).
-    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let threads = opts
+        .threads
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
     let request = SimRequest {
         threads,
         rig: name.into(),
@@ -1330,10 +1360,10 @@ pub fn rig(
     };
     let spinner = Spinner(ProgressBar::new_spinner());
     let started = Instant::now();
-    let out = run_once(engine.as_ref(), &request, &spinner)?;
+    let out = run_once_in(engine.as_ref(), &request, &spinner, keep.as_deref())?;
     drop(spinner);
     if as_json {
-        let v = json!({ "rig": name, "engine": engine.name(), "particle": demflow::particle::summary(&request.particle, request.params.get("rho_p").copied()), "params": request.params, "responses": out.responses, "details": out.details, "wall_seconds": started.elapsed().as_secs_f64() });
+        let v = json!({ "rig": name, "engine": engine.name(), "particle": demflow::particle::summary(&request.particle, request.params.get("rho_p").copied()), "settings": request.settings, "params": request.params, "responses": out.responses, "details": out.details, "files": keep.as_ref().map(|d| json!({ "dir": d, "out": out.files, "series": out.series })), "wall_seconds": started.elapsed().as_secs_f64() });
         println!("{}", serde_json::to_string_pretty(&v).into_diagnostic()?);
     } else {
         println!(
@@ -1349,8 +1379,94 @@ pub fn rig(
                 demflow_engine_api::response_unit(k).unwrap_or("")
             );
         }
+        if let Some(d) = &keep {
+            println!("  files kept in {}", d.display());
+        }
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// `--out DIR`: a directory that does not exist yet, or an empty one (a
+/// run never writes over earlier results).
+fn new_output_dir(dir: &Path) -> Result<PathBuf> {
+    if dir.exists() {
+        let empty = std::fs::read_dir(dir)
+            .map_err(|e| miette!("--out {}: {e}", dir.display()))?
+            .next()
+            .is_none();
+        if !empty {
+            return Err(miette!(
+                "--out {}: the directory exists and is not empty; name a new one (a run never writes over earlier results)",
+                dir.display()
+            ));
+        }
+    }
+    std::fs::create_dir_all(dir).map_err(|e| miette!("--out {}: {e}", dir.display()))?;
+    Ok(dir.to_path_buf())
+}
+
+/// A `--set` parameter the rig's result cannot depend on is an error: the
+/// run would print it among its parameters and ignore it (adhesion and
+/// cohesion act on moist runs only).
+pub(crate) fn check_parameters_used(
+    engine: &dyn Engine,
+    rig: &str,
+    state: MaterialState,
+    moist: bool,
+    design_point: &BTreeMap<String, f64>,
+) -> Result<()> {
+    let used = engine.parameters_used(rig, state);
+    for k in design_point.keys() {
+        if !used.contains(k) {
+            return Err(miette!(
+                "--set {k}: rig `{rig}` does not use `{k}`{} (it uses {}); a run at a value that changes nothing would mislead",
+                if !moist && matches!(k.as_str(), "ed_a" | "ed_c") {
+                    " when dry: add --moist"
+                } else {
+                    ""
+                },
+                used.join(", ")
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Parse one rig setting's value by the type the rig declares for it.
+pub(crate) fn setting_value(
+    schema: &demflow_engine_api::RigSchema,
+    name: &str,
+    raw: &str,
+    flag: &str,
+) -> Result<Value> {
+    use demflow_engine_api::SettingKind;
+    let def = schema.settings.get(name).ok_or_else(|| {
+        miette!(
+            "{flag}: rig `{}` has no setting `{name}`; it has: {}",
+            schema.rig,
+            schema.setting_names()
+        )
+    })?;
+    let v = match &def.kind {
+        SettingKind::Number { .. } => json!(
+            raw.parse::<f64>()
+                .map_err(|_| miette!("{flag} {name}={raw}: `{raw}` is not a number"))?
+        ),
+        SettingKind::Bool => json!(
+            raw.parse::<bool>()
+                .map_err(|_| miette!("{flag} {name}={raw}: expected true or false"))?
+        ),
+        SettingKind::Text { .. } => json!(raw),
+        SettingKind::ParameterMap => {
+            return Err(miette!(
+                "{flag} {name}: a parameter map cannot be set on the command line"
+            ));
+        }
+    };
+    schema
+        .check_setting(name, &v)
+        .map_err(|e| miette!("{flag} {name}={raw}: {e}"))?;
+    Ok(v)
 }
 
 /// `demflow::default_parameters()` with the `--set PARAM=VALUE` overrides,
@@ -1388,7 +1504,19 @@ pub(crate) fn run_once(
     request: &SimRequest,
     progress: &dyn ProgressSink,
 ) -> Result<demflow_engine_api::SimOutput> {
-    let dir = tempfile::tempdir().into_diagnostic()?;
+    run_once_in(engine, request, progress, None)
+}
+
+/// [`run_once`], keeping the fill and run directories under `keep` when
+/// given (`keep/fill`, `keep/out`).
+pub(crate) fn run_once_in(
+    engine: &dyn Engine,
+    request: &SimRequest,
+    progress: &dyn ProgressSink,
+    keep: Option<&Path>,
+) -> Result<demflow_engine_api::SimOutput> {
+    let temp = tempfile::tempdir().into_diagnostic()?;
+    let root = keep.unwrap_or(temp.path());
     let state = request.material_state;
     let fill_dir = match engine.fill_for(&request.rig, &request.settings, state) {
         Some(fill) => {
@@ -1401,7 +1529,7 @@ pub(crate) fn run_once(
                 seed: request.seed,
                 checkpoint: None,
             };
-            let fd = dir.path().join("fill");
+            let fd = root.join("fill");
             std::fs::create_dir_all(&fd).into_diagnostic()?;
             engine
                 .run_fill(&req, &fd, progress)
@@ -1410,7 +1538,7 @@ pub(crate) fn run_once(
         }
         None => None,
     };
-    let out_dir = dir.path().join("out");
+    let out_dir = root.join("out");
     std::fs::create_dir_all(&out_dir).into_diagnostic()?;
     engine
         .run(request, fill_dir.as_deref(), &out_dir, progress)

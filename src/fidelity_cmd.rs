@@ -10,12 +10,14 @@ use std::time::Instant;
 use demflow::engines::make_engine;
 use demflow::expand::replicate_seed;
 use demflow::fidelity::{self, RungRun};
-use demflow_engine_api::{MaterialState, RigSchema, SettingKind, SimRequest};
+use demflow_engine_api::{MaterialState, SimRequest};
 use indicatif::ProgressBar;
 use miette::{IntoDiagnostic, Result, miette};
 use serde_json::{Value, json};
 
-use crate::commands::{Spinner, param_overrides, rig_particle, run_once};
+use crate::commands::{
+    Spinner, check_parameters_used, param_overrides, rig_particle, run_once, setting_value,
+};
 use crate::{FidelityArgs, Preset};
 
 pub fn fidelity(a: &FidelityArgs) -> Result<ExitCode> {
@@ -119,22 +121,7 @@ pub fn fidelity(a: &FidelityArgs) -> Result<ExitCode> {
     } else {
         MaterialState::Dry
     };
-    let used = engine.parameters_used(&a.rig, state);
-    for k in design_point.keys() {
-        if !used.contains(k) {
-            return Err(miette!(
-                "--set {k}: rig `{}` does not use `{k}`{} (it uses {}); \
-                 a ladder at a value that changes nothing would mislead",
-                a.rig,
-                if !a.moist && matches!(k.as_str(), "ed_a" | "ed_c") {
-                    " when dry: add --moist"
-                } else {
-                    ""
-                },
-                used.join(", ")
-            ));
-        }
-    }
+    check_parameters_used(engine.as_ref(), &a.rig, state, a.moist, &design_point)?;
     let threads = a
         .threads
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
@@ -265,37 +252,6 @@ pub fn fidelity(a: &FidelityArgs) -> Result<ExitCode> {
         out_path.display()
     );
     Ok(ExitCode::SUCCESS)
-}
-
-/// Parse one setting value by the type the rig declares for it.
-fn setting_value(schema: &RigSchema, name: &str, raw: &str, flag: &str) -> Result<Value> {
-    let def = schema.settings.get(name).ok_or_else(|| {
-        miette!(
-            "{flag}: rig `{}` has no setting `{name}`; it has: {}",
-            schema.rig,
-            schema.setting_names()
-        )
-    })?;
-    let v = match &def.kind {
-        SettingKind::Number { .. } => json!(
-            raw.parse::<f64>()
-                .map_err(|_| miette!("{flag} {name}={raw}: `{raw}` is not a number"))?
-        ),
-        SettingKind::Bool => json!(
-            raw.parse::<bool>()
-                .map_err(|_| miette!("{flag} {name}={raw}: expected true or false"))?
-        ),
-        SettingKind::Text { .. } => json!(raw),
-        SettingKind::ParameterMap => {
-            return Err(miette!(
-                "{flag} {name}: a parameter map cannot be varied on the command line"
-            ));
-        }
-    };
-    schema
-        .check_setting(name, &v)
-        .map_err(|e| miette!("{flag} {name}={raw}: {e}"))?;
-    Ok(v)
 }
 
 /// Setting values compare as numbers when both are numbers (300 = 300.0).

@@ -200,6 +200,18 @@ enum Command {
         /// Random seed.
         #[arg(long, default_value_t = 10007)]
         seed: u64,
+        /// Rig setting overrides over the preset, `SETTING=VALUE` (names,
+        /// units and ranges in rigs/RIG.yaml).
+        #[arg(long = "setting", value_name = "SETTING=VALUE")]
+        settings: Vec<String>,
+        /// Keep the run's files in this new directory (`fill/`: the fill
+        /// state and series; `out/`: the final state, VTK for ParaView, CSV
+        /// series); by default they are deleted.
+        #[arg(long, value_name = "DIR")]
+        out: Option<PathBuf>,
+        /// Threads (default: every core; results do not depend on it).
+        #[arg(long, value_name = "N")]
+        threads: Option<usize>,
         /// Machine-readable output.
         #[arg(long)]
         json: bool,
@@ -435,6 +447,9 @@ fn main() -> ExitCode {
             preset,
             moist,
             seed,
+            settings,
+            out,
+            threads,
             json,
             particle,
             engine,
@@ -444,6 +459,11 @@ fn main() -> ExitCode {
             preset,
             moist,
             seed,
+            &commands::RigRunOptions {
+                settings,
+                out,
+                threads,
+            },
             json,
             &particle,
             engine.engine.as_deref(),

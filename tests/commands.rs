@@ -112,3 +112,84 @@ fn bench_pour_reports_throughput_and_bed() {
     );
     assert_eq!(v["embedded"]["steps"], 20);
 }
+
+#[test]
+fn rig_takes_settings_keeps_files_on_request_and_refuses_what_it_would_ignore() {
+    let ws = Workspace::new();
+    let out_dir = ws.path("run1");
+    // The cheapest real run: one ×2 clump on a plate tilting at 7.2 °/s.
+    let run = |extra: &[&str]| {
+        let mut a = vec![
+            "rig",
+            "inclined_plane",
+            "--particle-scale",
+            "2",
+            "--set",
+            "mu_pw_s=0.3",
+            "--setting",
+            "settle_time=0.05",
+            "--json",
+        ];
+        a.extend_from_slice(extra);
+        ws.demflow(&a)
+    };
+    let fast = json(&run(&[
+        "--setting",
+        "period=50",
+        "--out",
+        out_dir.to_str().unwrap(),
+    ]));
+    assert_eq!(fast["settings"]["period"], 50.0, "{fast}");
+    assert_eq!(fast["settings"]["settle_time"], 0.05, "{fast}");
+    let files: Vec<&str> = fast["files"]["out"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|f| f.as_str().unwrap())
+        .collect();
+    assert!(!files.is_empty(), "{fast}");
+    for f in &files {
+        assert!(out_dir.join("out").join(f).is_file(), "{f} kept");
+    }
+    // The setting reaches the run: a rigid clump slides at atan(0.3) =
+    // 16.7° plus a lag that grows with the tilt rate (tests/incline.rs).
+    let slow = json(&run(&["--setting", "period=300"]));
+    let angle = |v: &serde_json::Value| v["responses"]["sliding_angle"].as_f64().unwrap();
+    assert!(
+        angle(&fast) > angle(&slow),
+        "{} vs {}",
+        angle(&fast),
+        angle(&slow)
+    );
+    assert!(slow["files"].is_null());
+
+    // Never over earlier results.
+    let again = run(&["--out", out_dir.to_str().unwrap()]);
+    assert!(!again.status.success());
+    assert!(
+        stderr(&again).contains("exists and is not empty"),
+        "{}",
+        stderr(&again)
+    );
+    // A setting the rig does not have, a value out of its range, a
+    // parameter a dry run does not use: errors that say what to do.
+    let bad = run(&["--setting", "nope=1"]);
+    assert!(
+        stderr(&bad).contains("has no setting `nope`"),
+        "{}",
+        stderr(&bad)
+    );
+    let bad = run(&["--setting", "period=0.1"]);
+    assert!(
+        stderr(&bad).contains("below the minimum"),
+        "{}",
+        stderr(&bad)
+    );
+    let bad = run(&["--set", "ed_a=15000"]);
+    assert!(!bad.status.success());
+    assert!(
+        stderr(&bad).contains("when dry: add --moist"),
+        "{}",
+        stderr(&bad)
+    );
+}
