@@ -52,5 +52,5 @@ pub use state::WorldState;
 pub use wall::{ServoSpec, Wall, WallGeometry, WallId, WallLoad, WallMotion};
 pub use world::{
     BodyId, BodyView, RunOutcome, SimConfig, SphereView, StepCounters, StopCondition, StopReason,
-    TimestepReport, World,
+    TimestepReport, WallContactInfo, World,
 };

@@ -17,7 +17,8 @@
 //! serialised by `save_state`) and the reusable buffers
 //! ([`state::Workspace`], derived, never saved); `build` adds and removes
 //! materials, templates, bodies, walls and insertions; `query` reads the
-//! state back and checks the timestep; the stage modules above change it.
+//! state back (including the per-contact wall forces of the last step,
+//! recomputed from the stored contacts on demand) and checks the timestep; the stage modules above change it.
 //! `World` itself holds only the state, the buffers, the thread pool and the
 //! counters.
 //!
@@ -46,6 +47,7 @@ use crate::material::MaterialTable;
 use crate::math::{QUAT_IDENTITY, Quat, Vec3};
 
 pub use crate::clump::TemplateId;
+pub use query::WallContactInfo;
 pub(crate) use state::Core;
 use state::Workspace;
 

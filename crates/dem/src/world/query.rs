@@ -1,12 +1,13 @@
-//! Reading a world back (bodies, spheres, walls, energies) and the
-//! timestep check.
+//! Reading a world back (bodies, spheres, walls, per-contact wall forces,
+//! energies) and the timestep check.
 
 use crate::error::DemError;
 use crate::material::MaterialId;
 use crate::math::{Quat, Vec3, mq_to_omega, quat_to_mat};
-use crate::mesh::TriMesh;
+use crate::mesh::{TriMesh, closest_point_on_triangle};
 use crate::wall::{WallId, WallLoad, WallMotion};
 
+use super::state::NO_TRI;
 use super::{
     BodyId, BodyView, SimConfig, SphereView, StepCounters, TemplateId, TimestepReport, World,
 };
@@ -335,5 +336,123 @@ impl World {
             }
         }
         Ok(())
+    }
+}
+
+/// One sphere–wall contact as the last force computation applied it (see
+/// [`World::wall_contacts`]). Forces are those on the sphere (the wall
+/// receives the opposite), in N.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct WallContactInfo {
+    /// The body (clump) whose sphere touches the wall.
+    pub body: BodyId,
+    /// Index of the sphere within its body (template order).
+    pub sphere: usize,
+    /// The contact point on the wall surface (m): the closest point of the
+    /// plane or of the mesh triangle to the sphere centre.
+    pub point: Vec3,
+    /// Unit normal from the wall to the sphere centre.
+    pub normal: Vec3,
+    /// Overlap δ = r − distance from the centre to `point` (m).
+    pub overlap: f64,
+    /// The normal force F_n of the contact law (Hertz spring plus damping,
+    /// before cohesion): the force the Coulomb limit μ|F_n| is taken of.
+    pub normal_force: f64,
+    /// The cohesion force ED·A pulling the sphere onto the wall (0 without
+    /// cohesion); the applied force along `normal` is
+    /// `normal_force − cohesion`.
+    pub cohesion: f64,
+    /// The tangential (friction) force on the sphere, perpendicular to `normal`.
+    pub tangential_force: Vec3,
+    /// The sliding-friction coefficient μ of this sphere's material with
+    /// the wall's material.
+    pub friction: f64,
+}
+
+impl WallContactInfo {
+    /// |F_t| / (μ |F_n|): 1 while the contact slides (the Coulomb limit),
+    /// below 1 while it sticks; +∞ for a contact without friction
+    /// capacity (μ F_n = 0) that carries a tangential force, 0 for one
+    /// that carries none.
+    pub fn coulomb_ratio(&self) -> f64 {
+        let ft = self.tangential_force.norm();
+        let limit = self.friction * self.normal_force.abs();
+        if ft == 0.0 {
+            0.0
+        } else if limit == 0.0 {
+            f64::INFINITY
+        } else {
+            ft / limit
+        }
+    }
+}
+
+impl World {
+    /// The contacts between the particles and wall `wall` (plane or mesh)
+    /// as the last force computation applied them, one per sphere and
+    /// touched surface feature set, in the engine's sphere order; `None`
+    /// when no live wall has that id.
+    ///
+    /// Read-only and outside the step: the forces are the ones each
+    /// contact stored when it was computed (so they sum to minus
+    /// [`World::wall_load`]'s force, in the same order); the point,
+    /// overlap and cohesion are recomputed from the current sphere
+    /// positions and wall pose, which are those the forces were computed
+    /// at (a step moves spheres and walls before its forces, and its
+    /// second half kick changes velocities only). Calling it changes
+    /// nothing, so trajectories are the same whether it is called or not.
+    pub fn wall_contacts(
+        &self,
+        wall: WallId,
+    ) -> Option<impl Iterator<Item = WallContactInfo> + '_> {
+        let c = &self.core;
+        let wi = wall.0;
+        let w = c.walls.get(wi as usize).filter(|w| w.alive)?;
+        let plane = w.plane_world();
+        Some((0..c.s_body.len()).flat_map(move |s| {
+            let slots = &c.wall_slots[s];
+            slots.slot[..slots.n as usize]
+                .iter()
+                .filter(move |sl| sl.wall == wi)
+                .map(move |sl| {
+                    let (x, r) = (c.s_x[s], c.s_r[s]);
+                    // The same arithmetic as `sphere_wall_forces`, so the
+                    // same point it computed the force at.
+                    let (point, dist) = match plane {
+                        Some((p0, n)) if sl.tri == NO_TRI => {
+                            let d = (x - p0).dot(&n);
+                            (x - n * d, d.abs())
+                        }
+                        _ => {
+                            let xl = w.rot_m.transpose() * (x - w.trans);
+                            let [a, b, cc] = &w.tris[sl.tri as usize];
+                            let (p, _) = closest_point_on_triangle(&xl, a, b, cc);
+                            ((w.rot_m * p + w.trans), (p - xl).norm())
+                        }
+                    };
+                    let k = c.materials.coeffs(c.s_mat[s], w.wall.material.0);
+                    let delta = r - dist;
+                    // Cohesion as the contact law computes it for a wall
+                    // (area π(2rδ − δ²)); it acts along −n only.
+                    let cohesion = if k.ed > 0.0 {
+                        k.ed * (std::f64::consts::PI * (2.0 * r * delta - delta * delta))
+                    } else {
+                        0.0
+                    };
+                    let f_along = sl.force.dot(&sl.normal);
+                    let b = c.s_body[s] as usize;
+                    WallContactInfo {
+                        body: BodyId(c.b_id[b]),
+                        sphere: s - c.b_sph[b] as usize,
+                        point,
+                        normal: sl.normal,
+                        overlap: delta,
+                        normal_force: f_along + cohesion,
+                        cohesion,
+                        tangential_force: sl.force - sl.normal * f_along,
+                        friction: k.mu,
+                    }
+                })
+        }))
     }
 }
