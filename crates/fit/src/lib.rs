@@ -19,6 +19,7 @@ mod ccd;
 mod error;
 mod inverse;
 mod lsq;
+pub mod multifidelity;
 mod pair;
 mod poly;
 mod pure_error;
