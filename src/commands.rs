@@ -1643,6 +1643,117 @@ pub fn bench_pour(
     Ok(ExitCode::SUCCESS)
 }
 
+/// `demflow bench rig`: one segment of a rig in the embedded engine and,
+/// with `liggghts_processes`, in LIGGGHTS (`demflow_rigs::bench`).
+#[allow(clippy::too_many_arguments)]
+pub fn bench_rig(
+    name: &str,
+    preset: Preset,
+    phase: &str,
+    sim_time: f64,
+    from: Option<f64>,
+    threads: usize,
+    liggghts_processes: Option<usize>,
+    seed: u64,
+    as_json: bool,
+    particle: &crate::ParticleArgs,
+) -> Result<ExitCode> {
+    use demflow_rigs::bench::{DENSE_FROM, Phase, Segment};
+    let phase = Phase::parse(phase).map_err(|m| miette!("--phase: {m}"))?;
+    let from = match (phase, from) {
+        (Phase::Fill, Some(f)) if f != 0.0 => {
+            return Err(miette!(
+                "--from {f}: the fill segment starts at 0 (use --phase dense for a later window)"
+            ));
+        }
+        (Phase::Fill, _) => 0.0,
+        (_, f) => f.unwrap_or(DENSE_FROM),
+    };
+    let segment = Segment {
+        phase,
+        from,
+        sim_time,
+    };
+    segment.check(name).map_err(|e| miette!("{e}"))?;
+    let settings =
+        json!({ "preset": match preset { Preset::Quick => "quick", Preset::Full => "full" } });
+    let request = SimRequest {
+        threads: threads.max(1),
+        rig: name.into(),
+        settings,
+        params: demflow::default_parameters(),
+        material_state: MaterialState::Dry,
+        particle: rig_particle(particle)?,
+        seed,
+        design_point: BTreeMap::new(),
+        checkpoint: None,
+    };
+    let liggghts = match liggghts_processes {
+        Some(np) => {
+            let e = demflow_liggghts::LiggghtsEngine::new().with_np(np);
+            e.check_available().map_err(|e| miette!("{e}"))?;
+            Some(e)
+        }
+        None => None,
+    };
+    let dir = tempfile::tempdir().into_diagnostic()?;
+    eprintln!(
+        "segment `{}` of {name} (embedded engine, {threads} thread(s))...",
+        phase.name()
+    );
+    let ours = demflow_rigs::bench::run_segment(&request, &segment)
+        .map_err(|e| miette!("embedded segment: {e}"))?;
+    let theirs = match &liggghts {
+        Some(e) => {
+            eprintln!(
+                "the same segment in LIGGGHTS ({})...",
+                e.launcher().binary.display()
+            );
+            Some(
+                demflow_liggghts::rigs::run_segment(
+                    e.launcher(),
+                    &request,
+                    &segment,
+                    &dir.path().join("liggghts"),
+                )
+                .map_err(|e| miette!("LIGGGHTS segment: {e}"))?,
+            )
+        }
+        None => None,
+    };
+    let ratio = theirs
+        .as_ref()
+        .map(|t| ours.sphere_steps_per_second / t.sphere_steps_per_second);
+    if as_json {
+        let mut v = json!({ "rig": name, "segment": segment, "embedded": ours });
+        if let (Some(t), Some(r)) = (&theirs, ratio) {
+            v["liggghts"] = json!(t);
+            v["speed_ratio"] = json!(r);
+        }
+        println!("{}", serde_json::to_string_pretty(&v).into_diagnostic()?);
+        return Ok(ExitCode::SUCCESS);
+    }
+    println!(
+        "{name} segment `{}`: {sim_time} s from t = {from} s (Δt {:.3e} s)",
+        phase.name(),
+        ours.dt
+    );
+    println!(
+        "{:<10} {:>8} {:>10} {:>8} {:>18} {:>10}",
+        "engine", "threads", "spheres", "steps", "sphere-steps/s", "loop s"
+    );
+    for r in std::iter::once(&ours).chain(theirs.as_ref()) {
+        println!(
+            "{:<10} {:>8} {:>10} {:>8} {:>18.3e} {:>10.2}",
+            r.engine, r.threads, r.spheres, r.steps, r.sphere_steps_per_second, r.loop_seconds
+        );
+    }
+    if let Some(r) = ratio {
+        println!("embedded / LIGGGHTS: speed {r:.2}x");
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
 /// Progress of an ad-hoc rig run: a spinner with the phase and simulated
 /// time (hidden when stderr is not a terminal).
 pub(crate) struct Spinner(pub(crate) ProgressBar);

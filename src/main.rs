@@ -332,6 +332,43 @@ pub enum BenchCommand {
         #[arg(long)]
         compare_liggghts: bool,
     },
+    /// One window of a real rig procedure in both engines
+    /// (crates/rigs/src/bench.rs; docs/PERFORMANCE.md, "Rig segments").
+    Rig {
+        /// Rig (`full_pipe`, `split_pipe`).
+        name: String,
+        /// Settings preset.
+        #[arg(long, value_enum, default_value = "full")]
+        preset: Preset,
+        /// Segment: `fill` (its first --sim-time), `dense` (--sim-time of the
+        /// fill from --from on), `lift` (full_pipe: the lift from the fill at
+        /// --from, scraped).
+        #[arg(long)]
+        phase: String,
+        /// Simulated seconds timed.
+        #[arg(long)]
+        sim_time: f64,
+        /// Simulated seconds of fill before the window (dense, lift; default 0.3).
+        #[arg(long)]
+        from: Option<f64>,
+        /// Worker threads of the embedded engine.
+        #[arg(long, default_value_t = 2)]
+        threads: usize,
+        /// Also run the segment in LIGGGHTS and print the ratio.
+        #[arg(long)]
+        compare_liggghts: bool,
+        /// LIGGGHTS MPI processes (1: no mpirun).
+        #[arg(long, default_value_t = 1)]
+        liggghts_processes: usize,
+        /// Random seed.
+        #[arg(long, default_value_t = 10007)]
+        seed: u64,
+        /// Machine-readable output.
+        #[arg(long)]
+        json: bool,
+        #[command(flatten)]
+        particle: ParticleArgs,
+    },
 }
 
 fn main() -> ExitCode {
@@ -441,6 +478,33 @@ fn main() -> ExitCode {
                     compare_liggghts,
                 },
         } => commands::bench_pour(threads, steps, clumps, json, compare_liggghts),
+        Command::Bench {
+            bench:
+                BenchCommand::Rig {
+                    name,
+                    preset,
+                    phase,
+                    sim_time,
+                    from,
+                    threads,
+                    compare_liggghts,
+                    liggghts_processes,
+                    seed,
+                    json,
+                    particle,
+                },
+        } => commands::bench_rig(
+            &name,
+            preset,
+            &phase,
+            sim_time,
+            from,
+            threads,
+            compare_liggghts.then_some(liggghts_processes),
+            seed,
+            json,
+            &particle,
+        ),
         Command::Rig {
             name,
             set,

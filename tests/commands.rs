@@ -193,3 +193,70 @@ fn rig_takes_settings_keeps_files_on_request_and_refuses_what_it_would_ignore() 
         stderr(&bad)
     );
 }
+
+/// `bench rig` runs the same window of the pipe fill in both engines and
+/// reports each one's throughput and the ratio (quick preset and ×2 clumps
+/// so that it costs seconds; LIGGGHTS skipped with DEMFLOW_SKIP_LIGGGHTS=1,
+/// as in the cross-engine tests).
+#[test]
+fn bench_rig_times_one_segment_in_both_engines() {
+    let ws = Workspace::new();
+    let skip = std::env::var("DEMFLOW_SKIP_LIGGGHTS").is_ok_and(|v| v == "1");
+    let mut args = vec![
+        "bench",
+        "rig",
+        "full_pipe",
+        "--preset",
+        "quick",
+        "--particle-scale",
+        "2",
+        "--phase",
+        "lift",
+        "--from",
+        "0.002",
+        "--sim-time",
+        "0.001",
+        "--threads",
+        "1",
+        "--json",
+    ];
+    if !skip {
+        args.push("--compare-liggghts");
+    }
+    let v = json(&ws.demflow(&args));
+    let ours = &v["embedded"];
+    // Δt of the quick preset's ×2 clumps is ~2.9e-5 s (0.19 × Rayleigh):
+    // 0.001 s is a few dozen steps, the same count in both engines.
+    let steps = ours["steps"].as_u64().unwrap();
+    assert!(steps >= 10, "{v}");
+    assert!(
+        ours["sphere_steps_per_second"].as_f64().unwrap() > 0.0,
+        "{v}"
+    );
+    assert!(ours["start_time"].as_f64().unwrap() > 0.0, "{v}");
+    if !skip {
+        let theirs = &v["liggghts"];
+        assert_eq!(theirs["steps"].as_u64(), Some(steps), "{v}");
+        assert!(v["speed_ratio"].as_f64().unwrap() > 0.0, "{v}");
+        // Same procedure, seed rules and scrape: the clump counts agree to
+        // the insertion's randomness (LIGGGHTS places its own column); a
+        // fifth is far beyond that and far below a wrong segment (none, or
+        // the unscraped overfill).
+        let (a, b) = (
+            ours["spheres"].as_f64().unwrap(),
+            theirs["spheres"].as_f64().unwrap(),
+        );
+        assert!((a / b - 1.0).abs() < 0.2, "spheres {a} vs {b}");
+    }
+    let bad = ws.demflow(&[
+        "bench",
+        "rig",
+        "wall_shear",
+        "--phase",
+        "fill",
+        "--sim-time",
+        "0.01",
+    ]);
+    assert!(!bad.status.success());
+    assert!(stderr(&bad).contains("full_pipe"), "{}", stderr(&bad));
+}

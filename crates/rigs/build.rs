@@ -2,9 +2,10 @@
 //! DEM engine, the measurements and these rigs) into `DEMFLOW_RESULTS_CODE_HASH`,
 //! which `EmbeddedEngine::version` puts into every cache key: a build whose
 //! physics, procedure or measurement code differs never answers from results
-//! computed by another (the cost model `src/cost.rs` excepted: it predicts
-//! costs and decides no result). The rig files are not hashed here; their resolved
-//! settings are keyed per simulation (`Engine::effective_settings`).
+//! computed by another (the cost model `src/cost.rs` and the benchmarks
+//! `src/bench.rs` excepted: they predict or time costs and decide no
+//! result). The rig files are not hashed here; their resolved settings are
+//! keyed per simulation (`Engine::effective_settings`).
 
 use std::path::{Path, PathBuf};
 
@@ -40,9 +41,11 @@ fn main() {
     // or the directory listing order.
     // The cost model (src/cost.rs) predicts what a run costs; it decides no
     // result, so tuning it must not invalidate every cached simulation.
+    // Nor do the benchmarks (src/bench.rs here and in the engine): they
+    // time procedures, their outputs are no results.
     let mut named: Vec<(String, PathBuf)> = files
         .into_iter()
-        .filter(|p| !p.ends_with("src/cost.rs"))
+        .filter(|p| !p.ends_with("src/cost.rs") && !p.ends_with("src/bench.rs"))
         .map(|p| {
             let rel = p
                 .strip_prefix(&here)

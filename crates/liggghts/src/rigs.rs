@@ -21,8 +21,10 @@
 //!   widens it with `change_box` after a `run 0`.
 
 pub mod bins;
+mod segment;
 
 pub use bins::{chute_geometry, double_cell_meshes, silo_meshes};
+pub use segment::run_segment;
 
 use std::path::{Path, PathBuf};
 
@@ -794,10 +796,25 @@ enum FillKind {
     Ring,
 }
 
-/// The pipe or ring fill: a loose column inside the container and a sleeve
-/// above it settles in, the sleeve goes, the fill is scraped level with the
-/// rim and settles again (the embedded `pipe::fill` / `wall_shear::fill`).
-fn column_fill(ctx: &Ctx, kind: FillKind) -> Result<(), EngineError> {
+/// The pipe or ring fill's script up to its first run: box, meshes, walls,
+/// dynamics and the insertion of the loose column (the embedded
+/// `pipe::fill_start`), with what the rest of the fill needs to know.
+struct ColumnStart {
+    script: Script,
+    /// Rim height.
+    height: f64,
+    radius: f64,
+    floor_half: f64,
+    kill: f64,
+    count: usize,
+    floor_file: String,
+    wall_file: String,
+    /// Mesh ids of the floor and the container wall.
+    cf: String,
+    cw: String,
+}
+
+fn column_fill_start(ctx: &Ctx, kind: FillKind) -> Result<ColumnStart, EngineError> {
     let rig = ctx.rig;
     let scale = ctx.s("scale");
     let l = ctx.clump_length;
@@ -897,6 +914,39 @@ fn column_fill(ctx: &Ctx, kind: FillKind) -> Result<(), EngineError> {
         "fix ins all insert/pack seed {} distributiontemplate pdd vel constant 0. 0. 0. insert_every once overlapcheck yes all_in yes particles_in_region {count} region column ntry_mc 100000",
         prime_seed(ctx.seed, salt)
     ));
+    Ok(ColumnStart {
+        script: s,
+        height,
+        radius,
+        floor_half,
+        kill,
+        count,
+        floor_file,
+        wall_file,
+        cf,
+        cw,
+    })
+}
+
+/// The pipe or ring fill: a loose column inside the container and a sleeve
+/// above it settles in, the sleeve goes, the fill is scraped level with the
+/// rim and settles again (the embedded `pipe::fill` / `wall_shear::fill`).
+fn column_fill(ctx: &Ctx, kind: FillKind) -> Result<(), EngineError> {
+    let rig = ctx.rig;
+    let l = ctx.clump_length;
+    let ColumnStart {
+        script: mut s,
+        height,
+        radius,
+        floor_half,
+        kill,
+        count,
+        floor_file,
+        wall_file,
+        cf,
+        cw,
+    } = column_fill_start(ctx, kind)?;
+    let m = ctx.model();
     let max_time = ctx.s("fill_max_time");
     let ke = ctx.s("fill_settle_ke_per_clump");
     s.settle("fill", max_time, 0.05, ke, ctx.dt);
@@ -908,19 +958,7 @@ fn column_fill(ctx: &Ctx, kind: FillKind) -> Result<(), EngineError> {
     // centre of mass lies above the rim goes. LIGGGHTS cannot select clumps
     // by their centre of mass, so this run's ids come from the dump.
     let settled = Dump::read(&ctx.out_dir.join("settled.dump")).map_err(dump_err(rig))?;
-    let above: std::collections::BTreeSet<i64> = settled
-        .bodies()
-        .into_iter()
-        .filter(|b| b.com[2] > height)
-        .map(|b| b.id)
-        .collect();
-    let mut ids: Vec<u64> = settled
-        .spheres
-        .iter()
-        .filter(|x| above.contains(&x.body))
-        .map(|x| x.id)
-        .collect();
-    ids.sort_unstable();
+    let (ids, scraped) = above_rim(&settled, height);
     let mut s = ctx.restarted_from(
         &format!("{rig} (scrape)"),
         &ctx.out_dir.join("settled.restart"),
@@ -938,7 +976,6 @@ fn column_fill(ctx: &Ctx, kind: FillKind) -> Result<(), EngineError> {
     let mut log = ctx.run("scrape", &s)?;
     log.log = format!("{}{}", log1.log, log.log);
     log.wall_seconds += log1.wall_seconds;
-    let scraped = above.len();
     let dump = Dump::read(&ctx.out_dir.join("fill.dump")).map_err(dump_err(rig))?;
     let clumps = dump.bodies().len();
     let top_sphere = dump
@@ -955,6 +992,25 @@ fn column_fill(ctx: &Ctx, kind: FillKind) -> Result<(), EngineError> {
         "settings": ctx.settings.to_json(),
     });
     write_meta(rig, ctx.out_dir, &meta)
+}
+
+/// The atom ids of the clumps whose centre of mass lies above `height`
+/// (sorted), and how many clumps that is: the scrape of the fills.
+fn above_rim(dump: &Dump, height: f64) -> (Vec<u64>, usize) {
+    let above: std::collections::BTreeSet<i64> = dump
+        .bodies()
+        .into_iter()
+        .filter(|b| b.com[2] > height)
+        .map(|b| b.id)
+        .collect();
+    let mut ids: Vec<u64> = dump
+        .spheres
+        .iter()
+        .filter(|x| above.contains(&x.body))
+        .map(|x| x.id)
+        .collect();
+    ids.sort_unstable();
+    (ids, above.len())
 }
 
 /// The fill's meshes, box and timestep, for a run that restarts from it.

@@ -93,34 +93,51 @@ pub fn parse_thermo(line: &str) -> Option<Thermo> {
     })
 }
 
-/// Steps and sphere-steps of every `run` in a log, from its lines `Loop
-/// time of T on P procs for N steps with A atoms` (A: the atoms at the end
-/// of that run; insertion within one run is counted at its final count).
+/// One `Loop time of T on P procs for N steps with A atoms` line of a log
+/// (A: the atoms at the end of that run).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LoopLine {
+    /// Wall seconds of the run's stepping loop.
+    pub seconds: f64,
+    /// MPI processes.
+    pub procs: usize,
+    /// Steps.
+    pub steps: u64,
+    /// Atoms (spheres) at the end of the run.
+    pub atoms: u64,
+}
+
+/// The `Loop time` line of every `run` in a log, in order.
+pub fn loop_lines(log: &str) -> impl Iterator<Item = LoopLine> + '_ {
+    log.lines().filter_map(|l| {
+        let rest = l.trim().strip_prefix("Loop time of ")?;
+        let v: Vec<&str> = rest.split_whitespace().collect();
+        // T on P procs for N steps with A atoms
+        if v.len() < 9 || v[1] != "on" || v[3] != "procs" || v[4] != "for" {
+            return None;
+        }
+        Some(LoopLine {
+            seconds: v[0].parse().ok()?,
+            procs: v[2].parse().ok()?,
+            steps: v[5].parse().ok()?,
+            atoms: v[8].parse().ok()?,
+        })
+    })
+}
+
+/// Steps and sphere-steps of every `run` in a log, from its `Loop time`
+/// lines ([`loop_lines`]; insertion within one run is counted at its final
+/// count).
 pub fn loop_stats(log: &str, mesh: bool) -> SimStats {
     let mut st = SimStats {
         engine: "liggghts".into(),
         ..SimStats::default()
     };
-    for l in log.lines() {
-        let Some(rest) = l.trim().strip_prefix("Loop time of ") else {
-            continue;
-        };
-        let v: Vec<&str> = rest.split_whitespace().collect();
-        // T on P procs for N steps with A atoms
-        if v.len() < 9 || v[1] != "on" || v[3] != "procs" || v[4] != "for" {
-            continue;
-        }
-        let (Ok(procs), Ok(steps), Ok(atoms)) = (
-            v[2].parse::<usize>(),
-            v[5].parse::<u64>(),
-            v[8].parse::<u64>(),
-        ) else {
-            continue;
-        };
-        st.steps += steps;
-        st.spheres_max = st.spheres_max.max(atoms);
-        st.threads = st.threads.max(procs);
-        let work = steps as f64 * atoms as f64;
+    for l in loop_lines(log) {
+        st.steps += l.steps;
+        st.spheres_max = st.spheres_max.max(l.atoms);
+        st.threads = st.threads.max(l.procs);
+        let work = l.steps as f64 * l.atoms as f64;
         if mesh {
             st.sphere_steps_mesh += work;
         } else {

@@ -51,6 +51,7 @@
 // `!(x >= 0.0)` is meant: it rejects NaN, which `x < 0.0` would let through.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+pub mod bench;
 pub mod bulk_density;
 pub mod common;
 pub mod cost;
@@ -196,7 +197,7 @@ fn check_rig(rig: &str) -> Result<(), EngineError> {
 
 /// Parameters a fill with `fill_params` depends on: every particle-rig
 /// parameter except those the fill fixes.
-fn fill_parameters(
+pub(crate) fn fill_parameters(
     fixed: &std::collections::BTreeMap<String, f64>,
     state: MaterialState,
 ) -> Vec<String> {

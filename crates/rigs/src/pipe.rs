@@ -47,7 +47,7 @@ pub enum Removal {
     Split,
 }
 
-const PIPE: WallId = WallId(1);
+pub(crate) const PIPE: WallId = WallId(1);
 
 pub(crate) struct Geometry {
     pub(crate) radius: f64,
@@ -64,8 +64,20 @@ pub(crate) fn geometry(s: &Settings) -> Geometry {
     }
 }
 
-/// The pipe fill.
-pub fn fill(ctx: &RunCtx) -> Result<SimStats, EngineError> {
+/// The pipe fill as it stands before it runs: pedestal (wall 0) and pipe
+/// (wall 1), the loose column of clumps inside and the sleeve above the
+/// rim that walls it in (what [`fill`] then settles, and what the rig
+/// benchmark of `crate::bench` times).
+pub(crate) struct FillStart {
+    pub(crate) scene: Scene,
+    pub(crate) sleeve: WallId,
+    /// Clumps inserted.
+    pub(crate) count: usize,
+    pub(crate) geometry: Geometry,
+}
+
+/// Builds the pipe fill's start ([`FillStart`]).
+pub(crate) fn fill_start(ctx: &RunCtx) -> Result<FillStart, EngineError> {
     let s = &ctx.settings;
     let rig = ctx.rig;
     let e = dem_err(rig);
@@ -112,10 +124,29 @@ pub fn fill(ctx: &RunCtx) -> Result<SimStats, EngineError> {
         1,
         false,
     );
-    let sleeve_id = scene
+    let sleeve = scene
         .world
         .add_wall(Wall::mesh("sleeve", sleeve, scene.wall))
         .map_err(&e)?;
+    Ok(FillStart {
+        scene,
+        sleeve,
+        count,
+        geometry: g,
+    })
+}
+
+/// The pipe fill.
+pub fn fill(ctx: &RunCtx) -> Result<SimStats, EngineError> {
+    let s = &ctx.settings;
+    let rig = ctx.rig;
+    let e = dem_err(rig);
+    let FillStart {
+        mut scene,
+        sleeve: sleeve_id,
+        count,
+        geometry: g,
+    } = fill_start(ctx)?;
     let max_time = s.f64("fill_max_time");
     let settle = Settle {
         ke_per_clump: s.f64("fill_settle_ke_per_clump"),
