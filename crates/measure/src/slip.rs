@@ -95,8 +95,9 @@ const WHAT: &str = "wall-shear slip diagnostic";
 /// The share of |F_t| / (μ F_n) that counts as "at the limit".
 pub const LIMIT_RATIO: f64 = 0.95;
 
-/// Collects samples over a steady window.
-#[derive(Debug, Clone)]
+/// Collects samples over a steady window (serialisable: a rig's
+/// checkpoint carries it).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SlipAccumulator {
     liner_speed: f64,
     layer: f64,

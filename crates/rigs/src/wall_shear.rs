@@ -13,7 +13,8 @@ use std::ops::ControlFlow;
 use demflow_dem::{ServoSpec, Vec3, Wall, WallId, WallMotion, WorldState};
 use demflow_engine_api::{EngineError, SimOutput, SimStats};
 use demflow_measure::{
-    ShearSample, ShearWindow, ring_area, steady_stress, wall_friction_from_stresses,
+    BodySample, FailureMode, LinerContact, ShearSample, ShearWindow, SlipAccumulator, ring_area,
+    steady_stress, wall_friction_from_stresses,
 };
 use serde_json::json;
 
@@ -166,6 +167,7 @@ pub fn run(ctx: &RunCtx) -> Result<SimOutput, EngineError> {
         scene0.world.time() + loads.len() as f64 * (compress + shear_to / speed),
     )?;
     let mut per_load = Vec::new();
+    let mut slips = Vec::new();
     let mut rows = ExactRows::default();
     let mut scene = scene0;
     let liner = WallId(0);
@@ -247,9 +249,17 @@ pub fn run(ctx: &RunCtx) -> Result<SimOutput, EngineError> {
             )
             .map_err(&e)?;
         let every = ((s.f64("sample_every_mm") * 1e-3 / speed / scene.dt).round() as u64).max(1);
-        // The observer's record: this load's samples and the CSV rows of
-        // all loads so far (a resumed run continues both).
-        let mut rec: (Vec<ShearSample>, ExactRows) = (Vec::new(), std::mem::take(&mut rows));
+        // The observer's record: this load's samples, the CSV rows of all
+        // loads so far (a resumed run continues both) and the slip
+        // diagnostic of the steady window (issue 19: where the sample
+        // fails), from the liner contacts and the bodies' velocities along
+        // the liner's motion, binned in layers one clump length thick
+        // above the liner (z = 0; the ring holds the sample, so velocities
+        // are in the ring's frame).
+        let slip0 = SlipAccumulator::new(speed, scene.clump_length)
+            .map_err(|m| failed(rig, format!("slip diagnostic: {m}")))?;
+        let mut rec: (Vec<ShearSample>, ExactRows, SlipAccumulator) =
+            (Vec::new(), std::mem::take(&mut rows), slip0);
         runner.phase_with(
             &mut scene.world,
             "shear",
@@ -257,7 +267,7 @@ pub fn run(ctx: &RunCtx) -> Result<SimOutput, EngineError> {
             None,
             every,
             &mut rec,
-            |w, (series, rows)| {
+            |w, (series, rows, slip)| {
                 let f = w.wall_load(liner).map(|l| l.force).unwrap_or_default();
                 let lid_f = w.wall_load(lid_id).map(|l| l.force.z).unwrap_or(0.0);
                 let d = speed * (w.time() - t_shear);
@@ -268,11 +278,50 @@ pub fn run(ctx: &RunCtx) -> Result<SimOutput, EngineError> {
                 });
                 rows.0
                     .push(vec![(k + 1) as f64, load, w.time(), d, -f.z, -f.x, lid_f]);
+                if d >= window.from && d <= window.to {
+                    let contacts: Vec<LinerContact> = w
+                        .wall_contacts(liner)
+                        .into_iter()
+                        .flatten()
+                        .map(|c| LinerContact {
+                            normal_force: c.normal_force,
+                            tangential_force: c.tangential_force.norm(),
+                            friction: c.friction,
+                        })
+                        .collect();
+                    let bodies: Vec<BodySample> = w
+                        .bodies()
+                        .map(|b| BodySample {
+                            height: b.position.z,
+                            velocity: b.velocity.x,
+                        })
+                        .collect();
+                    slip.add(&contacts, &bodies);
+                }
                 ControlFlow::Continue(())
             },
         )?;
         let series = rec.0;
         rows = rec.1;
+        let slip = rec
+            .2
+            .finish()
+            .map_err(|m| failed(rig, format!("load {load} N: slip diagnostic: {m}")))?;
+        if slip.mode != FailureMode::SlidesOnLiner {
+            runner.warnings.push(format!(
+                "load {load:.2} N: the sample does not slide on the liner ({}: {:.0} % of the \
+                 liner's motion is taken up at the liner, {:.0} % of the liner contacts are at the \
+                 Coulomb limit); the rig then measures the sample's own strength, not wall \
+                 friction (docs/rigs.md, wall shear: where the sample fails)",
+                match slip.mode {
+                    FailureMode::Mixed => "part slip, part internal shear",
+                    _ => "it shears internally",
+                },
+                100.0 * slip.liner_slip_share,
+                100.0 * slip.at_limit_fraction
+            ));
+        }
+        slips.push(slip);
         let stress = steady_stress(&series, area, window)
             .map_err(|m| failed(rig, format!("load {load} N: {m}")))?;
         per_load.push(stress);
@@ -296,6 +345,7 @@ pub fn run(ctx: &RunCtx) -> Result<SimOutput, EngineError> {
     let mut details = base_details(&scene, &runner, s);
     details["wall_friction"] = serde_json::to_value(&wf).expect("serialises");
     details["loads_N"] = json!(loads);
+    details["slip"] = serde_json::to_value(&slips).expect("serialises");
     details["ring_area"] = json!(area);
     Ok(SimOutput {
         stats: runner.stats.clone(),

@@ -58,7 +58,7 @@ fn wall_friction_angle_grows_with_wall_friction_and_stays_below_its_atan() {
     let p = common::params(&[]);
     // One ring fill serves both (fill_params fixes μ_pw,s), as in stage 1.
     let fill = common::fill("wall_shear", &s, &p, DRY, dir.path());
-    let phi = |mu: f64| {
+    let run = |mu: f64| {
         let p = common::params(&[("mu_pw_s", mu)]);
         common::run_from(
             "wall_shear",
@@ -69,9 +69,29 @@ fn wall_friction_angle_grows_with_wall_friction_and_stays_below_its_atan() {
             dir.path(),
             &format!("{mu}"),
         )
-        .responses["wall_friction_angle"]
     };
-    let (lo, hi) = (phi(0.2), phi(0.6));
+    let (low, high) = (run(0.2), run(0.6));
+    let phi = |o: &demflow_engine_api::SimOutput| o.responses["wall_friction_angle"];
+    let (lo, hi) = (phi(&low), phi(&high));
+    // The slip diagnostic (issue 19), per load. At μ_pw,s = 0.2, far below
+    // the sample's internal friction, the sample slides on the liner as a
+    // block: nearly all the motion is at the liner (measured 0.99–1.0 on
+    // the quick ring) and nearly every liner contact slides.
+    let slips = low.details["slip"].as_array().expect("details.slip");
+    assert_eq!(slips.len(), 2, "one per load");
+    for sl in slips {
+        assert_eq!(sl["mode"], "slides_on_liner", "{sl}");
+        assert!(sl["liner_slip_share"].as_f64().unwrap() > 0.9, "{sl}");
+        assert!(sl["at_limit_fraction"].as_f64().unwrap() > 0.9, "{sl}");
+    }
+    // A rougher liner drags the bottom layer more: less of the motion at
+    // the liner than at 0.2, load by load.
+    for (a, b) in slips.iter().zip(high.details["slip"].as_array().unwrap()) {
+        assert!(
+            b["liner_slip_share"].as_f64().unwrap() < a["liner_slip_share"].as_f64().unwrap(),
+            "{a} vs {b}"
+        );
+    }
     assert!(hi > lo + 2.0, "φ_w(0.2) = {lo:.2}°, φ_w(0.6) = {hi:.2}°");
     // The liner's shear force is a sum of tangential contact forces, each at
     // most μ_pw,s times its normal force: τ ≤ μ σ, so φ_w ≤ atan(μ). 0.5°
