@@ -47,6 +47,9 @@ presets:
     # of the quick cup against the lab's cup at ×2 clumps (−40 %: one layer
     # measures the wall, not a bulk); against the lab cup with the full
     # preset's 4 mm clumps (two layers): not yet measured.
+    # Ladder, session 5 (docs/fidelity.md; `demflow fidelity bulk_density
+    # --vary small_depth_mm=8.49,16,32 --seeds 3 --particle-scale 2`): 989 ±
+    # 41, 1418 ± 6, 1739 ± 13 kg/m³ at 8.49, 16, 32 mm, CPU ×1, ×2.1, ×5.1.
     small_depth_mm: 32.0
     # The deeper cup needs less excess to stand above its rim everywhere
     # after the pour (B.1's 1.9 is for a cup one to two clumps deep).

@@ -58,6 +58,10 @@ presets:
     # against the lab's 5 mm/s (measured, extrapolated from 10 mm/s to 5;
     # one seed per speed), a bias the quick calibration absorbs into
     # μ_pp,s/μ_pp,r; the lift is ~6× shorter.
+    # Ladder, session 5 (docs/fidelity.md; `demflow fidelity full_pipe
+    # --vary lift_speed=0.005,0.01,0.03 --seeds 2 --set mu_pp_s=0.6 --set
+    # mu_pp_r=0.6 --particle-scale 2`): 41.05° at 5 mm/s, −1.36 ± 0.67° at
+    # 10 mm/s (0.56 of the CPU), −3.26 ± 2.51° at 30 mm/s (0.30 of the CPU).
     lift_speed: 0.03
     # Settling: 0.5 s at most and ×700 the full preset's per-clump energy
     # (×8 for the heavier clumps, ×100 accepted); bias not yet measured.
