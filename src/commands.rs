@@ -1044,8 +1044,17 @@ pub fn params(
         .and_then(|e| e.get("value"))
         .and_then(Value::as_f64);
     let particle = demflow::particle::summary(&l.campaign.particle, rho_p);
+    // Simulation warnings, grouped per stage (calibration stages, then
+    // verification, sensitivity and validation).
+    let sim_outputs: Vec<(&str, &str, &Value)> = plan
+        .nodes
+        .iter()
+        .filter(|n| n.kind == "sim")
+        .filter_map(|n| Some((n.stage.as_deref()?, n.id.as_str(), output_of(&n.id)?)))
+        .collect();
+    let sim_warnings = demflow::sim_warnings::summarise(sim_outputs);
     if as_json {
-        let out = json!({ "campaign": l.campaign.name, "particle": particle, "parameters": params, "lab": lab });
+        let out = json!({ "campaign": l.campaign.name, "particle": particle, "parameters": params, "lab": lab, "simulation_warnings": sim_warnings });
         println!("{}", serde_json::to_string_pretty(&out).into_diagnostic()?);
         return Ok(ExitCode::SUCCESS);
     }
@@ -1122,6 +1131,9 @@ pub fn params(
         .collect();
     for w in warnings {
         println!("warning: {w}");
+    }
+    for g in &sim_warnings {
+        println!("simulation warning: {}", g.line());
     }
     Ok(ExitCode::SUCCESS)
 }

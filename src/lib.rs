@@ -19,6 +19,7 @@ pub mod fidelity;
 pub mod fitnode;
 pub mod particle;
 pub mod report_data;
+pub mod sim_warnings;
 pub mod uncertainty;
 
 /// Default parameter values for ad-hoc `demflow rig` runs: the iron-ore
