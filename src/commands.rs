@@ -280,26 +280,20 @@ pub fn plan(
     let wall = wall_estimate(&l, &plan, &costs, args.jobs, slurm.then_some(&executor));
     let wall_max = (!pending_costs.is_empty())
         .then(|| wall_estimate(&l, &plan, &all_costs, args.jobs, slurm.then_some(&executor)));
-    let est_pending_of = |stage: &str| -> f64 {
+    // CPU seconds of one stage's nodes in `of`. An empty f64 sum is −0.0
+    // (IEEE), which prints as "-0.00": hence the + 0.0.
+    let stage_sum = |stage: &str, of: &BTreeMap<String, NodeCost>| -> f64 {
         plan.nodes
             .iter()
             .filter(|n| n.stage.as_deref() == Some(stage))
-            .filter_map(|n| pending_costs.get(&n.id))
+            .filter_map(|n| of.get(&n.id))
             .map(|c| c.cpu_seconds)
             .sum::<f64>()
             + 0.0
     };
+    let est_pending_of = |stage: &str| stage_sum(stage, &pending_costs);
+    let est_of = |stage: &str| stage_sum(stage, &costs);
     let est_pending_total: f64 = pending_costs.values().map(|c| c.cpu_seconds).sum::<f64>() + 0.0;
-    let est_of = |stage: &str| -> f64 {
-        plan.nodes
-            .iter()
-            .filter(|n| n.stage.as_deref() == Some(stage))
-            .filter_map(|n| costs.get(&n.id))
-            .map(|c| c.cpu_seconds)
-            .sum::<f64>()
-            // An empty f64 sum is −0.0 (IEEE), which prints as "-0.00".
-            + 0.0
-    };
     let est_total: f64 = costs.values().map(|c| c.cpu_seconds).sum::<f64>() + 0.0;
     let with_history = costs
         .values()
