@@ -82,6 +82,17 @@ rigs:
   silo:           {preset: quick}
   chute:          {preset: quick}
 
+# Fixed-point iteration (issue 19, docs/campaign.md): the wall-shear stage
+# simulates with the provisional mu_pp_s = mu_pp_r = 0.5 and rho_p = 3609,
+# the friction stage with the provisional rho_p, adhesion with ed_c = 0;
+# uncomment to re-run the coupled stages with the calibrated values until
+# they stop moving by more than tolerance x sigma. Cost: every round
+# re-runs all five stages (35 simulations, ~1.0 CPU-h by `demflow plan`'s
+# estimate, next to ~1.3 CPU-h for the whole campaign); runs whose inputs
+# did not move keep their cache entries, and a round that is not needed
+# runs nothing. `demflow plan` lists the rounds and their state.
+# fixed_point: {max_rounds: 3, tolerance: 0.5}
+
 # Box 5, in the order of Table 5.1.
 stages:
   - name: wall_friction

@@ -339,7 +339,7 @@ pub fn plan(
             })
         })
         .collect();
-    let sections: Vec<Value> = ["verification", "sensitivity", "validation"]
+    let sections: Vec<Value> = ["verification", "sensitivity", "validation", "coupling"]
         .iter()
         .filter(|sec| l.expanded.nodes.iter().any(|n| n.stage.as_deref() == Some(**sec)))
         .map(|sec| {
@@ -398,6 +398,8 @@ pub fn plan(
             "est_cpus_per_job": wall.cpus_per_job,
             "est_nodes_with_history": with_history,
             "warnings": l.expanded.warnings,
+            "fixed_point": l.expanded.fixed_point.as_ref().map(|fp| demflow::fixed_point::plan_view(fp, &plan)),
+            "coupling": plan.get("summary/coupling").and_then(|n| n.output.as_ref()).map(|o| o.value["rows"].clone()),
         });
         println!("{}", serde_json::to_string_pretty(&out).into_diagnostic()?);
         return Ok(ExitCode::SUCCESS);
@@ -455,6 +457,9 @@ pub fn plan(
             est,
             match state(n) {
                 SlotState::Pending => "depends on the results of earlier rounds".to_string(),
+                SlotState::Inactive if l.expanded.gates.contains_key(&n.id) => {
+                    "its fixed-point round is not needed".to_string()
+                }
                 SlotState::Inactive => "its round planner left this slot unused".to_string(),
                 SlotState::Definite => reason_text(n),
             }
@@ -498,6 +503,12 @@ pub fn plan(
     }
     for s in &stages {
         print_rounds(s);
+    }
+    if let Some(fp) = &l.expanded.fixed_point {
+        print_fixed_point(&demflow::fixed_point::plan_view(fp, &plan));
+    }
+    if let Some(n) = plan.get("summary/coupling") {
+        print_coupling(n.output.as_ref().map(|o| &o.value));
     }
     let will = plan.nodes.iter().filter(|n| n.will_run).count();
     let pending_text = if simulations_pending > 0 {
@@ -554,7 +565,16 @@ fn slot_state(l: &Loaded, n: &PlannedNode) -> SlotState {
         l.expanded.info.get(&n.id),
         Some(NodeInfo::Sim { slot: Some(_), .. } | NodeInfo::Fill { slot: Some(_), .. })
     );
-    if !is_slot {
+    if l.expanded.gates.contains_key(&n.id) {
+        // A node of a fixed-point round: decided by its planner.
+        if n.key.is_none() {
+            SlotState::Pending
+        } else if demflow::fixed_point::planned_inactive(n) {
+            SlotState::Inactive
+        } else {
+            SlotState::Definite
+        }
+    } else if !is_slot {
         SlotState::Definite
     } else if n.key.is_none() {
         SlotState::Pending
@@ -627,6 +647,66 @@ fn print_rounds(s: &Value) {
                 }
             }
         }
+    }
+}
+
+/// The stage-coupling sensitivities in `plan`'s text output.
+fn print_coupling(v: Option<&Value>) {
+    let Some(rows) = v.and_then(|v| v["rows"].as_array()) else {
+        println!(
+            "\ncoupling: the sensitivities of each stage to its provisional values are computed once their sweep runs (`sens`-like nodes couple/...) are cached"
+        );
+        return;
+    };
+    println!(
+        "\ncoupling: each stage's response vs the provisional values it used (at its calibrated point)"
+    );
+    for r in rows {
+        let f = |k: &str| r[k].as_f64().map(fmt_num).unwrap_or_else(|| "-".into());
+        println!(
+            "  {} {} {}: d/d{} = {} per unit; provisional {} vs calibrated {}: shift {} ({} σ of its target)",
+            r["stage"].as_str().unwrap_or(""),
+            r["rig"].as_str().unwrap_or(""),
+            r["response"].as_str().unwrap_or(""),
+            r["parameter"].as_str().unwrap_or(""),
+            f("sensitivity"),
+            f("provisional"),
+            f("calibrated"),
+            f("shift"),
+            f("shift_sigmas"),
+        );
+    }
+}
+
+/// The fixed-point rounds in `plan`'s text output.
+fn print_fixed_point(v: &Value) {
+    let n = |k: &str| v[k].as_u64().unwrap_or(0);
+    println!(
+        "\nfixed point: up to {} rounds re-running {} ({} simulations each), until every provisional value moves by at most {}σ",
+        n("max_rounds"),
+        v["stages"]
+            .as_array()
+            .into_iter()
+            .flatten()
+            .filter_map(Value::as_str)
+            .collect::<Vec<_>>()
+            .join(", "),
+        n("simulations_per_round"),
+        v["tolerance"]
+    );
+    for r in v["rounds"].as_array().into_iter().flatten() {
+        println!(
+            "  round {}: {} ({} of {} simulations to run, {} pending): {}",
+            r["round"],
+            r["status"].as_str().unwrap_or(""),
+            r["to_run"],
+            r["simulations"],
+            r["pending"],
+            r["reason"].as_str().unwrap_or("")
+        );
+    }
+    if let Some(reason) = v["result"]["stop_reason"].as_str() {
+        println!("  result: {reason}");
     }
 }
 
@@ -1047,8 +1127,16 @@ pub fn params(
         .filter_map(|n| Some((n.stage.as_deref()?, n.id.as_str(), output_of(&n.id)?)))
         .collect();
     let sim_warnings = demflow::sim_warnings::summarise(sim_outputs);
+    let fixed_point = l
+        .expanded
+        .fixed_point
+        .as_ref()
+        .map(|fp| demflow::fixed_point::plan_view(fp, &plan));
     if as_json {
-        let out = json!({ "campaign": l.campaign.name, "particle": particle, "parameters": params, "lab": lab, "simulation_warnings": sim_warnings });
+        let mut out = json!({ "campaign": l.campaign.name, "particle": particle, "parameters": params, "lab": lab, "simulation_warnings": sim_warnings });
+        if let Some(fp) = &fixed_point {
+            out["fixed_point"] = fp.clone();
+        }
         println!("{}", serde_json::to_string_pretty(&out).into_diagnostic()?);
         return Ok(ExitCode::SUCCESS);
     }
@@ -1123,6 +1211,9 @@ pub fn params(
                 .unwrap_or_default()
         })
         .collect();
+    if let Some(fp) = &fixed_point {
+        print_fixed_point_rounds(fp);
+    }
     for w in warnings {
         println!("warning: {w}");
     }
@@ -1130,6 +1221,34 @@ pub fn params(
         println!("simulation warning: {}", g.line());
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// Each fixed-point round's values in `params`, and how the iteration ended.
+fn print_fixed_point_rounds(fp: &Value) {
+    let result = &fp["result"];
+    let Some(reason) = result["stop_reason"].as_str() else {
+        println!(
+            "\nfixed point: not computed yet ({} rounds at most); the values above are the first calibration's",
+            fp["max_rounds"]
+        );
+        return;
+    };
+    println!("\nfixed point ({}σ): {reason}", fp["tolerance"]);
+    for r in result["rounds"].as_array().into_iter().flatten() {
+        let values: Vec<String> = r["values"]
+            .as_object()
+            .into_iter()
+            .flatten()
+            .map(|(p, v)| {
+                format!(
+                    "{p} {} ± {}",
+                    fmt_num(v["value"].as_f64().unwrap_or(f64::NAN)),
+                    fmt_num(v["uncertainty"].as_f64().unwrap_or(f64::NAN))
+                )
+            })
+            .collect();
+        println!("  round {}: {}", r["round"], values.join(", "));
+    }
 }
 
 /// `demflow report`: plan everything (cheap nodes evaluate in memory, no

@@ -37,6 +37,8 @@ pub struct DemflowEvaluator<'a> {
     pub engine: &'a dyn Engine,
     /// Node side table.
     pub info: &'a BTreeMap<NodeId, NodeInfo>,
+    /// Gated nodes → the fixed-point planner that opens their round.
+    pub gates: &'a BTreeMap<NodeId, NodeId>,
 }
 
 impl<'a> DemflowEvaluator<'a> {
@@ -46,6 +48,7 @@ impl<'a> DemflowEvaluator<'a> {
             campaign,
             engine,
             info: &expanded.info,
+            gates: &expanded.gates,
         }
     }
 }
@@ -298,9 +301,44 @@ impl Evaluator for DemflowEvaluator<'_> {
             .info
             .get(&node.id)
             .ok_or_else(|| NodeError::new(format!("internal: unknown node `{}`", node.id)))?;
+        // A node of a fixed-point round its planner did not open: nothing to do.
+        if let Some(g) = self.gates.get(&node.id)
+            && !crate::fixed_point::gate_open(upstream_value(upstream, g)?)
+        {
+            return Ok(inactive());
+        }
         let mut out = BTreeMap::new();
         match info {
             NodeInfo::Lab { .. } => {}
+            NodeInfo::FixedPointRound { checks, .. } => {
+                crate::fixed_point::resolve_checks(checks, upstream, &mut out)?;
+            }
+            NodeInfo::Coupling { rows } => {
+                for r in rows {
+                    let y = r
+                        .runs
+                        .iter()
+                        .map(|(n, _)| response_of(upstream, n, &r.response))
+                        .collect::<Result<Vec<_>, _>>()?;
+                    let (_, tu) = target_value(&r.target, upstream)?;
+                    out.insert(
+                        format!("row:{}/{}/{}/{}", r.stage, r.rig, r.response, r.parameter),
+                        json!({
+                            "responses": y,
+                            "calibrated": param_value(&r.calibrated, &r.parameter, upstream)?,
+                            "target_uncertainty": tu,
+                        }),
+                    );
+                }
+            }
+            NodeInfo::FixedPointResult { .. } => {
+                for d in &node.deps {
+                    let o = upstream
+                        .get(d)
+                        .ok_or_else(|| NodeError::new(format!("internal: `{d}` missing")))?;
+                    out.insert(format!("upstream:{d}"), json!(o.output_hash));
+                }
+            }
             NodeInfo::Fill { params, slot, .. } => {
                 if let Some(s) = slot {
                     match slot_seed(upstream, s)? {
@@ -515,6 +553,25 @@ impl Evaluator for DemflowEvaluator<'_> {
                     self.campaign.seed,
                 )))
             }
+            NodeInfo::FixedPointRound { round, .. } => {
+                crate::fixed_point::evaluate_round(*round, resolved, self.fixed_point_tolerance()?)
+                    .map(Output::value)
+            }
+            NodeInfo::FixedPointResult {
+                stages,
+                planners,
+                checks,
+            } => crate::fixed_point::evaluate_result(
+                stages,
+                planners,
+                checks,
+                self.fixed_point_tolerance()?,
+                upstream,
+            )
+            .map(Output::value),
+            NodeInfo::Coupling { rows } => {
+                crate::fixed_point::evaluate_coupling(rows, resolved).map(Output::value)
+            }
             NodeInfo::Summary { section, entries } => {
                 let mut rows = Vec::new();
                 for e in entries {
@@ -559,7 +616,11 @@ impl Evaluator for DemflowEvaluator<'_> {
                         }
                         (Source::Stage { stage, .. }, ParamRef::Fit { node, .. }) => {
                             entry["source"] = json!(format!("stage {stage}"));
-                            let fit = upstream_value(upstream, node)?;
+                            let fit = crate::fixed_point::stage_fit(
+                                node,
+                                upstream_value(upstream, node)?,
+                                stage,
+                            );
                             if let Some(p) = fit.pointer(&format!("/parameters/{name}")) {
                                 for k in [
                                     "uncertainty",
@@ -570,6 +631,7 @@ impl Evaluator for DemflowEvaluator<'_> {
                                     "r2_second_order",
                                     "order_used",
                                     "precision",
+                                    "fixed_point",
                                 ] {
                                     if let Some(v) = p.get(k) {
                                         entry[k] = v.clone();
@@ -595,6 +657,15 @@ impl Evaluator for DemflowEvaluator<'_> {
                 ))
             }
         }
+    }
+}
+
+impl DemflowEvaluator<'_> {
+    fn fixed_point_tolerance(&self) -> Result<f64, NodeError> {
+        self.campaign
+            .fixed_point
+            .map(|f| f.tolerance)
+            .ok_or_else(|| NodeError::new("internal: fixed-point node without `fixed_point`"))
     }
 }
 

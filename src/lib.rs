@@ -17,8 +17,10 @@ pub mod eval;
 pub mod expand;
 pub mod fidelity;
 pub mod fitnode;
+pub mod fixed_point;
 pub mod particle;
 pub mod report_data;
+pub mod report_tables;
 pub mod sim_warnings;
 pub mod uncertainty;
 

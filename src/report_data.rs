@@ -154,6 +154,7 @@ pub fn collect(inp: &ReportInputs) -> ReportData {
     data.side_views = c.side_views();
     data.provenance = c.provenance();
     data.missing = c.missing();
+    data.tables = crate::report_tables::tables(inp);
     data.warnings = std::mem::take(&mut c.warnings);
     data.warnings.extend(inp.expanded.warnings.iter().cloned());
     data

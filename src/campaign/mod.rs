@@ -5,6 +5,7 @@
 //! ranges and whose names are canonical.
 
 mod engine_check;
+mod fixed_point;
 mod particle;
 pub mod schema;
 mod validate;
@@ -47,6 +48,28 @@ pub struct Campaign {
     pub sensitivity: Vec<Sensitivity>,
     /// Validation runs.
     pub validation: Vec<Check>,
+    /// Fixed-point iteration of the stages, when the campaign asks for it.
+    pub fixed_point: Option<FixedPoint>,
+    /// Stage-coupling sensitivity sweeps, when the campaign asks for them.
+    pub coupling: Option<Coupling>,
+}
+
+/// `coupling:`: for every stage, the sensitivity of its responses to each
+/// provisional value it used, from a one-at-a-time sweep (`docs/campaign.md`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Coupling {
+    /// Sweep half-width as a fraction of the calibrating stage's design range.
+    pub step: f64,
+}
+
+/// `fixed_point:`: re-run the stages that used provisional values with the
+/// calibrated ones until those values stop moving (`docs/campaign.md`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FixedPoint {
+    /// Most re-calibration rounds after the first calibration (≥ 1).
+    pub max_rounds: usize,
+    /// Convergence tolerance, in standard uncertainties of each value.
+    pub tolerance: f64,
 }
 
 /// A lab test entry.

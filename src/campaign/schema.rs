@@ -47,6 +47,13 @@ pub struct RawCampaign {
     /// Validation runs.
     #[serde(default)]
     pub validation: Vec<Spanned<RawCheck>>,
+    /// Fixed-point iteration of the stages (`{max_rounds, tolerance}`),
+    /// validated by `super::fixed_point`.
+    #[serde(default)]
+    pub fixed_point: Option<Spanned<RawFixedPoint>>,
+    /// Stage-coupling sensitivities (`{step}`), validated with `fixed_point`.
+    #[serde(default)]
+    pub coupling: Option<Spanned<RawCoupling>>,
     /// Where simulations run (`type: local|slurm`) and the Slurm job
     /// settings; parsed and checked by src/slurm_exec.rs (docs/cluster.md).
     #[serde(default)]
@@ -134,6 +141,27 @@ pub enum RawGoal {
     Absolute(f64),
     /// `"<number>%"` of the calibrated value.
     Text(String),
+}
+
+/// `fixed_point: {max_rounds: N, tolerance: T}`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawFixedPoint {
+    /// Most re-calibration rounds after the first calibration.
+    pub max_rounds: u32,
+    /// Convergence tolerance in standard uncertainties (default 0.5).
+    #[serde(default)]
+    pub tolerance: Option<f64>,
+}
+
+/// `coupling: {step: S}`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawCoupling {
+    /// Half-width of the sweep as a fraction of the calibrating stage's
+    /// design range (default 0.1).
+    #[serde(default)]
+    pub step: Option<f64>,
 }
 
 /// `budget: {simulations: N, batch: B}`.

@@ -381,6 +381,8 @@ impl Validator {
             verification,
             sensitivity,
             validation,
+            fixed_point: super::fixed_point::fixed_point(&self.file, raw.fixed_point.as_ref())?,
+            coupling: super::fixed_point::coupling(&self.file, raw.coupling.as_ref())?,
         })
     }
 

@@ -31,11 +31,16 @@ use demflow_engine_api::{Engine, FillSpec, MaterialState};
 use crate::campaign::{Campaign, CampaignError, Stage};
 
 mod checks;
+mod coupling;
+mod fixed_point;
 mod nodes;
 mod params;
 mod stages;
 #[cfg(test)]
 mod tests;
+
+pub use coupling::CouplingRow;
+pub use fixed_point::{FIXPOINT, FixedPointCheck, FixedPointPlan, FixedPointStage};
 
 /// Where a node takes one parameter value from.
 #[derive(Debug, Clone, PartialEq)]
@@ -211,6 +216,29 @@ pub enum NodeInfo {
         /// Rows.
         entries: Vec<SummaryEntry>,
     },
+    /// `fixpoint/<k>`: whether fixed-point round k runs (cheap).
+    FixedPointRound {
+        /// Round number, 1-based.
+        round: usize,
+        /// The values earlier stages used, compared with what the round
+        /// before produced.
+        checks: Vec<FixedPointCheck>,
+    },
+    /// `fixpoint`: every round's values, whether the iteration converged,
+    /// and the final fits (what every run at the calibrated values uses).
+    FixedPointResult {
+        /// The coupled stages with their fit of each round (0 = the first calibration).
+        stages: Vec<FixedPointStage>,
+        /// `fixpoint/<k>` for k = 1..=max_rounds.
+        planners: Vec<NodeId>,
+        /// The comparison after the last possible round.
+        checks: Vec<FixedPointCheck>,
+    },
+    /// `summary/coupling`: each stage's sensitivity to its provisional values.
+    Coupling {
+        /// One row per stage, rig response and provisional parameter.
+        rows: Vec<CouplingRow>,
+    },
     /// `params`.
     Params {
         /// Final source of every declared parameter.
@@ -244,6 +272,12 @@ pub struct Expanded {
     pub stages: Vec<StageCount>,
     /// Warnings (fewer simulations than the minimum, unused overrides...).
     pub warnings: Vec<String>,
+    /// Nodes that run only when a planner opens their round: node →
+    /// `fixpoint/<k>` (see `docs/ARCHITECTURE.md`, "Rounds").
+    pub gates: BTreeMap<NodeId, NodeId>,
+    /// The fixed-point iteration, when the campaign asks for one and some
+    /// stage used a provisional value.
+    pub fixed_point: Option<FixedPointPlan>,
 }
 
 /// The seed of replicate `r` (0-based): the campaign seed itself for the
@@ -282,10 +316,14 @@ const FINAL_GROUP: &str = "final";
 /// Where a context takes stage-calibrated values from.
 #[derive(Clone, Copy)]
 enum Context {
-    /// Inside stage i: stages before i give fit outputs, the rest provisional values.
+    /// Inside stage i: stages before i give fit outputs, the rest provisional
+    /// values (in fixed-point round k ≥ 1: round k−1's fit outputs).
     Stage(usize),
     /// After calibration: every stage gives its fit output.
     Final,
+    /// At stage i's calibrated point: stage i and the stages before it
+    /// give fit outputs, later stages provisional values (coupling sweeps).
+    Calibrated(usize),
 }
 
 struct Expander<'a> {
@@ -299,6 +337,12 @@ struct Expander<'a> {
     /// The slot whose nodes are being expanded: design variables resolve
     /// from its planner, and its fill is its own (seeded by the planner).
     slot: Option<(SlotRef, Vec<String>)>,
+    /// The fixed-point round being expanded (0: the first calibration).
+    round: usize,
+    /// Stages re-run by the fixed-point iteration (empty without one).
+    coupled: BTreeSet<usize>,
+    /// Node → the fixed-point planner that opens its round.
+    gates: BTreeMap<NodeId, NodeId>,
 }
 
 /// (group, fill name, settings, material, seed, parameter sources, node id).
@@ -323,6 +367,9 @@ pub fn expand(c: &Campaign, engine: &dyn Engine) -> Result<Expanded, CampaignErr
         warnings: Vec::new(),
         fills: Vec::new(),
         slot: None,
+        round: 0,
+        coupled: BTreeSet::new(),
+        gates: BTreeMap::new(),
     };
     x.check_stage_order()?;
     x.lab_nodes()?;
@@ -344,13 +391,22 @@ pub fn expand(c: &Campaign, engine: &dyn Engine) -> Result<Expanded, CampaignErr
         }
         counts.push(count);
     }
+    let fixed_point = match c.fixed_point {
+        Some(fp) => x.fixed_point(fp)?,
+        None => None,
+    };
     x.checks()?;
+    if let Some(cp) = c.coupling {
+        x.coupling(cp)?;
+    }
     x.params_node();
     Ok(Expanded {
         nodes: x.nodes,
         info: x.info,
         stages: counts,
         warnings: x.warnings,
+        gates: x.gates,
+        fixed_point,
     })
 }
 
@@ -365,6 +421,37 @@ impl<'a> Expander<'a> {
     /// nodes (which read only lab files) carries it, so two campaigns that
     /// differ only in the particle model share no simulation, fill, fit,
     /// summary or parameter set: calibrated values hold for one model only.
+    /// The id segment of stage `s` in the round being expanded: its name,
+    /// or `<name>@<k>` in fixed-point round k.
+    fn instance(&self, s: &Stage) -> String {
+        if self.round == 0 {
+            s.name.clone()
+        } else {
+            format!("{}@{}", s.name, self.round)
+        }
+    }
+
+    /// The fit node of stage `t` in fixed-point round `round` (stages the
+    /// iteration does not re-run have only their first fit).
+    fn fit_id(&self, t: usize, round: usize) -> NodeId {
+        let name = &self.c.stages[t].name;
+        if round > 0 && self.coupled.contains(&t) {
+            format!("fit/{name}@{round}")
+        } else {
+            format!("fit/{name}")
+        }
+    }
+
+    /// Where runs at the calibrated values take stage `t`'s values from:
+    /// its fit, or the fixed-point result when the iteration re-runs it.
+    fn final_fit(&self, t: usize) -> NodeId {
+        if self.coupled.contains(&t) {
+            FIXPOINT.to_string()
+        } else {
+            format!("fit/{}", self.c.stages[t].name)
+        }
+    }
+
     fn particle_input(&self, inputs: &mut BTreeMap<String, serde_json::Value>) {
         inputs.insert(
             "particle".into(),
@@ -425,7 +512,7 @@ pub fn display_rel(p: &std::path::Path) -> String {
 }
 
 /// Node ids selected by a `run`/`plan` target: a stage name (its fit node),
-/// `verification`/`sensitivity`/`validation` (their summary), `lab` (every
+/// `verification`/`sensitivity`/`validation`/`coupling` (their summary), `lab` (every
 /// lab node), `params`, or a node id.
 pub fn select_targets(
     c: &Campaign,
@@ -439,7 +526,10 @@ pub fn select_targets(
     for t in targets {
         if c.stage(t).is_some() {
             out.push(format!("fit/{t}"));
-        } else if matches!(t.as_str(), "verification" | "sensitivity" | "validation") {
+        } else if matches!(
+            t.as_str(),
+            "verification" | "sensitivity" | "validation" | "coupling"
+        ) {
             let id = format!("summary/{t}");
             if !nodes.iter().any(|n| n.id == id) {
                 return Err(format!("target `{t}`: the campaign declares no {t} runs"));
@@ -457,7 +547,7 @@ pub fn select_targets(
         } else {
             let stages: Vec<_> = c.stages.iter().map(|s| s.name.as_str()).collect();
             return Err(format!(
-                "unknown target `{t}`: expected a stage ({}), verification, sensitivity, validation, lab, params, or a node id (see `demflow graph`)",
+                "unknown target `{t}`: expected a stage ({}), verification, sensitivity, validation, coupling, lab, params, or a node id (see `demflow graph`)",
                 stages.join(", ")
             ));
         }

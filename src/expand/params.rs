@@ -120,13 +120,19 @@ impl Expander<'_> {
             },
             Source::Stage { stage, provisional } => {
                 let t = c.stage(stage).expect("validated").index;
-                let calibrated = match ctx {
-                    Context::Final => true,
-                    Context::Stage(i) => t < i,
+                let from = match ctx {
+                    Context::Final => Some(self.final_fit(t)),
+                    Context::Stage(i) if t < i => Some(self.fit_id(t, self.round)),
+                    // Fixed-point round k uses round k−1's value instead of the provisional one.
+                    Context::Stage(i) if t > i && self.round > 0 => {
+                        Some(self.fit_id(t, self.round - 1))
+                    }
+                    Context::Calibrated(i) if t <= i => Some(self.fit_id(t, 0)),
+                    Context::Stage(_) | Context::Calibrated(_) => None,
                 };
-                if calibrated {
+                if let Some(node) = from {
                     ParamRef::Fit {
-                        node: format!("fit/{stage}"),
+                        node,
                         name: p.to_string(),
                     }
                 } else if let Some(v) = provisional {
@@ -190,7 +196,7 @@ impl Expander<'_> {
                     quantity: quantity.clone(),
                 },
                 Source::Stage { stage, .. } => ParamRef::Fit {
-                    node: format!("fit/{stage}"),
+                    node: self.final_fit(self.c.stage(stage).expect("validated").index),
                     name: p.name.clone(),
                 },
             };

@@ -28,6 +28,7 @@ impl Expander<'_> {
 
     pub(super) fn stage(&mut self, s: &Stage) -> Result<(), CampaignError> {
         let ctx = Context::Stage(s.index);
+        let inst = self.instance(s);
         let rigs: Vec<(String, serde_json::Value)> = s
             .rigs()
             .into_iter()
@@ -45,7 +46,7 @@ impl Expander<'_> {
                     .zip(point.iter().copied())
                     .collect();
                 for r in 0..s.replicates {
-                    let mut id = format!("sim/{}/{rig_seg}/p{}", s.name, pi + 1);
+                    let mut id = format!("sim/{inst}/{rig_seg}/p{}", pi + 1);
                     if s.replicates > 1 {
                         id.push_str(&format!(".r{}", r + 1));
                     }
@@ -59,8 +60,8 @@ impl Expander<'_> {
                     );
                     self.sim_node(
                         id.clone(),
-                        Some(&s.name),
-                        &s.name,
+                        Some(&inst),
+                        &inst,
                         rig,
                         settings,
                         s.material,
@@ -104,11 +105,11 @@ impl Expander<'_> {
         inputs.insert("mc_seed".into(), self.c.seed.into());
         inputs.insert("fit_version".into(), crate::eval::FIT_NODE_VERSION.into());
         self.particle_input(&mut inputs);
-        let id = format!("fit/{}", s.name);
+        let id = format!("fit/{inst}");
         self.nodes.push(NodeSpec {
             id: id.clone(),
             kind: "fit".into(),
-            stage: Some(s.name.clone()),
+            stage: Some(inst.clone()),
             cost: Cost::Cheap,
             deps: dedup(deps.into_iter()),
             inputs,
@@ -197,15 +198,16 @@ impl Expander<'_> {
             "round_version".into(),
             crate::eval::ROUND_NODE_VERSION.into(),
         );
-        let id = format!("round/{}/{round}", s.name);
+        let inst = self.instance(s);
+        let id = format!("round/{inst}/{round}");
         self.nodes.push(NodeSpec {
             id: id.clone(),
             kind: "round".into(),
-            stage: Some(s.name.clone()),
+            stage: Some(inst.clone()),
             cost: Cost::Cheap,
             deps: dedup(deps.into_iter()),
             inputs,
-            label: format!("round {round} of {}: up to {slots} points", s.name),
+            label: format!("round {round} of {inst}: up to {slots} points"),
         });
         self.info.insert(
             id.clone(),
@@ -230,6 +232,7 @@ impl Expander<'_> {
         rig_runs: &mut [Vec<FitRun>],
     ) -> Result<(), CampaignError> {
         let ctx = Context::Stage(s.index);
+        let inst = self.instance(s);
         // Placeholder values: every design variable resolves from the planner.
         let design: BTreeMap<String, f64> = s
             .calibrates
@@ -241,11 +244,11 @@ impl Expander<'_> {
         let label = format!("k{round}.{}", slot.index + 1);
         for (ri, (rig, settings)) in rigs.iter().enumerate() {
             let (rig_seg, responses) = rig_segment(s, rigs, ri);
-            let id = format!("sim/{}/{rig_seg}/{label}", s.name);
+            let id = format!("sim/{inst}/{rig_seg}/{label}");
             let result = self.sim_node(
                 id.clone(),
-                Some(&s.name),
-                &s.name,
+                Some(&inst),
+                &inst,
                 rig,
                 settings,
                 s.material,

@@ -7,6 +7,7 @@
 //! - [`central_composite`]: the 9-point two-factor central composite design.
 //! - [`pure_error`]: simulation noise from replicated design points.
 //! - [`sequential`]: precision goals, pure error vs lack of fit, and the next batch of a sequential design.
+//! - [`fixed_point`]: has a round of re-calibration moved the values earlier stages used?
 //! - [`uncertainty`]: lab uncertainty, 1-D intervals, pair Monte Carlo, identifiability.
 //!
 //! Every result struct is serde-serializable (results are cached as JSON).
@@ -17,6 +18,7 @@
 
 mod ccd;
 mod error;
+pub mod fixed_point;
 mod inverse;
 mod lsq;
 pub mod multifidelity;

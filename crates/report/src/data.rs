@@ -55,6 +55,25 @@ pub struct ReportData {
     pub missing: Vec<MissingStage>,
     /// Campaign-wide warnings not tied to one stage.
     pub warnings: Vec<String>,
+    /// Plain tables drawn after the sensitivity section (the fixed-point
+    /// rounds and the stage-coupling sensitivities), see [`TableSection`].
+    pub tables: Vec<TableSection>,
+}
+
+/// A section that is one table of text cells, drawn as given (escaped).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct TableSection {
+    /// HTML id of the section.
+    pub id: String,
+    /// Section title.
+    pub title: String,
+    /// One paragraph above the table (the outcome in words).
+    pub summary: String,
+    /// Column headers.
+    pub headers: Vec<String>,
+    /// Rows of cells (one per header).
+    pub rows: Vec<Vec<String>>,
 }
 
 /// The engine that produced the results.

@@ -1215,6 +1215,7 @@ pub fn render_html(data: &ReportData) -> String {
     page.wall_shear();
     page.verification();
     page.sensitivity();
+    crate::tables::render(&mut page.out, &data.tables, esc);
     page.validation();
     page.side_views();
     page.provenance();

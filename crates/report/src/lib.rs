@@ -57,6 +57,7 @@ mod contour;
 mod data;
 mod html;
 mod plot;
+mod tables;
 
 pub use data::*;
 pub use html::{FigureIds, figure_ids, render_html};

@@ -848,6 +848,7 @@ pub fn full_report() -> ReportData {
         provenance,
         missing: Vec::new(),
         warnings: Vec::new(),
+        tables: Vec::new(),
     }
 }
 
@@ -918,5 +919,6 @@ pub fn partial_report() -> ReportData {
             },
         ],
         warnings: Vec::new(),
+        tables: Vec::new(),
     }
 }

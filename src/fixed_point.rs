@@ -1,0 +1,383 @@
+//! The fixed-point nodes' computations (`fixpoint/<k>` planners and the
+//! `fixpoint` result; the graph is built in `src/expand/fixed_point.rs`),
+//! and the stage-coupling summary (`src/expand/coupling.rs`).
+//!
+//! A planner's output: `{round, run, converged, moves[{name, used, value,
+//! sigma, sigmas, moved}], reason}`; `run` opens its round's gate. The
+//! result: `{converged, rounds_run, max_rounds, tolerance, stop_reason,
+//! rounds[{round, values{p: {value, uncertainty}}, moves}], parameters{p:
+//! the final fit's entry + fixed_point}, fits{stage: final fit output}}`.
+
+use std::collections::BTreeMap;
+
+use demflow_core::{CachedOutput, NodeError, NodeId};
+use demflow_fit::fixed_point::{Decision, decide};
+use serde_json::{Value, json};
+
+use crate::eval::{INACTIVE, param_value};
+use crate::expand::{CouplingRow, FIXPOINT, FixedPointCheck, FixedPointStage};
+
+fn output<'u>(
+    upstream: &'u BTreeMap<NodeId, &CachedOutput>,
+    node: &str,
+) -> Result<&'u Value, NodeError> {
+    upstream
+        .get(node)
+        .map(|o| &o.value)
+        .ok_or_else(|| NodeError::new(format!("internal: output of `{node}` not available")))
+}
+
+fn is_inactive(v: &Value) -> bool {
+    v.get(INACTIVE) == Some(&Value::Bool(true))
+}
+
+/// Whether a gate (a fixed-point planner's output) opens its round.
+pub fn gate_open(planner: &Value) -> bool {
+    planner.get("run") == Some(&Value::Bool(true))
+}
+
+/// `(value, uncertainty)` of `p` in a fit output.
+fn calibrated(fit: &Value, node: &str, p: &str) -> Result<(f64, f64), NodeError> {
+    let e = fit
+        .pointer(&format!("/parameters/{p}"))
+        .ok_or_else(|| NodeError::new(format!("`{node}` did not calibrate `{p}`")))?;
+    let v = e.get("value").and_then(Value::as_f64);
+    let u = e.get("uncertainty").and_then(Value::as_f64);
+    match (v, u) {
+        (Some(v), Some(u)) => Ok((v, u)),
+        _ => Err(NodeError::new(format!(
+            "`{node}`: `{p}` has no value with a standard uncertainty; the fixed-point tolerance is measured in it"
+        ))),
+    }
+}
+
+/// The resolved components of a planner: per check, the value used and
+/// the value and uncertainty calibrated.
+pub fn resolve_checks(
+    checks: &[FixedPointCheck],
+    upstream: &BTreeMap<NodeId, &CachedOutput>,
+    out: &mut BTreeMap<String, Value>,
+) -> Result<(), NodeError> {
+    for ch in checks {
+        let used = param_value(&ch.used, &ch.name, upstream)?;
+        let (v, u) = calibrated(output(upstream, &ch.value)?, &ch.value, &ch.name)?;
+        out.insert(
+            format!("check:{}", ch.name),
+            json!({ "used": used, "value": v, "uncertainty": u }),
+        );
+    }
+    Ok(())
+}
+
+fn decision(resolved: &BTreeMap<String, Value>, tolerance: f64) -> Result<Decision, NodeError> {
+    let values: Vec<(String, f64, f64, f64)> = resolved
+        .iter()
+        .filter_map(|(k, v)| {
+            let name = k.strip_prefix("check:")?;
+            let f = |key: &str| v[key].as_f64().unwrap_or(f64::NAN);
+            Some((name.to_string(), f("used"), f("value"), f("uncertainty")))
+        })
+        .collect();
+    decide(&values, tolerance).map_err(NodeError::new)
+}
+
+fn describe_moves(d: &Decision) -> String {
+    d.moves
+        .iter()
+        .map(|m| {
+            format!(
+                "{} {} → {} ± {} ({:.2}σ)",
+                m.name,
+                short(m.used),
+                short(m.value),
+                short(m.sigma),
+                m.sigmas
+            )
+        })
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// `fixpoint/<k>`: run round k unless every value round k−1 used is within
+/// `tolerance` σ of what it calibrated.
+pub fn evaluate_round(
+    round: usize,
+    resolved: &BTreeMap<String, Value>,
+    tolerance: f64,
+) -> Result<Value, NodeError> {
+    let d = decision(resolved, tolerance)?;
+    let before = if round == 1 {
+        "the first calibration".to_string()
+    } else {
+        format!("round {}", round - 1)
+    };
+    let reason = if d.converged {
+        format!(
+            "not needed: every value {before} used is within {tolerance}σ of what it calibrated ({})",
+            describe_moves(&d)
+        )
+    } else {
+        format!(
+            "runs: {before} used values more than {tolerance}σ from what it calibrated ({})",
+            describe_moves(&d)
+        )
+    };
+    Ok(json!({
+        "round": round,
+        "run": !d.converged,
+        "converged": d.converged,
+        "moves": d.moves,
+        "reason": reason,
+    }))
+}
+
+/// `fixpoint`: every round's values, the final fits and whether the
+/// iteration converged (the comparison after the last round that ran).
+pub fn evaluate_result(
+    stages: &[FixedPointStage],
+    planners: &[NodeId],
+    checks: &[FixedPointCheck],
+    tolerance: f64,
+    upstream: &BTreeMap<NodeId, &CachedOutput>,
+) -> Result<Value, NodeError> {
+    let max_rounds = planners.len();
+    // Round r ran when its planner opened it (round 0 always runs).
+    let mut rounds_run = 0;
+    for (k, p) in planners.iter().enumerate() {
+        if gate_open(output(upstream, p)?) {
+            rounds_run = k + 1;
+        }
+    }
+    let mut rounds = Vec::new();
+    for r in 0..=rounds_run {
+        let mut values = serde_json::Map::new();
+        for s in stages {
+            let fit = output(upstream, &s.fits[r])?;
+            if is_inactive(fit) {
+                return Err(NodeError::new(format!(
+                    "internal: `{}` inactive in a round that ran",
+                    s.fits[r]
+                )));
+            }
+            for p in &s.calibrates {
+                let (v, u) = calibrated(fit, &s.fits[r], p)?;
+                values.insert(p.clone(), json!({ "value": v, "uncertainty": u }));
+            }
+        }
+        // The comparison after round r: planner r+1, or for the last
+        // possible round this node's own.
+        let after = match planners.get(r) {
+            Some(p) => output(upstream, p)?.clone(),
+            None => {
+                let mut resolved = BTreeMap::new();
+                resolve_checks(checks, upstream, &mut resolved)?;
+                let d = decision(&resolved, tolerance)?;
+                json!({ "converged": d.converged, "moves": d.moves, "reason": describe_moves(&d) })
+            }
+        };
+        rounds.push(json!({
+            "round": r,
+            "values": values,
+            "converged": after["converged"],
+            "moves": after["moves"],
+        }));
+    }
+    let last = rounds.last().expect("round 0");
+    let converged = last["converged"] == Value::Bool(true);
+    let stop_reason = if converged && rounds_run == 0 {
+        format!(
+            "converged without re-running: every provisional value is within {tolerance}σ of its calibrated value"
+        )
+    } else if converged {
+        format!(
+            "converged after round {rounds_run}: every value it used is within {tolerance}σ of what it calibrated"
+        )
+    } else {
+        // Not converged means the last round ran after an earlier one.
+        let prev = &rounds[rounds.len().saturating_sub(2)];
+        let values: Vec<String> = last["values"]
+            .as_object()
+            .into_iter()
+            .flatten()
+            .map(|(p, v)| format!("{p} {} → {}", value_text(&prev["values"][p]), value_text(v)))
+            .collect();
+        format!(
+            "not converged in {max_rounds} rounds (rounds {} → {rounds_run}: {})",
+            rounds_run - 1,
+            values.join(", ")
+        )
+    };
+    let mut parameters = serde_json::Map::new();
+    let mut fits = serde_json::Map::new();
+    for s in stages {
+        let mut fit = output(upstream, &s.fits[rounds_run])?.clone();
+        for p in &s.calibrates {
+            let history: Vec<Value> = rounds
+                .iter()
+                .map(|r| json!({ "round": r["round"], "value": r["values"][p]["value"], "uncertainty": r["values"][p]["uncertainty"] }))
+                .collect();
+            if let Some(e) = fit.pointer_mut(&format!("/parameters/{p}")) {
+                e["fixed_point"] = json!({
+                    "rounds": history,
+                    "converged": converged,
+                    "final_round": rounds_run,
+                });
+                parameters.insert(p.clone(), e.clone());
+            }
+        }
+        if !converged && let Some(w) = fit.get_mut("warnings").and_then(Value::as_array_mut) {
+            w.push(json!(format!("fixed point {stop_reason}")));
+        }
+        fits.insert(s.name.clone(), fit);
+    }
+    Ok(json!({
+        "converged": converged,
+        "rounds_run": rounds_run,
+        "max_rounds": max_rounds,
+        "tolerance": tolerance,
+        "stop_reason": stop_reason,
+        "rounds": rounds,
+        "parameters": parameters,
+        "fits": fits,
+    }))
+}
+
+fn value_text(v: &Value) -> String {
+    match (v["value"].as_f64(), v["uncertainty"].as_f64()) {
+        (Some(x), Some(u)) => format!("{} ± {}", short(x), short(u)),
+        _ => "-".into(),
+    }
+}
+
+/// The fit output a parameter's entry in `params` comes from: the stage's
+/// own fit, or inside the fixed-point result the final round's.
+pub fn stage_fit<'v>(node: &str, output: &'v Value, stage: &str) -> &'v Value {
+    if node == FIXPOINT {
+        output.pointer(&format!("/fits/{stage}")).unwrap_or(output)
+    } else {
+        output
+    }
+}
+
+/// Four significant digits, for reasons and stop messages.
+fn short(v: f64) -> String {
+    if v == 0.0 || !v.is_finite() {
+        return format!("{v}");
+    }
+    let decimals = (3 - v.abs().log10().floor() as i32).max(0) as usize;
+    format!("{v:.decimals$}")
+}
+
+/// Whether a planned node is an inactive slot or a node of a round that
+/// did not run (its output is `{"inactive": true}`).
+pub fn planned_inactive(n: &demflow_core::PlannedNode) -> bool {
+    n.output.as_ref().is_some_and(|o| is_inactive(&o.value))
+}
+
+/// `fixed_point` of `plan --json` (and, with the result, of `params
+/// --json`): the rounds that may run, each with its status (`pending`:
+/// decided after the runs before it; `runs`; `not needed`), the values
+/// it compared, its simulations, and the result once computed.
+pub fn plan_view(fp: &crate::expand::FixedPointPlan, plan: &demflow_core::Plan) -> Value {
+    let mut rounds = Vec::new();
+    for k in 1..=fp.max_rounds {
+        let planner = plan.get(&format!("{FIXPOINT}/{k}"));
+        let decided = planner.and_then(|n| n.output.as_ref()).map(|o| &o.value);
+        let status = match decided {
+            None => "pending",
+            Some(v) if gate_open(v) => "runs",
+            Some(_) => "not needed",
+        };
+        let suffix = format!("@{k}");
+        let sims: Vec<&demflow_core::PlannedNode> = plan
+            .nodes
+            .iter()
+            .filter(|n| n.kind == "sim" && n.stage.as_deref().is_some_and(|s| s.ends_with(&suffix)))
+            .collect();
+        let definite = |n: &&&demflow_core::PlannedNode| n.key.is_some() && !planned_inactive(n);
+        rounds.push(json!({
+            "round": k,
+            "status": status,
+            "reason": decided.and_then(|v| v.get("reason")).cloned()
+                .unwrap_or_else(|| json!(if k == 1 { "decided once the first calibration is computed" } else { "decided after the round before it" })),
+            "moves": decided.and_then(|v| v.get("moves")).cloned(),
+            "simulations": sims.len(),
+            "to_run": sims.iter().filter(definite).filter(|n| n.will_run).count(),
+            "pending": sims.iter().filter(|n| n.key.is_none()).count(),
+        }));
+    }
+    let result = plan
+        .get(FIXPOINT)
+        .and_then(|n| n.output.as_ref())
+        .map(|o| summary(&o.value));
+    json!({
+        "max_rounds": fp.max_rounds,
+        "tolerance": fp.tolerance,
+        "stages": fp.stages,
+        "feedback": fp.feedback.iter().map(|(s, p)| json!({ "stage": s, "parameter": p })).collect::<Vec<_>>(),
+        "simulations_per_round": fp.simulations_per_round,
+        "rounds": rounds,
+        "result": result,
+    })
+}
+
+/// The result without the copied fits: `{converged, rounds_run,
+/// max_rounds, tolerance, stop_reason, rounds}`.
+pub fn summary(result: &Value) -> Value {
+    let mut v = result.clone();
+    if let Some(m) = v.as_object_mut() {
+        m.remove("fits");
+        m.remove("parameters");
+    }
+    v
+}
+
+/// `summary/coupling`: per row the finite-difference sensitivity
+/// ∂response/∂p, and the response shift the provisional value caused,
+/// S·(calibrated − provisional), also in units of the target's standard
+/// uncertainty (above ~1 the stage's result leans on the provisional value
+/// as much as on its lab target: a fixed-point iteration is worth its cost).
+pub fn evaluate_coupling(
+    rows: &[CouplingRow],
+    resolved: &BTreeMap<String, Value>,
+) -> Result<Value, NodeError> {
+    let mut out = Vec::new();
+    for r in rows {
+        let key = format!("row:{}/{}/{}/{}", r.stage, r.rig, r.response, r.parameter);
+        let v = resolved
+            .get(&key)
+            .ok_or_else(|| NodeError::new(format!("internal: `{key}` not resolved")))?;
+        let y: Vec<f64> = v["responses"]
+            .as_array()
+            .into_iter()
+            .flatten()
+            .filter_map(Value::as_f64)
+            .collect();
+        let (x0, x1) = (r.runs[0].1, r.runs[1].1);
+        let (Some(&y0), Some(&y1)) = (y.first(), y.get(1)) else {
+            return Err(NodeError::new(format!(
+                "internal: `{key}` lacks its two responses"
+            )));
+        };
+        let sensitivity = (y1 - y0) / (x1 - x0);
+        let calibrated = v["calibrated"].as_f64().unwrap_or(f64::NAN);
+        let shift = sensitivity * (calibrated - r.provisional);
+        let tu = v["target_uncertainty"].as_f64().unwrap_or(f64::NAN);
+        out.push(json!({
+            "stage": r.stage,
+            "rig": r.rig,
+            "response": r.response,
+            "parameter": r.parameter,
+            "values": [x0, x1],
+            "responses": [y0, y1],
+            "runs": [r.runs[0].0, r.runs[1].0],
+            "sensitivity": sensitivity,
+            "provisional": r.provisional,
+            "calibrated": calibrated,
+            "shift": shift,
+            "target_uncertainty": tu,
+            "shift_sigmas": if tu > 0.0 { Some(shift.abs() / tu) } else { None },
+        }));
+    }
+    Ok(json!({ "section": "coupling", "rows": out }))
+}

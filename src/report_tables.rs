@@ -1,0 +1,136 @@
+//! The report's plain-table sections: the fixed-point rounds and the
+//! stage-coupling sensitivities (issue 19), from the plan's outputs of
+//! `fixpoint` and `summary/coupling`.
+
+use demflow_report::TableSection;
+use serde_json::Value;
+
+use crate::report_data::ReportInputs;
+
+fn output<'a>(inp: &'a ReportInputs, id: &str) -> Option<&'a Value> {
+    inp.plan
+        .get(id)
+        .and_then(|n| n.output.as_ref())
+        .map(|o| &o.value)
+}
+
+fn num(v: &Value) -> String {
+    match v.as_f64() {
+        Some(x) if x != 0.0 && (x.abs() >= 1e5 || x.abs() < 1e-3) => format!("{x:.4e}"),
+        Some(x) => format!("{}", (x * 1e4).round() / 1e4),
+        None => "-".into(),
+    }
+}
+
+/// The sections this campaign has (none without `fixed_point:`/`coupling:`).
+pub fn tables(inp: &ReportInputs) -> Vec<TableSection> {
+    let mut out = Vec::new();
+    if let Some(fp) = &inp.expanded.fixed_point {
+        out.push(fixed_point(inp, fp));
+    }
+    if inp.plan.get("summary/coupling").is_some() {
+        out.push(coupling(output(inp, "summary/coupling")));
+    }
+    out
+}
+
+fn fixed_point(inp: &ReportInputs, fp: &crate::expand::FixedPointPlan) -> TableSection {
+    let mut s = TableSection {
+        id: "fixed-point".into(),
+        title: "Fixed-point iteration of the stages".into(),
+        ..Default::default()
+    };
+    let Some(r) = output(inp, crate::expand::FIXPOINT) else {
+        s.summary = format!(
+            "Not computed yet: up to {} rounds re-running {} until every provisional value moves by at most {}σ.",
+            fp.max_rounds,
+            fp.stages.join(", "),
+            fp.tolerance
+        );
+        return s;
+    };
+    s.summary = r["stop_reason"].as_str().unwrap_or("").to_string();
+    let rounds = r["rounds"].as_array().cloned().unwrap_or_default();
+    let names: Vec<String> = rounds
+        .first()
+        .and_then(|r| r["values"].as_object())
+        .map(|m| m.keys().cloned().collect())
+        .unwrap_or_default();
+    s.headers = std::iter::once("round".to_string())
+        .chain(names.iter().cloned())
+        .chain([
+            "largest move of a provisional value after it".into(),
+            "converged".into(),
+        ])
+        .collect();
+    for r in rounds {
+        let mut row = vec![r["round"].to_string()];
+        for n in &names {
+            row.push(format!(
+                "{} ± {}",
+                num(&r["values"][n]["value"]),
+                num(&r["values"][n]["uncertainty"])
+            ));
+        }
+        let largest = r["moves"]
+            .as_array()
+            .into_iter()
+            .flatten()
+            .max_by(|a, b| {
+                let f = |m: &Value| m["sigmas"].as_f64().unwrap_or(f64::INFINITY);
+                f(a).total_cmp(&f(b))
+            })
+            .map(|m| {
+                format!(
+                    "{} {}σ",
+                    m["name"].as_str().unwrap_or(""),
+                    num(&m["sigmas"])
+                )
+            })
+            .unwrap_or_else(|| "-".into());
+        row.push(largest);
+        row.push(if r["converged"] == true { "yes" } else { "no" }.into());
+        s.rows.push(row);
+    }
+    s
+}
+
+fn coupling(v: Option<&Value>) -> TableSection {
+    let mut s = TableSection {
+        id: "coupling".into(),
+        title: "Stage coupling: responses vs the provisional values they used".into(),
+        headers: [
+            "stage",
+            "rig",
+            "response",
+            "provisional parameter",
+            "∂response/∂parameter",
+            "provisional",
+            "calibrated",
+            "response shift",
+            "shift / target σ",
+        ]
+        .map(String::from)
+        .to_vec(),
+        ..Default::default()
+    };
+    let Some(rows) = v.and_then(|v| v["rows"].as_array()) else {
+        s.summary = "Not computed yet: the sweep runs (couple/…) have not run.".into();
+        return s;
+    };
+    s.summary = "One-at-a-time sweeps at each stage's calibrated point: how far the provisional value of a later stage's parameter moved the stage's response (above ~1 target σ the stage leans on it as much as on its lab target).".into();
+    for r in rows {
+        s.rows.push(vec![
+            r["stage"].as_str().unwrap_or("").into(),
+            r["rig"].as_str().unwrap_or("").into(),
+            r["response"].as_str().unwrap_or("").into(),
+            r["parameter"].as_str().unwrap_or("").into(),
+            num(&r["sensitivity"]),
+            num(&r["provisional"]),
+            num(&r["calibrated"]),
+            num(&r["shift"]),
+            num(&r["shift_sigmas"]),
+        ]);
+    }
+    s
+}
