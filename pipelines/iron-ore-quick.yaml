@@ -87,11 +87,15 @@ rigs:
 # the friction stage with the provisional rho_p, adhesion with ed_c = 0;
 # uncomment to re-run the coupled stages with the calibrated values until
 # they stop moving by more than tolerance x sigma. Cost: every round
-# re-runs all five stages (35 simulations, ~1.0 CPU-h by `demflow plan`'s
-# estimate, next to ~1.3 CPU-h for the whole campaign); runs whose inputs
-# did not move keep their cache entries, and a round that is not needed
-# runs nothing. `demflow plan` lists the rounds and their state.
+# re-runs all five stages (35 simulations, ~0.41 CPU-h by `demflow plan`'s
+# estimate at this commit: at most 1.24 CPU-h for three rounds, next to
+# 0.66 CPU-h for the whole campaign); runs whose inputs did not move keep
+# their cache entries, and a round that is not needed runs nothing.
+# `demflow plan` lists the rounds and their state.
 # fixed_point: {max_rounds: 3, tolerance: 0.5}
+# The coupling sweep (each stage's response vs the provisional values it
+# used, before paying for rounds): 10 simulations, ~0.12 CPU-h estimated.
+# coupling: {step: 0.1}
 
 # Box 5, in the order of Table 5.1.
 stages:
