@@ -353,6 +353,21 @@ impl LocalCluster {
             .collect()
     }
 
+    /// [`LocalCluster::jobcomp`] once it holds at least `n` lines, or
+    /// after 30 s: slurmctld appends a job's completion line after the job
+    /// has left the queue, so a caller that saw the job finish may read the
+    /// log before the line is there (seen under load).
+    pub fn jobcomp_settled(&self, n: usize) -> Vec<BTreeMap<String, String>> {
+        let until = std::time::Instant::now() + std::time::Duration::from_secs(30);
+        loop {
+            let lines = self.jobcomp();
+            if lines.len() >= n || std::time::Instant::now() > until {
+                return lines;
+            }
+            std::thread::sleep(std::time::Duration::from_millis(100));
+        }
+    }
+
     fn stop(&mut self) {
         let d = self.dir.path().to_path_buf();
         // Running jobs first, so no slurmstepd outlives its cluster.

@@ -304,7 +304,7 @@ fn slurm_gives_the_local_results_in_one_array() {
 
     // One line per simulation; the four leaves, ready together, went into
     // one array; d1 (ready later) into another.
-    let lines = cluster.jobcomp();
+    let lines = cluster.jobcomp_settled(5);
     assert_eq!(lines.len(), 5, "{lines:?}");
     assert!(
         lines.iter().all(|l| l["JobState"] == "COMPLETED"),
@@ -324,7 +324,7 @@ fn slurm_gives_the_local_results_in_one_array() {
     let again = run_graph(&g, &ev, &cache, false);
     assert_eq!(again.cached.len(), 6);
     drop(ev);
-    assert_eq!(cluster.jobcomp().len(), 5);
+    assert_eq!(cluster.jobcomp_settled(5).len(), 5);
 }
 
 #[test]
@@ -416,7 +416,7 @@ fn an_earlier_failure_is_collected_and_retry_resubmits_it() {
         "{}",
         first.failed[0].1
     );
-    assert_eq!(cluster.jobcomp().len(), 1);
+    assert_eq!(cluster.jobcomp_settled(1).len(), 1);
 
     // Without --retry the recorded failure is reported, nothing submitted.
     let second = run_graph(&g, &slurm_eval(cluster.conf(), 0), &cache, false);
@@ -427,7 +427,7 @@ fn an_earlier_failure_is_collected_and_retry_resubmits_it() {
         second.failed[0].1
     );
     assert_eq!(
-        cluster.jobcomp().len(),
+        cluster.jobcomp_settled(1).len(),
         1,
         "a recorded failure was resubmitted without --retry"
     );
@@ -437,7 +437,7 @@ fn an_earlier_failure_is_collected_and_retry_resubmits_it() {
     assert!(third.success(), "{:?}", third.failed);
     assert_eq!(third.outputs["f"].value["y"], json!(25.0));
     let states: Vec<String> = cluster
-        .jobcomp()
+        .jobcomp_settled(2)
         .iter()
         .map(|l| l["JobState"].clone())
         .collect();
@@ -581,7 +581,7 @@ fn a_record_whose_sbatch_never_got_through_is_submitted_again() {
         rec.job_id.is_some() && rec.job_name != "demflow-never-0",
         "{rec:?}"
     );
-    assert_eq!(cluster.jobcomp().len(), 1);
+    assert_eq!(cluster.jobcomp_settled(1).len(), 1);
 }
 
 /// A worker killed by `scancel` in the middle of its job (issue #16): the
