@@ -29,7 +29,7 @@ pub fn interval_1d(
     seed: u64,
     warnings: &mut Vec<String>,
 ) -> Option<Vec<(&'static str, Value)>> {
-    match unc::interval_1d(
+    match unc::interval_1d_with(
         fit,
         target,
         target_sigma,
@@ -75,7 +75,7 @@ pub fn order_warning(
         return None;
     };
     let v1 = demflow_fit::solve_inverse(first, target, lo, hi).ok()?.x;
-    let iv2 = unc::interval_1d(
+    let iv2 = unc::interval_1d_with(
         second,
         target,
         target_sigma,
@@ -121,14 +121,19 @@ pub fn pair(
     };
     let (t1, s1) = targets[0];
     let (t2, s2) = targets[1];
-    let opts = unc::PairOptions {
-        mc: MonteCarloOptions {
-            draws: DRAWS_PAIR,
-            seed,
-        },
-        labels,
-    };
-    let u = match unc::pair_monte_carlo(&surfaces[0], t1, s1, &surfaces[1], t2, s2, lo, hi, &opts) {
+    let u = match unc::pair_monte_carlo_labeled(
+        &surfaces[0],
+        t1,
+        s1,
+        &surfaces[1],
+        t2,
+        s2,
+        lo,
+        hi,
+        DRAWS_PAIR,
+        seed,
+        &labels,
+    ) {
         Ok(u) => u,
         Err(e) => {
             warnings.push(format!("uncertainty not computed: {e}"));
@@ -146,7 +151,7 @@ pub fn pair(
             Ok(sol) => {
                 first_order = json!({ "x": sol.x });
                 warnings.extend(unc::order_sensitivity_warning_pair(
-                    &opts.labels,
+                    &labels,
                     sol.x,
                     u.nominal.x,
                     u.std,

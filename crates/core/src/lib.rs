@@ -182,7 +182,6 @@
 #![warn(missing_docs)]
 
 pub mod cache;
-pub mod entry;
 pub mod eval;
 pub mod exec;
 pub mod fsck;
