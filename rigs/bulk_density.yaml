@@ -1,4 +1,4 @@
-# Bulk density cup (rigs.md §1): calibrates ρ_p (stage 3); the large
+# Bulk density cup (docs/rigs.md): calibrates ρ_p (stage 3); the large
 # container verifies it. LIGGGHTS twin: appendix B.1.
 rig: bulk_density
 description: >-
@@ -14,9 +14,9 @@ settings:
   scale: {default: 1.0, unit: "-", min: 0.05, max: 4.0, doc: "geometric scale factor of the container, the pour region and the blade"}
   dt_factor: {default: 0.15, unit: "-", min: 0.001, max: 0.19, doc: "timestep as a fraction of the Rayleigh time (the engine refuses > 0.2)"}
   dt: {default: 0.0, unit: s, min: 0.0, doc: "fixed timestep; 0 = dt_factor × Rayleigh time"}
-  small_diameter_mm: {default: 95.0, unit: mm, min: 1.0, doc: "small cup internal diameter (rigs.md)"}
+  small_diameter_mm: {default: 95.0, unit: mm, min: 1.0, doc: "small cup internal diameter (docs/rigs.md)"}
   small_depth_mm: {default: 8.49, unit: mm, min: 1.0, doc: "small cup depth: 95 mm × 8.49 mm reproduces the measured 6.01715e-5 m³ (the printed 12 mm does not; B.1 puts the floor 9 mm below the rim)"}
-  large_diameter_mm: {default: 94.0, unit: mm, min: 1.0, doc: "large container internal diameter (rigs.md)"}
+  large_diameter_mm: {default: 94.0, unit: mm, min: 1.0, doc: "large container internal diameter (docs/rigs.md)"}
   large_depth_mm: {default: 140.0, unit: mm, min: 1.0, doc: "large container depth (9.71569e-4 m³)"}
   small_overfill: {default: 1.9, unit: "-", min: 1.0, doc: "clumps poured / clumps a packing fraction of 0.6 would fit in the small cup (B.1 pours 4 000 for a cup that holds ~2 100)"}
   large_overfill: {default: 1.25, unit: "-", min: 1.0, doc: "the same for the large container: a deep container overflows with less excess"}

@@ -1,4 +1,4 @@
-# Chute flow (rigs.md §9): validation in the dynamic regime.
+# Chute flow (docs/rigs.md): validation in the dynamic regime.
 rig: chute
 description: >-
   The silo of silo.yaml (same fill) discharges onto a chute inclined at 37°,
@@ -13,13 +13,13 @@ settings:
   scale: {default: 1.0, unit: "-", min: 0.05, max: 4.0, doc: "geometric scale factor of every dimension"}
   dt_factor: {default: 0.15, unit: "-", min: 0.001, max: 0.19, doc: "timestep as a fraction of the Rayleigh time"}
   dt: {default: 0.0, unit: s, min: 0.0, doc: "fixed timestep; 0 = dt_factor × Rayleigh time"}
-  bin_x_mm: {default: 184.0, unit: mm, min: 1.0, doc: "bin side along which the hopper converges (rigs.md: 184 mm)"}
-  bin_y_mm: {default: 120.0, unit: mm, min: 1.0, doc: "bin side along the slot (rigs.md: 120 mm)"}
-  bin_height_mm: {default: 170.0, unit: mm, min: 1.0, doc: "bin height (rigs.md)"}
-  hopper_height_mm: {default: 130.0, unit: mm, min: 1.0, doc: "wedge hopper height (rigs.md); its walls are planar from the bin edge to the slot (exact walls not in the text)"}
-  slot_mm: {default: 20.0, unit: mm, min: 1.0, doc: "slot width (rigs.md: 20 × 120 mm); keep it ≥ ~5 clump lengths or the outlet arches"}
-  fill_level_dry_mm: {default: 75.0, unit: mm, min: 0.0, doc: "fill level above the bin–hopper transition, dry (rigs.md)"}
-  fill_level_moist_mm: {default: 60.0, unit: mm, min: 0.0, doc: "fill level above the transition, moist (rigs.md)"}
+  bin_x_mm: {default: 184.0, unit: mm, min: 1.0, doc: "bin side along which the hopper converges (docs/rigs.md: 184 mm)"}
+  bin_y_mm: {default: 120.0, unit: mm, min: 1.0, doc: "bin side along the slot (docs/rigs.md: 120 mm)"}
+  bin_height_mm: {default: 170.0, unit: mm, min: 1.0, doc: "bin height (docs/rigs.md)"}
+  hopper_height_mm: {default: 130.0, unit: mm, min: 1.0, doc: "wedge hopper height (docs/rigs.md); its walls are planar from the bin edge to the slot (exact walls not in the text)"}
+  slot_mm: {default: 20.0, unit: mm, min: 1.0, doc: "slot width (docs/rigs.md: 20 × 120 mm); keep it ≥ ~5 clump lengths or the outlet arches"}
+  fill_level_dry_mm: {default: 75.0, unit: mm, min: 0.0, doc: "fill level above the bin–hopper transition, dry (docs/rigs.md)"}
+  fill_level_moist_mm: {default: 60.0, unit: mm, min: 0.0, doc: "fill level above the transition, moist (docs/rigs.md)"}
   fill_overfill: {default: 1.1, unit: "-", min: 1.0, doc: "clumps inserted / clumps a packing fraction of 0.6 would fit below the fill level"}
   fill_max_time: {default: 2.0, unit: s, min: 0.01, doc: "maximum settling time of the fill"}
   fill_settle_ke_per_clump: {default: 2.8e-13, unit: J, min: 0.0, doc: "the fill has settled below this mean kinetic energy per clump"}
@@ -31,13 +31,13 @@ settings:
   flow_window_lo: {default: 0.2, unit: "-", min: 0.0, max: 1.0, doc: "the mass flow rate is the slope between these fractions of the discharged mass"}
   flow_window_hi: {default: 0.8, unit: "-", min: 0.0, max: 1.0, doc: "upper end of the flow-rate window"}
   # --- the chute (its dimensions are not in the text) ---
-  chute_angle_deg: {default: 37.0, unit: deg, min: 1.0, max: 89.0, doc: "inclination to the horizontal (rigs.md)"}
+  chute_angle_deg: {default: 37.0, unit: deg, min: 1.0, max: 89.0, doc: "inclination to the horizontal (docs/rigs.md)"}
   chute_length_mm: {default: 300.0, unit: mm, min: 1.0, doc: "chute length along the slope (not in the text)"}
   chute_width_mm: {default: 150.0, unit: mm, min: 1.0, doc: "chute width; wider than the 120 mm slot (not in the text)"}
   chute_wall_mm: {default: 50.0, unit: mm, min: 1.0, doc: "height of the side walls (not in the text)"}
   chute_drop_mm: {default: 60.0, unit: mm, min: 0.0, doc: "height of the slot above the chute surface at the slot centre (not in the text)"}
   chute_back_mm: {default: 40.0, unit: mm, min: 0.0, doc: "the chute's upper end lies this far behind the slot centre (not in the text)"}
-  ledge_mm: {default: 8.0, unit: mm, min: 0.1, doc: "ledge protrusion (rigs.md: 8 mm)"}
+  ledge_mm: {default: 8.0, unit: mm, min: 0.1, doc: "ledge protrusion (docs/rigs.md: 8 mm)"}
   ledge_spacing_mm: {default: 30.0, unit: mm, min: 1.0, doc: "distance of the second ledge up-slope from the one at the lower end (not in the text)"}
   settle_ke_per_clump: {default: 2.8e-13, unit: J, min: 0.0, doc: "the silo counts as empty once it holds less than empty_fraction and its last clumps have left it (or lie at rest in it below this mean translational kinetic energy per clump); the run then ends when the mean kinetic energy per clump is below this (the chute at rest)"}
 presets:

@@ -1,4 +1,4 @@
-# Double cell (rigs.md §6): verifies μ_pp,s and μ_pp,r (needs μ_pw,s
+# Double cell (docs/rigs.md): verifies μ_pp,s and μ_pp,r (needs μ_pw,s
 # calibrated: the walls matter). LIGGGHTS twin: appendix B.3.
 rig: double_cell
 description: >-
@@ -14,13 +14,13 @@ settings:
   scale: {default: 1.0, unit: "-", min: 0.05, max: 4.0, doc: "geometric scale factor of every dimension (cells, depth, gate, fill height)"}
   dt_factor: {default: 0.15, unit: "-", min: 0.001, max: 0.19, doc: "timestep as a fraction of the Rayleigh time"}
   dt: {default: 0.0, unit: s, min: 0.0, doc: "fixed timestep; 0 = dt_factor × Rayleigh time"}
-  upper_width_mm: {default: 500.0, unit: mm, min: 1.0, doc: "upper chamber width (rigs.md)"}
-  lower_width_mm: {default: 700.0, unit: mm, min: 1.0, doc: "lower chamber width (rigs.md)"}
-  upper_height_mm: {default: 396.0, unit: mm, min: 1.0, doc: "upper chamber height (rigs.md)"}
-  lower_height_mm: {default: 396.0, unit: mm, min: 1.0, doc: "lower chamber height (rigs.md)"}
-  depth_mm: {default: 100.0, unit: mm, min: 1.0, doc: "chamber depth (rigs.md)"}
+  upper_width_mm: {default: 500.0, unit: mm, min: 1.0, doc: "upper chamber width (docs/rigs.md)"}
+  lower_width_mm: {default: 700.0, unit: mm, min: 1.0, doc: "lower chamber width (docs/rigs.md)"}
+  upper_height_mm: {default: 396.0, unit: mm, min: 1.0, doc: "upper chamber height (docs/rigs.md)"}
+  lower_height_mm: {default: 396.0, unit: mm, min: 1.0, doc: "lower chamber height (docs/rigs.md)"}
+  depth_mm: {default: 100.0, unit: mm, min: 1.0, doc: "chamber depth (docs/rigs.md)"}
   gate_width_mm: {default: 50.0, unit: mm, min: 1.0, doc: "gate width in the upper floor (not in the text: 12 clump lengths, wide enough not to arch)"}
-  fill_height_mm: {default: 50.0, unit: mm, min: 1.0, doc: "fill level of the upper cell (rigs.md: 50 mm; 130 mm also tested physically)"}
+  fill_height_mm: {default: 50.0, unit: mm, min: 1.0, doc: "fill level of the upper cell (docs/rigs.md: 50 mm; 130 mm also tested physically)"}
   fill_overfill: {default: 1.1, unit: "-", min: 1.0, doc: "clumps inserted / clumps a packing fraction of 0.6 would fit below the fill level"}
   fill_max_time: {default: 1.5, unit: s, min: 0.01, doc: "maximum settling time of the fill"}
   fill_settle_ke_per_clump: {default: 2.8e-13, unit: J, min: 0.0, doc: "the fill has settled below this mean kinetic energy per clump"}

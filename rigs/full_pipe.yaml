@@ -1,4 +1,4 @@
-# Full pipe angle of repose (rigs.md §4): calibrates μ_pp,s and μ_pp,r with
+# Full pipe angle of repose (docs/rigs.md): calibrates μ_pp,s and μ_pp,r with
 # the split pipe (stage 2). LIGGGHTS twin: appendix B.4.
 rig: full_pipe
 description: >-
@@ -14,16 +14,16 @@ settings:
   scale: {default: 1.0, unit: "-", min: 0.05, max: 4.0, doc: "geometric scale factor of pipe and pedestal"}
   dt_factor: {default: 0.15, unit: "-", min: 0.001, max: 0.19, doc: "timestep as a fraction of the Rayleigh time (the engine refuses > 0.2)"}
   dt: {default: 0.0, unit: s, min: 0.0, doc: "fixed timestep; 0 = dt_factor × Rayleigh time"}
-  pipe_diameter_mm: {default: 94.0, unit: mm, min: 1.0, doc: "internal diameter of the perspex pipe (rigs.md)"}
-  pipe_height_mm: {default: 140.0, unit: mm, min: 1.0, doc: "height of the pipe (rigs.md)"}
-  pedestal_diameter_mm: {default: 230.0, unit: mm, min: 1.0, doc: "diameter of the circular pedestal; material that reaches its edge falls off (rigs.md)"}
+  pipe_diameter_mm: {default: 94.0, unit: mm, min: 1.0, doc: "internal diameter of the perspex pipe (docs/rigs.md)"}
+  pipe_height_mm: {default: 140.0, unit: mm, min: 1.0, doc: "height of the pipe (docs/rigs.md)"}
+  pedestal_diameter_mm: {default: 230.0, unit: mm, min: 1.0, doc: "diameter of the circular pedestal; material that reaches its edge falls off (docs/rigs.md)"}
   pipe_segments: {default: 96, unit: "-", min: 8, doc: "facets around the pipe (chord error 0.05 % of the radius at 96)"}
   fill_overfill: {default: 1.1, unit: "-", min: 1.0, doc: "clumps inserted / clumps a packing fraction of 0.6 would fit in the pipe: enough to overflow"}
   fill_max_time: {default: 1.5, unit: s, min: 0.01, doc: "maximum settling time of the pipe fill"}
   fill_settle_ke_per_clump: {default: 2.8e-13, unit: J, min: 0.0, doc: "the fill has settled when the mean kinetic energy per clump is below this (the dissertation's 1e-8 J over ~36 000 clumps)"}
   fill_params: {default: {mu_pp_s: 0.5, mu_pp_r: 0.5, ed_a: 0.0, ed_c: 0.0}, unit: "-", doc: "parameter values the pipe fill uses instead of the run's: the framework's provisional frictions, dry, as the dissertation saved one fill for every full-pipe, split-pipe and moist split-pipe run (B.4, B.5, B.7 all read pipefill_in.rsrt); {} = fill with the run's values, one fill per design point"}
   # --- the lift ---
-  lift_speed: {default: 0.005, unit: m/s, min: 1.0e-5, doc: "pipe lift speed (rigs.md: 5 mm/s, slow enough not to drag particles up)"}
+  lift_speed: {default: 0.005, unit: m/s, min: 1.0e-5, doc: "pipe lift speed (docs/rigs.md: 5 mm/s, slow enough not to drag particles up)"}
   lift_max_time: {default: 40.0, unit: s, min: 0.01, doc: "the lift ends when the pipe's bottom clears the highest particle, or after this time"}
   settle_time: {default: 1.0, unit: s, min: 0.0, doc: "maximum settling time after the pipe is clear"}
   settle_ke_per_clump: {default: 2.8e-13, unit: J, min: 0.0, doc: "settling ends when the mean kinetic energy per clump is below this"}

@@ -1,4 +1,4 @@
-# Inclined plane, single particle (rigs.md §7): calibrates ED_a (stage 4);
+# Inclined plane, single particle (docs/rigs.md): calibrates ED_a (stage 4);
 # dry, the onset is near atan(μ_pw,s). LIGGGHTS twin: appendix B.6.
 rig: inclined_plane
 description: >-

@@ -1,4 +1,4 @@
-# Silo discharge (rigs.md §8): validation in the quasi-static regime.
+# Silo discharge (docs/rigs.md): validation in the quasi-static regime.
 rig: silo
 description: >-
   A bin 184 × 120 mm, 170 mm high, over a wedge hopper 130 mm high converging
@@ -15,13 +15,13 @@ settings:
   scale: {default: 1.0, unit: "-", min: 0.05, max: 4.0, doc: "geometric scale factor of every dimension"}
   dt_factor: {default: 0.15, unit: "-", min: 0.001, max: 0.19, doc: "timestep as a fraction of the Rayleigh time"}
   dt: {default: 0.0, unit: s, min: 0.0, doc: "fixed timestep; 0 = dt_factor × Rayleigh time"}
-  bin_x_mm: {default: 184.0, unit: mm, min: 1.0, doc: "bin side along which the hopper converges (rigs.md: 184 mm)"}
-  bin_y_mm: {default: 120.0, unit: mm, min: 1.0, doc: "bin side along the slot (rigs.md: 120 mm)"}
-  bin_height_mm: {default: 170.0, unit: mm, min: 1.0, doc: "bin height (rigs.md)"}
-  hopper_height_mm: {default: 130.0, unit: mm, min: 1.0, doc: "wedge hopper height (rigs.md); its walls are planar from the bin edge to the slot (exact walls not in the text)"}
-  slot_mm: {default: 20.0, unit: mm, min: 1.0, doc: "slot width (rigs.md: 20 × 120 mm); keep it ≥ ~5 clump lengths or the outlet arches"}
-  fill_level_dry_mm: {default: 75.0, unit: mm, min: 0.0, doc: "fill level above the bin–hopper transition, dry (rigs.md)"}
-  fill_level_moist_mm: {default: 60.0, unit: mm, min: 0.0, doc: "fill level above the transition, moist (rigs.md)"}
+  bin_x_mm: {default: 184.0, unit: mm, min: 1.0, doc: "bin side along which the hopper converges (docs/rigs.md: 184 mm)"}
+  bin_y_mm: {default: 120.0, unit: mm, min: 1.0, doc: "bin side along the slot (docs/rigs.md: 120 mm)"}
+  bin_height_mm: {default: 170.0, unit: mm, min: 1.0, doc: "bin height (docs/rigs.md)"}
+  hopper_height_mm: {default: 130.0, unit: mm, min: 1.0, doc: "wedge hopper height (docs/rigs.md); its walls are planar from the bin edge to the slot (exact walls not in the text)"}
+  slot_mm: {default: 20.0, unit: mm, min: 1.0, doc: "slot width (docs/rigs.md: 20 × 120 mm); keep it ≥ ~5 clump lengths or the outlet arches"}
+  fill_level_dry_mm: {default: 75.0, unit: mm, min: 0.0, doc: "fill level above the bin–hopper transition, dry (docs/rigs.md)"}
+  fill_level_moist_mm: {default: 60.0, unit: mm, min: 0.0, doc: "fill level above the transition, moist (docs/rigs.md)"}
   fill_overfill: {default: 1.1, unit: "-", min: 1.0, doc: "clumps inserted / clumps a packing fraction of 0.6 would fit below the fill level"}
   fill_max_time: {default: 2.0, unit: s, min: 0.01, doc: "maximum settling time of the fill"}
   fill_settle_ke_per_clump: {default: 2.8e-13, unit: J, min: 0.0, doc: "the fill has settled below this mean kinetic energy per clump"}

@@ -1,4 +1,4 @@
-# Split pipe angle of repose (rigs.md §5): stage 2 (dry) with the full pipe,
+# Split pipe angle of repose (docs/rigs.md): stage 2 (dry) with the full pipe,
 # stage 5 (moist, calibrates ED_c). LIGGGHTS twin: appendices B.5, B.7.
 rig: split_pipe
 description: >-
@@ -13,9 +13,9 @@ settings:
   scale: {default: 1.0, unit: "-", min: 0.05, max: 4.0, doc: "geometric scale factor of pipe and pedestal"}
   dt_factor: {default: 0.15, unit: "-", min: 0.001, max: 0.19, doc: "timestep as a fraction of the Rayleigh time (the engine refuses > 0.2)"}
   dt: {default: 0.0, unit: s, min: 0.0, doc: "fixed timestep; 0 = dt_factor × Rayleigh time"}
-  pipe_diameter_mm: {default: 94.0, unit: mm, min: 1.0, doc: "internal diameter of the perspex pipe (rigs.md)"}
-  pipe_height_mm: {default: 140.0, unit: mm, min: 1.0, doc: "height of the pipe (rigs.md)"}
-  pedestal_diameter_mm: {default: 230.0, unit: mm, min: 1.0, doc: "diameter of the circular pedestal; material that reaches its edge falls off (rigs.md)"}
+  pipe_diameter_mm: {default: 94.0, unit: mm, min: 1.0, doc: "internal diameter of the perspex pipe (docs/rigs.md)"}
+  pipe_height_mm: {default: 140.0, unit: mm, min: 1.0, doc: "height of the pipe (docs/rigs.md)"}
+  pedestal_diameter_mm: {default: 230.0, unit: mm, min: 1.0, doc: "diameter of the circular pedestal; material that reaches its edge falls off (docs/rigs.md)"}
   pipe_segments: {default: 96, unit: "-", min: 8, doc: "facets around the pipe (chord error 0.05 % of the radius at 96)"}
   fill_overfill: {default: 1.1, unit: "-", min: 1.0, doc: "clumps inserted / clumps a packing fraction of 0.6 would fit in the pipe: enough to overflow"}
   fill_max_time: {default: 1.5, unit: s, min: 0.01, doc: "maximum settling time of the pipe fill"}

@@ -1,4 +1,4 @@
-# Jenike wall shear tester (rigs.md §2): calibrates μ_pw,s (stage 1).
+# Jenike wall shear tester (docs/rigs.md): calibrates μ_pw,s (stage 1).
 # LIGGGHTS twin: appendix B.2 (and its ring-fill restart).
 rig: wall_shear
 description: >-
@@ -15,15 +15,15 @@ settings:
   scale: {default: 1.0, unit: "-", min: 0.05, max: 4.0, doc: "geometric scale factor of ring and liner; the loads scale with the ring area (scale²) so that the stresses stay those of the lab"}
   dt_factor: {default: 0.15, unit: "-", min: 0.001, max: 0.19, doc: "timestep as a fraction of the Rayleigh time"}
   dt: {default: 0.0, unit: s, min: 0.0, doc: "fixed timestep; 0 = dt_factor × Rayleigh time"}
-  ring_diameter_mm: {default: 95.0, unit: mm, min: 1.0, doc: "internal diameter of the shear ring (rigs.md)"}
-  ring_depth_mm: {default: 15.0, unit: mm, min: 1.0, doc: "depth of the shear ring (rigs.md)"}
+  ring_diameter_mm: {default: 95.0, unit: mm, min: 1.0, doc: "internal diameter of the shear ring (docs/rigs.md)"}
+  ring_depth_mm: {default: 15.0, unit: mm, min: 1.0, doc: "depth of the shear ring (docs/rigs.md)"}
   liner_margin_mm: {default: 20.0, unit: mm, min: 1.0, doc: "liner extent beyond the ring on every side (not in the text; more than the shear travel)"}
   ring_segments: {default: 96, unit: "-", min: 8, doc: "facets around the ring"}
   fill_overfill: {default: 1.3, unit: "-", min: 1.0, doc: "clumps inserted / clumps a packing fraction of 0.6 would fit in the ring"}
   fill_max_time: {default: 1.0, unit: s, min: 0.01, doc: "maximum settling time of the ring fill"}
   fill_settle_ke_per_clump: {default: 2.8e-13, unit: J, min: 0.0, doc: "the fill has settled when the mean kinetic energy per clump is below this (the dissertation's 1e-8 J over ~36 000 clumps)"}
   fill_params: {default: {mu_pp_s: 0.1, mu_pp_r: 0.1, mu_pw_s: 0.1, ed_a: 0.0, ed_c: 0.0}, unit: "-", doc: "parameter values the ring fill uses instead of the run's: low frictions pour a dense sample, as the Jenike procedure consolidates the sample (twisting the cover under load) so that it fails along the liner; poured with the provisional 0.5/0.5 the loose sample shears inside itself (quick ring, μ_pw,s = 0.47: φ_w 19.4° loose, 24.3° dense, atan 25.2°). One fill serves every μ_pw,s of stage 1 and the verification; {} = fill with the run's values"}
-  load_1_N: {default: 14.72, unit: N, min: 0.01, doc: "first hanger load, 1.5 kg (rigs.md)"}
+  load_1_N: {default: 14.72, unit: N, min: 0.01, doc: "first hanger load, 1.5 kg (docs/rigs.md)"}
   load_2_N: {default: 34.34, unit: N, min: 0.01, doc: "second hanger load, 3.5 kg"}
   load_3_N: {default: 53.96, unit: N, min: 0.01, doc: "third hanger load, 5.5 kg"}
   load_4_N: {default: 73.58, unit: N, min: 0.01, doc: "fourth hanger load, 7.5 kg"}
@@ -34,7 +34,7 @@ settings:
   servo_v_max: {default: 10.0, unit: m/s, min: 0.001, doc: "servo maximum speed (B.2: vel_max 10); capped below skin/(2Δt)"}
   compress_time: {default: 0.2, unit: s, min: 0.001, doc: "time the lid presses before the liner starts to move"}
   shear_speed: {default: 0.00042, unit: m/s, min: 1.0e-6, doc: "liner speed (B.2: 25 mm/min; the lab's 2.5 mm/min ×10, cited as insensitive up to ×1000)"}
-  window_from_mm: {default: 3.0, unit: mm, min: 0.0, doc: "start of the steady window of displacement (rigs.md: 3–4 mm)"}
+  window_from_mm: {default: 3.0, unit: mm, min: 0.0, doc: "start of the steady window of displacement (docs/rigs.md: 3–4 mm)"}
   window_to_mm: {default: 4.0, unit: mm, min: 0.01, doc: "end of the steady window"}
   shear_extra_mm: {default: 0.2, unit: mm, min: 0.0, doc: "the liner moves this far past the window's end"}
   sample_every_mm: {default: 0.01, unit: mm, min: 1.0e-5, doc: "displacement between recorded samples"}

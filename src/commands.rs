@@ -18,6 +18,7 @@ use miette::{IntoDiagnostic, Result, miette};
 use serde_json::{Value, json};
 
 use crate::{GraphFormat, Preset};
+use crate::warnings::warn_corrupt;
 
 struct Loaded {
     campaign: Campaign,
@@ -67,14 +68,6 @@ fn open_cache(dir: &Path) -> Result<Cache> {
     Cache::open(dir).map_err(|e| miette!("cache {}: {e}", dir.display()))
 }
 
-/// One warning per damaged cache object a plan met (their data was not used).
-pub(crate) fn warn_corrupt(plan: &Plan) {
-    for c in &plan.corrupt {
-        eprintln!(
-            "warning: {c}; not used (the next `demflow run` quarantines it and computes what it held again)"
-        );
-    }
-}
 
 fn targets_of(l: &Loaded, targets: &[String]) -> Result<Vec<String>> {
     select_targets(&l.campaign, &l.expanded.nodes, targets).map_err(|e| miette!("{e}"))

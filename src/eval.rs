@@ -18,12 +18,9 @@ use serde_json::{Value, json};
 use crate::campaign::{Campaign, Source};
 use crate::expand::{Expanded, FitRun, NodeInfo, ParamRef, SlotRef, TargetRef};
 
-/// Bump when fit-node computations change their results (3: the pure
-/// error replaces the residual error in the uncertainty; precision goals).
-pub const FIT_NODE_VERSION: u32 = 3;
-
-/// Bump when round planners change their choices.
-pub const ROUND_NODE_VERSION: u32 = 1;
+// Moved to `node_versions` (the expansion keys nodes with them and must not
+// depend on the evaluator); re-exported until `expand.rs` names them there.
+pub use crate::node_versions::{FIT_NODE_VERSION, ROUND_NODE_VERSION};
 
 /// The resolved component (and output field) of an inactive slot node: its
 /// planner left it unused, so it does nothing and its dependents skip it.
@@ -72,7 +69,14 @@ pub fn param_value(
     match r {
         ParamRef::Literal(v) => Ok(*v),
         ParamRef::Lab { node, quantity } => {
-            lab_quantity(upstream_value(upstream, node)?, node, quantity).map(|(v, _)| v)
+            let (v, _) = lab_quantity(upstream_value(upstream, node)?, node, quantity)?;
+            // A lab value is known only once its node is processed (at
+            // `plan`, lab nodes are cheap): it meets the parameter table's
+            // range here, before any simulation is asked to run with it.
+            demflow_engine_api::params::check(name, v).map_err(|m| {
+                NodeError::new(format!("parameter `{name}` from `{node}`.{quantity}: {m}"))
+            })?;
+            Ok(v)
         }
         ParamRef::Fit { node, name: p } => upstream_value(upstream, node)?
             .pointer(&format!("/parameters/{p}/value"))
@@ -499,12 +503,15 @@ impl Evaluator for DemflowEvaluator<'_> {
                         .map(|k| (k.clone(), params.get(k).copied().unwrap_or(f64::NAN)))
                         .collect(),
                 };
-                // Dry runs keep the framework's cohesion-free values (0) so
-                // an engine can read them; they are not part of the key
+                // Dry runs keep the framework's cohesion-free values so an
+                // engine can read them; they are not part of the key
                 // because a dry result cannot depend on them.
-                if *material == demflow_engine_api::MaterialState::Dry {
-                    params.entry("ed_a".into()).or_insert(0.0);
-                    params.entry("ed_c".into()).or_insert(0.0);
+                for p in &demflow_engine_api::params::TABLE {
+                    if !p.used_in(*material) {
+                        params
+                            .entry(p.name.into())
+                            .or_insert(demflow_engine_api::params::DRY_VALUE);
+                    }
                 }
                 let request = SimRequest {
                     threads: ctx.threads,

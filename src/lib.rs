@@ -18,34 +18,17 @@ pub mod expand;
 pub mod fidelity;
 pub mod fitnode;
 pub mod fixed_point;
+pub mod node_versions;
 pub mod particle;
 pub mod report_data;
 pub mod report_tables;
 pub mod sim_warnings;
 pub mod uncertainty;
 
-/// Default parameter values for ad-hoc `demflow rig` runs: the iron-ore
-/// campaign's literature values (framework.md parameter table), its
-/// published lab values (e_pp 0.61, e_pw 0.56, μ_pw,r 0.10) and the
-/// framework's provisional values for what calibration determines
-/// (frictions 0.5, ρ_p 3609 kg/m³, no cohesion or adhesion).
+/// Default parameter values for ad-hoc `demflow rig` runs: every
+/// parameter's default in the parameter table
+/// (`demflow_engine_api::params::TABLE`, printed in `docs/campaign.md`,
+/// "The parameter table").
 pub fn default_parameters() -> demflow_engine_api::ParamSet {
-    [
-        ("E_particle", 1.0e7),
-        ("E_wall", 1.0e7),
-        ("nu_particle", 0.24),
-        ("nu_wall", 0.37),
-        ("e_pp", 0.61),
-        ("e_pw", 0.56),
-        ("mu_pw_s", 0.5),
-        ("mu_pw_r", 0.10),
-        ("mu_pp_s", 0.5),
-        ("mu_pp_r", 0.5),
-        ("rho_p", 3609.0),
-        ("ed_a", 0.0),
-        ("ed_c", 0.0),
-    ]
-    .into_iter()
-    .map(|(k, v)| (k.to_string(), v))
-    .collect()
+    demflow_engine_api::params::defaults()
 }

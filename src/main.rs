@@ -3,6 +3,7 @@
 mod commands;
 mod fidelity_cmd;
 mod slurm_exec;
+mod warnings;
 
 use std::path::PathBuf;
 use std::process::ExitCode;

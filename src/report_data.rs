@@ -160,25 +160,12 @@ pub fn collect(inp: &ReportInputs) -> ReportData {
     data
 }
 
-/// Printed symbol of a canonical parameter name.
+/// Printed symbol of a canonical parameter name (the parameter table's;
+/// an unknown name prints as itself).
 pub fn parameter_symbol(name: &str) -> String {
-    match name {
-        "E_particle" => "E_p",
-        "E_wall" => "E_w",
-        "nu_particle" => "ν_p",
-        "nu_wall" => "ν_w",
-        "e_pp" => "e_pp",
-        "e_pw" => "e_pw",
-        "mu_pw_s" => "μ_pw,s",
-        "mu_pw_r" => "μ_pw,r",
-        "mu_pp_s" => "μ_pp,s",
-        "mu_pp_r" => "μ_pp,r",
-        "rho_p" => "ρ_p",
-        "ed_a" => "ED_a",
-        "ed_c" => "ED_c",
-        other => other,
-    }
-    .to_string()
+    demflow_engine_api::params::info(name)
+        .map_or(name, |p| p.symbol)
+        .to_string()
 }
 
 /// A response name in words (`wall_friction_angle` → `wall friction angle`).

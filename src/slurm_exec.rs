@@ -149,7 +149,7 @@ pub fn status(path: &Path, as_json: bool, engine: Option<&str>, cache_dir: &Path
     let cache = Cache::at(cache_dir);
     let ev = DemflowEvaluator::new(&l.campaign, l.engine.as_ref(), &l.expanded);
     let plan = demflow_core::plan(&l.graph, &ev, &cache, &[], &l.campaign.name).map_err(|e| miette!("{e}"))?;
-    crate::commands::warn_corrupt(&plan);
+    crate::warnings::warn_corrupt(&plan);
     let nodes: Vec<(String, Option<demflow_core::Key>)> = plan
         .nodes
         .iter()

@@ -29,7 +29,7 @@ pub fn interval_1d(
     seed: u64,
     warnings: &mut Vec<String>,
 ) -> Option<Vec<(&'static str, Value)>> {
-    match unc::interval_1d_with(
+    match unc::interval_1d(
         fit,
         target,
         target_sigma,
@@ -75,7 +75,7 @@ pub fn order_warning(
         return None;
     };
     let v1 = demflow_fit::solve_inverse(first, target, lo, hi).ok()?.x;
-    let iv2 = unc::interval_1d_with(
+    let iv2 = unc::interval_1d(
         second,
         target,
         target_sigma,
@@ -121,19 +121,14 @@ pub fn pair(
     };
     let (t1, s1) = targets[0];
     let (t2, s2) = targets[1];
-    let u = match unc::pair_monte_carlo_labeled(
-        &surfaces[0],
-        t1,
-        s1,
-        &surfaces[1],
-        t2,
-        s2,
-        lo,
-        hi,
-        DRAWS_PAIR,
-        seed,
-        &labels,
-    ) {
+    let opts = unc::PairOptions {
+        mc: MonteCarloOptions {
+            draws: DRAWS_PAIR,
+            seed,
+        },
+        labels,
+    };
+    let u = match unc::pair_monte_carlo(&surfaces[0], t1, s1, &surfaces[1], t2, s2, lo, hi, &opts) {
         Ok(u) => u,
         Err(e) => {
             warnings.push(format!("uncertainty not computed: {e}"));
@@ -151,7 +146,7 @@ pub fn pair(
             Ok(sol) => {
                 first_order = json!({ "x": sol.x });
                 warnings.extend(unc::order_sensitivity_warning_pair(
-                    &labels,
+                    &opts.labels,
                     sol.x,
                     u.nominal.x,
                     u.std,

@@ -89,7 +89,7 @@ fn rig_runs_one_simulation_through_the_engine() {
     assert_eq!(v["params"]["ed_c"], 100000.0);
     let bad = ws.demflow(&["rig", "split_pipe", "--set", "e_pp=1.5"]);
     assert!(!bad.status.success());
-    assert!(stderr(&bad).contains("(0, 1]"), "{}", stderr(&bad));
+    assert!(stderr(&bad).contains("(0.05, 1]"), "{}", stderr(&bad));
 }
 
 #[test]

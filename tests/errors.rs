@@ -140,7 +140,7 @@ fn unphysical_values_are_rejected() {
     );
     assert!(!ok);
     assert!(
-        err.contains("parameters.e_pp") && err.contains("(0, 1]"),
+        err.contains("parameters.e_pp") && err.contains("(0.05, 1]"),
         "{err}"
     );
 

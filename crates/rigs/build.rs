@@ -1,5 +1,5 @@
 //! Hashes the source code whose behaviour decides a simulation's result (the
-//! DEM engine, the measurements and these rigs) into `DEMFLOW_RESULTS_CODE_HASH`,
+//! DEM engine, the measurements, these rigs and the parameter table) into `DEMFLOW_RESULTS_CODE_HASH`,
 //! which `EmbeddedEngine::version` puts into every cache key: a build whose
 //! physics, procedure or measurement code differs never answers from results
 //! computed by another (the cost model `src/cost.rs` and the benchmarks
@@ -36,6 +36,13 @@ fn main() {
     for r in &roots {
         println!("cargo:rerun-if-changed={}", r.display());
         rust_files(r, &mut files);
+    }
+    // The parameter table: its defaults are the values a rig runs with for
+    // a parameter it does not read, and its ranges what the engine accepts.
+    let table = here.join("../engine-api/src/params.rs");
+    if table.is_file() {
+        println!("cargo:rerun-if-changed={}", table.display());
+        files.push(table);
     }
     // Relative names, sorted: the hash must not depend on the checkout path
     // or the directory listing order.

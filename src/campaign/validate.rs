@@ -7,8 +7,8 @@ use demflow_engine_api::{MaterialState, PARAMETERS, RIGS, response_unit};
 use serde_saphyr::{Location, Spanned};
 
 use super::schema::*;
-use super::*;
 use super::yaml_pos;
+use super::*;
 
 /// Read and validate a campaign file.
 pub fn load(path: &Path) -> Result<Campaign, CampaignError> {
@@ -68,48 +68,12 @@ pub fn parse_str(text: &str, path: &Path) -> Result<Campaign, CampaignError> {
     Validator { file }.campaign(raw, path, dir)
 }
 
-/// Check a parameter value against its physical range. The message says
-/// what is expected.
+/// Check a parameter value against its physical range, the one range of
+/// the parameter table (`demflow_engine_api::params::TABLE`): a value that
+/// passes here is accepted by every engine. The message says what is
+/// expected.
 pub fn check_parameter_value(name: &str, value: f64) -> Result<(), String> {
-    if !value.is_finite() {
-        return Err(format!("{value} is not a finite number"));
-    }
-    let ok = match name {
-        "E_particle" | "E_wall" => value > 0.0,
-        "nu_particle" | "nu_wall" => (0.0..0.5).contains(&value),
-        "e_pp" | "e_pw" => value > 0.0 && value <= 1.0,
-        // A friction coefficient of 10 already means a 84° slope: larger
-        // values are typos, not materials.
-        "mu_pw_s" | "mu_pw_r" | "mu_pp_s" | "mu_pp_r" => (0.0..=10.0).contains(&value),
-        "rho_p" => value > 0.0 && value < 30_000.0,
-        "ed_a" | "ed_c" => value >= 0.0,
-        _ => {
-            return Err(format!(
-                "unknown parameter (known: {})",
-                PARAMETERS.join(", ")
-            ));
-        }
-    };
-    if ok {
-        Ok(())
-    } else {
-        Err(format!(
-            "{value} is outside the physical range: expected {}",
-            expected_range(name)
-        ))
-    }
-}
-
-fn expected_range(name: &str) -> &'static str {
-    match name {
-        "E_particle" | "E_wall" => "a Young's modulus > 0 Pa",
-        "nu_particle" | "nu_wall" => "a Poisson's ratio in [0, 0.5)",
-        "e_pp" | "e_pw" => "a coefficient of restitution in (0, 1]",
-        "mu_pw_s" | "mu_pw_r" | "mu_pp_s" | "mu_pp_r" => "a friction coefficient in [0, 10]",
-        "rho_p" => "a particle density in (0, 30000) kg/m³",
-        "ed_a" | "ed_c" => "an energy density >= 0 J/m³",
-        _ => "a canonical parameter",
-    }
+    demflow_engine_api::params::check(name, value)
 }
 
 /// Deep-merge `over` into `base` (objects merge key by key; anything else replaces).

@@ -7,30 +7,10 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
 
-use crate::cache::CachedOutput;
+use crate::entry::CachedOutput;
+pub use crate::entry::Output;
 use crate::graph::{Cost, NodeId, NodeSpec};
 use crate::key::Key;
-
-/// What an evaluator computed for one node.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct Output {
-    /// The node's JSON result (what downstream nodes read).
-    pub value: Value,
-    /// Files the evaluator wrote into [`EvalContext::work_dir`], as paths
-    /// relative to it (`/`-separated, no `..`, not `output.json` or
-    /// `meta.json`). Anything else left in the work dir is discarded.
-    pub files: Vec<String>,
-}
-
-impl Output {
-    /// An output with a value and no files.
-    pub fn value(value: Value) -> Output {
-        Output {
-            value,
-            files: Vec::new(),
-        }
-    }
-}
 
 /// A progress report from a running evaluation.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -22,11 +22,10 @@ use std::path::{Path, PathBuf};
 use serde::Serialize;
 
 use crate::cache::{Cache, CacheError, CacheLock, manifest_file_name};
+use crate::entry::{CorruptObject, Corruption, META_JSON, OUTPUT_JSON};
 use crate::graph::NodeId;
 use crate::key::Key;
-use crate::verify::{
-    self, CorruptObject, Corruption, Lookup, META_JSON, ManifestRead, OUTPUT_JSON,
-};
+use crate::verify::{self, Lookup, ManifestRead};
 
 /// The class of a [`Finding`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]

@@ -182,6 +182,7 @@
 #![warn(missing_docs)]
 
 pub mod cache;
+pub mod entry;
 pub mod eval;
 pub mod exec;
 pub mod fsck;

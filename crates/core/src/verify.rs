@@ -18,95 +18,22 @@
 //! Reads have no side effects; a lock holder moves the damaged object aside
 //! with [`crate::Cache::quarantine`].
 
-use std::fmt;
 use std::fs;
 use std::io;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
 
-use crate::cache::{CacheError, CachedOutput, EntryMeta, Manifest, check_file_name};
-use crate::graph::NodeId;
+use crate::entry::{
+    CacheError, CachedOutput, EntryMeta, META_JSON, Manifest, OUTPUT_JSON, check_file_name,
+};
+pub use crate::entry::{CorruptObject, Corruption};
 use crate::key::{self, Key};
-
-pub(crate) const OUTPUT_JSON: &str = "output.json";
-pub(crate) const META_JSON: &str = "meta.json";
 
 /// Version of the on-disk manifest wrapper (`{"format", "hash", "manifest"}`,
 /// see `manifest_bytes`). Format 1 was the bare [`Manifest`] without a hash.
 pub const MANIFEST_FORMAT: u32 = 2;
-
-/// What a damaged object is.
-#[derive(Clone, Debug, PartialEq, Eq, Serialize)]
-#[serde(tag = "type", rename_all = "snake_case")]
-pub enum CorruptObject {
-    /// A cache entry under `objects/`.
-    Entry {
-        /// The entry's key (its directory name).
-        key: Key,
-    },
-    /// A manifest under `manifests/`.
-    Manifest {
-        /// Its namespace directory.
-        namespace: String,
-    },
-    /// Something in the cache that is neither (found by `cache verify`).
-    Stray,
-}
-
-/// A cache object whose content does not match what its writer recorded
-/// (or that cannot be read as what it claims to be).
-#[derive(Clone, Debug, PartialEq, Eq, Serialize)]
-pub struct Corruption {
-    /// Entry or manifest.
-    pub object: CorruptObject,
-    /// The node it belongs to: given by the reader (who knows which node it
-    /// looked up) or read from the object's own metadata; `None` if neither.
-    pub node_id: Option<NodeId>,
-    /// The entry directory or manifest file.
-    pub path: PathBuf,
-    /// What is wrong, e.g. "output hash mismatch", "meta.json missing".
-    pub problem: String,
-    /// The hash recorded by the writer, where the problem is a mismatch.
-    pub recorded: Option<String>,
-    /// The hash of what is on disk now, where the problem is a mismatch.
-    pub actual: Option<String>,
-}
-
-impl Corruption {
-    /// Whether this is an entry directory without `output.json` (a partial
-    /// entry; `put` never leaves one, so something outside removed it).
-    pub fn is_partial(&self) -> bool {
-        self.problem.starts_with("partial entry")
-    }
-}
-
-impl fmt::Display for Corruption {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match &self.object {
-            CorruptObject::Entry { key } => write!(f, "cache entry {}", key.short())?,
-            CorruptObject::Manifest { .. } => f.write_str("manifest")?,
-            CorruptObject::Stray => f.write_str("stray cache file")?,
-        }
-        if let Some(id) = &self.node_id {
-            write!(f, " of node {id}")?;
-        }
-        if self.object == CorruptObject::Stray {
-            write!(f, ": {}", self.problem)?;
-        } else {
-            write!(f, " is corrupt: {}", self.problem)?;
-        }
-        if let (Some(r), Some(a)) = (&self.recorded, &self.actual) {
-            write!(f, " (recorded {}, actual {})", short(r), short(a))?;
-        }
-        write!(f, " [{}]", self.path.display())
-    }
-}
-
-fn short(h: &str) -> &str {
-    &h[..h.len().min(16)]
-}
 
 /// The result of a verified entry read.
 #[derive(Clone, Debug)]

@@ -7,6 +7,10 @@
 
 use serde::{Deserialize, Serialize};
 
+// The ranges are the parameter table's: campaign validation decides them,
+// the engine only refuses what bypassed it (`demflow_engine_api::params`).
+use demflow_engine_api::params::{ENERGY_DENSITY, FRICTION, POISSON, RESTITUTION, YOUNG};
+
 use crate::error::DemError;
 
 /// Index of a material in the world's material table.
@@ -48,7 +52,7 @@ impl Default for Interaction {
     }
 }
 
-/// Precomputed coefficients of one material pair (contact-model.md, "Effective properties").
+/// Precomputed coefficients of one material pair (`docs/physics.md` §2, "Effective properties").
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct PairCoeffs {
     /// E* = 1 / [(1−ν_i²)/E_i + (1−ν_j²)/E_j]
@@ -115,20 +119,20 @@ impl MaterialTable {
 
     /// Adds a material after checking its elastic properties.
     pub fn add(&mut self, m: Material) -> Result<MaterialId, DemError> {
-        if !(m.young > 0.0 && m.young.is_finite()) {
+        if !YOUNG.contains(m.young) {
             return Err(DemError::InvalidMaterial {
                 name: m.name,
                 field: "young",
                 value: m.young,
-                expected: "a finite E > 0 Pa",
+                expected: YOUNG.text,
             });
         }
-        if !(m.poisson > -1.0 && m.poisson < 0.5) {
+        if !POISSON.contains(m.poisson) {
             return Err(DemError::InvalidMaterial {
                 name: m.name,
                 field: "poisson",
                 value: m.poisson,
-                expected: "-1 < ν < 0.5",
+                expected: POISSON.text,
             });
         }
         let n_old = self.materials.len();
@@ -160,36 +164,36 @@ impl MaterialTable {
             return Err(DemError::UnknownMaterial(a.0.max(b.0)));
         }
         let pair = format!("{}–{}", self.materials[ai].name, self.materials[bi].name);
-        if !(it.restitution > 0.05 && it.restitution <= 1.0) {
+        if !RESTITUTION.contains(it.restitution) {
             return Err(DemError::InvalidInteraction {
                 pair,
                 field: "restitution",
                 value: it.restitution,
-                expected: "0.05 < e ≤ 1 (LIGGGHTS's range)",
+                expected: RESTITUTION.text,
             });
         }
-        if !(it.friction >= 0.0 && it.friction.is_finite()) {
+        if !FRICTION.contains(it.friction) {
             return Err(DemError::InvalidInteraction {
                 pair,
                 field: "friction",
                 value: it.friction,
-                expected: "μ ≥ 0",
+                expected: FRICTION.text,
             });
         }
-        if !(it.rolling_friction >= 0.0 && it.rolling_friction.is_finite()) {
+        if !FRICTION.contains(it.rolling_friction) {
             return Err(DemError::InvalidInteraction {
                 pair,
                 field: "rolling_friction",
                 value: it.rolling_friction,
-                expected: "μ_r ≥ 0",
+                expected: FRICTION.text,
             });
         }
-        if !(it.cohesion_energy_density >= 0.0 && it.cohesion_energy_density.is_finite()) {
+        if !ENERGY_DENSITY.contains(it.cohesion_energy_density) {
             return Err(DemError::InvalidInteraction {
                 pair,
                 field: "cohesion_energy_density",
                 value: it.cohesion_energy_density,
-                expected: "ED ≥ 0 J/m³",
+                expected: ENERGY_DENSITY.text,
             });
         }
         let c = PairCoeffs::new(&self.materials[ai], &self.materials[bi], &it);

@@ -19,36 +19,17 @@ use serde::{Deserialize, Serialize};
 mod schema;
 pub use schema::{RigSchema, SettingKind, SettingSchema};
 
-/// Canonical DEM parameter names (SI units; energy densities in J/m³).
-///
-/// Order follows the framework's parameter table
-/// (`docs/physics.md` §1, "From campaign parameters to pair coefficients").
-pub const PARAMETERS: [&str; 13] = [
-    "E_particle",
-    "E_wall",
-    "nu_particle",
-    "nu_wall",
-    "e_pp",
-    "e_pw",
-    "mu_pw_s",
-    "mu_pw_r",
-    "mu_pp_s",
-    "mu_pp_r",
-    "rho_p",
-    "ed_a",
-    "ed_c",
-];
+pub mod params;
+pub use params::{MaterialState, ParamSet};
+
+/// Canonical DEM parameter names (SI units; energy densities in J/m³), in
+/// the order of the parameter table ([`params::TABLE`], printed in
+/// `docs/campaign.md`, "The parameter table").
+pub const PARAMETERS: [&str; 13] = params::NAMES;
 
 /// The unit of a canonical parameter, for tables and messages.
 pub fn parameter_unit(name: &str) -> Option<&'static str> {
-    Some(match name {
-        "E_particle" | "E_wall" => "Pa",
-        "nu_particle" | "nu_wall" | "e_pp" | "e_pw" | "mu_pw_s" | "mu_pw_r" | "mu_pp_s"
-        | "mu_pp_r" => "-",
-        "rho_p" => "kg/m³",
-        "ed_a" | "ed_c" => "J/m³",
-        _ => return None,
-    })
+    params::info(name).map(|p| p.unit)
 }
 
 /// Canonical rig names.
@@ -78,21 +59,6 @@ pub const RESPONSES: [(&str, &str); 8] = [
 /// The unit of a canonical response.
 pub fn response_unit(name: &str) -> Option<&'static str> {
     RESPONSES.iter().find(|(n, _)| *n == name).map(|(_, u)| *u)
-}
-
-/// A full DEM parameter set by canonical name.
-pub type ParamSet = BTreeMap<String, f64>;
-
-/// Whether the material is dry or moist. Dry runs ignore `ed_a` and `ed_c`
-/// (the framework keeps them at 0 while the material is dry), so a dry
-/// simulation's result cannot depend on them.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum MaterialState {
-    /// No cohesion or adhesion.
-    Dry,
-    /// SJKR cohesion (`ed_c`) between particles and adhesion (`ed_a`) to walls.
-    Moist,
 }
 
 /// One sphere of a clump in the particle template (box 4 of the framework).
@@ -132,7 +98,8 @@ impl ParticleModel {
     pub const MAX_SCALE: f64 = 10.0;
 
     /// The campaign's clump: radius 1.5 mm at the origin and 0.5 mm at
-    /// (2 mm, 0, 0), touching (framework.md, box 4), unscaled.
+    /// (2 mm, 0, 0), touching (box 4; `docs/campaign.md`, "The particle
+    /// model"), unscaled.
     pub fn iron_ore_clump() -> Self {
         ParticleModel {
             spheres: vec![
@@ -546,7 +513,11 @@ pub trait Engine: Send + Sync {
     /// Check a rig's settings (unknown keys, types, ranges) before anything
     /// runs. Default: against [`Engine::rig_schema`]; engines may add checks
     /// of their own.
-    fn validate_settings(&self, rig: &str, settings: &serde_json::Value) -> Result<(), EngineError> {
+    fn validate_settings(
+        &self,
+        rig: &str,
+        settings: &serde_json::Value,
+    ) -> Result<(), EngineError> {
         self.rig_schema(rig)?.check_settings(settings)
     }
 
@@ -569,11 +540,7 @@ pub trait Engine: Send + Sync {
     /// keyed by exactly these values. Default: every parameter.
     fn parameters_used(&self, rig: &str, state: MaterialState) -> Vec<String> {
         let _ = rig;
-        PARAMETERS
-            .iter()
-            .filter(|p| state == MaterialState::Moist || !matches!(**p, "ed_a" | "ed_c"))
-            .map(|p| p.to_string())
-            .collect()
+        params::used_in(state)
     }
 
     /// If this rig starts from a shared, cacheable fill state, describe it.
@@ -690,7 +657,15 @@ mod tests {
         let moist = Dummy.parameters_used("split_pipe", MaterialState::Moist);
         assert!(moist.iter().any(|p| p == "ed_c"));
         // The default settings check is the schema's.
-        assert!(Dummy.validate_settings("split_pipe", &serde_json::json!({"preset": "full"})).is_ok());
-        assert!(Dummy.validate_settings("split_pipe", &serde_json::json!({"bogus": 1})).is_err());
+        assert!(
+            Dummy
+                .validate_settings("split_pipe", &serde_json::json!({"preset": "full"}))
+                .is_ok()
+        );
+        assert!(
+            Dummy
+                .validate_settings("split_pipe", &serde_json::json!({"bogus": 1}))
+                .is_err()
+        );
     }
 }

@@ -6,8 +6,9 @@
 pub const CCD_ALPHA: f64 = std::f64::consts::SQRT_2;
 
 /// The 9-point central composite design whose factorial (±1) levels are
-/// `lower` and `upper`, per framework.md: centre c = (lower + upper)/2,
-/// half-range h = (upper − lower)/2, coded levels {−√2, −1, 0, 1, √2}
+/// `lower` and `upper` (`docs/campaign.md`, "Central composite design"):
+/// centre c = (lower + upper)/2, half-range h = (upper − lower)/2, coded
+/// levels {−√2, −1, 0, 1, √2}
 /// mapped to c + level·h; the 4 corners (±1, ±1), the 4 axial points
 /// (±√2, 0), (0, ±√2) and the centre.
 ///
@@ -19,7 +20,7 @@ pub const CCD_ALPHA: f64 = std::f64::consts::SQRT_2;
 /// points explicitly instead of generating them, and this function
 /// reproduces the design rule, not the misprint.
 ///
-/// Points are sorted by x1, then x2 (the order framework.md lists them in),
+/// Points are sorted by x1, then x2 (the order the dissertation lists them in),
 /// so the design is deterministic and independent of how it was generated.
 pub fn central_composite(
     lower: [f64; 2],

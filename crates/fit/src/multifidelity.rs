@@ -36,7 +36,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::FitError;
 use crate::poly::PolyFit;
-use crate::uncertainty::{Interval1D, interval_1d};
+use crate::uncertainty::{Interval1D, MonteCarloOptions, interval_1d};
 
 /// Which correction was fitted.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -295,10 +295,11 @@ pub fn solve_corrected(
             target_sigma,
             lo,
             hi,
+            MonteCarloOptions::default(),
         ),
         _ => {
             let (t, s) = correction.cheap_target(target, target_sigma);
-            interval_1d(cheap, t, s, lo, hi)
+            interval_1d(cheap, t, s, lo, hi, MonteCarloOptions::default())
         }
     }
 }

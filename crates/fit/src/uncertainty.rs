@@ -79,21 +79,17 @@ pub enum ReadingErrorConvention {
 
 /// Standard uncertainty of a lab target: root-sum-square of the standard
 /// error of the mean of the replicates and the reading error, the latter
-/// taken as a uniform half-width (u = a/√3, see
-/// [`ReadingErrorConvention::UniformHalfWidth`]).
+/// taken as `convention` says (by default a uniform half-width, u = a/√3,
+/// see [`ReadingErrorConvention::UniformHalfWidth`]).
 ///
 /// The reading error is treated as systematic (the same person reads every
 /// photograph the same way), so it is not divided by √n; its random part is
 /// already in the scatter of the replicates, so this slightly over-counts it,
 /// which errs on the safe side. Give 0 for either term that does not apply.
 /// Negative or non-finite inputs are taken by magnitude / propagate NaN.
-pub fn combine_lab_uncertainty(sem: f64, reading_error: f64) -> f64 {
-    combine_lab_uncertainty_with(sem, reading_error, ReadingErrorConvention::UniformHalfWidth)
-}
-
-/// [`combine_lab_uncertainty`] with an explicit reading-error convention
-/// (a campaign may override the default).
-pub fn combine_lab_uncertainty_with(
+/// `convention` says how the reading error is read
+/// ([`ReadingErrorConvention::default`]: a uniform half-width).
+pub fn combine_lab_uncertainty(
     sem: f64,
     reading_error: f64,
     convention: ReadingErrorConvention,
@@ -284,33 +280,17 @@ pub struct Interval1D {
     pub warnings: Vec<String>,
 }
 
-/// [`interval_1d_with`] with [`MonteCarloOptions::default`].
-pub fn interval_1d(
-    fit: &PolyFit,
-    target: f64,
-    target_sigma: f64,
-    lo: f64,
-    hi: f64,
-) -> Result<Interval1D, FitError> {
-    interval_1d_with(
-        fit,
-        target,
-        target_sigma,
-        lo,
-        hi,
-        MonteCarloOptions::default(),
-    )
-}
-
 /// Value and uncertainty of the x in [lo, hi] where `fit` equals `target`
 /// (standard uncertainty `target_sigma`), combining the target's uncertainty
-/// with the fit's prediction uncertainty. See [`Interval1D`] for each field.
+/// with the fit's prediction uncertainty, checked by Monte Carlo as `mc`
+/// says ([`MonteCarloOptions::default`]: 4000 draws, seed 8). See
+/// [`Interval1D`] for each field.
 ///
 /// Errors: those of [`solve_inverse`]; [`FitError::NoResidualDof`] when the
 /// fit has no residual dof (its uncertainty is unknown);
 /// [`FitError::FlatAtSolution`] when the slope vanishes at the solution;
 /// [`FitError::MonteCarloFailed`] when fewer than 2 draws have a solution.
-pub fn interval_1d_with(
+pub fn interval_1d(
     fit: &PolyFit,
     target: f64,
     target_sigma: f64,
@@ -551,10 +531,11 @@ fn check_surface(what: &'static str, s: &Surface2) -> Result<(), FitError> {
 /// coefficients (σ² drawn from its posterior, then multivariate normal via
 /// Cholesky of (XᵀX)⁻¹), solving each draw in the box from the nominal
 /// solution. Draws without a solution in the box are counted in
-/// `failed_draws`. Deterministic for a given `seed`.
+/// `failed_draws`. `opts` gives the draws, the seed (deterministic for a
+/// given seed) and the names the warnings use.
 ///
 /// Errors: the nominal solve fails ([`solve_pair`]'s errors), a surface has
-/// no residual dof, a σ is negative, `draws < 3`, or fewer than 3 draws
+/// no residual dof, a σ is negative, fewer than 3 draws, or fewer than 3 draws
 /// have a solution ([`FitError::MonteCarloFailed`]).
 #[allow(clippy::too_many_arguments)]
 pub fn pair_monte_carlo(
@@ -566,41 +547,10 @@ pub fn pair_monte_carlo(
     sigma2: f64,
     lo: [f64; 2],
     hi: [f64; 2],
-    draws: usize,
-    seed: u64,
-) -> Result<PairUncertainty, FitError> {
-    pair_monte_carlo_labeled(
-        s1,
-        t1,
-        sigma1,
-        s2,
-        t2,
-        sigma2,
-        lo,
-        hi,
-        draws,
-        seed,
-        &PairLabels::default(),
-    )
-}
-
-/// [`pair_monte_carlo`] with names for the variables and responses, used in
-/// the warnings.
-#[allow(clippy::too_many_arguments)]
-pub fn pair_monte_carlo_labeled(
-    s1: &Surface2,
-    t1: f64,
-    sigma1: f64,
-    s2: &Surface2,
-    t2: f64,
-    sigma2: f64,
-    lo: [f64; 2],
-    hi: [f64; 2],
-    draws: usize,
-    seed: u64,
-    labels: &PairLabels,
+    opts: &PairOptions,
 ) -> Result<PairUncertainty, FitError> {
     const WHAT: &str = "pair Monte Carlo";
+    let (draws, seed, labels) = (opts.mc.draws, opts.mc.seed, &opts.labels);
     check_sigma(WHAT, "sigma1", sigma1)?;
     check_sigma(WHAT, "sigma2", sigma2)?;
     check_surface(WHAT, s1)?;
@@ -643,7 +593,7 @@ pub fn pair_monte_carlo_labeled(
             Err(_) => failed += 1,
         }
     }
-    let ident = pair_identifiability_labeled(s1, s2, nominal.x, sigma1, sigma2, labels);
+    let ident = pair_identifiability(s1, s2, nominal.x, sigma1, sigma2, labels);
     let mut warnings = Vec::new();
     // A compromise is the calibration only with its warning attached.
     if let Some(c) = &nominal.compromise {
@@ -796,6 +746,16 @@ impl Default for PairLabels {
     }
 }
 
+/// Options of [`pair_monte_carlo`]: its draws and seed, and the names its
+/// warnings use.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct PairOptions {
+    /// Draws and seed.
+    pub mc: MonteCarloOptions,
+    /// Names of the variables and responses.
+    pub labels: PairLabels,
+}
+
 /// How well two responses pin down two unknowns at a point.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Identifiability {
@@ -823,20 +783,11 @@ pub struct Identifiability {
     pub warnings: Vec<String>,
 }
 
-/// [`pair_identifiability_labeled`] with generic labels.
-pub fn pair_identifiability(
-    s1: &Surface2,
-    s2: &Surface2,
-    x: [f64; 2],
-    sigma1: f64,
-    sigma2: f64,
-) -> Identifiability {
-    pair_identifiability_labeled(s1, s2, x, sigma1, sigma2, &PairLabels::default())
-}
-
 /// Condition number, contour angle, sensitivities and warnings for the
-/// pair at `x` (normally the solution), with target uncertainties σ1, σ2.
-pub fn pair_identifiability_labeled(
+/// pair at `x` (normally the solution), with target uncertainties σ1, σ2;
+/// `labels` name the variables and responses in the warnings
+/// ([`PairLabels::default`]: generic names).
+pub fn pair_identifiability(
     s1: &Surface2,
     s2: &Surface2,
     x: [f64; 2],
@@ -1006,10 +957,10 @@ pub fn compare_orders_1d(
     let first = fit_polynomial(x, y, 1)?;
     let second = fit_polynomial(x, y, 2).ok();
     let first_interval =
-        interval_1d_with(&first, target, target_sigma, lo, hi, mc).map_err(|e| e.to_string());
+        interval_1d(&first, target, target_sigma, lo, hi, mc).map_err(|e| e.to_string());
     let second_interval = second
         .as_ref()
-        .map(|f| interval_1d_with(f, target, target_sigma, lo, hi, mc).map_err(|e| e.to_string()));
+        .map(|f| interval_1d(f, target, target_sigma, lo, hi, mc).map_err(|e| e.to_string()));
     let warning = match (&first_interval, &second_interval) {
         (Ok(a), Some(Ok(b))) => order_sensitivity_warning(name, a.value, b.value, b.sigma),
         _ => None,

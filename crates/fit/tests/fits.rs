@@ -182,7 +182,7 @@ fn surface_needs_a_two_dimensional_design() {
 
 #[test]
 fn ccd_matches_framework_points() {
-    // framework.md: (0.18,0.60) (0.30,0.30) (0.30,0.90) (0.60,0.18) (0.60,0.60)
+    // docs/campaign.md, "Central composite design": (0.18,0.60) (0.30,0.30) (0.30,0.90) (0.60,0.18) (0.60,0.60)
     // (0.60,1.00) (0.90,0.30) (0.90,0.90) (1.00,0.60), where 1.00 is the
     // dissertation's print of 0.6 + 0.3·√2 = 1.024 → 1.02 at 2 decimals.
     let expected = [

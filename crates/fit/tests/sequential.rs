@@ -27,7 +27,9 @@ use demflow_fit::sequential::{
     Goal, SequentialOptions, Stop, noise_of, noise_of_surface, plan_round_1d, plan_round_pair,
     precision_1d, precision_pair, replicate_design, with_noise, with_noise_surface,
 };
-use demflow_fit::uncertainty::{MonteCarloOptions, interval_1d_with, pair_monte_carlo};
+use demflow_fit::uncertainty::{
+    MonteCarloOptions, PairLabels, PairOptions, interval_1d, pair_monte_carlo,
+};
 use demflow_fit::{central_composite, fit_polynomial, fit_surface2};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -116,7 +118,7 @@ fn reported_covers(x: &[f64], y: &[f64], target: f64) -> bool {
         draws: 20,
         seed: 15,
     };
-    match interval_1d_with(&fit, target, LAB_SIGMA, 0.0, 80_000.0, mc) {
+    match interval_1d(&fit, target, LAB_SIGMA, 0.0, 80_000.0, mc) {
         Ok(iv) => iv.lo95 <= TRUTH && TRUTH <= iv.hi95,
         Err(_) => false,
     }
@@ -287,7 +289,23 @@ fn mc_covers(
         let raw = fit_surface2(x, &y[i]).unwrap();
         with_noise_surface(&raw, &noise_of_surface(&raw))
     });
-    match pair_monte_carlo(&s[0], t[0], LAB2, &s[1], t[1], LAB2, lo, hi, 1000, 15) {
+    match pair_monte_carlo(
+        &s[0],
+        t[0],
+        LAB2,
+        &s[1],
+        t[1],
+        LAB2,
+        lo,
+        hi,
+        &PairOptions {
+            mc: MonteCarloOptions {
+                draws: 1000,
+                seed: 15,
+            },
+            labels: PairLabels::default(),
+        },
+    ) {
         Ok(u) => [0, 1].map(|k| u.lo95[k] <= TRUTH2[k] && TRUTH2[k] <= u.hi95[k]),
         Err(_) => [false; 2],
     }

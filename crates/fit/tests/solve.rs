@@ -272,8 +272,15 @@ fn pair_accepts_a_compromise_only_within_the_fits_noise() {
 fn pair_monte_carlo_carries_the_compromise_warning() {
     let s1 = noisy_surface(|x| (x[0] - 0.6).powi(2) + (x[1] - 0.6).powi(2), 0.002);
     let s2 = noisy_surface(|x| x[0], 0.002);
+    let opts = demflow_fit::uncertainty::PairOptions {
+        mc: demflow_fit::uncertainty::MonteCarloOptions {
+            draws: 400,
+            seed: 7,
+        },
+        labels: Default::default(),
+    };
     let u = demflow_fit::uncertainty::pair_monte_carlo(
-        &s1, 0.04, 0.001, &s2, 0.804, 0.001, LO, HI, 400, 7,
+        &s1, 0.04, 0.001, &s2, 0.804, 0.001, LO, HI, &opts,
     )
     .unwrap();
     let c = u.nominal.compromise.as_ref().expect("nominal compromise");

@@ -14,10 +14,9 @@
 //! a millisecond, so R = 1000 keeps every test under a second or two.
 
 use demflow_fit::uncertainty::{
-    MonteCarloOptions, PairLabels, ReadingErrorConvention, combine_lab_uncertainty,
-    combine_lab_uncertainty_with, compare_orders_1d, interval_1d, interval_1d_with,
-    order_sensitivity_warning, pair_identifiability, pair_monte_carlo, pair_monte_carlo_labeled,
-    standard_error_of_mean,
+    MonteCarloOptions, PairLabels, PairOptions, ReadingErrorConvention, combine_lab_uncertainty,
+    compare_orders_1d, interval_1d, order_sensitivity_warning, pair_identifiability,
+    pair_monte_carlo, standard_error_of_mean,
 };
 use demflow_fit::{
     FitError, central_composite, fit_polynomial, fit_surface2, fit_surface2_first_order,
@@ -33,14 +32,33 @@ fn in_band(hits: usize) -> bool {
     (0.92..=0.98).contains(&p)
 }
 
+/// Pair Monte Carlo options with `draws` draws from `seed`, generic labels.
+fn pair_opts(draws: usize, seed: u64) -> PairOptions {
+    PairOptions {
+        mc: MonteCarloOptions { draws, seed },
+        labels: PairLabels::default(),
+    }
+}
+
 #[test]
 fn lab_uncertainty_combination() {
     // ±1° as a uniform half-width is 1/√3 = 0.577°; with a SEM of 0.5°:
     // √(0.25 + 1/3) = 0.7638.
-    assert!((combine_lab_uncertainty(0.5, 1.0) - (0.25f64 + 1.0 / 3.0).sqrt()).abs() < 1e-12);
-    assert!((combine_lab_uncertainty(0.0, 1.0) - 1.0 / 3f64.sqrt()).abs() < 1e-12);
-    assert!((combine_lab_uncertainty(0.3, 0.0) - 0.3).abs() < 1e-15);
-    let std = combine_lab_uncertainty_with(0.3, 0.4, ReadingErrorConvention::StandardUncertainty);
+    assert!(
+        (combine_lab_uncertainty(0.5, 1.0, ReadingErrorConvention::default())
+            - (0.25f64 + 1.0 / 3.0).sqrt())
+        .abs()
+            < 1e-12
+    );
+    assert!(
+        (combine_lab_uncertainty(0.0, 1.0, ReadingErrorConvention::default()) - 1.0 / 3f64.sqrt())
+            .abs()
+            < 1e-12
+    );
+    assert!(
+        (combine_lab_uncertainty(0.3, 0.0, ReadingErrorConvention::default()) - 0.3).abs() < 1e-15
+    );
+    let std = combine_lab_uncertainty(0.3, 0.4, ReadingErrorConvention::StandardUncertainty);
     assert!((std - 0.5).abs() < 1e-12);
     // s of [1, 2, 3] is 1 → SEM 1/√3.
     assert!((standard_error_of_mean(&[1.0, 2.0, 3.0]).unwrap() - 1.0 / 3f64.sqrt()).abs() < 1e-12);
@@ -59,7 +77,7 @@ fn delta_method_and_interval_match_hand_computation() {
     // method is σ_x = √(σ_t² + se(x)²)/|slope| by definition.
     let y = [20.3, 22.2, 25.1, 27.6, 29.8, 32.7, 34.9];
     let fit = fit_polynomial(&X7, &y, 1).unwrap();
-    let iv = interval_1d(&fit, 28.0, 0.5, 0.0, 30.0).unwrap();
+    let iv = interval_1d(&fit, 28.0, 0.5, 0.0, 30.0, MonteCarloOptions::default()).unwrap();
     let se = fit.prediction_se(iv.value);
     let expected = (0.25 + se * se).sqrt() / fit.coeffs[1].abs();
     assert!((iv.sigma - expected).abs() < 1e-12);
@@ -83,7 +101,10 @@ fn delta_method_and_interval_match_hand_computation() {
     );
     assert_eq!(iv.mc_failed, 0);
     // Deterministic: same seed, same numbers.
-    assert_eq!(iv, interval_1d(&fit, 28.0, 0.5, 0.0, 30.0).unwrap());
+    assert_eq!(
+        iv,
+        interval_1d(&fit, 28.0, 0.5, 0.0, 30.0, MonteCarloOptions::default()).unwrap()
+    );
 }
 
 #[test]
@@ -95,7 +116,15 @@ fn interval_near_edge_is_clipped_and_flagged() {
     let fit = fit_polynomial(&X7, &y, 1).unwrap();
     // Target just inside the top of the response range, with σ_t = 1°
     // (2 units of x): the interval must reach past 30.
-    let iv = interval_1d(&fit, fit.predict(29.0), 1.0, 0.0, 30.0).unwrap();
+    let iv = interval_1d(
+        &fit,
+        fit.predict(29.0),
+        1.0,
+        0.0,
+        30.0,
+        MonteCarloOptions::default(),
+    )
+    .unwrap();
     assert!(iv.near_edge && iv.clipped_hi && !iv.clipped_lo && iv.hi95 == 30.0);
     assert!(iv.mc_failed > 0, "some draws must fall outside the design");
     assert!(
@@ -114,11 +143,18 @@ fn interval_near_edge_is_clipped_and_flagged() {
 fn interval_refuses_a_fit_without_residual_dof() {
     let fit = fit_polynomial(&[0.0, 1.0, 2.0], &[1.0, 2.0, 5.0], 2).unwrap();
     assert!(matches!(
-        interval_1d(&fit, 2.0, 0.1, 0.0, 2.0),
+        interval_1d(&fit, 2.0, 0.1, 0.0, 2.0, MonteCarloOptions::default()),
         Err(FitError::NoResidualDof { .. })
     ));
     assert!(matches!(
-        interval_1d(&fit_polynomial(&X7, &X7, 1).unwrap(), 2.0, -1.0, 0.0, 30.0),
+        interval_1d(
+            &fit_polynomial(&X7, &X7, 1).unwrap(),
+            2.0,
+            -1.0,
+            0.0,
+            30.0,
+            MonteCarloOptions::default()
+        ),
         Err(FitError::InvalidArgument { .. })
     ));
 }
@@ -148,7 +184,7 @@ fn coverage_1d(
             draws: 400,
             seed: r as u64,
         };
-        match interval_1d_with(&fit, target, lab_sigma, lo, hi, opts) {
+        match interval_1d(&fit, target, lab_sigma, lo, hi, opts) {
             Ok(iv) => {
                 hits += usize::from(iv.lo95 <= x_true && x_true <= iv.hi95);
                 mc_hits += usize::from(iv.mc_lo95 <= x_true && x_true <= iv.mc_hi95);
@@ -267,7 +303,17 @@ fn coverage_pair_well_conditioned() {
         let s2 = noisy_surface(WELL2, &pts, &sim, &mut rng);
         let t1 = quad(WELL1, X_TRUE) + lab.sample(&mut rng);
         let t2 = quad(WELL2, X_TRUE) + lab.sample(&mut rng);
-        match pair_monte_carlo(&s1, t1, 0.6, &s2, t2, 0.6, LO, HI, 400, r as u64) {
+        match pair_monte_carlo(
+            &s1,
+            t1,
+            0.6,
+            &s2,
+            t2,
+            0.6,
+            LO,
+            HI,
+            &pair_opts(400, r as u64),
+        ) {
             Ok(u) => {
                 failed_draws += u.failed_draws;
                 let e = &u.region95;
@@ -305,8 +351,8 @@ fn shallow_pair_fires_warning_and_is_less_certain() {
         responses: ["full-pipe angle".into(), "split-pipe angle".into()],
         unit: "°".into(),
     };
-    let sigma = combine_lab_uncertainty(0.0, 1.0);
-    let well = pair_monte_carlo_labeled(
+    let sigma = combine_lab_uncertainty(0.0, 1.0, ReadingErrorConvention::default());
+    let well = pair_monte_carlo(
         &w1,
         quad(WELL1, X_TRUE),
         sigma,
@@ -315,12 +361,16 @@ fn shallow_pair_fires_warning_and_is_less_certain() {
         sigma,
         LO,
         HI,
-        2000,
-        1,
-        &labels,
+        &PairOptions {
+            mc: MonteCarloOptions {
+                draws: 2000,
+                seed: 1,
+            },
+            labels: labels.clone(),
+        },
     )
     .unwrap();
-    let shallow = pair_monte_carlo_labeled(
+    let shallow = pair_monte_carlo(
         &h1,
         quad(SHALLOW1, X_TRUE),
         sigma,
@@ -329,9 +379,13 @@ fn shallow_pair_fires_warning_and_is_less_certain() {
         sigma,
         LO,
         HI,
-        2000,
-        1,
-        &labels,
+        &PairOptions {
+            mc: MonteCarloOptions {
+                draws: 2000,
+                seed: 1,
+            },
+            labels: labels.clone(),
+        },
     )
     .unwrap();
     eprintln!(
@@ -377,7 +431,7 @@ fn identifiability_of_known_planes() {
     let y2: Vec<f64> = pts.iter().map(|p| 1.1 * p[0] + 0.8 * p[1]).collect();
     let s1 = fit_surface2_first_order(&pts, &y1).unwrap();
     let s2 = fit_surface2_first_order(&pts, &y2).unwrap();
-    let id = pair_identifiability(&s1, &s2, [0.6, 0.6], 0.01, 0.01);
+    let id = pair_identifiability(&s1, &s2, [0.6, 0.6], 0.01, 0.01, &PairLabels::default());
     // Angle: atan2(1,1) = 45°, atan2(0.8, 1.1) = 36.03° → 8.97°.
     let expected = 45.0 - 0.8f64.atan2(1.1).to_degrees();
     assert!(
@@ -443,7 +497,7 @@ fn pair_errors() {
     // Six points and six coefficients: no residual dof, uncertainty unknown.
     if let Ok(s) = exact {
         assert!(matches!(
-            pair_monte_carlo(&s, 1.0, 0.1, &s, 1.0, 0.1, LO, HI, 100, 0),
+            pair_monte_carlo(&s, 1.0, 0.1, &s, 1.0, 0.1, LO, HI, &pair_opts(100, 0)),
             Err(FitError::NoResidualDof { .. })
         ));
     }
@@ -457,10 +511,10 @@ fn pair_monte_carlo_is_deterministic_and_reports_geometry() {
     let s1 = noisy_surface(WELL1, &pts, &sim, &mut rng);
     let s2 = noisy_surface(WELL2, &pts, &sim, &mut rng);
     let (t1, t2) = (quad(WELL1, X_TRUE), quad(WELL2, X_TRUE));
-    let a = pair_monte_carlo(&s1, t1, 0.5, &s2, t2, 0.5, LO, HI, 500, 11).unwrap();
-    let b = pair_monte_carlo(&s1, t1, 0.5, &s2, t2, 0.5, LO, HI, 500, 11).unwrap();
+    let a = pair_monte_carlo(&s1, t1, 0.5, &s2, t2, 0.5, LO, HI, &pair_opts(500, 11)).unwrap();
+    let b = pair_monte_carlo(&s1, t1, 0.5, &s2, t2, 0.5, LO, HI, &pair_opts(500, 11)).unwrap();
     assert_eq!(a, b, "same seed, same result");
-    let c = pair_monte_carlo(&s1, t1, 0.5, &s2, t2, 0.5, LO, HI, 500, 12).unwrap();
+    let c = pair_monte_carlo(&s1, t1, 0.5, &s2, t2, 0.5, LO, HI, &pair_opts(500, 12)).unwrap();
     assert_ne!(a.mean, c.mean, "another seed draws other numbers");
     // Internal consistency of the reported statistics.
     assert!((a.std[0] - a.covariance[0][0].sqrt()).abs() < 1e-15);
@@ -494,7 +548,7 @@ fn lack_of_fit_from_replicates_is_warned() {
     let fit = fit_polynomial(&x, &y, 1).unwrap();
     let pe = fit.pure_error.as_ref().unwrap();
     assert!(pe.lack_of_fit_p.unwrap() < 0.01, "{pe:?}");
-    let iv = interval_1d(&fit, 28.0, 0.3, 0.0, 30.0).unwrap();
+    let iv = interval_1d(&fit, 28.0, 0.3, 0.0, 30.0, MonteCarloOptions::default()).unwrap();
     assert!(
         iv.warnings.iter().any(|w| w.contains("lack of fit")),
         "{:?}",

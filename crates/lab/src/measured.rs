@@ -1,6 +1,12 @@
 //! A processed lab quantity with its scatter and uncertainty (issue 8).
 
+use std::collections::BTreeMap;
+
 use serde::{Deserialize, Serialize};
+
+/// Quantities and details of one test, as each kind's processing returns
+/// them.
+pub(crate) type Processed = (BTreeMap<String, Measured>, serde_json::Value);
 
 /// One processed lab quantity: the mean of its replicates, their scatter and
 /// the combined standard uncertainty of the mean.
@@ -68,7 +74,11 @@ impl Overrides {
 /// half-width a of a uniform distribution, u = a/√3, not divided by √n), so
 /// that lab targets and the fit propagation agree.
 pub fn combined_uncertainty(sem: f64, reading_error: Option<f64>) -> f64 {
-    demflow_fit::uncertainty::combine_lab_uncertainty(sem, reading_error.unwrap_or(0.0))
+    demflow_fit::uncertainty::combine_lab_uncertainty(
+        sem,
+        reading_error.unwrap_or(0.0),
+        demflow_fit::uncertainty::ReadingErrorConvention::default(),
+    )
 }
 
 /// Sample mean and sample standard deviation (n − 1; 0 for one value).

@@ -7,9 +7,9 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 use serde_json::json;
 
-use crate::measured::{Measured, Overrides};
 use crate::input::LabInput;
-use crate::table::Table;
+use crate::measured::{Measured, Overrides, Processed};
+use crate::table::{Table, check_angle};
 use crate::{LabError, LabTest, repose, wall_shear};
 
 /// What processing one lab test produced.
@@ -71,9 +71,6 @@ pub fn process_input(test: &LabTest, base_dir: &LabInput) -> Result<LabResult, L
     })
 }
 
-/// Quantities and details of one test.
-pub(crate) type Processed = (BTreeMap<String, Measured>, serde_json::Value);
-
 fn check_override(kind: &'static str, name: &str, v: Option<f64>) -> Result<(), LabError> {
     match v {
         Some(x) if !(x.is_finite() && x >= 0.0) => Err(LabError::InvalidSpec {
@@ -84,25 +81,6 @@ fn check_override(kind: &'static str, name: &str, v: Option<f64>) -> Result<(), 
         }),
         _ => Ok(()),
     }
-}
-
-/// Check that an angle read in the lab lies in [0°, 90°).
-pub(crate) fn check_angle(
-    t: &Table,
-    row: &crate::table::Row,
-    col: usize,
-    deg: f64,
-) -> Result<(), LabError> {
-    if !(0.0..90.0).contains(&deg) {
-        return Err(t.unphysical(
-            row,
-            format!(
-                "{} = {deg}°: an angle must lie in [0, 90) degrees",
-                t.headers[col]
-            ),
-        ));
-    }
-    Ok(())
 }
 
 fn drop_test(base: &LabInput, file: &Path, o: Overrides) -> Result<Processed, LabError> {
@@ -242,7 +220,12 @@ fn bulk_density(base: &LabInput, file: &Path, o: Overrides) -> Result<Processed,
     Ok((q, serde_json::Value::Null))
 }
 
-fn chute(base: &LabInput, file: &Path, material: &str, o: Overrides) -> Result<Processed, LabError> {
+fn chute(
+    base: &LabInput,
+    file: &Path,
+    material: &str,
+    o: Overrides,
+) -> Result<Processed, LabError> {
     let t = Table::read(base, file)?;
     let rows = t.select(t.col("material")?, material)?;
     let cm = t.col("remaining_mass_kg")?;

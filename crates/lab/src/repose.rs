@@ -6,10 +6,9 @@ use std::path::Path;
 use serde_json::json;
 
 use crate::LabError;
-use crate::measured::{Measured, Overrides};
-use crate::process::{Processed, check_angle};
 use crate::input::LabInput;
-use crate::table::Table;
+use crate::measured::{Measured, Overrides, Processed};
+use crate::table::{Table, check_angle};
 
 /// d2(n): expected range of n independent standard-normal draws, so that
 /// range / d2(n) is an unbiased estimate of σ (standard SPC table,

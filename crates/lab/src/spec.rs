@@ -6,9 +6,9 @@ use serde::{Deserialize, Serialize};
 
 use crate::measured::Overrides;
 
-/// Internal diameter of the Jenike shear ring in the dissertation (rigs.md §2).
+/// Internal diameter of the Jenike shear ring in the dissertation (`docs/rigs.md`, "Jenike wall shear tester").
 pub const DEFAULT_RING_DIAMETER_M: f64 = 0.095;
-/// Mass of the Jenike lid/carrier that sits on the sample (framework.md).
+/// Mass of the Jenike lid/carrier that sits on the sample (`docs/rigs.md`, "Jenike wall shear tester").
 pub const DEFAULT_CARRIER_MASS_KG: f64 = 0.5;
 /// Standard gravity, m/s².
 pub const DEFAULT_GRAVITY: f64 = 9.81;

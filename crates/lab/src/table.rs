@@ -208,3 +208,17 @@ impl Table {
         out
     }
 }
+
+/// Check that an angle read in the lab lies in [0°, 90°).
+pub(crate) fn check_angle(t: &Table, row: &Row, col: usize, deg: f64) -> Result<(), LabError> {
+    if !(0.0..90.0).contains(&deg) {
+        return Err(t.unphysical(
+            row,
+            format!(
+                "{} = {deg}°: an angle must lie in [0, 90) degrees",
+                t.headers[col]
+            ),
+        ));
+    }
+    Ok(())
+}

@@ -6,10 +6,9 @@ use std::path::{Path, PathBuf};
 
 use serde_json::json;
 
-use crate::measured::{Measured, Overrides, mean_std};
-use crate::process::Processed;
-use crate::spec::DEFAULT_RING_DIAMETER_M;
 use crate::input::LabInput;
+use crate::measured::{Measured, Overrides, Processed, mean_std};
+use crate::spec::DEFAULT_RING_DIAMETER_M;
 use crate::table::Table;
 use crate::{LabError, LabTest};
 
@@ -109,7 +108,11 @@ fn group<T>(items: impl Iterator<Item = (String, T)>) -> Vec<(String, Vec<T>)> {
 /// Per-step means file: `experiment,normal_stress_kpa,mean_shear_stress_kpa`
 /// (other columns such as the hanger load are ignored). The published normal
 /// stress is used as is; it already includes carrier and sample weight.
-pub(crate) fn from_steps(base: &LabInput, file: &Path, o: Overrides) -> Result<Processed, LabError> {
+pub(crate) fn from_steps(
+    base: &LabInput,
+    file: &Path,
+    o: Overrides,
+) -> Result<Processed, LabError> {
     let t = Table::read(base, file)?;
     let ce = t.col("experiment")?;
     let cs = t.col("normal_stress_kpa")?;

@@ -332,7 +332,7 @@ mod tests {
             }
         }
         assert_ne!(prime_seed(1, 1), prime_seed(1, 2));
-        // The printed files' non-primes really are not prime (NOTES.md).
+        // The dissertation's printed seeds are not prime (LIGGGHTS 3.8 aborts on them).
         assert!(!is_prime(63_243) && !is_prime(123_481));
         assert!(is_prime(15_485_863));
     }

@@ -53,7 +53,7 @@ pub struct HeapConfig {
     /// Particle size for the height check \[m\]; `None`: the spheres' D\[4,3\].
     /// For clumps pass the clump length (4 mm for the iron-ore clump).
     pub particle_size: Option<f64>,
-    /// Warn below this heap height in particle sizes. Default 10 (rigs.md).
+    /// Warn below this heap height in particle sizes. Default 10 (`docs/rigs.md`, "Full pipe angle of repose").
     pub min_height_particles: f64,
     /// Warn above this standard deviation of the sector angles \[deg\]. Default 2.5.
     pub max_sector_std_deg: f64,

@@ -245,7 +245,7 @@ mod tests {
     use super::*;
 
     /// The default small cup: 95 mm diameter x 8.49 mm, whose volume is the
-    /// measured 6.01715e-5 m³ to 0.1 % (rigs.md, rig 1).
+    /// measured 6.01715e-5 m³ to 0.1 % (`docs/rigs.md`, "Bulk density cup").
     fn cup() -> Cylinder {
         Cylinder {
             centre: [0.0, 0.0],

@@ -8,7 +8,7 @@ use crate::error::{MeasureError, check_fractions};
 /// Default discharge window for the flow rate: 20 %–80 % of the discharged mass.
 pub const DEFAULT_FLOW_WINDOW: (f64, f64) = (0.2, 0.8);
 
-/// Default snapshot fractions of the initial mass: full, ¾, ½, ¼, ⅛ (rigs.md, rig 8).
+/// Default snapshot fractions of the initial mass: full, ¾, ½, ¼, ⅛ (`docs/rigs.md`, "Silo discharge").
 pub const DEFAULT_SNAPSHOT_FRACTIONS: [f64; 5] = [1.0, 0.75, 0.5, 0.25, 0.125];
 
 /// Mass flow rate fitted to the middle of a discharge.

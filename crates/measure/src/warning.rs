@@ -10,7 +10,8 @@ use serde::{Deserialize, Serialize};
 #[serde(tag = "kind", rename_all = "snake_case")]
 pub enum Warning {
     /// The heap is lower than the recommended number of particle sizes
-    /// (rigs.md: keep a heap at least ~10 particle sizes tall).
+    /// (`docs/rigs.md`, "Full pipe angle of repose": a heap at least ~10
+    /// particle sizes tall).
     HeapTooLow {
         /// Heap height \[m\].
         height: f64,

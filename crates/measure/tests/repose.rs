@@ -316,7 +316,7 @@ fn a_chimney_on_the_flank_is_an_outlier_not_a_slope_change() {
 }
 
 /// Two-sphere clumps (radius 1.5 mm and 0.5 mm, centres 2 mm apart, the
-/// iron-ore particle of framework.md box 4), random orientation, filling a
+/// iron-ore particle of box 4, `docs/campaign.md`, "The particle model"), random orientation, filling a
 /// cone by random sequential addition with a 0.8 × contact hard core.
 fn clump_cone(angle_deg: f64, base_r: f64, seed: u64) -> (Vec<[f64; 3]>, Vec<f64>) {
     let s = angle_deg.to_radians().tan();

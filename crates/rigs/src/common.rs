@@ -11,7 +11,9 @@ use demflow_dem::{
     ClumpTemplate, DemError, Interaction, Material, MaterialId, Region, SimConfig, StopCondition,
     StopReason, TemplateId, Vec3, World,
 };
-use demflow_engine_api::{EngineError, MaterialState, ParamSet, Progress, ProgressSink, SimStats};
+use demflow_engine_api::{
+    EngineError, MaterialState, ParamSet, Progress, ProgressSink, SimStats, params,
+};
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 use serde_json::{Value, json};
@@ -52,133 +54,112 @@ pub struct Params {
 }
 
 impl Params {
-    /// Reads the parameters `used` from `set`; the others take neutral
-    /// placeholders that the rig does not read (so a missing unused
-    /// parameter is no error, a missing used one is). Dry material zeroes
-    /// the energy densities whatever the set says.
+    /// Reads the parameters `used` from `set`; the others take their
+    /// default from the parameter table, which the rig does not read (so a
+    /// missing unused parameter is no error, a missing used one is). A run
+    /// in a state that ignores a parameter (dry: `ed_a`, `ed_c`) takes the
+    /// table's `DRY_VALUE` whatever the set says. Every value is then
+    /// checked against the table's range: campaign validation decided it
+    /// already, so this refuses only a request that bypassed validation.
     pub fn from_set(
         set: &ParamSet,
         used: &[String],
         state: MaterialState,
     ) -> Result<Params, EngineError> {
-        let get = |name: &str, placeholder: f64| -> Result<f64, EngineError> {
-            match set.get(name) {
-                Some(v) if v.is_finite() => Ok(*v),
-                Some(v) => Err(EngineError::InvalidParameter {
-                    name: name.into(),
-                    value: *v,
-                    message: "must be finite".into(),
-                }),
-                None if used.iter().any(|u| u == name) => Err(EngineError::InvalidParameter {
-                    name: name.into(),
-                    value: f64::NAN,
-                    message: "missing from the request but used by this rig".into(),
-                }),
-                None => Ok(placeholder),
-            }
-        };
-        let moist = state == MaterialState::Moist;
-        let p = Params {
-            e_particle: get("E_particle", 1e7)?,
-            e_wall: get("E_wall", 1e7)?,
-            nu_particle: get("nu_particle", 0.25)?,
-            nu_wall: get("nu_wall", 0.37)?,
-            e_pp: get("e_pp", 0.5)?,
-            e_pw: get("e_pw", 0.5)?,
-            mu_pw_s: get("mu_pw_s", 0.5)?,
-            mu_pw_r: get("mu_pw_r", 0.1)?,
-            mu_pp_s: get("mu_pp_s", 0.5)?,
-            mu_pp_r: get("mu_pp_r", 0.5)?,
-            rho_p: get("rho_p", 3609.0)?,
-            ed_a: if moist { get("ed_a", 0.0)? } else { 0.0 },
-            ed_c: if moist { get("ed_c", 0.0)? } else { 0.0 },
-        };
+        let mut p = Params::table_defaults();
+        for info in &params::TABLE {
+            let value = if !info.used_in(state) {
+                params::DRY_VALUE
+            } else {
+                match set.get(info.name) {
+                    Some(v) => *v,
+                    None if used.iter().any(|u| u == info.name) => {
+                        return Err(EngineError::InvalidParameter {
+                            name: info.name.into(),
+                            value: f64::NAN,
+                            message: "missing from the request but used by this rig".into(),
+                        });
+                    }
+                    None => info.default,
+                }
+            };
+            *p.slot(info.name).expect("every table parameter is a field") = value;
+        }
         p.check()?;
         Ok(p)
+    }
+
+    /// Every parameter at the table's default.
+    fn table_defaults() -> Params {
+        let d = |name: &str| params::info(name).map_or(f64::NAN, |p| p.default);
+        Params {
+            e_particle: d("E_particle"),
+            e_wall: d("E_wall"),
+            nu_particle: d("nu_particle"),
+            nu_wall: d("nu_wall"),
+            e_pp: d("e_pp"),
+            e_pw: d("e_pw"),
+            mu_pw_s: d("mu_pw_s"),
+            mu_pw_r: d("mu_pw_r"),
+            mu_pp_s: d("mu_pp_s"),
+            mu_pp_r: d("mu_pp_r"),
+            rho_p: d("rho_p"),
+            ed_a: d("ed_a"),
+            ed_c: d("ed_c"),
+        }
+    }
+
+    /// The field of a canonical parameter name.
+    fn slot(&mut self, name: &str) -> Option<&mut f64> {
+        Some(match name {
+            "E_particle" => &mut self.e_particle,
+            "E_wall" => &mut self.e_wall,
+            "nu_particle" => &mut self.nu_particle,
+            "nu_wall" => &mut self.nu_wall,
+            "e_pp" => &mut self.e_pp,
+            "e_pw" => &mut self.e_pw,
+            "mu_pw_s" => &mut self.mu_pw_s,
+            "mu_pw_r" => &mut self.mu_pw_r,
+            "mu_pp_s" => &mut self.mu_pp_s,
+            "mu_pp_r" => &mut self.mu_pp_r,
+            "rho_p" => &mut self.rho_p,
+            "ed_a" => &mut self.ed_a,
+            "ed_c" => &mut self.ed_c,
+            _ => return None,
+        })
     }
 
     /// Returns a copy with the named values replaced (e.g. a fill's `fill_params`).
     pub fn with(mut self, values: &BTreeMap<String, f64>) -> Result<Params, EngineError> {
         for (k, v) in values {
-            let slot = match k.as_str() {
-                "E_particle" => &mut self.e_particle,
-                "E_wall" => &mut self.e_wall,
-                "nu_particle" => &mut self.nu_particle,
-                "nu_wall" => &mut self.nu_wall,
-                "e_pp" => &mut self.e_pp,
-                "e_pw" => &mut self.e_pw,
-                "mu_pw_s" => &mut self.mu_pw_s,
-                "mu_pw_r" => &mut self.mu_pw_r,
-                "mu_pp_s" => &mut self.mu_pp_s,
-                "mu_pp_r" => &mut self.mu_pp_r,
-                "rho_p" => &mut self.rho_p,
-                "ed_a" => &mut self.ed_a,
-                "ed_c" => &mut self.ed_c,
-                other => {
+            match self.slot(k) {
+                Some(slot) => *slot = *v,
+                None => {
                     return Err(EngineError::InvalidParameter {
-                        name: other.into(),
+                        name: k.clone(),
                         value: *v,
                         message: "not a canonical parameter".into(),
                     });
                 }
-            };
-            *slot = *v;
+            }
         }
         self.check()?;
         Ok(self)
     }
 
+    /// Every value against the parameter table's range.
     fn check(&self) -> Result<(), EngineError> {
-        let bad = |name: &str, value: f64, message: &str| {
-            Err(EngineError::InvalidParameter {
-                name: name.into(),
-                value,
-                message: message.into(),
-            })
-        };
-        for (n, e) in [("e_pp", self.e_pp), ("e_pw", self.e_pw)] {
-            if !(e > 0.05 && e <= 1.0) {
-                return bad(
-                    n,
-                    e,
-                    "a coefficient of restitution must lie in (0.05, 1] (LIGGGHTS's range)",
-                );
-            }
-        }
-        for (n, v) in [("E_particle", self.e_particle), ("E_wall", self.e_wall)] {
-            if !(5e6..=1e9).contains(&v) {
-                return bad(
-                    n,
-                    v,
-                    "Young's modulus must lie in [5e6, 1e9] Pa (LIGGGHTS's range)",
-                );
-            }
-        }
-        for (n, v) in [("nu_particle", self.nu_particle), ("nu_wall", self.nu_wall)] {
-            if !(v > -1.0 && v < 0.5) {
-                return bad(n, v, "Poisson's ratio must lie in (-1, 0.5)");
-            }
-        }
-        for (n, v) in [
-            ("mu_pw_s", self.mu_pw_s),
-            ("mu_pw_r", self.mu_pw_r),
-            ("mu_pp_s", self.mu_pp_s),
-            ("mu_pp_r", self.mu_pp_r),
-        ] {
-            if !(v >= 0.0) {
-                return bad(n, v, "a friction coefficient must be ≥ 0");
-            }
-        }
-        if !(self.rho_p > 0.0) {
-            return bad(
-                "rho_p",
-                self.rho_p,
-                "the particle density must be > 0 kg/m³",
-            );
-        }
-        for (n, v) in [("ed_a", self.ed_a), ("ed_c", self.ed_c)] {
-            if !(v >= 0.0) {
-                return bad(n, v, "an energy density must be ≥ 0 J/m³");
+        let mut copy = *self;
+        for info in &params::TABLE {
+            let value = *copy
+                .slot(info.name)
+                .expect("every table parameter is a field");
+            if !info.range.contains(value) {
+                return Err(EngineError::InvalidParameter {
+                    name: info.name.into(),
+                    value,
+                    message: format!("expected {}", info.expected()),
+                });
             }
         }
         Ok(())
@@ -205,13 +186,10 @@ impl Params {
     }
 }
 
-/// Parameters every particle rig can depend on.
+/// Parameters every particle rig can depend on: all that a run in `state`
+/// reads (the parameter table's).
 pub fn all_parameters(state: MaterialState) -> Vec<String> {
-    demflow_engine_api::PARAMETERS
-        .iter()
-        .filter(|p| state == MaterialState::Moist || !matches!(**p, "ed_a" | "ed_c"))
-        .map(|p| p.to_string())
-        .collect()
+    params::used_in(state)
 }
 
 /// Maps a DEM error to an engine error of `rig`.
@@ -258,7 +236,7 @@ pub fn io_err(path: &Path) -> impl Fn(std::io::Error) -> EngineError + '_ {
     }
 }
 
-/// Rayleigh time of the smallest sphere (contact-model.md, "Timestep check").
+/// Rayleigh time of the smallest sphere (`docs/physics.md` §13, "The timestep").
 pub fn rayleigh_time(r_min: f64, rho: f64, young: f64, nu: f64) -> f64 {
     let g = young / (2.0 * (1.0 + nu));
     std::f64::consts::PI * r_min * (rho / g).sqrt() / (0.1631 * nu + 0.8766)

@@ -1,0 +1,12 @@
+//! Versions of the application's own node computations. Each is a static
+//! input of its node kind's key (`expand` puts it there), so bumping one
+//! recomputes exactly the nodes whose code changed. They live apart from
+//! the code they version (`fitnode`, `eval`) so that the expansion, which
+//! keys the nodes, depends on no evaluator code.
+
+/// Bump when fit-node computations change their results (3: the pure
+/// error replaces the residual error in the uncertainty; precision goals).
+pub const FIT_NODE_VERSION: u32 = 3;
+
+/// Bump when round planners change their choices.
+pub const ROUND_NODE_VERSION: u32 = 1;
