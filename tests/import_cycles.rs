@@ -628,6 +628,12 @@ fn crate_roots() -> Vec<(String, PathBuf)> {
 /// fails on any other circle, and on a listed one that is gone (delete
 /// its entry then), so this list stays exact.
 const KNOWN: &[(&str, &[&str])] = &[
+    // Merged with the fixed-point rounds: `eval.rs` calls `fixed_point.rs`,
+    // which reads `eval.rs`'s helpers; `report_data.rs` and
+    // `report_tables.rs` share their row types. Moving the shared helpers
+    // into a file of their own removes each.
+    ("/src/lib.rs", &["src/eval.rs", "src/fixed_point.rs"]),
+    ("/src/lib.rs", &["src/report_data.rs", "src/report_tables.rs"]),
     // The clap argument types live in `main.rs`, which dispatches to the
     // subcommands that read them: moving them into their own `cli.rs`
     // removes it.
