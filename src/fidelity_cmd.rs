@@ -15,10 +15,10 @@ use indicatif::ProgressBar;
 use miette::{IntoDiagnostic, Result, miette};
 use serde_json::{Value, json};
 
+use crate::cli::{FidelityArgs, Preset};
 use crate::commands::{
     Spinner, check_parameters_used, param_overrides, rig_particle, run_once, setting_value,
 };
-use crate::{FidelityArgs, Preset};
 
 pub fn fidelity(a: &FidelityArgs) -> Result<ExitCode> {
     if !demflow_engine_api::RIGS.contains(&a.rig.as_str()) {

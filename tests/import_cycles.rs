@@ -634,13 +634,6 @@ const KNOWN: &[(&str, &[&str])] = &[
     // into a file of their own removes each.
     ("/src/lib.rs", &["src/eval.rs", "src/fixed_point.rs"]),
     ("/src/lib.rs", &["src/report_data.rs", "src/report_tables.rs"]),
-    // The clap argument types live in `main.rs`, which dispatches to the
-    // subcommands that read them: moving them into their own `cli.rs`
-    // removes it.
-    (
-        "/src/main.rs",
-        &["src/commands.rs", "src/fidelity_cmd.rs", "src/main.rs"],
-    ),
     // `world/state.rs` reads `SimConfig` from `world/mod.rs`, which reads
     // `state::{Core, Workspace}`: moving `SimConfig` out of `mod.rs`
     // removes it (crates/dem, the engine issue's split of world.rs).

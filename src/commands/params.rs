@@ -1,0 +1,239 @@
+//! `demflow params`: the calibrated parameter set with its sources and uncertainties.
+
+use std::path::Path;
+use std::process::ExitCode;
+
+use demflow::campaign::Source;
+use demflow::eval::describe_source;
+use demflow_core::Cache;
+use miette::{IntoDiagnostic, Result};
+use serde_json::{Value, json};
+
+use super::format::fmt_num;
+use super::loaded::{do_plan, load};
+use crate::warnings::warn_corrupt;
+
+pub fn params(
+    path: &Path,
+    as_json: bool,
+    engine: Option<&str>,
+    cache_dir: &Path,
+) -> Result<ExitCode> {
+    let l = load(path, engine)?;
+    let cache = Cache::at(cache_dir);
+    // Plan the params node: lab nodes are cheap and evaluated even on an
+    // empty cache, fits are available once their simulations are cached.
+    let mut targets = vec!["params".to_string()];
+    targets.extend(l.campaign.lab.keys().map(|k| format!("lab/{k}")));
+    let plan = do_plan(&l, &cache, &targets)?;
+    warn_corrupt(&plan);
+    let output_of = |id: &str| {
+        plan.get(id)
+            .and_then(|n| n.output.as_ref())
+            .map(|o| &o.value)
+    };
+
+    let mut lab = serde_json::Map::new();
+    for name in l.campaign.lab.keys() {
+        if let Some(v) = output_of(&format!("lab/{name}")) {
+            lab.insert(name.clone(), v.clone());
+        }
+    }
+    let final_params = output_of("params")
+        .and_then(|v| v.get("parameters"))
+        .cloned();
+    let mut params = serde_json::Map::new();
+    for (name, p) in &l.campaign.parameters {
+        let mut entry = match final_params.as_ref().and_then(|f| f.get(name)) {
+            Some(e) => e.clone(),
+            None => {
+                let unit = demflow_engine_api::parameter_unit(name).unwrap_or("");
+                let value = match &p.source {
+                    Source::Literature(v) | Source::Provisional(v) => Some(*v),
+                    Source::Lab { test, quantity } => output_of(&format!("lab/{test}"))
+                        .and_then(|o| o.pointer(&format!("/quantities/{quantity}/value")))
+                        .and_then(Value::as_f64),
+                    Source::Stage { stage, .. } => output_of(&format!("fit/{stage}"))
+                        .and_then(|o| o.pointer(&format!("/parameters/{name}/value")))
+                        .and_then(Value::as_f64),
+                };
+                let mut e =
+                    json!({ "value": value, "unit": unit, "source": describe_source(&p.source) });
+                if let Source::Lab { test, quantity } = &p.source
+                    && let Some(u) = output_of(&format!("lab/{test}"))
+                        .and_then(|o| o.pointer(&format!("/quantities/{quantity}/uncertainty")))
+                {
+                    e["uncertainty"] = u.clone();
+                }
+                if let Source::Stage { stage, provisional } = &p.source {
+                    if let Some(fp) = output_of(&format!("fit/{stage}"))
+                        .and_then(|o| o.pointer(&format!("/parameters/{name}")))
+                    {
+                        for k in [
+                            "uncertainty",
+                            "lo95",
+                            "hi95",
+                            "r2",
+                            "r2_first_order",
+                            "r2_second_order",
+                            "order_used",
+                            "precision",
+                        ] {
+                            if let Some(v) = fp.get(k) {
+                                e[k] = v.clone();
+                            }
+                        }
+                    } else {
+                        e["calibrated"] = json!(false);
+                        e["provisional"] = json!(provisional);
+                    }
+                }
+                e
+            }
+        };
+        if entry.get("calibrated").is_none() {
+            let calibrated = matches!(p.source, Source::Stage { .. })
+                && entry.get("value").is_some_and(|v| !v.is_null());
+            entry["calibrated"] = json!(calibrated);
+        }
+        params.insert(name.clone(), entry);
+    }
+    // The particle model the set is valid for (box 4), its mass at the
+    // set's ρ_p (calibrated, or the value the table shows).
+    let rho_p = params
+        .get("rho_p")
+        .and_then(|e| e.get("value"))
+        .and_then(Value::as_f64);
+    let particle = demflow::particle::summary(&l.campaign.particle, rho_p);
+    // Simulation warnings, grouped per stage (calibration stages, then
+    // verification, sensitivity and validation).
+    let sim_outputs: Vec<(&str, &str, &Value)> = plan
+        .nodes
+        .iter()
+        .filter(|n| n.kind == "sim")
+        .filter_map(|n| Some((n.stage.as_deref()?, n.id.as_str(), output_of(&n.id)?)))
+        .collect();
+    let sim_warnings = demflow::sim_warnings::summarise(sim_outputs);
+    let fixed_point = l
+        .expanded
+        .fixed_point
+        .as_ref()
+        .map(|fp| demflow::fixed_point::plan_view(fp, &plan));
+    if as_json {
+        let mut out = json!({ "campaign": l.campaign.name, "particle": particle, "parameters": params, "lab": lab, "simulation_warnings": sim_warnings });
+        if let Some(fp) = &fixed_point {
+            out["fixed_point"] = fp.clone();
+        }
+        println!("{}", serde_json::to_string_pretty(&out).into_diagnostic()?);
+        return Ok(ExitCode::SUCCESS);
+    }
+    println!(
+        "particle model: {}\nthe values below hold for this particle model only\n",
+        particle.line()
+    );
+    println!(
+        "{:<12} {:>26} {:<6} {:<36} R² (1st / 2nd order)",
+        "parameter", "value", "unit", "source"
+    );
+    for (name, e) in &params {
+        let value = match e.get("value").and_then(Value::as_f64) {
+            Some(v) => {
+                let mut s = fmt_num(v);
+                if let Some(u) = e.get("uncertainty").and_then(Value::as_f64) {
+                    s.push_str(&format!(" ± {}", fmt_num(u)));
+                }
+                s
+            }
+            None => match e.get("provisional").and_then(Value::as_f64) {
+                Some(p) => format!("(provisional {})", fmt_num(p)),
+                None => "(not calibrated yet)".into(),
+            },
+        };
+        let r2 = match (
+            e.get("r2_first_order").and_then(Value::as_f64),
+            e.get("r2_second_order").and_then(Value::as_f64),
+        ) {
+            (Some(a), Some(b)) => format!("{a:.4} / {b:.4}"),
+            (Some(a), None) => format!("{a:.4} / -"),
+            (None, Some(b)) => format!("- / {b:.4}"),
+            _ => String::new(),
+        };
+        println!(
+            "{:<12} {:>26} {:<6} {:<36} {r2}",
+            name,
+            value,
+            e.get("unit").and_then(Value::as_str).unwrap_or(""),
+            e.get("source").and_then(Value::as_str).unwrap_or("")
+        );
+    }
+    for (name, e) in &params {
+        let Some(p) = e.get("precision") else {
+            continue;
+        };
+        let num = |k: &str| p.get(k).and_then(Value::as_f64).map(fmt_num);
+        println!(
+            "precision {name}: target {}, achieved {} (lab part alone {}), {} simulations used ({} max); {}",
+            num("target").unwrap_or_else(|| "-".into()),
+            num("achieved").unwrap_or_else(|| "-".into()),
+            num("lab_sigma").unwrap_or_else(|| "-".into()),
+            p["simulations"],
+            p["max_simulations"],
+            p["stop_reason"].as_str().unwrap_or("")
+        );
+    }
+    let warnings: Vec<String> = l
+        .campaign
+        .stages
+        .iter()
+        .filter_map(|s| output_of(&format!("fit/{}", s.name)).map(|o| (s, o)))
+        .flat_map(|(s, o)| {
+            o.get("warnings")
+                .and_then(Value::as_array)
+                .map(|w| {
+                    w.iter()
+                        .filter_map(Value::as_str)
+                        .map(|w| format!("{}: {w}", s.name))
+                        .collect::<Vec<_>>()
+                })
+                .unwrap_or_default()
+        })
+        .collect();
+    if let Some(fp) = &fixed_point {
+        print_fixed_point_rounds(fp);
+    }
+    for w in warnings {
+        println!("warning: {w}");
+    }
+    for g in &sim_warnings {
+        println!("simulation warning: {}", g.line());
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Each fixed-point round's values in `params`, and how the iteration ended.
+fn print_fixed_point_rounds(fp: &Value) {
+    let result = &fp["result"];
+    let Some(reason) = result["stop_reason"].as_str() else {
+        println!(
+            "\nfixed point: not computed yet ({} rounds at most); the values above are the first calibration's",
+            fp["max_rounds"]
+        );
+        return;
+    };
+    println!("\nfixed point ({}σ): {reason}", fp["tolerance"]);
+    for r in result["rounds"].as_array().into_iter().flatten() {
+        let values: Vec<String> = r["values"]
+            .as_object()
+            .into_iter()
+            .flatten()
+            .map(|(p, v)| {
+                format!(
+                    "{p} {} ± {}",
+                    fmt_num(v["value"].as_f64().unwrap_or(f64::NAN)),
+                    fmt_num(v["uncertainty"].as_f64().unwrap_or(f64::NAN))
+                )
+            })
+            .collect();
+        println!("  round {}: {}", r["round"], values.join(", "));
+    }
+}
