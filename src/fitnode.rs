@@ -13,6 +13,7 @@ use serde_json::{Value, json};
 
 use crate::campaign::{CANDIDATE_GRID, FitModel, Stage};
 use crate::expand::{bounds, replicate_seed};
+use crate::fixed_point::short;
 
 fn fit_err(stage: &Stage, what: &str, e: FitError) -> NodeError {
     NodeError::new(format!("stage `{}`: {what}: {e}", stage.name))
@@ -303,9 +304,12 @@ fn goals(stage: &Stage) -> Vec<Goal> {
 /// stop, and (with `batch > 0`) the next batch.
 fn decide(stage: &Stage, d: &[Data], order: usize, batch: usize) -> Result<RoundPlan, FitError> {
     let (lo, hi) = bounds(&stage.points);
+    // Points the budget still allows (a point is one run per distinct rig).
+    let per_point = stage.rigs().len().max(1);
     let opts = SequentialOptions {
         batch,
         grid: CANDIDATE_GRID,
+        remaining: (stage.max_simulations() / per_point).saturating_sub(d[0].x.len()),
     };
     let g = goals(stage);
     match stage.fit {
@@ -355,14 +359,18 @@ fn order_of(stage: &Stage) -> usize {
 }
 
 fn stop_text(stage: &Stage, stop: &Stop, r: &RoundPlan) -> String {
-    let unit = |k: usize| demflow_engine_api::parameter_unit(&stage.calibrates[k]).unwrap_or("");
+    // " unit", or nothing for a dimensionless parameter (the table's "-").
+    let unit = |k: usize| match demflow_engine_api::parameter_unit(&stage.calibrates[k]) {
+        Some("-") | None => String::new(),
+        Some(u) => format!(" {u}"),
+    };
     match stop {
         Stop::TargetReached => {
             let parts: Vec<String> = (0..stage.calibrates.len())
                 .filter(|&k| r.goal[k].is_finite())
                 .map(|k| {
                     format!(
-                        "σ({}) = {:.4} ≤ {:.4} {}",
+                        "σ({}) = {:.4} ≤ {:.4}{}",
                         stage.calibrates[k],
                         r.precision.sigma[k],
                         r.goal[k],
@@ -377,9 +385,56 @@ fn stop_text(stage: &Stage, stop: &Stop, r: &RoundPlan) -> String {
             lab_sigma,
             goal,
         } => format!(
-            "the lab uncertainty alone gives σ({}) = {lab_sigma:.4} {}, above the target {goal:.4}: more simulations cannot reach it (measure the lab target more precisely or relax the target)",
+            "the lab uncertainty alone gives σ({}) = {lab_sigma:.4}{}, above the target {goal:.4}: more simulations cannot reach it (measure the lab target more precisely or relax the target)",
             stage.calibrates[*variable],
             unit(*variable)
+        ),
+        Stop::Unidentifiable {
+            variable,
+            floor_sigma,
+            goal,
+            angle_deg,
+            angle_se_deg,
+            critical_angle_deg,
+            angle_hi_deg,
+        } => {
+            let rig = |i: usize| stage.responses.get(i).map_or("", |r| r.rig.as_str());
+            let (angle, se, hi) = (
+                short(*angle_deg),
+                short(*angle_se_deg),
+                short(*angle_hi_deg),
+            );
+            let need = match critical_angle_deg {
+                Some(c) => format!("; the target needs contours at least {}° apart", short(*c)),
+                None => "; even contours at right angles would leave it above the target with these lab uncertainties".into(),
+            };
+            format!(
+                "unidentifiable: the {} and {} target contours cross at {angle}° ± {se}° at the solution, so even with no seed scatter (any number of simulations) σ({}) stays at least {}{}, above the target {}, at the widest angle the runs support ({hi}°){need}. More simulations of these two rigs cannot pin the pair: add a third response, or another rig whose target contour crosses these at a wider angle{}",
+                rig(0),
+                rig(1),
+                stage.calibrates[*variable],
+                short(*floor_sigma),
+                unit(*variable),
+                short(*goal),
+                if critical_angle_deg.is_none() {
+                    ", and measure the lab targets more precisely"
+                } else {
+                    ""
+                },
+            )
+        }
+        Stop::OutOfReach {
+            variable,
+            predicted_sigma,
+            goal,
+            remaining,
+        } => format!(
+            "out of reach: the rest of the budget ({remaining} points, {} simulations), spent where it lowers the variance most and at the most favourable noise and slope the runs support, is predicted to bring σ({}) only to {}{}, above the target {}: the expected reduction is too small to spend the budget on (raise the budget or relax the target)",
+            remaining * stage.rigs().len().max(1),
+            stage.calibrates[*variable],
+            short(*predicted_sigma),
+            unit(*variable),
+            short(*goal),
         ),
     }
 }
@@ -392,12 +447,18 @@ fn same_point(a: &[f64], b: &[f64], lo: &[f64], hi: &[f64]) -> bool {
         .all(|(k, (x, y))| (x - y).abs() <= 1e-9 * (hi[k] - lo[k]))
 }
 
+/// A design value as written: grid values are computed (lo + i·step), so
+/// 12 significant digits drop the last bits' noise (0.47400000000000003).
+fn design_value(v: f64) -> f64 {
+    format!("{v:.11e}").parse().unwrap_or(v)
+}
+
 fn point_text(stage: &Stage, x: &[f64]) -> String {
     stage
         .calibrates
         .iter()
         .zip(x)
-        .map(|(n, v)| format!("{n}={v}"))
+        .map(|(n, v)| format!("{n}={}", design_value(*v)))
         .collect::<Vec<_>>()
         .join(", ")
 }
@@ -453,7 +514,7 @@ fn why_text(stage: &Stage, a: &seq::Addition, run: usize, r: &RoundPlan) -> Stri
         .calibrates
         .iter()
         .zip(&a.predicted_sigma)
-        .map(|(n, s)| format!("σ({n}) → {s:.4}"))
+        .map(|(n, s)| format!("σ({n}) → {}", short(*s)))
         .collect();
     format!(
         "{what}; largest expected reduction of the calibrated value's variance among the candidates (predicted {})",
@@ -619,4 +680,17 @@ fn precision(stage: &Stage, d: &[Data], order: usize, _lo: f64, _hi: f64) -> Opt
             })
             .collect(),
     )
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn design_values_print_without_float_noise() {
+        // 0.3 + 29·0.006 on the candidate grid.
+        assert_eq!(
+            format!("{}", super::design_value(0.47400000000000003)),
+            "0.474"
+        );
+        assert_eq!(format!("{}", super::design_value(82500.0)), "82500");
+    }
 }

@@ -260,7 +260,7 @@ pub fn stage_fit<'v>(node: &str, output: &'v Value, stage: &str) -> &'v Value {
 }
 
 /// Four significant digits, for reasons and stop messages.
-fn short(v: f64) -> String {
+pub(crate) fn short(v: f64) -> String {
     if v == 0.0 || !v.is_finite() {
         return format!("{v}");
     }

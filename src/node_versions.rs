@@ -5,8 +5,11 @@
 //! keys the nodes, depends on no evaluator code.
 
 /// Bump when fit-node computations change their results (3: the pure
-/// error replaces the residual error in the uncertainty; precision goals).
-pub const FIT_NODE_VERSION: u32 = 3;
+/// error replaces the residual error in the uncertainty; precision goals;
+/// 4: unidentifiable and out-of-reach stop reasons, pair sensitivities
+/// "unbounded" when parallel contours are not excluded).
+pub const FIT_NODE_VERSION: u32 = 4;
 
-/// Bump when round planners change their choices.
-pub const ROUND_NODE_VERSION: u32 = 1;
+/// Bump when round planners change their choices (2: the unidentifiable
+/// and out-of-reach stop rules).
+pub const ROUND_NODE_VERSION: u32 = 2;

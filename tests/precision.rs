@@ -300,3 +300,109 @@ fn plan_states_the_cost_of_undecided_rounds_apart_as_a_bound() {
         plan["est_wall_seconds_max"].as_f64().unwrap() > plan["est_wall_seconds"].as_f64().unwrap()
     );
 }
+
+/// Friction rows for a pair whose target contours are 1° apart: SYNTHETIC
+/// planes with gradients of 40°/unit (full pipe at 30° from the μ_pp,s
+/// axis, split pipe at 31°) through the lab targets (36°, 21°) at
+/// μ = (0.6, 0.6), with seeded noise of 1° (a `noise.repose_angle`
+/// column), at the campaign's CCD points.
+fn parallel_friction_import() -> String {
+    let plane = |base: f64, deg: f64, s: f64, r: f64| {
+        let t = deg.to_radians();
+        base + 40.0 * (t.cos() * (s - 0.6) + t.sin() * (r - 0.6))
+    };
+    let mut out = String::new();
+    for line in noisy_cohesion_import(false).lines() {
+        let cols: Vec<&str> = line.split(',').collect();
+        // Drop the smooth friction rows (dry pipes with μ_pp values).
+        if (cols[0] == "full_pipe" || cols[0] == "split_pipe") && cols.get(4) != Some(&"") {
+            continue;
+        }
+        out.push_str(line);
+        out.push('\n');
+    }
+    for [s, r] in CCD {
+        for (rig, base, deg) in [("full_pipe", 36.0, 30.0), ("split_pipe", 21.0, 31.0)] {
+            out.push_str(&format!(
+                "{rig},,,,{s},{r},,,,,,,,{},,,,,,,1.0\n",
+                plane(base, deg, s, r)
+            ));
+        }
+    }
+    out
+}
+
+/// Every round of the stage stopped with the first round's reason.
+fn rounds_stopped_at_1(stage: &Value) -> bool {
+    let rounds = stage["rounds"].as_array().unwrap();
+    rounds.iter().all(|r| {
+        r["status"] == "stopped"
+            && r["points"].as_array().is_some_and(Vec::is_empty)
+            && r["stop_reason"] == rounds[0]["stop_reason"]
+    })
+}
+
+#[test]
+fn parallel_friction_contours_stop_after_the_initial_design_as_unidentifiable() {
+    let ws = Workspace::new();
+    std::fs::write(ws.path("results.csv"), parallel_friction_import()).unwrap();
+    // Budget 36 = the 18-run CCD + 9 points in rounds of 2 (batch 4 over 2 rigs).
+    edit(
+        &ws.campaign(),
+        "    fit: {surface: 2}\n",
+        "    fit: {surface: 2}\n    precision: {mu_pp_s: 0.1, mu_pp_r: 0.1}\n    budget: {simulations: 36, batch: 4}\n",
+    );
+    let c = ws.campaign();
+    let c = c.to_str().unwrap();
+    let run = |cmd: &str| {
+        ws.demflow(&[
+            cmd,
+            c,
+            "friction",
+            "--engine",
+            "import:results.csv",
+            "--json",
+        ])
+    };
+    let out = run("run");
+    let r = json(&out);
+    assert_eq!(r["success"], true, "{}", stderr(&out));
+    let plan = json(&run("plan"));
+    let stage = plan["stages"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|s| s["name"] == "friction")
+        .unwrap();
+    // Only the initial design ran: the first round stopped, so every round
+    // slot is inactive and no simulation beyond the design's ran.
+    let design_runs = r["ran"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter_map(Value::as_str)
+        .filter(|id| id.starts_with("sim/") && !id.contains("/k"))
+        .count();
+    assert_eq!(r["simulations_ran"], design_runs as u64, "{r}");
+    assert!(rounds_stopped_at_1(stage), "{stage}");
+    let why = stage["rounds"][0]["stop_reason"].as_str().unwrap();
+    assert!(why.starts_with("unidentifiable"), "{why}");
+    assert!(why.contains("third response"), "{why}");
+    let params = json(&ws.demflow(&["params", c, "--engine", "import:results.csv", "--json"]));
+    for name in ["mu_pp_s", "mu_pp_r"] {
+        let p = &params["parameters"][name]["precision"];
+        assert_eq!(p["simulations"], 18, "{p}");
+        assert!(
+            p["stop_reason"]
+                .as_str()
+                .unwrap()
+                .starts_with("unidentifiable"),
+            "{p}"
+        );
+    }
+    // The pair's warnings say "unbounded" instead of printing 1/det J at
+    // a det J the runs cannot tell from zero.
+    let text = ws.demflow(&["params", c, "--engine", "import:results.csv"]);
+    let text = String::from_utf8_lossy(&text.stdout).to_string();
+    assert!(text.contains("unbounded"), "{text}");
+}

@@ -5,6 +5,7 @@
 //! - [`fit_surface2`] / [`Surface2`]: second-order response surfaces in two variables.
 //! - [`solve_pair`]: two surfaces equal to two targets at once (projected Levenberg–Marquardt).
 //! - [`central_composite`]: the 9-point two-factor central composite design.
+//! - [`contours`]: the angle between two target contours and how well the fit knows it.
 //! - [`pure_error`]: simulation noise from replicated design points.
 //! - [`sequential`]: precision goals, pure error vs lack of fit, and the next batch of a sequential design.
 //! - [`fixed_point`]: has a round of re-calibration moved the values earlier stages used?
@@ -17,6 +18,7 @@
 #![allow(clippy::needless_range_loop)]
 
 mod ccd;
+pub mod contours;
 mod error;
 pub mod fixed_point;
 mod inverse;

@@ -1,6 +1,6 @@
 //! Distribution functions needed for intervals and tests: normal, Student-t,
-//! F and χ² with 2 dof. Implemented here (≈100 lines) rather than adding a
-//! statistics dependency for four functions.
+//! F and χ². Implemented here (≈150 lines) rather than adding a statistics
+//! dependency for five functions.
 
 /// ln Γ(x) for x > 0 (Lanczos, g = 7, n = 9; relative error < 1e-15).
 pub fn ln_gamma(x: f64) -> f64 {
@@ -306,6 +306,81 @@ pub fn predictive_coverage_factor(var_known: f64, var_fit: f64, nu: f64, p: f64)
     0.5 * (lo + hi) / sd0
 }
 
+/// Regularized lower incomplete gamma P(a, x) for a > 0, x ≥ 0: the series
+/// below x = a + 1, the continued fraction (modified Lentz) above it, each
+/// where it converges fast (Numerical Recipes `gammp`); 1e-15 relative.
+pub fn gamma_p(a: f64, x: f64) -> f64 {
+    if x <= 0.0 {
+        return 0.0;
+    }
+    let ln_front = -x + a * x.ln() - ln_gamma(a);
+    if x < a + 1.0 {
+        let (mut ap, mut del, mut sum) = (a, 1.0 / a, 1.0 / a);
+        for _ in 0..1000 {
+            ap += 1.0;
+            del *= x / ap;
+            sum += del;
+            if del.abs() < sum.abs() * 1e-16 {
+                break;
+            }
+        }
+        (sum.ln() + ln_front).exp().min(1.0)
+    } else {
+        const TINY: f64 = 1e-300;
+        let mut b = x + 1.0 - a;
+        let mut c = 1.0 / TINY;
+        let mut d = 1.0 / b;
+        let mut h = d;
+        for i in 1..1000 {
+            let an = -(i as f64) * (i as f64 - a);
+            b += 2.0;
+            d = an * d + b;
+            if d.abs() < TINY {
+                d = TINY;
+            }
+            c = b + an / c;
+            if c.abs() < TINY {
+                c = TINY;
+            }
+            d = 1.0 / d;
+            let del = d * c;
+            h *= del;
+            if (del - 1.0).abs() < 1e-16 {
+                break;
+            }
+        }
+        (1.0 - (h.ln() + ln_front).exp()).max(0.0)
+    }
+}
+
+/// χ² CDF with `nu` degrees of freedom: P(ν/2, x/2).
+pub fn chi2_cdf(x: f64, nu: f64) -> f64 {
+    gamma_p(0.5 * nu, 0.5 * x)
+}
+
+/// χ² quantile with `nu` degrees of freedom, by bisection on the monotone
+/// CDF (bracket doubled from ν until it holds p; 200 halvings reach f64
+/// resolution).
+pub fn chi2_quantile(p: f64, nu: f64) -> f64 {
+    let (mut lo, mut hi) = (0.0, nu.max(1.0));
+    while chi2_cdf(hi, nu) < p && hi < 1e12 {
+        lo = hi;
+        hi *= 2.0;
+    }
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if chi2_cdf(mid, nu) < p {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+        if hi - lo <= 1e-13 * mid.max(1e-300) {
+            break;
+        }
+    }
+    0.5 * (lo + hi)
+}
+
 /// Standard normal CDF.
 pub fn normal_cdf(x: f64) -> f64 {
     0.5 * erfc(-x / std::f64::consts::SQRT_2)
@@ -349,6 +424,22 @@ mod tests {
         // Mixed: between the two.
         let k = predictive_coverage_factor(1.0, 1.0, 3.0, 0.95);
         assert!(k > 1.96 && k < t_quantile(0.975, 3.0));
+    }
+
+    #[test]
+    fn chi2_matches_tables() {
+        // χ²_{0.975, ν} and χ²_{0.025, ν} table values; ν = 2 has the closed form.
+        for (p, nu, q) in [
+            (0.975, 1.0, 5.02389),
+            (0.975, 3.0, 9.34840),
+            (0.975, 10.0, 20.4832),
+            (0.025, 3.0, 0.215795),
+            (0.025, 10.0, 3.24697),
+        ] {
+            let got = chi2_quantile(p, nu);
+            assert!((got - q).abs() < 1e-4 * q, "p={p} ν={nu}: {got} vs {q}");
+        }
+        assert!((chi2_quantile(0.95, 2.0) - chi2_2_quantile(0.95)).abs() < 1e-10);
     }
 
     #[test]

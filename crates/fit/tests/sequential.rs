@@ -36,7 +36,15 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 
 const R: usize = 200;
-const OPTS: SequentialOptions = SequentialOptions { batch: 4, grid: 20 };
+/// Batch 4, a 1/20 grid, and `remaining` points left in the budget.
+fn opts(remaining: usize) -> SequentialOptions {
+    SequentialOptions {
+        batch: 4,
+        grid: 20,
+        remaining,
+    }
+}
+const BATCH: usize = 4;
 
 // ------------------------------------------------------------------ 1-D ---
 
@@ -76,14 +84,14 @@ fn sequential_1d(rng: &mut ChaCha8Rng, target: f64) -> Outcome {
             0.0,
             80_000.0,
             Goal::Absolute(GOAL),
-            OPTS,
+            opts(BUDGET_1D.saturating_sub(x.len())),
         ) {
             Ok(r) => r,
             // A noisy initial line may miss the target inside the range:
             // firm up the whole design first (what the planner node does).
             Err(_) => {
                 let pts: Vec<Vec<f64>> = x.iter().map(|v| vec![*v]).collect();
-                for a in replicate_design(&pts, &[0.0], &[80_000.0], OPTS.batch) {
+                for a in replicate_design(&pts, &[0.0], &[80_000.0], BATCH) {
                     x.push(a.x[0]);
                     y.push(f1(a.x[0]) + noise.sample(rng));
                 }
@@ -234,13 +242,13 @@ fn sequential_pair(rng: &mut ChaCha8Rng, t: [f64; 2]) -> Outcome {
             lo,
             hi,
             [Goal::Absolute(GOAL2); 2],
-            OPTS,
+            opts(BUDGET_PAIR.saturating_sub(2 * x.len()) / 2),
         );
         let r = match r {
             Ok(r) => r,
             Err(_) if 2 * x.len() < BUDGET_PAIR => {
                 let pts: Vec<Vec<f64>> = x.iter().map(|v| v.to_vec()).collect();
-                for a in replicate_design(&pts, &lo, &hi, OPTS.batch) {
+                for a in replicate_design(&pts, &lo, &hi, BATCH) {
                     let p = [a.x[0], a.x[1]];
                     x.push(p);
                     for i in 0..2 {

@@ -388,12 +388,24 @@ pub fn pair_identifiability(
     } else {
         labels.unit.clone()
     };
+    // 1/det J has no bound the data support when the runs cannot tell the
+    // contours from parallel ones: say so instead of printing its value
+    // at the fitted (near-zero) det J.
+    let geo = crate::contours::contour_geometry(s1, s2, x);
+    let unbounded = det == 0.0 || geo.parallel_not_excluded();
     let mut text = Vec::new();
     for i in 0..2 {
-        text.push(format!(
-            "1{u} on the {} moves {} by {:+.4} and {} by {:+.4}",
-            labels.responses[i], labels.x[0], sens[0][i], labels.x[1], sens[1][i]
-        ));
+        text.push(if unbounded {
+            format!(
+                "1{u} on the {} moves {} and {} by unbounded amounts (the contours' angle {:.1}° ± {:.1}° does not exclude parallel contours)",
+                labels.responses[i], labels.x[0], labels.x[1], geo.angle_deg, geo.angle_se_deg
+            )
+        } else {
+            format!(
+                "1{u} on the {} moves {} by {:+.4} and {} by {:+.4}",
+                labels.responses[i], labels.x[0], sens[0][i], labels.x[1], sens[1][i]
+            )
+        });
     }
     let mut warnings = Vec::new();
     if angle < CONTOUR_ANGLE_WARN_DEG {
@@ -414,11 +426,15 @@ pub fn pair_identifiability(
     for k in 0..2 {
         let width = s1.x_max[k].max(s2.x_max[k]) - s1.x_min[k].min(s2.x_min[k]);
         if width > 0.0 && lin[k] > LOOSE_FRACTION * width {
+            let sd = if unbounded {
+                "an unbounded standard uncertainty".to_string()
+            } else {
+                format!("a standard uncertainty of {:.4}", lin[k])
+            };
             warnings.push(format!(
-                "{} is barely pinned down: the target uncertainties alone give it a standard uncertainty \
-                 of {:.4}, more than {:.0} % of its design width {width:.4}",
+                "{} is barely pinned down: the target uncertainties alone give it {sd}, more than {:.0} % \
+                 of its design width {width:.4}",
                 labels.x[k],
-                lin[k],
                 100.0 * LOOSE_FRACTION
             ));
         }
