@@ -13,7 +13,7 @@ use serde_json::{Value, json};
 
 use crate::campaign::{CANDIDATE_GRID, FitModel, Stage};
 use crate::expand::{bounds, replicate_seed};
-use crate::fixed_point::short;
+use crate::numbers::short;
 
 fn fit_err(stage: &Stage, what: &str, e: FitError) -> NodeError {
     NodeError::new(format!("stage `{}`: {what}: {e}", stage.name))

@@ -15,6 +15,7 @@ use demflow_fit::fixed_point::{Decision, decide};
 use serde_json::{Value, json};
 
 use crate::eval::{INACTIVE, param_value};
+use crate::numbers::short;
 use crate::expand::{CouplingRow, FIXPOINT, FixedPointCheck, FixedPointStage};
 
 fn output<'u>(
@@ -257,15 +258,6 @@ pub fn stage_fit<'v>(node: &str, output: &'v Value, stage: &str) -> &'v Value {
     } else {
         output
     }
-}
-
-/// Four significant digits, for reasons and stop messages.
-pub(crate) fn short(v: f64) -> String {
-    if v == 0.0 || !v.is_finite() {
-        return format!("{v}");
-    }
-    let decimals = (3 - v.abs().log10().floor() as i32).max(0) as usize;
-    format!("{v:.decimals$}")
 }
 
 /// Whether a planned node is an inactive slot or a node of a round that

@@ -19,6 +19,7 @@ pub mod fidelity;
 pub mod fitnode;
 pub mod fixed_point;
 pub mod node_versions;
+mod numbers;
 pub mod particle;
 pub mod report_data;
 pub mod report_tables;
