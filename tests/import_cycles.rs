@@ -644,16 +644,6 @@ const KNOWN: &[(&str, &[&str])] = &[
             "crates/dem/src/world/state.rs",
         ],
     ),
-    // The LIGGGHTS rig procedures share helpers through `rigs.rs` and
-    // `lib.rs` (issue 17, one rig procedure for both engines).
-    (
-        "crates/liggghts/src/lib.rs",
-        &[
-            "crates/liggghts/src/lib.rs",
-            "crates/liggghts/src/rigs.rs",
-            "crates/liggghts/src/rigs/bins.rs",
-        ],
-    ),
     // Every rig reads `RunCtx`/`failed` from `lib.rs`, which dispatches to
     // the rigs; `common.rs` and `resume.rs` share the time series and the
     // exact-float serde helpers (issue 17: `RunCtx` into its own file,

@@ -41,6 +41,7 @@ use demflow_engine_api::{
 };
 use demflow_rigs::EmbeddedEngine;
 
+pub use rigs::SUPPORTED_RIGS;
 pub use run::Launcher;
 
 /// The command that installs LIGGGHTS (named in every "not available" error).
@@ -54,18 +55,6 @@ pub const SCRIPT_REVISION: u32 = 2;
 
 /// The default binary.
 pub const DEFAULT_BINARY: &str = "/usr/bin/liggghts";
-
-/// Rigs this backend runs.
-pub const SUPPORTED_RIGS: [&str; 8] = [
-    "inclined_plane",
-    "bulk_density",
-    "wall_shear",
-    "full_pipe",
-    "split_pipe",
-    "double_cell",
-    "silo",
-    "chute",
-];
 
 /// The `liggghts` engine.
 #[derive(Debug, Clone, PartialEq, Eq)]

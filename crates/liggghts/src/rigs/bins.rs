@@ -27,7 +27,7 @@ use demflow_rigs::Settings;
 use demflow_rigs::double_cell::{self, geometry as cell};
 use serde_json::{Value, json};
 
-use super::{Ctx, delete_atoms, dump_err, failed, read_meta, write_meta};
+use super::ctx::{Ctx, delete_atoms, dump_err, failed, io_err, read_meta, write_meta};
 use crate::dump::{Dump, phases_from_log};
 use crate::script::{WALL_TYPE, num, prime_seed};
 
@@ -633,8 +633,8 @@ pub(super) fn silo(ctx: &Ctx, fill_dir: &Path, with_chute: bool) -> Result<SimOu
         (silo_mass, on_chute)
     };
     let mut samples: Vec<(u64, std::path::PathBuf)> = Vec::new();
-    for entry in std::fs::read_dir(ctx.out_dir).map_err(super::io_err(ctx.out_dir))? {
-        let p = entry.map_err(super::io_err(ctx.out_dir))?.path();
+    for entry in std::fs::read_dir(ctx.out_dir).map_err(io_err(ctx.out_dir))? {
+        let p = entry.map_err(io_err(ctx.out_dir))?.path();
         let name = p.file_name().and_then(|n| n.to_str()).unwrap_or_default();
         if let Some(k) = name
             .strip_prefix("sample_")
@@ -668,12 +668,12 @@ pub(super) fn silo(ctx: &Ctx, fill_dir: &Path, with_chute: bool) -> Result<SimOu
         if let Some((_, p)) = snaps.iter().find(|(ms, _)| *ms <= fr * m0) {
             let name = format!("particles_frac_{fr:.3}.dump");
             keep.insert(p.clone());
-            std::fs::copy(p, ctx.out_dir.join(&name)).map_err(super::io_err(p))?;
+            std::fs::copy(p, ctx.out_dir.join(&name)).map_err(io_err(p))?;
             out_files.push(name);
         }
     }
     for (_, p) in &samples {
-        std::fs::remove_file(p).map_err(super::io_err(p))?;
+        std::fs::remove_file(p).map_err(io_err(p))?;
     }
     demflow_rigs::common::write_csv(
         &ctx.out_dir.join("discharge.csv"),

@@ -10,7 +10,8 @@ use std::time::Instant;
 use demflow_engine_api::{EngineError, NoProgress, SimRequest};
 use demflow_rigs::bench::{Phase, Segment, SegmentTiming, segment_params};
 
-use super::{Ctx, FillKind, above_rim, column_fill_start, delete_atoms, dump_err, failed};
+use super::ctx::{Ctx, delete_atoms, dump_err, failed};
+use super::fills::{FillKind, above_rim, column_fill_start};
 use crate::dump::Dump;
 use crate::run::{Launcher, loop_lines};
 use crate::script::{WALL_TYPE, num};
