@@ -37,10 +37,20 @@ pub fn gc(
             e.bytes
         );
     }
+    for e in &report.work_areas {
+        println!(
+            "{} {} {:<40} {:>10} bytes",
+            if dry_run { "would remove" } else { "removed" },
+            e.key.short(),
+            "(checkpoints of an unfinished run)",
+            e.bytes
+        );
+    }
     println!(
-        "{} {} entries ({} bytes); kept {}",
+        "{} {} entries and {} work areas ({} bytes); kept {}",
         if dry_run { "would remove" } else { "removed" },
         report.removed.len(),
+        report.work_areas.len(),
         report.bytes,
         report.kept
     );

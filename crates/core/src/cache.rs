@@ -96,9 +96,14 @@ pub struct GcReport {
     pub dry_run: bool,
     /// Entries not in the live set, sorted by key.
     pub removed: Vec<GcEntry>,
+    /// Work areas (`work/<key>/`: the checkpoints of an evaluation that
+    /// never committed) whose key is not in the live set, sorted by key;
+    /// `node_id` and `kind` are unknown for them. The work area of a live
+    /// key is kept: the next run resumes from it.
+    pub work_areas: Vec<GcEntry>,
     /// Number of live entries kept.
     pub kept: usize,
-    /// Sum of `removed[].bytes`.
+    /// Sum of `removed[].bytes` and `work_areas[].bytes`.
     pub bytes: u64,
 }
 
@@ -611,6 +616,7 @@ impl Cache {
         let mut report = GcReport {
             dry_run: lock.is_none(),
             removed: Vec::new(),
+            work_areas: Vec::new(),
             kept: 0,
             bytes: 0,
         };
@@ -641,7 +647,49 @@ impl Cache {
                 bytes,
             });
         }
+        for key in self.work_area_keys()? {
+            if live.contains(&key) {
+                continue;
+            }
+            let dir = self.work_area(&key);
+            let bytes = dir_size(&dir);
+            if lock.is_some() {
+                let grave = self.root.join("tmp").join(format!("gc-{}", unique_name()));
+                fs::rename(&dir, &grave).map_err(io_err(&dir))?;
+                fs::remove_dir_all(&grave).map_err(io_err(&grave))?;
+            }
+            report.bytes += bytes;
+            report.work_areas.push(GcEntry {
+                key,
+                node_id: None,
+                kind: None,
+                bytes,
+            });
+        }
         Ok(report)
+    }
+
+    /// Keys of the work areas in `work/`, sorted (names that are not keys
+    /// are not the cache's and are left alone).
+    fn work_area_keys(&self) -> Result<Vec<Key>, CacheError> {
+        let work = self.root.join("work");
+        let mut keys = Vec::new();
+        let entries = match fs::read_dir(&work) {
+            Ok(rd) => rd,
+            Err(e) if e.kind() == io::ErrorKind::NotFound => return Ok(keys),
+            Err(e) => return Err(io_err(&work)(e)),
+        };
+        for e in entries {
+            let e = e.map_err(io_err(&work))?;
+            if !e.file_type().map(|t| t.is_dir()).unwrap_or(false) {
+                continue;
+            }
+            if let Ok(k) = Key::parse(&e.file_name().to_string_lossy()) {
+                keys.push(k);
+            }
+        }
+        keys.sort();
+        Ok(keys)
     }
 }
 

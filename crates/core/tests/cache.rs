@@ -455,6 +455,42 @@ fn gc_removes_unreferenced_entries() {
     assert_eq!(tmp_count(dir.path()), 0);
 }
 
+/// A work area (checkpoints of an evaluation that never committed) goes
+/// with gc when its key is not live, and stays when it is: the next run
+/// of the live campaign resumes from it.
+#[test]
+fn gc_removes_abandoned_work_areas_and_keeps_live_ones() {
+    let dir = tempfile::tempdir().unwrap();
+    let cache = Cache::open(dir.path()).unwrap();
+    let toy = Toy::new();
+    let g = Graph::new(vec![node("a", "file", Cost::Cheap, &[], json!(1))]).unwrap();
+    let live: HashSet<Key> = plan(&g, &toy, &cache, &[], "t").unwrap().live_keys();
+    let live_key = live.iter().next().unwrap().clone();
+    let dead_key = Key::parse(&"ab".repeat(32)).unwrap();
+    assert!(!live.contains(&dead_key));
+    for k in [&live_key, &dead_key] {
+        let w = cache.work_area(k);
+        std::fs::create_dir_all(&w).unwrap();
+        std::fs::write(w.join("checkpoint.bin"), [7u8; 100]).unwrap();
+    }
+    // Not a key: not the cache's, left alone.
+    std::fs::create_dir_all(dir.path().join("work").join("notes")).unwrap();
+
+    let dry = cache.gc(&live, true).unwrap();
+    assert_eq!(dry.work_areas.len(), 1);
+    assert_eq!(dry.work_areas[0].key, dead_key);
+    assert_eq!(dry.work_areas[0].bytes, 100);
+    assert_eq!(dry.bytes, 100);
+    assert!(cache.work_area(&dead_key).is_dir(), "dry run removes nothing");
+
+    let real = cache.gc(&live, false).unwrap();
+    assert_eq!(real.work_areas, dry.work_areas);
+    assert!(!cache.work_area(&dead_key).exists());
+    assert!(cache.work_area(&live_key).join("checkpoint.bin").is_file());
+    assert!(dir.path().join("work").join("notes").is_dir());
+    assert_eq!(tmp_count(dir.path()), 0);
+}
+
 #[test]
 fn damaged_entry_is_recomputed_and_replaced() {
     let dir = tempfile::tempdir().unwrap();
