@@ -177,7 +177,6 @@ fn fit_model(
     };
     // Weighted least squares, weights from the scatter and ρ² × the cheap
     // prediction variance; ρ from an unweighted first pass.
-    let u = u;
     let solve = |rho_guess: f64, s2: f64| -> (f64, f64, [[f64; 2]; 2]) {
         let w: Vec<f64> = se_lo
             .iter()
