@@ -644,25 +644,6 @@ const KNOWN: &[(&str, &[&str])] = &[
             "crates/dem/src/world/state.rs",
         ],
     ),
-    // Every rig reads `RunCtx`/`failed` from `lib.rs`, which dispatches to
-    // the rigs; `common.rs` and `resume.rs` share the time series and the
-    // exact-float serde helpers (issue 17: `RunCtx` into its own file,
-    // `TimeSeries` and the serde helpers out of `common.rs`/`resume.rs`).
-    (
-        "crates/rigs/src/lib.rs",
-        &[
-            "crates/rigs/src/bulk_density.rs",
-            "crates/rigs/src/common.rs",
-            "crates/rigs/src/cost.rs",
-            "crates/rigs/src/double_cell.rs",
-            "crates/rigs/src/inclined_plane.rs",
-            "crates/rigs/src/lib.rs",
-            "crates/rigs/src/pipe.rs",
-            "crates/rigs/src/resume.rs",
-            "crates/rigs/src/silo.rs",
-            "crates/rigs/src/wall_shear.rs",
-        ],
-    ),
 ];
 
 #[test]

@@ -55,6 +55,7 @@ pub mod bench;
 pub mod bulk_density;
 pub mod common;
 pub mod cost;
+mod ctx;
 pub mod double_cell;
 pub mod inclined_plane;
 pub mod pipe;
@@ -66,67 +67,13 @@ pub mod wall_shear;
 use std::path::Path;
 
 use demflow_engine_api::{
-    CheckpointSpec, Engine, EngineError, FillRequest, FillSpec, MaterialState, ParticleModel,
+    Engine, EngineError, FillRequest, FillSpec, MaterialState, ParticleModel,
     ProgressSink, SimOutput, SimRequest, SimStats,
 };
 
 pub use common::Params;
+pub use ctx::{CheckpointCtx, RunCtx, failed};
 pub use settings::{RigFile, Settings};
-
-/// Everything a rig run needs.
-pub struct RunCtx<'a> {
-    /// Canonical rig name.
-    pub rig: &'a str,
-    /// Resolved settings.
-    pub settings: Settings,
-    /// The run's parameters (dry: energy densities zero).
-    pub params: Params,
-    /// Dry or moist.
-    pub state: MaterialState,
-    /// The DEM particle.
-    pub particle: &'a ParticleModel,
-    /// Random seed.
-    pub seed: u64,
-    /// The fill state, for rigs that start from one.
-    pub fill_dir: Option<&'a Path>,
-    /// Where files go.
-    pub out_dir: &'a Path,
-    /// Progress reports.
-    pub progress: &'a dyn ProgressSink,
-    /// Worker threads of the DEM engine (results do not depend on them).
-    pub threads: usize,
-    /// Checkpointing, when the request asks for it.
-    pub checkpoint: Option<CheckpointCtx<'a>>,
-}
-
-/// Where a run checkpoints, and what identifies its request (a checkpoint
-/// of another request is never resumed).
-pub struct CheckpointCtx<'a> {
-    /// Directory and interval.
-    pub spec: &'a CheckpointSpec,
-    /// blake3 of the engine version and the request without its checkpoint.
-    pub fingerprint: String,
-}
-
-impl<'a> CheckpointCtx<'a> {
-    /// The context of `spec` for the request serialised as `request`
-    /// (with its `checkpoint` field cleared).
-    fn new(
-        spec: Option<&'a CheckpointSpec>,
-        version: &str,
-        request: &serde_json::Value,
-    ) -> Option<Self> {
-        let spec = spec?;
-        let mut h = blake3::Hasher::new();
-        h.update(version.as_bytes());
-        h.update(b"\n");
-        h.update(request.to_string().as_bytes());
-        Some(CheckpointCtx {
-            spec,
-            fingerprint: h.finalize().to_hex().to_string(),
-        })
-    }
-}
 
 /// The request as JSON without its checkpoint field (what the result
 /// depends on).
@@ -139,14 +86,6 @@ fn request_json(r: &impl serde::Serialize) -> serde_json::Value {
         m.remove("threads");
     }
     v
-}
-
-/// A rig failure with a message.
-pub fn failed(rig: &str, message: impl Into<String>) -> EngineError {
-    EngineError::Failed {
-        rig: rig.into(),
-        message: message.into(),
-    }
 }
 
 /// The `embedded` engine: runs rigs on demflow's own DEM engine.
