@@ -565,23 +565,11 @@ impl Cache {
     pub fn keys(&self) -> Result<Vec<Key>, CacheError> {
         let objects = self.root.join("objects");
         let mut keys = Vec::new();
-        let shards = match fs::read_dir(&objects) {
-            Ok(rd) => rd,
-            Err(e) if e.kind() == io::ErrorKind::NotFound => return Ok(keys),
-            Err(e) => return Err(io_err(&objects)(e)),
-        };
-        for shard in shards {
-            let shard = shard.map_err(io_err(&objects))?;
-            if !shard.file_type().map(|t| t.is_dir()).unwrap_or(false) {
-                continue;
-            }
-            let sp = shard.path();
-            for e in fs::read_dir(&sp).map_err(io_err(&sp))? {
-                let e = e.map_err(io_err(&sp))?;
-                if let Ok(k) = Key::parse(&e.file_name().to_string_lossy()) {
-                    keys.push(k);
-                }
-            }
+        // Every entry of a shard named by a key counts, whatever it is: a
+        // damaged entry (a file where a directory belongs) must reach
+        // `cache verify`, not vanish from the listing.
+        for shard in entries(&objects, true)? {
+            keys.extend(key_entries(&shard, false)?);
         }
         keys.sort();
         Ok(keys)
@@ -669,25 +657,9 @@ impl Cache {
         Ok(report)
     }
 
-    /// Keys of the work areas in `work/`, sorted (names that are not keys
-    /// are not the cache's and are left alone).
+    /// Keys of the work areas in `work/`, sorted.
     fn work_area_keys(&self) -> Result<Vec<Key>, CacheError> {
-        let work = self.root.join("work");
-        let mut keys = Vec::new();
-        let entries = match fs::read_dir(&work) {
-            Ok(rd) => rd,
-            Err(e) if e.kind() == io::ErrorKind::NotFound => return Ok(keys),
-            Err(e) => return Err(io_err(&work)(e)),
-        };
-        for e in entries {
-            let e = e.map_err(io_err(&work))?;
-            if !e.file_type().map(|t| t.is_dir()).unwrap_or(false) {
-                continue;
-            }
-            if let Ok(k) = Key::parse(&e.file_name().to_string_lossy()) {
-                keys.push(k);
-            }
-        }
+        let mut keys = key_entries(&self.root.join("work"), true)?;
         keys.sort();
         Ok(keys)
     }
@@ -745,4 +717,31 @@ pub(crate) fn seal_dir(dir: &Path, output: &Output) -> Result<(Vec<String>, Stri
     prune_unlisted(dir, "", &names)?;
     let h = key::output_hash(&output.value, &hashed)?;
     Ok((names.into_iter().collect(), h))
+}
+
+/// The entries of `dir` (none if it does not exist), only its
+/// subdirectories with `dirs_only`.
+fn entries(dir: &Path, dirs_only: bool) -> Result<Vec<PathBuf>, CacheError> {
+    let rd = match fs::read_dir(dir) {
+        Ok(rd) => rd,
+        Err(e) if e.kind() == io::ErrorKind::NotFound => return Ok(Vec::new()),
+        Err(e) => return Err(io_err(dir)(e)),
+    };
+    let mut out = Vec::new();
+    for e in rd {
+        let e = e.map_err(io_err(dir))?;
+        if !dirs_only || e.file_type().map(|t| t.is_dir()).unwrap_or(false) {
+            out.push(e.path());
+        }
+    }
+    Ok(out)
+}
+
+/// The keys that entries of `dir` are named by (see [`entries`]); names
+/// that are not keys are not the cache's and are left out.
+fn key_entries(dir: &Path, dirs_only: bool) -> Result<Vec<Key>, CacheError> {
+    Ok(entries(dir, dirs_only)?
+        .iter()
+        .filter_map(|p| Key::parse(&p.file_name()?.to_string_lossy()).ok())
+        .collect())
 }
