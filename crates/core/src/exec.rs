@@ -680,6 +680,12 @@ fn process<E: Evaluator + ?Sized>(
     };
     match cache.lookup_node(&key, &node.id) {
         Ok(Lookup::Hit(hit)) => {
+            // A run killed between committing an entry and removing its
+            // work area leaves checkpoints of a finished result behind:
+            // they are of no further use, so the next run removes them.
+            if let Err(e) = cache.remove_work_area(&key) {
+                return fail(Some(&resolved), format!("removing the work area: {e}"));
+            }
             return match record(&hit) {
                 Ok(()) => Outcome::Cached(hit),
                 Err(e) => fail(Some(&resolved), e),
