@@ -16,7 +16,7 @@ use demflow_engine_api::{
 use serde_json::{Value, json};
 
 use crate::campaign::{Campaign, Source};
-use crate::expand::{Expanded, FitRun, NodeInfo, ParamRef, SlotRef, TargetRef};
+use crate::expand::{Expanded, FitPart, FitRun, NodeInfo, ParamRef, SlotRef, TargetRef};
 
 // Moved to `node_versions` (the expansion keys nodes with them and must not
 // depend on the evaluator); re-exported until `expand.rs` names them there.
@@ -25,6 +25,21 @@ pub use crate::node_versions::{FIT_NODE_VERSION, ROUND_NODE_VERSION};
 /// The resolved component (and output field) of an inactive slot node: its
 /// planner left it unused, so it does nothing and its dependents skip it.
 pub const INACTIVE: &str = "inactive";
+
+/// The fields of a stage fit's parameter that the parameter set (and
+/// `params`) carries beside its value.
+pub const STAGE_PARAMETER_FIELDS: [&str; 10] = [
+    "uncertainty",
+    "lo95",
+    "hi95",
+    "r2",
+    "r2_first_order",
+    "r2_second_order",
+    "order_used",
+    "precision",
+    "fixed_point",
+    "multifidelity",
+];
 
 /// demflow's [`Evaluator`].
 pub struct DemflowEvaluator<'a> {
@@ -168,6 +183,34 @@ fn stage_data(
         out.insert(
             format!("target:{}/{}", resp.rig, resp.response),
             json!({ "value": tv, "uncertainty": tu }),
+        );
+    }
+    Ok(())
+}
+
+/// `correction:<rig>/<response>` of a multi-fidelity stage's fit: each
+/// response's correction runs with the points their planners chose.
+fn correction_data(
+    stage: &crate::campaign::Stage,
+    runs: &[Vec<FitRun>],
+    upstream: &BTreeMap<NodeId, &CachedOutput>,
+    out: &mut BTreeMap<String, Value>,
+) -> Result<(), NodeError> {
+    for (resp, rs) in stage.responses.iter().zip(runs) {
+        let mut data = Vec::new();
+        for FitRun { node, slot, .. } in rs {
+            let Some(s) = slot else { continue };
+            let Some(a) = slot_choice(upstream, s)? else {
+                return Err(NodeError::new(format!(
+                    "internal: `{}` placed no correction point",
+                    s.planner
+                )));
+            };
+            data.push(json!({ "x": a["x"].clone(), "y": response_of(upstream, node, &resp.response)? }));
+        }
+        out.insert(
+            format!("correction:{}/{}", resp.rig, resp.response),
+            Value::Array(data),
         );
     }
     Ok(())
@@ -377,9 +420,13 @@ impl Evaluator for DemflowEvaluator<'_> {
                 runs,
                 targets,
                 stage,
+                part,
             } => {
                 let s = &self.campaign.stages[*stage];
                 stage_data(s, runs, targets, upstream, &mut out)?;
+                if let FitPart::Corrected { correction, .. } = part {
+                    correction_data(s, correction, upstream, &mut out)?;
+                }
                 // Each round's decision (the report draws the history).
                 for d in node.deps.iter().filter(|d| d.starts_with("round/")) {
                     let v = upstream_value(upstream, d)?;
@@ -541,9 +588,9 @@ impl Evaluator for DemflowEvaluator<'_> {
                     serde_json::to_value(&out).map_err(|e| NodeError::new(e.to_string()))?;
                 Ok(Output { value, files })
             }
-            NodeInfo::Fit { stage, .. } => {
+            NodeInfo::Fit { stage, part, .. } => {
                 let s = &self.campaign.stages[*stage];
-                crate::fitnode::evaluate(s, resolved, self.campaign.seed).map(Output::value)
+                crate::fitnode::evaluate(s, resolved, self.campaign.seed, part).map(Output::value)
             }
             NodeInfo::Round {
                 stage,
@@ -629,17 +676,7 @@ impl Evaluator for DemflowEvaluator<'_> {
                                 stage,
                             );
                             if let Some(p) = fit.pointer(&format!("/parameters/{name}")) {
-                                for k in [
-                                    "uncertainty",
-                                    "lo95",
-                                    "hi95",
-                                    "r2",
-                                    "r2_first_order",
-                                    "r2_second_order",
-                                    "order_used",
-                                    "precision",
-                                    "fixed_point",
-                                ] {
+                                for k in STAGE_PARAMETER_FIELDS {
                                     if let Some(v) = p.get(k) {
                                         entry[k] = v.clone();
                                     }

@@ -12,7 +12,7 @@ use demflow_fit::{FitError, PolyFit, Surface2};
 use serde_json::{Value, json};
 
 use crate::campaign::{CANDIDATE_GRID, FitModel, Stage};
-use crate::expand::{bounds, replicate_seed};
+use crate::expand::{FitPart, bounds, replicate_seed};
 use crate::numbers::short;
 
 fn fit_err(stage: &Stage, what: &str, e: FitError) -> NodeError {
@@ -20,12 +20,12 @@ fn fit_err(stage: &Stage, what: &str, e: FitError) -> NodeError {
 }
 
 /// Data of one response: design points and responses, and the target.
-struct Data {
-    label: String,
-    x: Vec<Vec<f64>>,
-    y: Vec<f64>,
-    target: f64,
-    target_sigma: f64,
+pub(crate) struct Data {
+    pub(crate) label: String,
+    pub(crate) x: Vec<Vec<f64>>,
+    pub(crate) y: Vec<f64>,
+    pub(crate) target: f64,
+    pub(crate) target_sigma: f64,
 }
 
 fn data(stage: &Stage, resolved: &BTreeMap<String, Value>) -> Result<Vec<Data>, NodeError> {
@@ -59,18 +59,50 @@ fn data(stage: &Stage, resolved: &BTreeMap<String, Value>) -> Result<Vec<Data>, 
     Ok(out)
 }
 
-/// Evaluate a fit node. `seed` seeds the uncertainty Monte Carlo.
+/// Evaluate a fit node. `seed` seeds the uncertainty Monte Carlo (and,
+/// for a multi-fidelity design fit, the correction runs).
 pub fn evaluate(
     stage: &Stage,
     resolved: &BTreeMap<String, Value>,
     seed: u64,
+    part: &FitPart,
 ) -> Result<Value, NodeError> {
     let data = data(stage, resolved)?;
     let (lo, hi) = bounds(&stage.points);
-    let mut out = match stage.fit {
+    let fitted = match stage.fit {
         FitModel::Poly { order } => poly(stage, &data[0], order, lo[0], hi[0], seed),
         FitModel::Surface => surface(stage, &data, [lo[0], lo[1]], [hi[0], hi[1]], seed),
-    }?;
+    };
+    let mut out = match (fitted, part) {
+        (Ok(v), _) => v,
+        // A biased cheap design may miss its target inside the design: the
+        // correction can still bring the solution in.
+        (Err(e), FitPart::Design) => {
+            return crate::correction::place_without_solution(stage, &data, &e, &lo, &hi, seed);
+        }
+        // The corrected fits solve the corrected curve or surfaces: the
+        // design alone need not have a solution.
+        (Err(e), FitPart::Corrected { .. }) => json!({
+            "stage": stage.name,
+            "parameters": {},
+            "warnings": [format!("no solution from the design alone: {e}")],
+        }),
+        (Err(e), FitPart::Whole) => return Err(e),
+    };
+    match part {
+        FitPart::Whole => {}
+        FitPart::Design => crate::correction::place(stage, &mut out, &[], &lo, &hi, seed)?,
+        FitPart::Corrected { places_next, .. } => {
+            let corr = data
+                .iter()
+                .map(|d| crate::correction::correction_data(resolved, &d.label))
+                .collect::<Result<Vec<_>, _>>()?;
+            out = crate::correction::corrected(stage, &data, out, &corr, &lo, &hi, seed)?;
+            if *places_next {
+                crate::correction::place(stage, &mut out, &corr[0].x, &lo, &hi, seed)?;
+            }
+        }
+    }
     // The rounds' decisions, in round order (the report's history).
     let mut rounds: Vec<&Value> = resolved
         .iter()
@@ -178,7 +210,7 @@ fn poly(
     }))
 }
 
-fn surface(
+pub(crate) fn surface(
     stage: &Stage,
     d: &[Data],
     lo: [f64; 2],
@@ -351,7 +383,7 @@ fn decide(stage: &Stage, d: &[Data], order: usize, batch: usize) -> Result<Round
     }
 }
 
-fn order_of(stage: &Stage) -> usize {
+pub(crate) fn order_of(stage: &Stage) -> usize {
     match stage.fit {
         FitModel::Poly { order } => order,
         FitModel::Surface => 2,

@@ -11,6 +11,7 @@
 //! and fits are pure functions of numbers.
 
 pub mod campaign;
+mod correction;
 pub mod cost;
 pub mod engines;
 pub mod eval;

@@ -40,24 +40,31 @@ pub fn interval_1d(
             seed,
         },
     ) {
-        Ok(iv) => {
-            warnings.extend(iv.warnings.iter().cloned());
-            Some(vec![
-                ("uncertainty", json!(iv.sigma)),
-                ("lo95", json!(iv.lo95)),
-                ("hi95", json!(iv.hi95)),
-                ("mc_sigma", json!(iv.mc_sigma)),
-                ("mc_failed", json!(iv.mc_failed)),
-                ("interval_clipped", json!(iv.clipped)),
-                ("near_edge", json!(iv.near_edge)),
-                ("interval", serde_json::to_value(&iv).unwrap_or(Value::Null)),
-            ])
-        }
+        Ok(iv) => Some(interval_fields(&iv, warnings)),
         Err(e) => {
             warnings.push(format!("uncertainty not computed: {e}"));
             None
         }
     }
+}
+
+/// A computed 1-D interval as a parameter's fields (its own warnings are
+/// pushed to `warnings`).
+pub fn interval_fields(
+    iv: &unc::Interval1D,
+    warnings: &mut Vec<String>,
+) -> Vec<(&'static str, Value)> {
+    warnings.extend(iv.warnings.iter().cloned());
+    vec![
+        ("uncertainty", json!(iv.sigma)),
+        ("lo95", json!(iv.lo95)),
+        ("hi95", json!(iv.hi95)),
+        ("mc_sigma", json!(iv.mc_sigma)),
+        ("mc_failed", json!(iv.mc_failed)),
+        ("interval_clipped", json!(iv.clipped)),
+        ("near_edge", json!(iv.near_edge)),
+        ("interval", serde_json::to_value(iv).unwrap_or(Value::Null)),
+    ]
 }
 
 /// A warning when the second-order fit moves the answer of the first by

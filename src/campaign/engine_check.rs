@@ -29,6 +29,25 @@ pub fn check_engine(c: &Campaign, engine: &dyn Engine) -> Result<(), CampaignErr
             entries.push((&r.origin, &r.rig, &r.response, &r.settings));
         }
     }
+    // A multi-fidelity stage's two presets (the design's is in its
+    // response's settings): a fault there is named in the `fidelity` block,
+    // where the user wrote the preset.
+    for s in &c.stages {
+        let Some(f) = &s.fidelity else { continue };
+        for (r, correct) in s.responses.iter().zip(&f.correct_settings) {
+            let schema = schema(&file, &f.origin, engine, &r.rig)?;
+            for (name, settings) in [("design", &r.settings), ("correct", correct)] {
+                settings_ok(
+                    &file,
+                    &f.origin,
+                    &format!("{}.{name}", f.origin.field),
+                    engine,
+                    &schema,
+                    settings,
+                )?;
+            }
+        }
+    }
     for x in c.verification.iter().chain(&c.validation) {
         entries.push((&x.origin, &x.rig, &x.response, &x.settings));
     }

@@ -198,6 +198,36 @@ pub struct Stage {
     pub fit: FitModel,
     /// Precision goals and budget (a sequential design), if any.
     pub precision: Option<StagePrecision>,
+    /// Multi-fidelity correction of the design, if any.
+    pub fidelity: Option<StageFidelity>,
+}
+
+/// Most correction runs of a multi-fidelity stage: a handful is the point
+/// (each is a full-cost run); more belongs in the design at that fidelity.
+pub const MAX_CORRECTION_POINTS: usize = 5;
+
+/// A multi-fidelity stage (`fidelity:`): the design runs at the cheap rig
+/// preset `design` (the responses' settings carry it), then every rig runs
+/// at `points` correction points at the expensive preset `correct`, each
+/// placed at the current estimate of the solution; per response they fit
+/// the correction `y_correct ≈ ρ·y_design + δ`
+/// (`demflow_fit::multifidelity`), and the stage solves the corrected
+/// curve (or, for a pair, the corrected surfaces).
+#[derive(Debug, Clone, PartialEq)]
+pub struct StageFidelity {
+    /// Where it was written (`stages.<name>.fidelity`).
+    pub origin: Origin,
+    /// Preset of the design's runs.
+    pub design: String,
+    /// Preset of the correction runs.
+    pub correct: String,
+    /// Correction points (each runs every rig of the stage).
+    pub points: usize,
+    /// Seed scatter of one expensive run (the response's unit), when stated.
+    pub scatter: Option<f64>,
+    /// Each response's settings with `preset: <correct>` (in `responses`
+    /// order; the responses' own settings carry `preset: <design>`).
+    pub correct_settings: Vec<serde_json::Value>,
 }
 
 /// Simulations per round of a sequential design when the stage does not
@@ -257,7 +287,32 @@ impl Stage {
 
     /// Most simulations the stage can run: the initial design plus every round.
     pub fn max_simulations(&self) -> usize {
-        self.declared_simulations() + self.extra_points() * self.rigs().len()
+        self.declared_simulations() + self.extra_points() * self.rigs().len() + self.correction_simulations()
+    }
+
+    /// The design's and the correction's simulations (without the rounds
+    /// a sequential design may add).
+    pub fn planned_simulations(&self) -> usize {
+        self.declared_simulations() + self.correction_simulations()
+    }
+
+    /// Correction runs of a multi-fidelity stage: every rig at each
+    /// correction point (0 without).
+    pub fn correction_simulations(&self) -> usize {
+        self.fidelity
+            .as_ref()
+            .map_or(0, |f| f.points * self.rigs().len())
+    }
+
+    /// The correction runs' settings of the rig the stage runs with
+    /// (design) settings `settings` (`rigs()`): its responses' `correct`
+    /// preset settings.
+    pub fn correct_settings_of(&self, rig: &str, settings: &serde_json::Value) -> Option<&serde_json::Value> {
+        let f = self.fidelity.as_ref()?;
+        self.responses
+            .iter()
+            .position(|r| r.rig == rig && r.settings == *settings)
+            .and_then(|i| f.correct_settings.get(i))
     }
 
     /// The distinct rigs of this stage with their settings, in first-use order.

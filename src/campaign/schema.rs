@@ -131,6 +131,25 @@ pub struct RawStage {
     /// Simulation budget of a stage with precision goals.
     #[serde(default)]
     pub budget: Option<RawBudget>,
+    /// Multi-fidelity: the design at a cheap rig preset, a few runs at an
+    /// expensive one to correct it.
+    #[serde(default)]
+    pub fidelity: Option<RawFidelity>,
+}
+
+/// `fidelity: {design: quick, correct: full, points: 2, scatter: 0.5}`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawFidelity {
+    /// Rig preset of the design's simulations (the cheap fidelity).
+    pub design: String,
+    /// Rig preset of the correction runs (the expensive fidelity).
+    pub correct: String,
+    /// Correction runs, placed at and around the cheap solution.
+    pub points: u32,
+    /// Seed scatter of one expensive run, in the response's unit (optional).
+    #[serde(default)]
+    pub scatter: Option<f64>,
 }
 
 /// A precision goal as written: `5000` or `10%`.

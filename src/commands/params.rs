@@ -69,16 +69,7 @@ pub fn params(
                     if let Some(fp) = output_of(&format!("fit/{stage}"))
                         .and_then(|o| o.pointer(&format!("/parameters/{name}")))
                     {
-                        for k in [
-                            "uncertainty",
-                            "lo95",
-                            "hi95",
-                            "r2",
-                            "r2_first_order",
-                            "r2_second_order",
-                            "order_used",
-                            "precision",
-                        ] {
+                        for k in demflow::eval::STAGE_PARAMETER_FIELDS {
                             if let Some(v) = fp.get(k) {
                                 e[k] = v.clone();
                             }
@@ -179,6 +170,41 @@ pub fn params(
             p["simulations"],
             p["max_simulations"],
             p["stop_reason"].as_str().unwrap_or("")
+        );
+    }
+    for (name, e) in &params {
+        let Some(m) = e.get("multifidelity") else {
+            continue;
+        };
+        let num = |v: &Value, k: &str| v.get(k).and_then(Value::as_f64).map_or_else(|| "-".into(), fmt_num);
+        let (design, correct) = (
+            m["design"].as_str().unwrap_or(""),
+            m["correct"].as_str().unwrap_or(""),
+        );
+        let corrections: Vec<String> = m["corrections"]
+            .as_array()
+            .into_iter()
+            .flatten()
+            .map(|c| {
+                let form = match c["model"].as_str() {
+                    Some("scale_offset") => format!("{} · y_{design} + {}", num(c, "rho"), num(c, "delta")),
+                    _ => format!("y_{design} + {} ± {}", num(c, "delta"), num(c, "se_delta")),
+                };
+                format!(
+                    "{}: y_{correct} = {form} (seed scatter {} from {})",
+                    c["response"].as_str().unwrap_or(""),
+                    num(c, "scatter"),
+                    c["scatter_from"].as_str().unwrap_or("-")
+                )
+            })
+            .collect();
+        println!(
+            "multi-fidelity {name}: {} design runs at `{design}` give {} ± {}; {} correction points at `{correct}` fit {}; the value above is the corrected one",
+            m["design_simulations"],
+            num(m, "design_value"),
+            num(m, "design_uncertainty"),
+            m["correct_points"],
+            corrections.join("; "),
         );
     }
     let warnings: Vec<String> = l

@@ -5,7 +5,7 @@ use std::path::Path;
 use std::process::ExitCode;
 
 use demflow::cost::{CostModel, NodeCost, hms, literal_params, params_of};
-use demflow::expand::NodeInfo;
+use demflow::expand::{FitPart, NodeInfo};
 use demflow_core::{Cache, Cost, Plan, PlannedNode, Reason};
 use miette::{IntoDiagnostic, Result};
 use serde_json::{Value, json};
@@ -238,7 +238,11 @@ pub fn plan(
     let sims = |pred: &dyn Fn(&PlannedNode) -> bool| {
         plan.nodes
             .iter()
-            .filter(|n| n.kind == "sim" && state(n) == SlotState::Definite && pred(n))
+            .filter(|n| {
+                n.kind == "sim"
+                    && matches!(state(n), SlotState::Definite | SlotState::Placed)
+                    && pred(n)
+            })
             .count()
     };
     let pending = |pred: &dyn Fn(&PlannedNode) -> bool| {
@@ -265,6 +269,25 @@ pub fn plan(
                 "est_cpu_seconds": est_of(&s.name),
                 // Upper bound: every pending round slot run.
                 "est_cpu_seconds_pending": est_pending_of(&s.name),
+                "fidelity": s.fidelity.as_ref().map(|f| {
+                    let part = |correct: bool| -> f64 {
+                        plan.nodes
+                            .iter()
+                            .filter(|n| in_stage(n) && is_correction(&l, &n.id) == correct)
+                            .filter_map(|n| costs.get(&n.id))
+                            .map(|c| c.cpu_seconds)
+                            .sum::<f64>()
+                            + 0.0
+                    };
+                    json!({
+                        "design": f.design,
+                        "design_simulations": f.design_simulations,
+                        "est_cpu_seconds_design": part(false),
+                        "correct": f.correct,
+                        "correct_simulations": f.correct_simulations,
+                        "est_cpu_seconds_correct": part(true),
+                    })
+                }),
             })
         })
         .collect();
@@ -378,6 +401,7 @@ pub fn plan(
             n.kind,
             n.stage.as_deref().unwrap_or("-"),
             match (state(n), n.will_run) {
+                (SlotState::Placed, _) => "will run",
                 (SlotState::Pending, _) => "pending",
                 (SlotState::Inactive, _) => "not needed",
                 (_, true) => "will run",
@@ -385,6 +409,7 @@ pub fn plan(
             },
             est,
             match state(n) {
+                SlotState::Placed => "new; its point is placed once the design is fitted".to_string(),
                 SlotState::Pending => "depends on the results of earlier rounds".to_string(),
                 SlotState::Inactive if l.expanded.gates.contains_key(&n.id) => {
                     "its fixed-point round is not needed".to_string()
@@ -431,6 +456,7 @@ pub fn plan(
         );
     }
     for s in &stages {
+        print_fidelity(s);
         print_rounds(s);
     }
     if let Some(fp) = &l.expanded.fixed_point {
@@ -487,14 +513,24 @@ enum SlotState {
     Pending,
     /// A slot its planner left unused.
     Inactive,
+    /// A multi-fidelity correction run: it will run, at a point its design
+    /// fit places once the design's runs are cached.
+    Placed,
 }
 
 fn slot_state(l: &Loaded, n: &PlannedNode) -> SlotState {
-    let is_slot = matches!(
-        l.expanded.info.get(&n.id),
-        Some(NodeInfo::Sim { slot: Some(_), .. } | NodeInfo::Fill { slot: Some(_), .. })
-    );
-    if l.expanded.gates.contains_key(&n.id) {
+    let slot = match l.expanded.info.get(&n.id) {
+        Some(NodeInfo::Sim { slot: Some(s), .. } | NodeInfo::Fill { slot: Some(s), .. }) => {
+            Some(s)
+        }
+        _ => None,
+    };
+    let is_slot = slot.is_some();
+    // A multi-fidelity correction run always runs; only its point waits
+    // for the design fit.
+    if is_correction(l, &n.id) && n.key.is_none() && !l.expanded.gates.contains_key(&n.id) {
+        SlotState::Placed
+    } else if l.expanded.gates.contains_key(&n.id) {
         // A node of a fixed-point round: decided by its planner.
         if n.key.is_none() {
             SlotState::Pending
@@ -511,6 +547,42 @@ fn slot_state(l: &Loaded, n: &PlannedNode) -> SlotState {
         SlotState::Inactive
     } else {
         SlotState::Definite
+    }
+}
+
+/// A multi-fidelity stage's two fidelities, runs and estimated costs.
+fn print_fidelity(s: &Value) {
+    let f = &s["fidelity"];
+    if f.is_null() {
+        return;
+    }
+    let h = |k: &str| f[k].as_f64().unwrap_or(0.0) / 3600.0;
+    println!(
+        "multi-fidelity {}: {} design runs at `{}` ({:.2} CPU-h) + {} correction runs at `{}` ({:.2} CPU-h, placed at the design's solution once it is fitted)",
+        s["name"].as_str().unwrap_or(""),
+        f["design_simulations"],
+        f["design"].as_str().unwrap_or(""),
+        h("est_cpu_seconds_design"),
+        f["correct_simulations"],
+        f["correct"].as_str().unwrap_or(""),
+        h("est_cpu_seconds_correct"),
+    );
+}
+
+/// A multi-fidelity stage's correction run or its fill: a slot whose
+/// planner is a design fit.
+fn is_correction(l: &Loaded, id: &str) -> bool {
+    match l.expanded.info.get(id) {
+        Some(NodeInfo::Sim { slot: Some(s), .. } | NodeInfo::Fill { slot: Some(s), .. }) => {
+            matches!(
+                l.expanded.info.get(&s.planner),
+                Some(NodeInfo::Fit {
+                    part: FitPart::Design,
+                    ..
+                })
+            )
+        }
+        _ => false,
     }
 }
 

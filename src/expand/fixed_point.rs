@@ -166,7 +166,7 @@ impl Expander<'_> {
                 .map(|(s, p)| (c.stages[*s].name.clone(), p.clone()))
                 .collect(),
             stages: stages.iter().map(|s| s.name.clone()).collect(),
-            simulations_per_round: stages.iter().map(|s| s.declared_simulations()).sum(),
+            simulations_per_round: stages.iter().map(|s| s.planned_simulations()).sum(),
         }))
     }
 

@@ -199,7 +199,7 @@ pub enum NodeInfo {
         /// Target per response.
         targets: Vec<TargetRef>,
     },
-    /// `fit/<stage>`.
+    /// `fit/<stage>`, and a multi-fidelity stage's `fit/<stage>/design`.
     Fit {
         /// Stage index.
         stage: usize,
@@ -208,6 +208,8 @@ pub enum NodeInfo {
         runs: Vec<Vec<FitRun>>,
         /// Target per response.
         targets: Vec<TargetRef>,
+        /// Which fit of the stage this is.
+        part: FitPart,
     },
     /// `summary/<section>`.
     Summary {
@@ -246,6 +248,28 @@ pub enum NodeInfo {
     },
 }
 
+/// Which fit of a stage a fit node computes.
+#[derive(Debug, Clone)]
+pub enum FitPart {
+    /// The stage's only fit.
+    Whole,
+    /// A multi-fidelity stage's fit of its cheap design
+    /// (`fit/<stage>/design`): solves it and places the first correction
+    /// run there (its output's `additions`, read as a slot).
+    Design,
+    /// The cheap design's curve corrected by the expensive runs so far:
+    /// the stage's result (`fit/<stage>`), or, while runs remain,
+    /// `fit/<stage>/c<k>` after k runs, which places the next one at its
+    /// corrected solution.
+    Corrected {
+        /// The correction runs so far per response (as `runs`), each a
+        /// slot of the fit before it.
+        correction: Vec<Vec<FitRun>>,
+        /// Whether this fit places the next correction run.
+        places_next: bool,
+    },
+}
+
 /// Per-stage simulation counts (Table 5.1).
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct StageCount {
@@ -260,6 +284,23 @@ pub struct StageCount {
     pub max_simulations: usize,
     /// Slots per round of a sequential design (empty without).
     pub rounds: Vec<usize>,
+    /// A multi-fidelity stage's two presets and run counts.
+    pub fidelity: Option<FidelityCount>,
+}
+
+/// The two fidelities of a multi-fidelity stage, as `plan` shows them.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct FidelityCount {
+    /// Preset of the design.
+    pub design: String,
+    /// Simulations of the design.
+    pub design_simulations: usize,
+    /// Preset of the correction runs.
+    pub correct: String,
+    /// Correction runs (every rig at each correction point).
+    pub correct_simulations: usize,
+    /// Their node ids (`sim/<stage>/<rig>/c<j>`).
+    pub correct_nodes: Vec<NodeId>,
 }
 
 /// The expanded campaign.
@@ -378,10 +419,17 @@ pub fn expand(c: &Campaign, engine: &dyn Engine) -> Result<Expanded, CampaignErr
         x.stage(stage)?;
         let count = StageCount {
             name: stage.name.clone(),
-            simulations: stage.declared_simulations(),
+            simulations: stage.planned_simulations(),
             minimum: stage.minimum_simulations(),
             max_simulations: stage.max_simulations(),
             rounds: stage.rounds(),
+            fidelity: stage.fidelity.as_ref().map(|f| FidelityCount {
+                design: f.design.clone(),
+                design_simulations: stage.declared_simulations(),
+                correct: f.correct.clone(),
+                correct_simulations: stage.correction_simulations(),
+                correct_nodes: correction_ids(stage),
+            }),
         };
         if count.simulations < count.minimum {
             x.warnings.push(format!(
@@ -482,6 +530,25 @@ fn rig_segment(
         .map(|r| r.response.clone())
         .collect();
     (seg, responses)
+}
+
+/// The correction runs' ids of a multi-fidelity stage (first calibration).
+fn correction_ids(s: &Stage) -> Vec<NodeId> {
+    let Some(f) = &s.fidelity else {
+        return Vec::new();
+    };
+    let rigs: Vec<(String, serde_json::Value)> = s
+        .rigs()
+        .into_iter()
+        .map(|(r, v)| (r.to_string(), v.clone()))
+        .collect();
+    (1..=f.points)
+        .flat_map(|j| {
+            (0..rigs.len())
+                .map(|ri| format!("sim/{}/{}/c{j}", s.name, rig_segment(s, &rigs, ri).0))
+                .collect::<Vec<_>>()
+        })
+        .collect()
 }
 
 /// Per-variable min and max of a design.

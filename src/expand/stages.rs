@@ -6,10 +6,10 @@ use std::collections::BTreeMap;
 use demflow_core::{Cost, NodeId, NodeSpec};
 
 use super::{
-    Context, Expander, FitRun, NodeInfo, SlotRef, TargetRef, bounds, dedup, fmt_value,
+    Context, Expander, FitPart, FitRun, NodeInfo, SlotRef, TargetRef, bounds, dedup, fmt_value,
     replicate_seed, rig_segment,
 };
-use crate::campaign::{CampaignError, FitModel, Stage, TargetSource};
+use crate::campaign::{CampaignError, FitModel, Stage, StageFidelity, TargetSource};
 
 impl Expander<'_> {
     pub(super) fn target_ref(&self, t: &crate::campaign::Target) -> TargetRef {
@@ -93,8 +93,20 @@ impl Expander<'_> {
             }
             planners.push(planner);
         }
+        let mut part = FitPart::Whole;
+        let mut correction_deps = Vec::new();
+        if let Some(f) = &s.fidelity {
+            let (correction, planners) = self.correction_chain(s, f, &rigs, &rig_runs)?;
+            correction_deps.extend(planners);
+            correction_deps.extend(correction.iter().flatten().map(|r| r.node.clone()));
+            part = FitPart::Corrected {
+                correction,
+                places_next: false,
+            };
+        }
         let (runs, targets, mut deps) = self.stage_runs(s, &rigs, &rig_runs);
         deps.extend(planners);
+        deps.extend(correction_deps);
         let (lo, hi) = bounds(&s.points);
         let mut inputs = self.stage_inputs(s);
         inputs.insert(
@@ -129,9 +141,179 @@ impl Expander<'_> {
                 stage: s.index,
                 runs,
                 targets,
+                part,
             },
         );
         Ok(())
+    }
+
+    /// A multi-fidelity stage's correction runs `sim/<stage>/<rig>/c<j>`
+    /// at the expensive preset, each placed by the fit before it: the
+    /// design fit `fit/<stage>/design` places the first at the cheap
+    /// solution, `fit/<stage>/c<k>` (corrected by the first k runs) the
+    /// next at its corrected solution. Returns the runs and those fits.
+    fn correction_chain(
+        &mut self,
+        s: &Stage,
+        f: &StageFidelity,
+        rigs: &[(String, serde_json::Value)],
+        rig_runs: &[Vec<FitRun>],
+    ) -> Result<(Vec<Vec<FitRun>>, Vec<NodeId>), CampaignError> {
+        let inst = self.instance(s);
+        let mut planners = Vec::new();
+        // Per response, as the fit reads runs.
+        let mut correction: Vec<Vec<FitRun>> = vec![Vec::new(); s.responses.len()];
+        for j in 0..f.points {
+            let (id, part, label) = if j == 0 {
+                (
+                    format!("fit/{inst}/design"),
+                    FitPart::Design,
+                    format!(
+                        "fit of the `{}` design → {}; places `{}` correction run 1",
+                        f.design,
+                        s.calibrates.join(", "),
+                        f.correct
+                    ),
+                )
+            } else {
+                (
+                    format!("fit/{inst}/c{j}"),
+                    FitPart::Corrected {
+                        correction: correction.clone(),
+                        places_next: true,
+                    },
+                    format!(
+                        "`{}` design corrected by {j} `{}` run(s) → {}; places correction run {}",
+                        f.design,
+                        f.correct,
+                        s.calibrates.join(", "),
+                        j + 1
+                    ),
+                )
+            };
+            let planner = self.correction_fit_node(s, rigs, rig_runs, &correction, &planners, id, part, label);
+            for (ri, (rig, settings)) in rigs.iter().enumerate() {
+                let run = self.correction_sim(s, f, rigs, ri, &planner, j)?;
+                for (k, r) in s.responses.iter().enumerate() {
+                    if r.rig == *rig && r.settings == *settings {
+                        correction[k].push(run.clone());
+                    }
+                }
+            }
+            planners.push(planner);
+        }
+        Ok((correction, planners))
+    }
+
+    /// One fit of a correction chain (see [`Self::correction_chain`]).
+    #[allow(clippy::too_many_arguments)]
+    fn correction_fit_node(
+        &mut self,
+        s: &Stage,
+        rigs: &[(String, serde_json::Value)],
+        rig_runs: &[Vec<FitRun>],
+        correction: &[Vec<FitRun>],
+        planners: &[NodeId],
+        id: NodeId,
+        part: FitPart,
+        label: String,
+    ) -> NodeId {
+        let (runs, targets, mut deps) = self.stage_runs(s, rigs, rig_runs);
+        deps.extend(planners.iter().cloned());
+        deps.extend(correction.iter().flatten().map(|r| r.node.clone()));
+        let (lo, hi) = bounds(&s.points);
+        let mut inputs = self.stage_inputs(s);
+        inputs.insert(
+            "design_range".into(),
+            serde_json::json!({ "lo": lo, "hi": hi }),
+        );
+        inputs.insert("mc_seed".into(), self.c.seed.into());
+        inputs.insert("fit_version".into(), crate::eval::FIT_NODE_VERSION.into());
+        inputs.insert("placing".into(), (planners.len() + 1).into());
+        self.particle_input(&mut inputs);
+        let inst = self.instance(s);
+        self.nodes.push(NodeSpec {
+            id: id.clone(),
+            kind: "fit".into(),
+            stage: Some(inst),
+            cost: Cost::Cheap,
+            deps: dedup(deps.into_iter()),
+            inputs,
+            label,
+        });
+        self.info.insert(
+            id.clone(),
+            NodeInfo::Fit {
+                stage: s.index,
+                runs,
+                targets,
+                part,
+            },
+        );
+        id
+    }
+
+    /// Rig `ri`'s run at correction point `j` (0-based),
+    /// `sim/<stage>/<rig>/c<j+1>`: a slot of `planner` (its only
+    /// addition), which chooses the point and seed.
+    fn correction_sim(
+        &mut self,
+        s: &Stage,
+        f: &StageFidelity,
+        rigs: &[(String, serde_json::Value)],
+        ri: usize,
+        planner: &NodeId,
+        j: usize,
+    ) -> Result<FitRun, CampaignError> {
+        let ctx = Context::Stage(s.index);
+        let inst = self.instance(s);
+        let (rig, design_settings) = &rigs[ri];
+        let (rig_seg, responses) = rig_segment(s, rigs, ri);
+        let settings = s
+            .correct_settings_of(rig, design_settings)
+            .expect("every rig of the stage has correction settings")
+            .clone();
+        // Placeholder values: the design variable resolves from the slot.
+        let design: BTreeMap<String, f64> = s
+            .calibrates
+            .iter()
+            .cloned()
+            .zip(s.points[0].iter().copied())
+            .collect();
+        let slot = SlotRef {
+            planner: planner.clone(),
+            index: 0,
+        };
+        self.slot = Some((slot.clone(), s.calibrates.clone()));
+        let label = format!("c{}", j + 1);
+        let id = format!("sim/{inst}/{rig_seg}/{label}");
+        let result = self.sim_node(
+            id.clone(),
+            Some(&inst),
+            &inst,
+            rig,
+            &settings,
+            s.material,
+            self.c.seed,
+            ctx,
+            design.clone(),
+            &design,
+            responses,
+            format!(
+                "{rig} at preset `{}`, correction point {} of {} (placed by {planner})",
+                f.correct,
+                j + 1,
+                f.points
+            ),
+            Some(label),
+        );
+        self.slot = None;
+        result?;
+        Ok(FitRun {
+            node: id,
+            x: Vec::new(),
+            slot: Some(slot),
+        })
     }
 
     /// Runs per response, targets, and the nodes they read (runs, lab targets).
@@ -302,6 +484,14 @@ impl Expander<'_> {
             )
             .expect("serialises"),
         );
+        // What a multi-fidelity fit computes depends on all of it (the
+        // stated scatter weights the correction).
+        if let Some(f) = &s.fidelity {
+            inputs.insert(
+                "fidelity".into(),
+                serde_json::json!({ "design": f.design, "correct": f.correct, "scatter": f.scatter, "points": f.points }),
+            );
+        }
         if let Some(p) = &s.precision {
             inputs.insert(
                 "precision".into(),

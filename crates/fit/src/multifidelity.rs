@@ -103,17 +103,49 @@ pub fn fit_correction(
             y_len: y_hi.len(),
         });
     }
-    for (i, v) in x_hi.iter().chain(y_hi).enumerate() {
+    if let Some((index, &value)) = x_hi.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+        return Err(FitError::NonFinite {
+            what: WHAT,
+            field: "x",
+            index,
+            value,
+        });
+    }
+    let u: Vec<f64> = x_hi.iter().map(|&x| lo.predict(x)).collect();
+    let se_lo: Vec<f64> = x_hi.iter().map(|&x| lo.prediction_se(x)).collect();
+    let mut c = fit_correction_predicted(&u, &se_lo, y_hi, scatter)?;
+    c.x = x_hi.to_vec();
+    Ok(c)
+}
+
+/// [`fit_correction`] from the cheap fit's predictions `u` at the
+/// expensive points and their standard errors `se_lo`: for a cheap fit of
+/// any dimension (a response surface of the friction pair). The returned
+/// `x` is empty (the points are the caller's).
+pub fn fit_correction_predicted(
+    u: &[f64],
+    se_lo: &[f64],
+    y_hi: &[f64],
+    scatter: Option<f64>,
+) -> Result<Correction, FitError> {
+    if u.len() != y_hi.len() || se_lo.len() != y_hi.len() {
+        return Err(FitError::LengthMismatch {
+            what: WHAT,
+            x_len: u.len(),
+            y_len: y_hi.len(),
+        });
+    }
+    for (i, v) in u.iter().chain(y_hi).enumerate() {
         if !v.is_finite() {
             return Err(FitError::NonFinite {
                 what: WHAT,
-                field: if i < x_hi.len() { "x" } else { "y" },
-                index: i % x_hi.len().max(1),
+                field: if i < u.len() { "cheap prediction" } else { "y" },
+                index: i % u.len().max(1),
                 value: *v,
             });
         }
     }
-    let n = x_hi.len();
+    let n = u.len();
     if n == 0 {
         return Err(FitError::TooFewPoints {
             what: WHAT,
@@ -131,8 +163,6 @@ pub fn fit_correction(
             expected: "the expensive rig's seed scatter must be a positive finite number",
         });
     }
-    let u: Vec<f64> = x_hi.iter().map(|&x| lo.predict(x)).collect();
-    let se_lo: Vec<f64> = x_hi.iter().map(|&x| lo.prediction_se(x)).collect();
     let u_mean = u.iter().sum::<f64>() / n as f64;
     let u_spread = u.iter().map(|v| (v - u_mean).abs()).fold(0.0, f64::max);
     // The scale needs two distinct cheap predictions; whether it is
@@ -142,7 +172,7 @@ pub fn fit_correction(
     } else {
         CorrectionModel::Offset
     };
-    fit_model(model, x_hi, &u, &se_lo, y_hi, scatter)
+    fit_model(model, u, se_lo, y_hi, scatter)
 }
 
 /// A scale known to worse than this relative standard error is not used:
@@ -152,7 +182,6 @@ pub const SCALE_MAX_RELATIVE_SE: f64 = 0.25;
 
 fn fit_model(
     model: CorrectionModel,
-    x_hi: &[f64],
     u: &[f64],
     se_lo: &[f64],
     y_hi: &[f64],
@@ -232,7 +261,7 @@ fn fit_model(
     if model == CorrectionModel::ScaleOffset
         && !(cov[0][0].sqrt() <= SCALE_MAX_RELATIVE_SE * rho.abs())
     {
-        return fit_model(CorrectionModel::Offset, x_hi, u, se_lo, y_hi, stated);
+        return fit_model(CorrectionModel::Offset, u, se_lo, y_hi, stated);
     }
     Ok(Correction {
         model,
@@ -244,7 +273,7 @@ fn fit_model(
         scatter: s2.sqrt(),
         scatter_source,
         points: n,
-        x: x_hi.to_vec(),
+        x: Vec::new(),
         y: y_hi.to_vec(),
     })
 }
@@ -270,7 +299,8 @@ impl Correction {
 }
 
 /// The parameter value in [lo, hi] where the corrected curve meets
-/// `target`, with its uncertainty (cheap fit, correction and target).
+/// `target`, with its uncertainty (cheap fit, correction and target);
+/// `mc` sets the Monte Carlo check of the interval.
 ///
 /// For the offset model the corrected curve is built exactly,
 /// `ŷ(x) = ŷ_lo(x) − mean_j ŷ_lo(x_j) + mean_j y_hi,j`: linear in the cheap
@@ -286,6 +316,7 @@ pub fn solve_corrected(
     target_sigma: f64,
     lo: f64,
     hi: f64,
+    mc: MonteCarloOptions,
 ) -> Result<Interval1D, FitError> {
     match correction.model {
         CorrectionModel::Offset if cheap.residual_se > 0.0 => interval_1d(
@@ -294,11 +325,11 @@ pub fn solve_corrected(
             target_sigma,
             lo,
             hi,
-            MonteCarloOptions::default(),
+            mc,
         ),
         _ => {
             let (t, s) = correction.cheap_target(target, target_sigma);
-            interval_1d(cheap, t, s, lo, hi, MonteCarloOptions::default())
+            interval_1d(cheap, t, s, lo, hi, mc)
         }
     }
 }
@@ -357,37 +388,58 @@ fn offset_corrected(cheap: &PolyFit, c: &Correction) -> PolyFit {
     out
 }
 
-/// Where to run `n` expensive correction points: at and around the cheap
-/// solution `x0`, a tenth of the design width [lo, hi] apart (close enough
-/// that the correction is local to the solution, far enough apart that the
-/// scale is identifiable), kept inside the design.
-pub fn correction_points(x0: f64, lo: f64, hi: f64, n: usize) -> Vec<f64> {
-    let h = 0.1 * (hi - lo);
-    let offsets: Vec<f64> = match n {
-        0 => vec![],
-        1 => vec![0.0],
-        _ => (0..n)
-            .map(|i| -1.0 + 2.0 * i as f64 / (n - 1) as f64)
-            .map(|f| f * h * (n - 1) as f64 / 2.0)
-            .collect(),
+/// Spacing of the correction runs as a fraction of the design width: close
+/// enough that the correction is local to the solution, far enough apart
+/// that a scale can show.
+pub const CORRECTION_SPACING: f64 = 0.1;
+
+/// Where to run the next expensive correction run: at `x`, the current
+/// best estimate of the expensive solution (the cheap solution for the
+/// first run, the corrected solution for each later one), so the runs
+/// follow the correction towards the answer. A cheap fidelity that is
+/// biased far from the expensive one thus spreads the runs over the
+/// distance it is biased by (which determines a scale), and an unbiased
+/// one keeps them together (an offset, as precise as it gets). A point
+/// closer than [`CORRECTION_SPACING`] of the design range (in every
+/// variable) to an earlier run moves to that distance from it along one
+/// variable (the nearest such free spot inside [lo, hi]), so the runs
+/// stay distinct.
+pub fn next_correction_point(x: &[f64], earlier: &[Vec<f64>], lo: &[f64], hi: &[f64]) -> Vec<f64> {
+    let d = x.len();
+    let h: Vec<f64> = (0..d).map(|k| CORRECTION_SPACING * (hi[k] - lo[k])).collect();
+    let x: Vec<f64> = (0..d).map(|k| x[k].clamp(lo[k], hi[k])).collect();
+    // Distance in units of the spacing, the largest over the variables.
+    let dist = |a: &[f64], b: &[f64]| -> f64 {
+        (0..d)
+            .map(|k| if h[k] > 0.0 { (a[k] - b[k]).abs() / h[k] } else { 0.0 })
+            .fold(0.0, f64::max)
     };
-    // Shift the set inside [lo, hi] as a whole (keeping its spacing).
-    let (min, max) = offsets
-        .iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), o| {
-            (a.min(x0 + o), b.max(x0 + o))
-        });
-    let shift = if min < lo {
-        lo - min
-    } else if max > hi {
-        hi - max
-    } else {
-        0.0
+    let too_close = |p: &[f64]| earlier.iter().any(|e| dist(e, p) < 1.0 - 1e-9);
+    if !too_close(&x) {
+        return x;
+    }
+    let inside = |p: &[f64]| (0..d).all(|k| lo[k] <= p[k] && p[k] <= hi[k]);
+    let mut candidates: Vec<Vec<f64>> = Vec::new();
+    for e in earlier {
+        for k in 0..d {
+            for sign in [-1.0, 1.0] {
+                // Off the earlier run along variable k; the other variables
+                // stay at the estimate's values.
+                let mut p = x.clone();
+                p[k] = e[k] + sign * h[k];
+                if inside(&p) && !too_close(&p) {
+                    candidates.push(p);
+                }
+            }
+        }
+    }
+    let euclid = |p: &[f64]| -> f64 {
+        (0..d)
+            .map(|k| if h[k] > 0.0 { ((p[k] - x[k]) / h[k]).powi(2) } else { 0.0 })
+            .sum::<f64>()
     };
-    offsets
-        .iter()
-        .map(|o| (x0 + o + shift).clamp(lo, hi))
-        .collect()
+    candidates.sort_by(|a, b| euclid(a).total_cmp(&euclid(b)).then(a[0].total_cmp(&b[0])));
+    candidates.into_iter().next().unwrap_or(x)
 }
 
 #[cfg(test)]
@@ -419,7 +471,7 @@ mod tests {
         // y_hi = (y_lo + 3) / 0.9: ρ = 1/0.9, δ = 3/0.9.
         assert!((c.rho - 1.0 / 0.9).abs() < 1e-4, "{c:?}");
         assert!((c.delta - 3.0 / 0.9).abs() < 1e-3, "{c:?}");
-        let sol = solve_corrected(&cheap, &c, y_hi(0.55), 0.01, 0.2, 0.9).unwrap();
+        let sol = solve_corrected(&cheap, &c, y_hi(0.55), 0.01, 0.2, 0.9, MonteCarloOptions::default()).unwrap();
         assert!((sol.value - 0.55).abs() < 1e-3, "{}", sol.value);
     }
 
@@ -438,27 +490,44 @@ mod tests {
     }
 
     #[test]
-    fn points_sit_around_the_cheap_solution_inside_the_design() {
-        assert_eq!(correction_points(0.5, 0.0, 1.0, 1), vec![0.5]);
-        let p = correction_points(0.5, 0.0, 1.0, 2);
-        assert!(
-            (p[0] - 0.45).abs() < 1e-12 && (p[1] - 0.55).abs() < 1e-12,
-            "{p:?}"
-        );
-        let p = correction_points(0.98, 0.0, 1.0, 3);
-        assert!(
-            (p[2] - 1.0).abs() < 1e-12 && (p[0] - 0.8).abs() < 1e-12,
-            "{p:?}"
-        );
+    fn a_run_goes_to_the_estimate_and_keeps_a_spacing_from_earlier_runs() {
+        let one = |x: f64, earlier: &[f64]| -> f64 {
+            let e: Vec<Vec<f64>> = earlier.iter().map(|&v| vec![v]).collect();
+            next_correction_point(&[x], &e, &[0.0], &[1.0])[0]
+        };
+        // Free: where the estimate is (clamped into the design).
+        assert_eq!(one(0.5, &[]), 0.5);
+        assert_eq!(one(1.3, &[]), 1.0);
+        assert_eq!(one(0.8, &[0.5]), 0.8);
+        // Too close to 0.5: a spacing (0.1) away, on the estimate's side.
+        assert!((one(0.52, &[0.5]) - 0.6).abs() < 1e-12);
+        assert!((one(0.47, &[0.5]) - 0.4).abs() < 1e-12);
+        // At the edge the only side left is inward.
+        assert!((one(1.0, &[0.98]) - 0.88).abs() < 1e-12);
+        // Between two runs closer than two spacings: the nearest free spot.
+        let p = one(0.55, &[0.5, 0.6]);
+        assert!((p - 0.4).abs() < 1e-12 || (p - 0.7).abs() < 1e-12, "{p}");
+        // Two variables, spacings 0.1 and 1.0: close in both, so it moves
+        // along the variable that costs the least shift in spacings (0.7
+        // of one up in the second against 0.8 up in the first).
+        let p = next_correction_point(&[0.52, 5.3], &[vec![0.5, 5.0]], &[0.0, 0.0], &[1.0, 10.0]);
+        assert!((p[0] - 0.52).abs() < 1e-12 && (p[1] - 6.0).abs() < 1e-12, "{p:?}");
+        // Far in one variable is far enough.
+        let p = next_correction_point(&[0.52, 7.0], &[vec![0.5, 5.0]], &[0.0, 0.0], &[1.0, 10.0]);
+        assert_eq!(p, vec![0.52, 7.0]);
     }
 
     /// The coverage test: cheap = expensive × 0.9 − 3° + noise.
-    /// Over 500 seeded replications (cheap 5-level design, two expensive
-    /// points at ± 5 % of the width around the cheap solution, a noisy lab
-    /// target), the 95 % interval of the corrected solve must contain the
-    /// expensive response's true solution in ≥ 90 % (the bar; the
-    /// nominal rate is 95 %, and 500 draws put the observed rate within
-    /// ± 2 % of it at 2σ, so 90 % fails only a badly mis-stated interval).
+    /// Over 500 seeded replications (cheap 5-level design, a noisy lab
+    /// target, two expensive runs placed as a campaign places them: the
+    /// first at the cheap curve's own solution for the target, the second
+    /// at the solution corrected by the first), the 95 % interval of the
+    /// corrected solve must contain the expensive response's true solution
+    /// in ≥ 90 % (the bar; the nominal rate is 95 %, and 500 draws
+    /// put the observed rate within ± 2 % of it at 2σ, so 90 % fails only a
+    /// badly mis-stated interval). The cheap solution alone lies ~0.2 off
+    /// the truth here (the cheap curve is 4–5° low at the solution), so an
+    /// uncorrected answer cannot pass.
     #[test]
     fn corrected_solve_covers_the_expensive_solution_in_90_percent_of_500_replications() {
         let (sigma_lo, sigma_hi, sigma_t) = (1.0, 0.6, 0.5);
@@ -470,6 +539,7 @@ mod tests {
         let n_hi = Normal::new(0.0, sigma_hi).unwrap();
         let n_t = Normal::new(0.0, sigma_t).unwrap();
         let (mut covered, mut solved, mut scaled, mut width) = (0, 0, 0, 0.0);
+        let mut cheap_off = 0.0;
         for _ in 0..500 {
             let ys: Vec<f64> = xs
                 .iter()
@@ -477,20 +547,31 @@ mod tests {
                 .collect();
             let cheap = fit_polynomial(&xs, &ys, 1).unwrap();
             let target = t_true + n_t.sample(&mut rng);
-            // The cheap solution (against the uncorrected target) places
-            // the expensive points.
-            let Ok(x0) = crate::solve_inverse(&cheap, 0.9 * target - 3.0, 0.2, 0.9) else {
+            // The cheap curve's own solution for the lab target places the
+            // first expensive run; the solution corrected by it the second.
+            let Ok(x0) = crate::solve_inverse(&cheap, target, 0.2, 0.9) else {
                 continue;
             };
-            let x_hi = correction_points(x0.x, 0.2, 0.9, 2);
-            let y: Vec<f64> = x_hi
-                .iter()
-                .map(|&x| y_hi(x) + n_hi.sample(&mut rng))
-                .collect();
+            let place = |x: f64, earlier: &[f64]| -> f64 {
+                let e: Vec<Vec<f64>> = earlier.iter().map(|&v| vec![v]).collect();
+                next_correction_point(&[x], &e, &[0.2], &[0.9])[0]
+            };
+            let mut x_hi = vec![place(x0.x, &[])];
+            let mut y = vec![y_hi(x_hi[0]) + n_hi.sample(&mut rng)];
+            let mc = MonteCarloOptions::default();
+            let Ok(c1) = fit_correction(&cheap, &x_hi, &y, Some(sigma_hi)) else {
+                continue;
+            };
+            let Ok(s1) = solve_corrected(&cheap, &c1, target, sigma_t, 0.2, 0.9, mc) else {
+                continue;
+            };
+            cheap_off += (x0.x - x_true).abs() / 500.0;
+            x_hi.push(place(s1.value, &x_hi));
+            y.push(y_hi(x_hi[1]) + n_hi.sample(&mut rng));
             let Ok(c) = fit_correction(&cheap, &x_hi, &y, Some(sigma_hi)) else {
                 continue;
             };
-            let Ok(sol) = solve_corrected(&cheap, &c, target, sigma_t, 0.2, 0.9) else {
+            let Ok(sol) = solve_corrected(&cheap, &c, target, sigma_t, 0.2, 0.9, mc) else {
                 continue;
             };
             solved += 1;
@@ -503,7 +584,7 @@ mod tests {
         assert!(solved >= 490, "solved {solved} of 500");
         let rate = covered as f64 / solved as f64;
         eprintln!(
-            "coverage {rate:.3} ({covered} of {solved}); scale fitted in {scaled}; mean 95 % width {:.4}",
+            "coverage {rate:.3} ({covered} of {solved}); scale fitted in {scaled}; mean 95 % width {:.4}; cheap solution off the truth by {cheap_off:.3} on average",
             width / solved as f64
         );
         assert!(rate >= 0.90, "coverage {rate:.3} ({covered} of {solved})");

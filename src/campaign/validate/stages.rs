@@ -241,9 +241,95 @@ impl Validator {
             responses,
             fit,
             precision: None,
+            fidelity: None,
         };
         stage.precision = self.stage_precision(s, &stage, loc, &field)?;
+        stage.fidelity = self.stage_fidelity(s, &mut stage, loc, &field)?;
         Ok(stage)
+    }
+
+    /// `fidelity` of a stage: two different presets, 1..=MAX_CORRECTION_POINTS
+    /// correction points (each runs every rig of the stage). The design's
+    /// response settings get `preset: <design>` here, so every later step
+    /// (keys, costs, the engine check) sees the preset each run uses.
+    pub(super) fn stage_fidelity(
+        &self,
+        s: &RawStage,
+        stage: &mut Stage,
+        loc: Option<&Location>,
+        field: &str,
+    ) -> Result<Option<StageFidelity>, CampaignError> {
+        let Some(f) = &s.fidelity else {
+            return Ok(None);
+        };
+        let ff = format!("{field}.fidelity");
+        if stage.precision.is_some() {
+            return Err(self.err(
+                loc,
+                ff,
+                "`fidelity` and `precision` cannot be combined yet: a sequential design would add cheap runs after the correction runs were placed; choose one",
+            ));
+        }
+        for (name, v) in [("design", &f.design), ("correct", &f.correct)] {
+            if v.trim().is_empty() {
+                return Err(self.err(
+                    loc,
+                    format!("{ff}.{name}"),
+                    "expected the name of a preset of the stage's rig (e.g. quick, full)",
+                ));
+            }
+        }
+        if f.design == f.correct {
+            return Err(self.err(
+                loc,
+                format!("{ff}.correct"),
+                format!(
+                    "the correction runs at the design's own preset `{}`; a multi-fidelity stage needs two different presets (design: the cheap one, correct: the expensive one)",
+                    f.design
+                ),
+            ));
+        }
+        let points = f.points as usize;
+        if !(1..=MAX_CORRECTION_POINTS).contains(&points) {
+            return Err(self.err(
+                loc,
+                format!("{ff}.points"),
+                format!(
+                    "{points}: expected 1 to {MAX_CORRECTION_POINTS} correction runs (1: an offset; 2 or more: an offset and, when the runs determine it, a scale)"
+                ),
+            ));
+        }
+        if let Some(v) = f.scatter
+            && !(v.is_finite() && v > 0.0)
+        {
+            return Err(self.err(
+                loc,
+                format!("{ff}.scatter"),
+                format!(
+                    "{v}: expected the seed scatter of one `{}` run (a standard deviation > 0, in the response's unit)",
+                    f.correct
+                ),
+            ));
+        }
+        let with_preset = |settings: &serde_json::Value, preset: &str| {
+            merge_settings(settings, Some(&serde_json::json!({ "preset": preset })))
+        };
+        let correct_settings = stage
+            .responses
+            .iter()
+            .map(|r| with_preset(&r.settings, &f.correct))
+            .collect();
+        for r in &mut stage.responses {
+            r.settings = with_preset(&r.settings, &f.design);
+        }
+        Ok(Some(StageFidelity {
+            origin: self.origin(loc, &ff),
+            design: f.design.clone(),
+            correct: f.correct.clone(),
+            points,
+            scatter: f.scatter,
+            correct_settings,
+        }))
     }
 
     /// `precision` + `budget` of a stage: goals only on calibrated
