@@ -25,7 +25,7 @@ use serde_json::{Value, json};
 
 use crate::campaign::{FitModel, Stage, StageFidelity};
 use crate::expand::replicate_seed;
-use crate::fitnode::{Data, order_of};
+use crate::fitdata::{Data, order_of};
 use crate::numbers::short;
 
 /// Correction points needed before their own residuals estimate the
@@ -283,6 +283,7 @@ fn correction_view(
 /// `fit/<stage>` (and each `fit/<stage>/c<k>`): the cheap design's fit
 /// `cheap_out` with its parameters replaced by the corrected solve, and
 /// the corrections beside them. `corr` is per response, as `d`.
+#[allow(clippy::too_many_arguments)]
 pub fn corrected(
     stage: &Stage,
     d: &[Data],
@@ -291,11 +292,12 @@ pub fn corrected(
     lo: &[f64],
     hi: &[f64],
     seed: u64,
+    solve_pair: &dyn Fn(&[Data]) -> Result<Value, NodeError>,
 ) -> Result<Value, NodeError> {
     let f = fidelity(stage)?;
     let (mut out, corrections) = match stage.fit {
         FitModel::Poly { .. } => corrected_curve(stage, f, &d[0], &cheap_out, &corr[0], lo[0], hi[0], seed)?,
-        FitModel::Surface => corrected_pair(stage, f, d, corr, lo, hi, seed)?,
+        FitModel::Surface => corrected_pair(stage, f, d, corr, solve_pair)?,
     };
     let mut warnings: Vec<String> = cheap_out["warnings"]
         .as_array()
@@ -435,15 +437,14 @@ fn corrected_curve(
 }
 
 /// The pair: each response's target moved onto its cheap surface by its
-/// correction, then the ordinary pair solve of the cheap surfaces.
+/// correction, then `solve_pair`, the ordinary pair solve of the cheap
+/// surfaces (the fit node's).
 fn corrected_pair(
     stage: &Stage,
     f: &StageFidelity,
     d: &[Data],
     corr: &[CorrectionData],
-    lo: &[f64],
-    hi: &[f64],
-    seed: u64,
+    solve_pair: &dyn Fn(&[Data]) -> Result<Value, NodeError>,
 ) -> Result<(Value, Vec<Value>), NodeError> {
     let mut moved = Vec::new();
     let mut views = Vec::new();
@@ -481,8 +482,7 @@ fn corrected_pair(
             target_sigma: ts,
         });
     }
-    let out = crate::fitnode::surface(stage, &moved, [lo[0], lo[1]], [hi[0], hi[1]], seed)
-        .map_err(|e| {
+    let out = solve_pair(&moved).map_err(|e| {
             NodeError::new(format!(
                 "{e} (the targets moved onto the `{}` surfaces by the `{}` corrections)",
                 f.design, f.correct

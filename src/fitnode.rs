@@ -13,50 +13,11 @@ use serde_json::{Value, json};
 
 use crate::campaign::{CANDIDATE_GRID, FitModel, Stage};
 use crate::expand::{FitPart, bounds, replicate_seed};
+use crate::fitdata::{Data, data, order_of};
 use crate::numbers::short;
 
 fn fit_err(stage: &Stage, what: &str, e: FitError) -> NodeError {
     NodeError::new(format!("stage `{}`: {what}: {e}", stage.name))
-}
-
-/// Data of one response: design points and responses, and the target.
-pub(crate) struct Data {
-    pub(crate) label: String,
-    pub(crate) x: Vec<Vec<f64>>,
-    pub(crate) y: Vec<f64>,
-    pub(crate) target: f64,
-    pub(crate) target_sigma: f64,
-}
-
-fn data(stage: &Stage, resolved: &BTreeMap<String, Value>) -> Result<Vec<Data>, NodeError> {
-    let mut out = Vec::new();
-    for r in &stage.responses {
-        let label = format!("{}/{}", r.rig, r.response);
-        let d = resolved
-            .get(&format!("data:{label}"))
-            .and_then(Value::as_array)
-            .ok_or_else(|| NodeError::new(format!("internal: no data for {label}")))?;
-        let mut x = Vec::new();
-        let mut y = Vec::new();
-        for p in d {
-            x.push(
-                p["x"]
-                    .as_array()
-                    .map(|a| a.iter().filter_map(Value::as_f64).collect())
-                    .unwrap_or_default(),
-            );
-            y.push(p["y"].as_f64().unwrap_or(f64::NAN));
-        }
-        let t = &resolved[&format!("target:{label}")];
-        out.push(Data {
-            label,
-            x,
-            y,
-            target: t["value"].as_f64().unwrap_or(f64::NAN),
-            target_sigma: t["uncertainty"].as_f64().unwrap_or(0.0),
-        });
-    }
-    Ok(out)
 }
 
 /// Evaluate a fit node. `seed` seeds the uncertainty Monte Carlo (and,
@@ -97,7 +58,19 @@ pub fn evaluate(
                 .iter()
                 .map(|d| crate::correction::correction_data(resolved, &d.label))
                 .collect::<Result<Vec<_>, _>>()?;
-            out = crate::correction::corrected(stage, &data, out, &corr, &lo, &hi, seed)?;
+            let solve_pair = |moved: &[Data]| {
+                surface(stage, moved, [lo[0], lo[1]], [hi[0], hi[1]], seed)
+            };
+            out = crate::correction::corrected(
+                stage,
+                &data,
+                out,
+                &corr,
+                &lo,
+                &hi,
+                seed,
+                &solve_pair,
+            )?;
             if *places_next {
                 crate::correction::place(stage, &mut out, &corr[0].x, &lo, &hi, seed)?;
             }
@@ -210,7 +183,7 @@ fn poly(
     }))
 }
 
-pub(crate) fn surface(
+fn surface(
     stage: &Stage,
     d: &[Data],
     lo: [f64; 2],
@@ -383,12 +356,6 @@ fn decide(stage: &Stage, d: &[Data], order: usize, batch: usize) -> Result<Round
     }
 }
 
-pub(crate) fn order_of(stage: &Stage) -> usize {
-    match stage.fit {
-        FitModel::Poly { order } => order,
-        FitModel::Surface => 2,
-    }
-}
 
 fn stop_text(stage: &Stage, stop: &Stop, r: &RoundPlan) -> String {
     // " unit", or nothing for a dimensionless parameter (the table's "-").

@@ -17,6 +17,7 @@ pub mod engines;
 pub mod eval;
 pub mod expand;
 pub mod fidelity;
+mod fitdata;
 pub mod fitnode;
 pub mod fixed_point;
 pub mod node_versions;

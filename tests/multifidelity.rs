@@ -287,9 +287,9 @@ fn pipe_full(rig: &str, s: f64, r: f64) -> f64 {
 }
 /// The pair's truth and the pipes' noise (degrees).
 const PAIR_TRUTH: [f64; 2] = [0.55, 0.6];
-const PIPE_NOISE_FULL: f64 = 0.4;
-const PIPE_NOISE_QUICK: f64 = 0.6;
-const PIPE_TARGET_U: f64 = 0.5;
+const PIPE_NOISE_FULL: f64 = 0.3;
+const PIPE_NOISE_QUICK: f64 = 0.3;
+const PIPE_TARGET_U: f64 = 0.2;
 
 /// SYNTHETIC engine for the pair: the quick pipes answer 0.95 × full − 1°
 /// (biased enough to move the quick solution ~0.3 in μ_pp,r, several σ,
@@ -345,7 +345,9 @@ impl Engine for PipePair {
 /// the suite affords). The corrected 95 % intervals must contain the
 /// full-fidelity pair in ≥ 34 of 40 for both parameters (nominal 95 %:
 /// fewer than 34 has probability ~0.5 % if the intervals are right), the
-/// quick design's alone in fewer than half.
+/// quick design's alone (both within 1.96σ) in fewer than half. The quick
+/// bias moves μ_pp,r by ~0.3 and μ_pp,s hardly (both quick pipes flatten
+/// alike); the noise is small enough that 0.3 is several σ.
 #[test]
 fn corrected_pair_covers_the_full_fidelity_pair() {
     let dir = scratch();
@@ -410,9 +412,12 @@ stages:
             p["lo95"].as_f64().unwrap() <= answer[k] && answer[k] <= p["hi95"].as_f64().unwrap()
         };
         covered += (inside("mu_pp_s", 0) && inside("mu_pp_r", 1)) as usize;
-        let m = &fit["parameters"]["mu_pp_s"]["multifidelity"];
-        let (dv, du) = (m["design_value"].as_f64().unwrap(), m["design_uncertainty"].as_f64().unwrap());
-        design_covered += ((dv - answer[0]).abs() <= 1.96 * du) as usize;
+        let quick_within = |name: &str, k: usize| {
+            let m = &fit["parameters"][name]["multifidelity"];
+            let (dv, du) = (m["design_value"].as_f64().unwrap(), m["design_uncertainty"].as_f64().unwrap());
+            (dv - answer[k]).abs() <= 1.96 * du
+        };
+        design_covered += (quick_within("mu_pp_s", 0) && quick_within("mu_pp_r", 1)) as usize;
     }
     eprintln!("{n} pair replications: {covered} corrected covered both, quick alone {design_covered}");
     assert!(covered >= 34, "{covered} of {n}");

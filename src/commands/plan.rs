@@ -570,14 +570,18 @@ fn print_fidelity(s: &Value) {
 }
 
 /// A multi-fidelity stage's correction run or its fill: a slot whose
-/// planner is a design fit.
+/// planner is a fit of the correction chain.
 fn is_correction(l: &Loaded, id: &str) -> bool {
     match l.expanded.info.get(id) {
         Some(NodeInfo::Sim { slot: Some(s), .. } | NodeInfo::Fill { slot: Some(s), .. }) => {
             matches!(
                 l.expanded.info.get(&s.planner),
                 Some(NodeInfo::Fit {
-                    part: FitPart::Design,
+                    part: FitPart::Design
+                        | FitPart::Corrected {
+                            places_next: true,
+                            ..
+                        },
                     ..
                 })
             )
