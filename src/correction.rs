@@ -25,7 +25,7 @@ use serde_json::{Value, json};
 
 use crate::campaign::{FitModel, Stage, StageFidelity};
 use crate::expand::replicate_seed;
-use crate::fitdata::{Data, order_of};
+use crate::fitdata::{Data, order_of, runs_of};
 use crate::numbers::short;
 
 /// Correction points needed before their own residuals estimate the
@@ -60,17 +60,7 @@ pub fn correction_data(
         .get(&format!("correction:{label}"))
         .and_then(Value::as_array)
         .ok_or_else(|| NodeError::new(format!("internal: no correction data for {label}")))?;
-    let mut x = Vec::new();
-    let mut y = Vec::new();
-    for p in d {
-        x.push(
-            p["x"]
-                .as_array()
-                .map(|a| a.iter().map(|v| v.as_f64().unwrap_or(f64::NAN)).collect())
-                .unwrap_or_default(),
-        );
-        y.push(p["y"].as_f64().unwrap_or(f64::NAN));
-    }
+    let (x, y) = runs_of(d);
     Ok(CorrectionData { x, y })
 }
 

@@ -27,17 +27,7 @@ pub(crate) fn data(stage: &Stage, resolved: &BTreeMap<String, Value>) -> Result<
             .get(&format!("data:{label}"))
             .and_then(Value::as_array)
             .ok_or_else(|| NodeError::new(format!("internal: no data for {label}")))?;
-        let mut x = Vec::new();
-        let mut y = Vec::new();
-        for p in d {
-            x.push(
-                p["x"]
-                    .as_array()
-                    .map(|a| a.iter().filter_map(Value::as_f64).collect())
-                    .unwrap_or_default(),
-            );
-            y.push(p["y"].as_f64().unwrap_or(f64::NAN));
-        }
+        let (x, y) = runs_of(d);
         let t = &resolved[&format!("target:{label}")];
         out.push(Data {
             label,
@@ -48,6 +38,23 @@ pub(crate) fn data(stage: &Stage, resolved: &BTreeMap<String, Value>) -> Result<
         });
     }
     Ok(out)
+}
+
+/// The points and responses of `[{x: [..], y}]`, the form in which a fit
+/// node's resolved inputs carry runs.
+pub(crate) fn runs_of(d: &[Value]) -> (Vec<Vec<f64>>, Vec<f64>) {
+    let mut x = Vec::new();
+    let mut y = Vec::new();
+    for p in d {
+        x.push(
+            p["x"]
+                .as_array()
+                .map(|a| a.iter().filter_map(Value::as_f64).collect())
+                .unwrap_or_default(),
+        );
+        y.push(p["y"].as_f64().unwrap_or(f64::NAN));
+    }
+    (x, y)
 }
 
 /// The polynomial order of a one-parameter stage; 2 for a surface.

@@ -18,11 +18,10 @@ mod common;
 use std::collections::BTreeMap;
 use std::path::Path;
 
+use common::in_process::{normal, run_campaign, scratch};
 use common::*;
 use demflow::campaign;
-use demflow::eval::DemflowEvaluator;
 use demflow::expand::expand;
-use demflow_core::{Cache, Graph, NoopObserver, RunOptions};
 use demflow_engine_api::{
     Engine, EngineError, FillSpec, MaterialState, ProgressSink, RigSchema, SimOutput, SimRequest,
 };
@@ -55,22 +54,6 @@ fn joint_solution(ta: f64, tb: f64) -> (f64, f64) {
     let det = A[1] * B[1] - A[2] * B[2];
     let (ra, rb) = (ta - A[0], tb - B[0]);
     ((ra * B[1] - A[2] * rb) / det, (A[1] * rb - B[2] * ra) / det)
-}
-
-/// A standard normal from a hash of `parts` (Box–Muller).
-fn normal(domain: &str, parts: &[u64], text: &str) -> f64 {
-    let mut h = blake3::Hasher::new();
-    h.update(domain.as_bytes());
-    for p in parts {
-        h.update(&p.to_le_bytes());
-    }
-    h.update(text.as_bytes());
-    let b = h.finalize();
-    let u = |i: usize| {
-        let v = u64::from_le_bytes(b.as_bytes()[8 * i..8 * i + 8].try_into().unwrap());
-        ((v >> 11) as f64 + 1.0) / (1u64 << 53) as f64
-    };
-    (-2.0 * u(0).ln()).sqrt() * (2.0 * std::f64::consts::PI * u(1)).cos()
 }
 
 /// SYNTHETIC engine: the two rigs answer the functions above plus seeded
@@ -166,15 +149,6 @@ stages:
     )
 }
 
-/// A cache on a RAM disk where there is one: the 200 replications commit
-/// ~7000 entries, each fsynced.
-fn scratch() -> tempfile::TempDir {
-    match Path::new("/dev/shm").is_dir() {
-        true => tempfile::tempdir_in("/dev/shm").unwrap_or_else(|_| tempfile::tempdir().unwrap()),
-        false => tempfile::tempdir().unwrap(),
-    }
-}
-
 struct Outcome {
     /// The `fixpoint` node's output (absent without an iteration).
     fixpoint: Option<Value>,
@@ -183,29 +157,7 @@ struct Outcome {
 }
 
 fn calibrate(dir: &Path, engine: &Coupled, text: &str) -> Outcome {
-    let path = dir.join("campaign.yaml");
-    let c = campaign::parse_str(text, &path).unwrap();
-    let x = expand(&c, engine).unwrap();
-    let graph = Graph::new(x.nodes.clone()).unwrap();
-    let cache = Cache::open(dir.join("cache")).unwrap();
-    let ev = DemflowEvaluator::new(&c, engine, &x);
-    let opts = RunOptions {
-        estimates: Default::default(),
-        jobs: 1,
-        keep_going: false,
-        namespace: c.name.clone(),
-        wait_for_lock: true,
-    };
-    let report = demflow_core::run(
-        &graph,
-        &ev,
-        &cache,
-        &["params".to_string()],
-        &opts,
-        &NoopObserver,
-    )
-    .unwrap();
-    assert!(report.success(), "{:?}", report.failed);
+    let report = run_campaign(dir, text, engine);
     let simulations = report
         .ran
         .iter()

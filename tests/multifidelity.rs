@@ -17,11 +17,10 @@ mod common;
 use std::collections::BTreeMap;
 use std::path::Path;
 
+use common::in_process::{normal, run_campaign, scratch};
 use common::*;
 use demflow::campaign;
-use demflow::eval::DemflowEvaluator;
 use demflow::expand::{NodeInfo, expand};
-use demflow_core::{Cache, Graph, NoopObserver, RunOptions};
 use demflow_engine_api::{
     Engine, EngineError, FillSpec, MaterialState, ProgressSink, RigSchema, SimOutput, SimRequest,
 };
@@ -42,22 +41,6 @@ const TRUTH: f64 = 3600.0;
 
 fn full(rho: f64) -> f64 {
     PACKING * rho
-}
-
-/// A standard normal from a hash of `parts` (Box–Muller).
-fn normal(domain: &str, parts: &[u64], text: &str) -> f64 {
-    let mut h = blake3::Hasher::new();
-    h.update(domain.as_bytes());
-    for p in parts {
-        h.update(&p.to_le_bytes());
-    }
-    h.update(text.as_bytes());
-    let b = h.finalize();
-    let u = |i: usize| {
-        let v = u64::from_le_bytes(b.as_bytes()[8 * i..8 * i + 8].try_into().unwrap());
-        ((v >> 11) as f64 + 1.0) / (1u64 << 53) as f64
-    };
-    (-2.0 * u(0).ln()).sqrt() * (2.0 * std::f64::consts::PI * u(1)).cos()
 }
 
 /// SYNTHETIC engine: the bulk-density rig answers by preset, with noise
@@ -132,45 +115,13 @@ stages:
 
 const FIDELITY: &str = "    fidelity: {design: quick, correct: full, points: 2, scatter: 6.0}\n";
 
-/// A cache on a RAM disk where there is one (the replications commit
-/// ~2000 entries, each fsynced).
-fn scratch() -> tempfile::TempDir {
-    match Path::new("/dev/shm").is_dir() {
-        true => tempfile::tempdir_in("/dev/shm").unwrap_or_else(|_| tempfile::tempdir().unwrap()),
-        false => tempfile::tempdir().unwrap(),
-    }
-}
-
 struct Outcome {
     fit: Value,
     ran: Vec<String>,
 }
 
 fn calibrate(dir: &Path, text: &str) -> Outcome {
-    let path = dir.join("campaign.yaml");
-    let c = campaign::parse_str(text, &path).unwrap();
-    let engine = TwoFidelity;
-    let x = expand(&c, &engine).unwrap();
-    let graph = Graph::new(x.nodes.clone()).unwrap();
-    let cache = Cache::open(dir.join("cache")).unwrap();
-    let ev = DemflowEvaluator::new(&c, &engine, &x);
-    let opts = RunOptions {
-        estimates: Default::default(),
-        jobs: 1,
-        keep_going: false,
-        namespace: c.name.clone(),
-        wait_for_lock: true,
-    };
-    let report = demflow_core::run(
-        &graph,
-        &ev,
-        &cache,
-        &["params".to_string()],
-        &opts,
-        &NoopObserver,
-    )
-    .unwrap();
-    assert!(report.success(), "{:?}", report.failed);
+    let report = run_campaign(dir, text, &TwoFidelity);
     Outcome {
         fit: report.outputs["fit/density"].value.clone(),
         ran: report.ran.clone(),
@@ -387,23 +338,7 @@ stages:
     fidelity: {{design: quick, correct: full, points: 2, scatter: {PIPE_NOISE_FULL}}}
 "
         );
-        let path = dir.path().join("pair.yaml");
-        let c = campaign::parse_str(&text, &path).unwrap();
-        let engine = PipePair;
-        let x = expand(&c, &engine).unwrap();
-        let graph = Graph::new(x.nodes.clone()).unwrap();
-        let cache = Cache::open(dir.path().join("cache")).unwrap();
-        let ev = DemflowEvaluator::new(&c, &engine, &x);
-        let opts = RunOptions {
-            estimates: Default::default(),
-            jobs: 1,
-            keep_going: false,
-            namespace: c.name.clone(),
-            wait_for_lock: true,
-        };
-        let report = demflow_core::run(&graph, &ev, &cache, &["params".to_string()], &opts, &NoopObserver)
-            .unwrap();
-        assert!(report.success(), "{:?}", report.failed);
+        let report = run_campaign(dir.path(), &text, &PipePair);
         // Nine quick points × 2 pipes, two correction points × 2 pipes.
         assert_eq!(report.ran.iter().filter(|id| id.starts_with("sim/")).count(), 22);
         let fit = &report.outputs["fit/friction"].value;

@@ -558,7 +558,7 @@ fn print_fidelity(s: &Value) {
     }
     let h = |k: &str| f[k].as_f64().unwrap_or(0.0) / 3600.0;
     println!(
-        "multi-fidelity {}: {} design runs at `{}` ({:.2} CPU-h) + {} correction runs at `{}` ({:.2} CPU-h, placed at the design's solution once it is fitted)",
+        "multi-fidelity {}: {} design runs at `{}` ({:.2} CPU-h) + {} correction runs at `{}` ({:.2} CPU-h; one point after another, each placed at the latest solution)",
         s["name"].as_str().unwrap_or(""),
         f["design_simulations"],
         f["design"].as_str().unwrap_or(""),

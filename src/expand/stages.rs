@@ -107,16 +107,7 @@ impl Expander<'_> {
         let (runs, targets, mut deps) = self.stage_runs(s, &rigs, &rig_runs);
         deps.extend(planners);
         deps.extend(correction_deps);
-        let (lo, hi) = bounds(&s.points);
-        let mut inputs = self.stage_inputs(s);
-        inputs.insert(
-            "design_range".into(),
-            serde_json::json!({ "lo": lo, "hi": hi }),
-        );
-        // Seed of the uncertainty Monte Carlo.
-        inputs.insert("mc_seed".into(), self.c.seed.into());
-        inputs.insert("fit_version".into(), crate::eval::FIT_NODE_VERSION.into());
-        self.particle_input(&mut inputs);
+        let inputs = self.fit_inputs(s);
         let id = format!("fit/{inst}");
         self.nodes.push(NodeSpec {
             id: id.clone(),
@@ -221,16 +212,8 @@ impl Expander<'_> {
         let (runs, targets, mut deps) = self.stage_runs(s, rigs, rig_runs);
         deps.extend(planners.iter().cloned());
         deps.extend(correction.iter().flatten().map(|r| r.node.clone()));
-        let (lo, hi) = bounds(&s.points);
-        let mut inputs = self.stage_inputs(s);
-        inputs.insert(
-            "design_range".into(),
-            serde_json::json!({ "lo": lo, "hi": hi }),
-        );
-        inputs.insert("mc_seed".into(), self.c.seed.into());
-        inputs.insert("fit_version".into(), crate::eval::FIT_NODE_VERSION.into());
+        let mut inputs = self.fit_inputs(s);
         inputs.insert("placing".into(), (planners.len() + 1).into());
-        self.particle_input(&mut inputs);
         let inst = self.instance(s);
         self.nodes.push(NodeSpec {
             id: id.clone(),
@@ -458,6 +441,22 @@ impl Expander<'_> {
         }
         self.slot = None;
         Ok(())
+    }
+
+    /// Static inputs of a stage's fit nodes: the stage's, the design
+    /// range, the seed of the uncertainty Monte Carlo, the fit version and
+    /// the particle model.
+    fn fit_inputs(&self, s: &Stage) -> BTreeMap<String, serde_json::Value> {
+        let (lo, hi) = bounds(&s.points);
+        let mut inputs = self.stage_inputs(s);
+        inputs.insert(
+            "design_range".into(),
+            serde_json::json!({ "lo": lo, "hi": hi }),
+        );
+        inputs.insert("mc_seed".into(), self.c.seed.into());
+        inputs.insert("fit_version".into(), crate::eval::FIT_NODE_VERSION.into());
+        self.particle_input(&mut inputs);
+        inputs
     }
 
     /// Static inputs shared by a stage's fit and round nodes.
