@@ -442,6 +442,13 @@ fn plan_shows_both_fidelities_counts_and_costs() {
         corrected += 1;
         assert!(f["est_cpu_seconds_design"].as_f64().unwrap() > 0.0, "{s}");
         assert!(f["est_cpu_seconds_correct"].as_f64().unwrap() > 0.0, "{s}");
+        // The point of the cheap design: it costs less than the same
+        // design at the expensive preset.
+        assert!(
+            f["est_cpu_seconds_design"].as_f64().unwrap()
+                < f["est_cpu_seconds_design_at_correct"].as_f64().unwrap(),
+            "{s}"
+        );
         assert_eq!(
             s["simulations"].as_u64().unwrap(),
             f["design_simulations"].as_u64().unwrap() + f["correct_simulations"].as_u64().unwrap()

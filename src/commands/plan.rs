@@ -279,13 +279,18 @@ pub fn plan(
                             .sum::<f64>()
                             + 0.0
                     };
+                    let correct = part(true);
                     json!({
                         "design": f.design,
                         "design_simulations": f.design_simulations,
                         "est_cpu_seconds_design": part(false),
                         "correct": f.correct,
                         "correct_simulations": f.correct_simulations,
-                        "est_cpu_seconds_correct": part(true),
+                        "est_cpu_seconds_correct": correct,
+                        // What the design alone would cost at the expensive
+                        // preset: the correction runs' mean cost per run
+                        // (the same rigs and settings; the points differ).
+                        "est_cpu_seconds_design_at_correct": correct / f.correct_simulations.max(1) as f64 * f.design_simulations as f64,
                     })
                 }),
             })
@@ -558,7 +563,7 @@ fn print_fidelity(s: &Value) {
     }
     let h = |k: &str| f[k].as_f64().unwrap_or(0.0) / 3600.0;
     println!(
-        "multi-fidelity {}: {} design runs at `{}` ({:.2} CPU-h) + {} correction runs at `{}` ({:.2} CPU-h; one point after another, each placed at the latest solution)",
+        "multi-fidelity {}: {} design runs at `{}` ({:.2} CPU-h) + {} correction runs at `{}` ({:.2} CPU-h; one point after another, each placed at the latest solution); the design alone at `{}` ≈ {:.2} CPU-h",
         s["name"].as_str().unwrap_or(""),
         f["design_simulations"],
         f["design"].as_str().unwrap_or(""),
@@ -566,6 +571,8 @@ fn print_fidelity(s: &Value) {
         f["correct_simulations"],
         f["correct"].as_str().unwrap_or(""),
         h("est_cpu_seconds_correct"),
+        f["correct"].as_str().unwrap_or(""),
+        h("est_cpu_seconds_design_at_correct"),
     );
 }
 
