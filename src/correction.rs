@@ -185,7 +185,11 @@ pub fn place_without_solution(
             .sum()
     };
     let mut best: Option<(f64, Vec<f64>)> = None;
-    let steps = if dims == 1 { NEAREST_GRID * 5 } else { NEAREST_GRID };
+    let steps = if dims == 1 {
+        NEAREST_GRID * 5
+    } else {
+        NEAREST_GRID
+    };
     let count = (steps + 1).pow(dims as u32);
     for i in 0..count {
         let mut rest = i;
@@ -286,7 +290,9 @@ pub fn corrected(
 ) -> Result<Value, NodeError> {
     let f = fidelity(stage)?;
     let (mut out, corrections) = match stage.fit {
-        FitModel::Poly { .. } => corrected_curve(stage, f, &d[0], &cheap_out, &corr[0], lo[0], hi[0], seed)?,
+        FitModel::Poly { .. } => {
+            corrected_curve(stage, f, &d[0], &cheap_out, &corr[0], lo[0], hi[0], seed)?
+        }
         FitModel::Surface => corrected_pair(stage, f, d, corr, solve_pair)?,
     };
     let mut warnings: Vec<String> = cheap_out["warnings"]
@@ -315,7 +321,8 @@ pub fn corrected(
         .map(|n| out["parameters"][n]["value"].as_f64().unwrap_or(f64::NAN))
         .collect();
     let far = points.iter().all(|p| {
-        (0..value.len()).any(|k| (p[k] - value[k]).abs() > CORRECTION_SPACING * (hi[k] - lo[k]) * 1.000_001)
+        (0..value.len())
+            .any(|k| (p[k] - value[k]).abs() > CORRECTION_SPACING * (hi[k] - lo[k]) * 1.000_001)
     });
     if far && !points.is_empty() {
         warnings.push(format!(
@@ -377,7 +384,10 @@ fn corrected_curve(
     let x_hi: Vec<f64> = corr.x.iter().map(|p| p[0]).collect();
     let c = fit_correction(&cheap, &x_hi, &corr.y, scatter).map_err(|e| {
         err(
-            format!("correction of the `{}` curve by the `{}` runs", f.design, f.correct),
+            format!(
+                "correction of the `{}` curve by the `{}` runs",
+                f.design, f.correct
+            ),
             e,
         )
     })?;
@@ -423,7 +433,10 @@ fn corrected_curve(
     out["solution"] = json!({ "x": iv.value, "target": d.target });
     out["warnings"] = json!(warnings);
     let y_design: Vec<f64> = x_hi.iter().map(|&x| cheap.predict(x)).collect();
-    Ok((out, vec![correction_view(&d.label, &c, scatter_from, corr, &y_design)]))
+    Ok((
+        out,
+        vec![correction_view(&d.label, &c, scatter_from, corr, &y_design)],
+    ))
 }
 
 /// The pair: each response's target moved onto its cheap surface by its
@@ -473,10 +486,10 @@ fn corrected_pair(
         });
     }
     let out = solve_pair(&moved).map_err(|e| {
-            NodeError::new(format!(
-                "{e} (the targets moved onto the `{}` surfaces by the `{}` corrections)",
-                f.design, f.correct
-            ))
-        })?;
+        NodeError::new(format!(
+            "{e} (the targets moved onto the `{}` surfaces by the `{}` corrections)",
+            f.design, f.correct
+        ))
+    })?;
     Ok((out, views))
 }

@@ -19,7 +19,10 @@ pub(crate) struct Data {
     pub(crate) target_sigma: f64,
 }
 
-pub(crate) fn data(stage: &Stage, resolved: &BTreeMap<String, Value>) -> Result<Vec<Data>, NodeError> {
+pub(crate) fn data(
+    stage: &Stage,
+    resolved: &BTreeMap<String, Value>,
+) -> Result<Vec<Data>, NodeError> {
     let mut out = Vec::new();
     for r in &stage.responses {
         let label = format!("{}/{}", r.rig, r.response);

@@ -160,7 +160,10 @@ fn corrected_stage_covers_the_full_fidelity_answer_in_90_percent_of_200_replicat
         assert_eq!(xs.len(), 2);
         spread += (xs[1] - xs[0]).abs() / n as f64;
         // Four quick runs and two full ones, nothing else.
-        assert_eq!(out.ran.iter().filter(|id| id.starts_with("sim/")).count(), 6);
+        assert_eq!(
+            out.ran.iter().filter(|id| id.starts_with("sim/")).count(),
+            6
+        );
     }
     eprintln!(
         "{n} replications: {covered} corrected intervals contain the full-fidelity answer, \
@@ -173,7 +176,10 @@ fn corrected_stage_covers_the_full_fidelity_answer_in_90_percent_of_200_replicat
     // The quick design alone is biased by (0.1·1800 + 60)/0.45 ≈ 530 kg/m³,
     // ~10 of its σ: it must fail here, else this test could not tell a
     // correction from none.
-    assert!(design_covered * 2 < n, "quick alone: {design_covered} of {n}");
+    assert!(
+        design_covered * 2 < n,
+        "quick alone: {design_covered} of {n}"
+    );
 }
 
 #[test]
@@ -199,10 +205,26 @@ fn correction_runs_are_a_chain_of_slots_at_the_expensive_preset_and_a_rerun_runs
     assert_eq!(preset("sim/density/bulk_density/c2"), "full");
     // c1 is placed by the design fit, c2 by the fit corrected with c1, and
     // the stage's fit reads both.
-    assert!(node("sim/density/bulk_density/c1").deps.contains(&"fit/density/design".to_string()));
-    assert!(node("fit/density/c1").deps.contains(&"sim/density/bulk_density/c1".to_string()));
-    assert!(node("sim/density/bulk_density/c2").deps.contains(&"fit/density/c1".to_string()));
-    for d in ["sim/density/bulk_density/c1", "sim/density/bulk_density/c2", "fit/density/c1"] {
+    assert!(
+        node("sim/density/bulk_density/c1")
+            .deps
+            .contains(&"fit/density/design".to_string())
+    );
+    assert!(
+        node("fit/density/c1")
+            .deps
+            .contains(&"sim/density/bulk_density/c1".to_string())
+    );
+    assert!(
+        node("sim/density/bulk_density/c2")
+            .deps
+            .contains(&"fit/density/c1".to_string())
+    );
+    for d in [
+        "sim/density/bulk_density/c1",
+        "sim/density/bulk_density/c2",
+        "fit/density/c1",
+    ] {
         assert!(node("fit/density").deps.contains(&d.to_string()), "{d}");
     }
     let count = &x.stages[0];
@@ -211,14 +233,21 @@ fn correction_runs_are_a_chain_of_slots_at_the_expensive_preset_and_a_rerun_runs
     assert_eq!((f.design_simulations, f.correct_simulations), (4, 2));
 
     let first = calibrate(dir.path(), &text);
-    assert_eq!(first.ran.iter().filter(|id| id.starts_with("sim/")).count(), 6);
+    assert_eq!(
+        first.ran.iter().filter(|id| id.starts_with("sim/")).count(),
+        6
+    );
     let again = calibrate(dir.path(), &text);
     assert!(again.ran.is_empty(), "{:?}", again.ran);
     assert_eq!(first.fit, again.fit);
     // A new lab target moves the quick solution: the quick runs are kept,
     // the correction runs follow it.
     let moved = calibrate(dir.path(), &campaign_text(5, 1850.0, FIDELITY));
-    let sims: Vec<&String> = moved.ran.iter().filter(|id| id.starts_with("sim/")).collect();
+    let sims: Vec<&String> = moved
+        .ran
+        .iter()
+        .filter(|id| id.starts_with("sim/"))
+        .collect();
     assert_eq!(
         sims,
         ["sim/density/bulk_density/c1", "sim/density/bulk_density/c2"],
@@ -340,7 +369,14 @@ stages:
         );
         let report = run_campaign(dir.path(), &text, &PipePair);
         // Nine quick points × 2 pipes, two correction points × 2 pipes.
-        assert_eq!(report.ran.iter().filter(|id| id.starts_with("sim/")).count(), 22);
+        assert_eq!(
+            report
+                .ran
+                .iter()
+                .filter(|id| id.starts_with("sim/"))
+                .count(),
+            22
+        );
         let fit = &report.outputs["fit/friction"].value;
         let inside = |name: &str, k: usize| {
             let p = &fit["parameters"][name];
@@ -349,14 +385,22 @@ stages:
         covered += (inside("mu_pp_s", 0) && inside("mu_pp_r", 1)) as usize;
         let quick_within = |name: &str, k: usize| {
             let m = &fit["parameters"][name]["multifidelity"];
-            let (dv, du) = (m["design_value"].as_f64().unwrap(), m["design_uncertainty"].as_f64().unwrap());
+            let (dv, du) = (
+                m["design_value"].as_f64().unwrap(),
+                m["design_uncertainty"].as_f64().unwrap(),
+            );
             (dv - answer[k]).abs() <= 1.96 * du
         };
         design_covered += (quick_within("mu_pp_s", 0) && quick_within("mu_pp_r", 1)) as usize;
     }
-    eprintln!("{n} pair replications: {covered} corrected covered both, quick alone {design_covered}");
+    eprintln!(
+        "{n} pair replications: {covered} corrected covered both, quick alone {design_covered}"
+    );
     assert!(covered >= 34, "{covered} of {n}");
-    assert!(design_covered * 2 < n, "quick alone: {design_covered} of {n}");
+    assert!(
+        design_covered * 2 < n,
+        "quick alone: {design_covered} of {n}"
+    );
 }
 
 /// A quick design biased beyond its range: quick = 0.45 ρ − 60 reaches
@@ -381,7 +425,10 @@ fn a_quick_design_that_misses_the_target_still_places_its_correction() {
     assert_eq!(xs[0], 4500.0, "{xs:?}");
     let answer = 2100.0 / PACKING;
     let (lo, hi) = (p["lo95"].as_f64().unwrap(), p["hi95"].as_f64().unwrap());
-    assert!(lo <= answer && answer <= hi, "{answer} not in [{lo}, {hi}]: {p}");
+    assert!(
+        lo <= answer && answer <= hi,
+        "{answer} not in [{lo}, {hi}]: {p}"
+    );
     let warned = out.fit["warnings"].to_string();
     assert!(warned.contains("no solution"), "{warned}");
 }
@@ -402,15 +449,27 @@ fn fidelity_errors_name_the_field() {
         }
     };
     let e = err("    fidelity: {design: quick, correct: quick, points: 2}\n");
-    assert!(e.contains("stages.density.fidelity.correct") && e.contains("two different presets"), "{e}");
+    assert!(
+        e.contains("stages.density.fidelity.correct") && e.contains("two different presets"),
+        "{e}"
+    );
     let e = err("    fidelity: {design: quick, correct: full, points: 0}\n");
-    assert!(e.contains("stages.density.fidelity.points") && e.contains("1 to 5"), "{e}");
+    assert!(
+        e.contains("stages.density.fidelity.points") && e.contains("1 to 5"),
+        "{e}"
+    );
     let e = err("    fidelity: {design: quick, correct: full, points: 2, scatter: -1}\n");
     assert!(e.contains("stages.density.fidelity.scatter"), "{e}");
     let e = err("    fidelity: {design: quik, correct: full, points: 2}\n");
-    assert!(e.contains("stages.density.fidelity.design") && e.contains("quik"), "{e}");
+    assert!(
+        e.contains("stages.density.fidelity.design") && e.contains("quik"),
+        "{e}"
+    );
     let e = err("    fidelity: {design: quick, correct: ful, points: 2}\n");
-    assert!(e.contains("stages.density.fidelity.correct") && e.contains("ful"), "{e}");
+    assert!(
+        e.contains("stages.density.fidelity.correct") && e.contains("ful"),
+        "{e}"
+    );
     let e = err("    fidelity: {design: quick, correct: full, point: 2}\n");
     assert!(e.contains("point"), "{e}");
     let e = err(
