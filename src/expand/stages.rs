@@ -256,13 +256,7 @@ impl Expander<'_> {
             .correct_settings_of(rig, design_settings)
             .expect("every rig of the stage has correction settings")
             .clone();
-        // Placeholder values: the design variable resolves from the slot.
-        let design: BTreeMap<String, f64> = s
-            .calibrates
-            .iter()
-            .cloned()
-            .zip(s.points[0].iter().copied())
-            .collect();
+        let design = slot_placeholder(s);
         let slot = SlotRef {
             planner: planner.clone(),
             index: 0,
@@ -398,13 +392,7 @@ impl Expander<'_> {
     ) -> Result<(), CampaignError> {
         let ctx = Context::Stage(s.index);
         let inst = self.instance(s);
-        // Placeholder values: every design variable resolves from the planner.
-        let design: BTreeMap<String, f64> = s
-            .calibrates
-            .iter()
-            .cloned()
-            .zip(s.points[0].iter().copied())
-            .collect();
+        let design = slot_placeholder(s);
         self.slot = Some((slot.clone(), s.calibrates.clone()));
         let label = format!("k{round}.{}", slot.index + 1);
         for (ri, (rig, settings)) in rigs.iter().enumerate() {
@@ -499,4 +487,15 @@ impl Expander<'_> {
         }
         inputs
     }
+}
+
+/// The design point a slot's nodes are built with: placeholders (the
+/// first design point), since every design variable resolves from the
+/// slot's planner.
+fn slot_placeholder(s: &Stage) -> BTreeMap<String, f64> {
+    s.calibrates
+        .iter()
+        .cloned()
+        .zip(s.points[0].iter().copied())
+        .collect()
 }
