@@ -26,6 +26,12 @@ pub use crate::node_versions::{FIT_NODE_VERSION, ROUND_NODE_VERSION};
 /// planner left it unused, so it does nothing and its dependents skip it.
 pub const INACTIVE: &str = "inactive";
 
+/// The output field (and resolved component) of a fixed-point round's node
+/// that cannot run because its round failed: a fit of the round had no
+/// solution, so the round is abandoned and the iteration keeps the last
+/// complete round's values (`src/fixed_point.rs`). Its value is the reason.
+pub const ROUND_FAILED: &str = "round_failed";
+
 /// The fields of a stage fit's parameter that the parameter set (and
 /// `params`) carries beside its value.
 pub const STAGE_PARAMETER_FIELDS: [&str; 10] = [
@@ -129,6 +135,24 @@ fn is_inactive(resolved: &BTreeMap<String, Value>) -> bool {
 /// An inactive slot's only key component (and its whole output).
 fn inactive() -> BTreeMap<String, Value> {
     BTreeMap::from([(INACTIVE.to_string(), Value::Bool(true))])
+}
+
+/// A node of a failed fixed-point round: inactive, with the reason (its key
+/// component and its whole output).
+fn round_failed(reason: Value) -> BTreeMap<String, Value> {
+    let mut m = inactive();
+    m.insert(ROUND_FAILED.to_string(), reason);
+    m
+}
+
+/// The reason of the first direct upstream that failed its round.
+fn failed_upstream(
+    node: &NodeSpec,
+    upstream: &BTreeMap<NodeId, &CachedOutput>,
+) -> Option<Value> {
+    node.deps
+        .iter()
+        .find_map(|d| upstream.get(d)?.value.get(ROUND_FAILED).cloned())
 }
 
 /// Resolved components of a slot node: `None` when inactive, else the seed.
@@ -354,6 +378,13 @@ impl Evaluator for DemflowEvaluator<'_> {
         {
             return Ok(inactive());
         }
+        // A node of a round one of whose fits had no solution: the round is
+        // abandoned (the planner after it and the result see why).
+        if self.gates.contains_key(&node.id)
+            && let Some(reason) = failed_upstream(node, upstream)
+        {
+            return Ok(round_failed(reason));
+        }
         let mut out = BTreeMap::new();
         match info {
             NodeInfo::Lab { .. } => {}
@@ -490,8 +521,9 @@ impl Evaluator for DemflowEvaluator<'_> {
             .get(&node.id)
             .ok_or_else(|| NodeError::new(format!("internal: unknown node `{}`", node.id)))?;
         if is_inactive(resolved) {
-            // A slot its planner left unused: nothing to compute.
-            return Ok(Output::value(json!({ INACTIVE: true })));
+            // A slot its planner left unused, or a node of a round that did
+            // not run or failed: nothing to compute; the output says which.
+            return Ok(Output::value(json!(resolved)));
         }
         match info {
             NodeInfo::Lab { test, input } => {
@@ -590,7 +622,24 @@ impl Evaluator for DemflowEvaluator<'_> {
             }
             NodeInfo::Fit { stage, part, .. } => {
                 let s = &self.campaign.stages[*stage];
-                crate::fitnode::evaluate(s, resolved, self.campaign.seed, part).map(Output::value)
+                match crate::fitnode::evaluate(s, resolved, self.campaign.seed, part) {
+                    Ok(v) => Ok(Output::value(v)),
+                    // In a fixed-point round (gated) a fit without a solution
+                    // ends the iteration rather than the campaign: the round
+                    // is abandoned and the last complete round's values
+                    // stand, with this reason. A pure function of its
+                    // resolved data, so the outcome is as cacheable as a
+                    // solution; the first calibration's failures stay errors.
+                    Err(e) if self.gates.contains_key(&node.id) => {
+                        let mut reason = format!("`{}`: {}", node.id, e.message);
+                        for d in &e.details {
+                            reason.push_str("; ");
+                            reason.push_str(d);
+                        }
+                        Ok(Output::value(json!(round_failed(json!(reason)))))
+                    }
+                    Err(e) => Err(e),
+                }
             }
             NodeInfo::Round {
                 stage,

@@ -4,9 +4,12 @@
 //!
 //! A planner's output: `{round, run, converged, moves[{name, used, value,
 //! sigma, sigmas, moved}], reason}`; `run` opens its round's gate. The
-//! result: `{converged, rounds_run, max_rounds, tolerance, stop_reason,
-//! rounds[{round, values{p: {value, uncertainty}}, moves}], parameters{p:
-//! the final fit's entry + fixed_point}, fits{stage: final fit output}}`.
+//! result: `{converged, rounds_run, final_round, failed_round, max_rounds,
+//! tolerance, stop_reason, rounds[{round, values{p: {value, uncertainty}},
+//! moves, failed?}], parameters{p: the final fit's entry + fixed_point},
+//! fits{stage: final fit output}}`. A round one of whose fits has no
+//! solution is abandoned (`failed`: why): the iteration stops there, not
+//! converged, and `final_round` (the last complete round) gives the values.
 
 use std::collections::BTreeMap;
 
@@ -14,7 +17,7 @@ use demflow_core::{CachedOutput, NodeError, NodeId};
 use demflow_fit::fixed_point::{Decision, decide};
 use serde_json::{Value, json};
 
-use crate::eval::{INACTIVE, param_value};
+use crate::eval::{INACTIVE, ROUND_FAILED, param_value};
 use crate::numbers::short;
 use crate::expand::{CouplingRow, FIXPOINT, FixedPointCheck, FixedPointStage};
 
@@ -150,7 +153,19 @@ pub fn evaluate_result(
         }
     }
     let mut rounds = Vec::new();
+    // A round one of whose fits had no solution (`ROUND_FAILED`): it is
+    // listed with its reason, and the values are the round's before it.
+    let mut failed: Option<(usize, String)> = None;
     for r in 0..=rounds_run {
+        if let Some(reason) = stages
+            .iter()
+            .find_map(|s| output(upstream, &s.fits[r]).ok()?.get(ROUND_FAILED))
+        {
+            let reason = reason.as_str().unwrap_or("no reason given").to_string();
+            rounds.push(json!({ "round": r, "values": {}, "converged": false, "failed": reason }));
+            failed = Some((r, reason));
+            break;
+        }
         let mut values = serde_json::Map::new();
         for s in stages {
             let fit = output(upstream, &s.fits[r])?;
@@ -183,9 +198,21 @@ pub fn evaluate_result(
             "moves": after["moves"],
         }));
     }
-    let last = rounds.last().expect("round 0");
-    let converged = last["converged"] == Value::Bool(true);
-    let stop_reason = if converged && rounds_run == 0 {
+    // The last round whose every fit has a solution: its values stand.
+    let complete = match &failed {
+        // Round 0 is never gated: its failures stop the campaign instead.
+        Some((r, _)) => r.checked_sub(1).ok_or_else(|| {
+            NodeError::new("internal: the first calibration marked as a failed round")
+        })?,
+        None => rounds_run,
+    };
+    let last = &rounds[complete];
+    let converged = failed.is_none() && last["converged"] == Value::Bool(true);
+    let stop_reason = if let Some((r, reason)) = &failed {
+        format!(
+            "not converged: round {r} could not be completed ({reason}); the values are round {complete}'s, which used values more than {tolerance}σ from what it calibrated"
+        )
+    } else if converged && rounds_run == 0 {
         format!(
             "converged without re-running: every provisional value is within {tolerance}σ of its calibrated value"
         )
@@ -211,9 +238,9 @@ pub fn evaluate_result(
     let mut parameters = serde_json::Map::new();
     let mut fits = serde_json::Map::new();
     for s in stages {
-        let mut fit = output(upstream, &s.fits[rounds_run])?.clone();
+        let mut fit = output(upstream, &s.fits[complete])?.clone();
         for p in &s.calibrates {
-            let history: Vec<Value> = rounds
+            let history: Vec<Value> = rounds[..=complete]
                 .iter()
                 .map(|r| json!({ "round": r["round"], "value": r["values"][p]["value"], "uncertainty": r["values"][p]["uncertainty"] }))
                 .collect();
@@ -221,7 +248,7 @@ pub fn evaluate_result(
                 e["fixed_point"] = json!({
                     "rounds": history,
                     "converged": converged,
-                    "final_round": rounds_run,
+                    "final_round": complete,
                 });
                 parameters.insert(p.clone(), e.clone());
             }
@@ -234,6 +261,8 @@ pub fn evaluate_result(
     Ok(json!({
         "converged": converged,
         "rounds_run": rounds_run,
+        "final_round": complete,
+        "failed_round": failed.as_ref().map(|(r, _)| r),
         "max_rounds": max_rounds,
         "tolerance": tolerance,
         "stop_reason": stop_reason,
@@ -268,19 +297,31 @@ pub fn planned_inactive(n: &demflow_core::PlannedNode) -> bool {
 
 /// `fixed_point` of `plan --json` (and, with the result, of `params
 /// --json`): the rounds that may run, each with its status (`pending`:
-/// decided after the runs before it; `runs`; `not needed`), the values
+/// decided after the runs before it; `runs`; `not needed`; `failed`: a
+/// fit of the round had no solution; `not run: a round before it
+/// failed`), the values
 /// it compared, its simulations, and the result once computed.
 pub fn plan_view(fp: &crate::expand::FixedPointPlan, plan: &demflow_core::Plan) -> Value {
     let mut rounds = Vec::new();
     for k in 1..=fp.max_rounds {
         let planner = plan.get(&format!("{FIXPOINT}/{k}"));
         let decided = planner.and_then(|n| n.output.as_ref()).map(|o| &o.value);
+        let suffix = format!("@{k}");
+        // The reason a fit of this round had no solution, once computed.
+        let failure = plan
+            .nodes
+            .iter()
+            .filter(|n| n.stage.as_deref().is_some_and(|s| s.ends_with(&suffix)))
+            .find_map(|n| n.output.as_ref()?.value.get(ROUND_FAILED).cloned());
         let status = match decided {
             None => "pending",
+            Some(v) if v.get(ROUND_FAILED).is_some() => "not run: a round before it failed",
+            Some(v) if gate_open(v) && failure.is_some() => "failed",
             Some(v) if gate_open(v) => "runs",
             Some(_) => "not needed",
         };
-        let suffix = format!("@{k}");
+        let reason = failure
+            .or_else(|| decided.and_then(|v| v.get(ROUND_FAILED).or(v.get("reason")).cloned()));
         let sims: Vec<&demflow_core::PlannedNode> = plan
             .nodes
             .iter()
@@ -290,7 +331,7 @@ pub fn plan_view(fp: &crate::expand::FixedPointPlan, plan: &demflow_core::Plan) 
         rounds.push(json!({
             "round": k,
             "status": status,
-            "reason": decided.and_then(|v| v.get("reason")).cloned()
+            "reason": reason
                 .unwrap_or_else(|| json!(if k == 1 { "decided once the first calibration is computed" } else { "decided after the round before it" })),
             "moves": decided.and_then(|v| v.get("moves")).cloned(),
             "simulations": sims.len(),

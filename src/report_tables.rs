@@ -65,6 +65,14 @@ fn fixed_point(inp: &ReportInputs, fp: &crate::expand::FixedPointPlan) -> TableS
         .collect();
     for r in rounds {
         let mut row = vec![r["round"].to_string()];
+        if let Some(why) = r["failed"].as_str() {
+            // An abandoned round: no values; the reason fills the row.
+            row.extend(names.iter().map(|_| "-".to_string()));
+            row.push(format!("abandoned: {why}"));
+            row.push("no".into());
+            s.rows.push(row);
+            continue;
+        }
         for n in &names {
             row.push(format!(
                 "{} ± {}",

@@ -307,6 +307,63 @@ fn a_round_budget_too_small_says_it_did_not_converge_with_the_last_two_rounds() 
     assert_eq!(out.simulations, 16);
 }
 
+/// A round one of whose stages has no solution inside its design range
+/// ends the iteration, not the campaign: the first calibration puts
+/// μ_pw,s at 0.70 (with the provisional μ_pp,s 0.5) and μ_pp,s at 0.12;
+/// with that μ_pp,s round 1's wall-friction target needs μ_pw,s ≈ 0.85,
+/// beyond the design's 0.8 (by 0.05, ~4× the seed scatter's 0.3°/25 =
+/// 0.012 in μ_pw,s, so no seed reaches it), and the fit refuses to
+/// extrapolate. The result keeps round 0's values and says why.
+#[test]
+fn a_round_without_a_solution_stops_the_iteration_with_the_last_complete_round() {
+    let dir = scratch();
+    let engine = Coupled {
+        coupled: true,
+        fresh_noise: false,
+    };
+    let (w0, s0) = (0.70, 0.12);
+    let text = campaign_text(
+        13,
+        wall_angle(w0, 0.5),
+        repose(w0, s0),
+        "fixed_point: {max_rounds: 3, tolerance: 0.5}\n",
+    )
+    .replace("[0.3, 0.5, 0.7, 0.9]", "[0.1, 0.3, 0.5, 0.7]");
+    let out = calibrate(dir.path(), &engine, &text);
+    let fp = out.fixpoint.unwrap();
+    assert_eq!(fp["converged"], false, "{fp}");
+    assert_eq!(fp["rounds_run"], 1, "{fp}");
+    assert_eq!(fp["final_round"], 0, "{fp}");
+    assert_eq!(fp["failed_round"], 1, "{fp}");
+    let reason = fp["stop_reason"].as_str().unwrap();
+    assert!(
+        reason.starts_with("not converged: round 1 could not be completed (`fit/wall_friction@1`"),
+        "{reason}"
+    );
+    assert!(reason.contains("values are round 0's"), "{reason}");
+    assert_eq!(fp["rounds"].as_array().unwrap().len(), 2, "{fp}");
+    assert!(fp["rounds"][1]["failed"].is_string(), "{fp}");
+    // The parameter set is round 0's, to the bit, with its history.
+    let p = &out.params["parameters"];
+    for name in ["mu_pw_s", "mu_pp_s"] {
+        assert_eq!(
+            p[name]["value"], fp["rounds"][0]["values"][name]["value"],
+            "{name}"
+        );
+        assert_eq!(p[name]["fixed_point"]["final_round"], 0);
+        assert_eq!(p[name]["fixed_point"]["converged"], false);
+        assert_eq!(
+            p[name]["fixed_point"]["rounds"].as_array().unwrap().len(),
+            1
+        );
+    }
+    let w = p["mu_pw_s"]["value"].as_f64().unwrap();
+    assert!((w - w0).abs() < 0.05, "round 0's μ_pw,s {w}");
+    // Round 0's 8 runs, round 1's 4 wall-shear runs; round 1's friction
+    // stage and every later round never ran.
+    assert_eq!(out.simulations, 12);
+}
+
 /// iron-ore.yaml with the iteration on, import engine (answers by design
 /// point only: re-run stages reproduce their fits, so round 1 converges).
 #[test]

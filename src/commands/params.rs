@@ -260,6 +260,9 @@ fn print_fixed_point_rounds(fp: &Value) {
                 )
             })
             .collect();
-        println!("  round {}: {}", r["round"], values.join(", "));
+        match r["failed"].as_str() {
+            Some(why) => println!("  round {}: abandoned, no solution: {why}", r["round"]),
+            None => println!("  round {}: {}", r["round"], values.join(", ")),
+        }
     }
 }
