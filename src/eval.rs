@@ -16,21 +16,11 @@ use demflow_engine_api::{
 use serde_json::{Value, json};
 
 use crate::campaign::{Campaign, Source};
+use crate::upstream::{
+    INACTIVE, ROUND_FAILED, lab_quantity, param_value, slot_choice, upstream_value,
+};
 use crate::expand::{Expanded, FitPart, FitRun, NodeInfo, ParamRef, SlotRef, TargetRef};
 
-// Moved to `node_versions` (the expansion keys nodes with them and must not
-// depend on the evaluator); re-exported until `expand.rs` names them there.
-pub use crate::node_versions::{FIT_NODE_VERSION, ROUND_NODE_VERSION};
-
-/// The resolved component (and output field) of an inactive slot node: its
-/// planner left it unused, so it does nothing and its dependents skip it.
-pub const INACTIVE: &str = "inactive";
-
-/// The output field (and resolved component) of a fixed-point round's node
-/// that cannot run because its round failed: a fit of the round had no
-/// solution, so the round is abandoned and the iteration keeps the last
-/// complete round's values (`src/fixed_point.rs`). Its value is the reason.
-pub const ROUND_FAILED: &str = "round_failed";
 
 /// The fields of a stage fit's parameter that the parameter set (and
 /// `params`) carries beside its value.
@@ -69,63 +59,6 @@ impl<'a> DemflowEvaluator<'a> {
             gates: &expanded.gates,
         }
     }
-}
-
-fn upstream_value<'u>(
-    upstream: &'u BTreeMap<NodeId, &CachedOutput>,
-    node: &str,
-) -> Result<&'u Value, NodeError> {
-    upstream
-        .get(node)
-        .map(|o| &o.value)
-        .ok_or_else(|| NodeError::new(format!("internal: output of `{node}` not available")))
-}
-
-/// The value a [`ParamRef`] points to.
-pub fn param_value(
-    r: &ParamRef,
-    name: &str,
-    upstream: &BTreeMap<NodeId, &CachedOutput>,
-) -> Result<f64, NodeError> {
-    match r {
-        ParamRef::Literal(v) => Ok(*v),
-        ParamRef::Lab { node, quantity } => {
-            let (v, _) = lab_quantity(upstream_value(upstream, node)?, node, quantity)?;
-            // A lab value is known only once its node is processed (at
-            // `plan`, lab nodes are cheap): it meets the parameter table's
-            // range here, before any simulation is asked to run with it.
-            demflow_engine_api::params::check(name, v).map_err(|m| {
-                NodeError::new(format!("parameter `{name}` from `{node}`.{quantity}: {m}"))
-            })?;
-            Ok(v)
-        }
-        ParamRef::Fit { node, name: p } => upstream_value(upstream, node)?
-            .pointer(&format!("/parameters/{p}/value"))
-            .and_then(Value::as_f64)
-            .ok_or_else(|| {
-                NodeError::new(format!("`{node}` did not produce a value for `{name}`"))
-            }),
-        ParamRef::Slot { slot, var } => slot_choice(upstream, slot)?
-            .and_then(|a| a.pointer(&format!("/x/{var}")).and_then(Value::as_f64))
-            .ok_or_else(|| {
-                NodeError::new(format!(
-                    "`{}` chose no point for slot {} (`{name}`)",
-                    slot.planner,
-                    slot.index + 1
-                ))
-            }),
-    }
-}
-
-/// The planner's choice for a slot, `None` when it left the slot unused.
-pub fn slot_choice<'u>(
-    upstream: &'u BTreeMap<NodeId, &CachedOutput>,
-    slot: &SlotRef,
-) -> Result<Option<&'u Value>, NodeError> {
-    Ok(upstream_value(upstream, &slot.planner)?
-        .get("additions")
-        .and_then(Value::as_array)
-        .and_then(|a| a.get(slot.index)))
 }
 
 fn is_inactive(resolved: &BTreeMap<String, Value>) -> bool {
@@ -241,28 +174,6 @@ fn correction_data(
 }
 
 /// `(value, combined uncertainty)` of a lab quantity.
-fn lab_quantity(out: &Value, node: &str, quantity: &str) -> Result<(f64, f64), NodeError> {
-    let q = out
-        .pointer(&format!("/quantities/{quantity}"))
-        .ok_or_else(|| {
-            let known: Vec<String> = out
-                .get("quantities")
-                .and_then(Value::as_object)
-                .map(|m| m.keys().cloned().collect())
-                .unwrap_or_default();
-            NodeError::new(format!(
-                "lab test `{node}` has no quantity `{quantity}` (it has: {})",
-                known.join(", ")
-            ))
-        })?;
-    let value = q
-        .get("value")
-        .and_then(Value::as_f64)
-        .ok_or_else(|| NodeError::new(format!("`{node}`.{quantity} has no numeric value")))?;
-    let u = q.get("uncertainty").and_then(Value::as_f64).unwrap_or(0.0);
-    Ok((value, u))
-}
-
 fn target_value(
     t: &TargetRef,
     upstream: &BTreeMap<NodeId, &CachedOutput>,

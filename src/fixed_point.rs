@@ -17,7 +17,7 @@ use demflow_core::{CachedOutput, NodeError, NodeId};
 use demflow_fit::fixed_point::{Decision, decide};
 use serde_json::{Value, json};
 
-use crate::eval::{INACTIVE, ROUND_FAILED, param_value};
+use crate::upstream::{INACTIVE, ROUND_FAILED, param_value};
 use crate::numbers::short;
 use crate::expand::{CouplingRow, FIXPOINT, FixedPointCheck, FixedPointStage};
 
@@ -277,6 +277,15 @@ fn value_text(v: &Value) -> String {
         (Some(x), Some(u)) => format!("{} ± {}", short(x), short(u)),
         _ => "-".into(),
     }
+}
+
+/// The fit whose values the parameter set holds for `stage`: inside a
+/// computed fixed-point result its final complete round's, else the
+/// stage's own `fit/<stage>` (its warnings and quality go with its values).
+pub fn final_fit<'v>(output_of: impl Fn(&str) -> Option<&'v Value>, stage: &str) -> Option<&'v Value> {
+    output_of(FIXPOINT)
+        .and_then(|r| r.pointer(&format!("/fits/{stage}")))
+        .or_else(|| output_of(&format!("fit/{stage}")))
 }
 
 /// The fit output a parameter's entry in `params` comes from: the stage's

@@ -24,9 +24,9 @@ pub mod node_versions;
 mod numbers;
 pub mod particle;
 pub mod report_data;
-pub mod report_tables;
 pub mod sim_warnings;
 pub mod uncertainty;
+pub mod upstream;
 
 /// Default parameter values for ad-hoc `demflow rig` runs: every
 /// parameter's default in the parameter table

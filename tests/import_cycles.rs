@@ -626,25 +626,11 @@ fn crate_roots() -> Vec<(String, PathBuf)> {
 
 /// Circles that remain, each with the work that removes it. The test
 /// fails on any other circle, and on a listed one that is gone (delete
-/// its entry then), so this list stays exact.
-const KNOWN: &[(&str, &[&str])] = &[
-    // Merged with the fixed-point rounds: `eval.rs` calls `fixed_point.rs`,
-    // which reads `eval.rs`'s helpers; `report_data.rs` and
-    // `report_tables.rs` share their row types. Moving the shared helpers
-    // into a file of their own removes each.
-    ("/src/lib.rs", &["src/eval.rs", "src/fixed_point.rs"]),
-    ("/src/lib.rs", &["src/report_data.rs", "src/report_tables.rs"]),
-    // `world/state.rs` reads `SimConfig` from `world/mod.rs`, which reads
-    // `state::{Core, Workspace}`: moving `SimConfig` out of `mod.rs`
-    // removes it (crates/dem, the engine issue's split of world.rs).
-    (
-        "crates/dem/src/lib.rs",
-        &[
-            "crates/dem/src/world/mod.rs",
-            "crates/dem/src/world/state.rs",
-        ],
-    ),
-];
+/// its entry then), so this list stays exact. None remains (session 9
+/// removed the last three: `upstream.rs`, `report_data/inputs.rs`,
+/// `world/config.rs`); an entry here is a debt with its plan, never a
+/// way to silence the test.
+const KNOWN: &[(&str, &[&str])] = &[];
 
 #[test]
 fn no_file_imports_a_file_that_imports_it_back() {

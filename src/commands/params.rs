@@ -211,7 +211,7 @@ pub fn params(
         .campaign
         .stages
         .iter()
-        .filter_map(|s| output_of(&format!("fit/{}", s.name)).map(|o| (s, o)))
+        .filter_map(|s| demflow::fixed_point::final_fit(output_of, &s.name).map(|o| (s, o)))
         .flat_map(|(s, o)| {
             o.get("warnings")
                 .and_then(Value::as_array)

@@ -31,6 +31,12 @@ fn cause_text(cause: &str) -> String {
     }
 }
 
+/// Why a node's fixed-point round was abandoned (the failing fit's error,
+/// which names that fit first), once computed.
+fn round_failure(n: &PlannedNode) -> Option<&str> {
+    n.output.as_ref()?.value.get(demflow::upstream::ROUND_FAILED)?.as_str()
+}
+
 fn reason_text(n: &PlannedNode) -> String {
     let mut s = n.reason.describe();
     if let Reason::InputsChanged { changed, .. } = &n.reason {
@@ -408,6 +414,7 @@ pub fn plan(
             match (state(n), n.will_run) {
                 (SlotState::Placed, _) => "will run",
                 (SlotState::Pending, _) => "pending",
+                (SlotState::Inactive, _) if round_failure(n).is_some() => "abandoned",
                 (SlotState::Inactive, _) => "not needed",
                 (_, true) => "will run",
                 (_, false) => "cached",
@@ -416,6 +423,15 @@ pub fn plan(
             match state(n) {
                 SlotState::Placed => "new; its point is placed once the design is fitted".to_string(),
                 SlotState::Pending => "depends on the results of earlier rounds".to_string(),
+                // The fit that had no solution carries the error itself; the
+                // round's other nodes only follow it.
+                SlotState::Inactive if round_failure(n).is_some() => {
+                    if round_failure(n).is_some_and(|r| r.starts_with(&format!("`{}`", n.id))) {
+                        "no solution: its fixed-point round is abandoned".to_string()
+                    } else {
+                        "its fixed-point round was abandoned (see the round below)".to_string()
+                    }
+                }
                 SlotState::Inactive if l.expanded.gates.contains_key(&n.id) => {
                     "its fixed-point round is not needed".to_string()
                 }
@@ -640,17 +656,33 @@ fn print_rounds(s: &Value) {
             String::new()
         }
     );
-    for r in rounds {
+    let mut i = 0;
+    while i < rounds.len() {
+        let r = &rounds[i];
         let k = r["round"].as_u64().unwrap_or(0);
+        i += 1;
         match r["status"].as_str() {
             Some("pending") => println!(
                 "  round {k}: up to {} point(s), decided after the runs before it",
                 r["slots"]
             ),
-            Some("stopped") => println!(
-                "  round {k}: no points: {}",
-                r["stop_reason"].as_str().unwrap_or("stopped")
-            ),
+            Some("stopped") => {
+                // The rounds after a stop stop for the same reason: one line.
+                let reason = r["stop_reason"].as_str().unwrap_or("stopped");
+                let mut last = k;
+                while let Some(next) = rounds.get(i).filter(|n| {
+                    n["status"] == "stopped" && n["stop_reason"].as_str() == Some(reason)
+                }) {
+                    last = next["round"].as_u64().unwrap_or(last);
+                    i += 1;
+                }
+                let which = if last > k {
+                    format!("rounds {k}–{last}")
+                } else {
+                    format!("round {k}")
+                };
+                println!("  {which}: no points: {reason}");
+            }
             _ => {
                 let pts = r["points"].as_array().cloned().unwrap_or_default();
                 println!("  round {k}: {} points", pts.len());

@@ -218,7 +218,7 @@ pub fn run(
             report
                 .outputs
                 .get(*id)
-                .is_none_or(|o| o.value.get(demflow::eval::INACTIVE) != Some(&Value::Bool(true)))
+                .is_none_or(|o| o.value.get(demflow::upstream::INACTIVE) != Some(&Value::Bool(true)))
         })
         .count();
     if args.json {
@@ -250,9 +250,12 @@ pub fn run(
     if report.success() {
         // Print the fits' answers for the selected stages.
         if !args.json {
+            // The values the parameter set holds (a fixed-point result's
+            // final round, else each stage's fit).
+            let output_of = |id: &str| report.outputs.get(id).map(|o| &o.value);
             for s in &l.campaign.stages {
-                if let Some(out) = report.outputs.get(&format!("fit/{}", s.name))
-                    && let Some(ps) = out.value.get("parameters").and_then(Value::as_object)
+                if let Some(out) = demflow::fixed_point::final_fit(output_of, &s.name)
+                    && let Some(ps) = out.get("parameters").and_then(Value::as_object)
                 {
                     for (p, v) in ps {
                         eprintln!("  {:<14} {p} = {}", s.name, fmt_param(v));

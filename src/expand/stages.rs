@@ -355,7 +355,7 @@ impl Expander<'_> {
         inputs.insert("seed".into(), self.c.seed.into());
         inputs.insert(
             "round_version".into(),
-            crate::eval::ROUND_NODE_VERSION.into(),
+            crate::node_versions::ROUND_NODE_VERSION.into(),
         );
         let inst = self.instance(s);
         let id = format!("round/{inst}/{round}");
@@ -442,7 +442,7 @@ impl Expander<'_> {
             serde_json::json!({ "lo": lo, "hi": hi }),
         );
         inputs.insert("mc_seed".into(), self.c.seed.into());
-        inputs.insert("fit_version".into(), crate::eval::FIT_NODE_VERSION.into());
+        inputs.insert("fit_version".into(), crate::node_versions::FIT_NODE_VERSION.into());
         self.particle_input(&mut inputs);
         inputs
     }

@@ -350,6 +350,8 @@ pub struct PairPoint {
     pub y: Option<f64>,
     /// Key of the simulation node.
     pub node: Option<String>,
+    /// The sequential-design round that added it (0: the initial design).
+    pub round: usize,
 }
 
 /// A fitted 2nd-order response surface
@@ -435,6 +437,12 @@ pub struct PairStage {
     /// Angle at which the two target contours cross, degrees (90° pins the
     /// pair down best, near 0° hardly at all).
     pub crossing_angle_deg: Option<f64>,
+    /// Per parameter (x1, x2): its standard uncertainty before each round
+    /// that added points and after the last (empty without precision
+    /// targets).
+    pub rounds: [Vec<RoundStep>; 2],
+    /// Per parameter: the precision target (standard uncertainty), if any.
+    pub precision_targets: [Option<f64>; 2],
     /// Warnings (identifiability, no intersection in the box…).
     pub warnings: Vec<String>,
     /// Whether the stage's solution is in the cache.

@@ -120,6 +120,48 @@ fn fmt4(v: f64) -> String {
     s.trim_end_matches('0').trim_end_matches('.').to_string()
 }
 
+/// A precision round's points are drawn in their round's colour with a
+/// legend entry each, apart from the CCD points, and the caption gives the
+/// uncertainty of each parameter after each round.
+#[test]
+fn pair_rounds_get_their_own_markers_and_the_uncertainty_after_each_round() {
+    let mut data = common::full_report();
+    let pair = data.pair.as_mut().unwrap();
+    for s in &mut pair.surfaces {
+        let mut replicate = s.points[4].clone();
+        replicate.round = 1;
+        replicate.node = Some("round-1-replicate".into());
+        let mut new_point = s.points[0].clone();
+        new_point.round = 1;
+        new_point.x1 += 0.05;
+        s.points.extend([replicate, new_point]);
+    }
+    let step = |round, simulations, sigma, added| demflow_report::RoundStep {
+        round,
+        simulations,
+        sigma: Some(sigma),
+        added,
+        stop_reason: None,
+    };
+    pair.rounds = [
+        vec![step(1, 9, 0.08, 2), step(2, 11, 0.04, 0)],
+        vec![step(1, 9, 0.11, 2), step(2, 11, 0.06, 0)],
+    ];
+    pair.precision_targets = [Some(0.05), Some(0.05)];
+    let html = render_html(&data);
+    for k in 1..=2 {
+        let text = svg_text(figure(&html, &format!("fig-pair-stage2-surface-{k}")));
+        assert!(text.contains("round 1: 2 points added"), "{text}");
+        // The nine initial points are still the CCD's.
+        assert!(text.contains("CCD points"));
+    }
+    assert!(
+        html.contains("standard uncertainty of μ_pp,s (target 0.05): 0.08 before round 1 (+2 points), 0.04 after 11 simulations"),
+        "caption"
+    );
+    assert!(html.contains("standard uncertainty of μ_pp,r (target 0.05)"));
+}
+
 #[test]
 fn contour_plot_shows_both_target_contours_points_solution_and_region() {
     let data = common::full_report();

@@ -29,6 +29,7 @@
 //! pair-list order), so a run is bitwise identical whatever the thread count.
 
 mod build;
+mod config;
 mod integrate;
 mod neighbor;
 mod pairs;
@@ -47,6 +48,7 @@ use crate::material::MaterialTable;
 use crate::math::{QUAT_IDENTITY, Quat, Vec3};
 
 pub use crate::clump::TemplateId;
+pub use config::SimConfig;
 pub use query::WallContactInfo;
 pub(crate) use state::Core;
 use state::Workspace;
@@ -54,34 +56,6 @@ use state::Workspace;
 /// Stable identifier of a body (never reused, survives removal of others).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 pub struct BodyId(pub u64);
-
-/// Global settings of a world.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct SimConfig {
-    /// Timestep Δt (s).
-    pub dt: f64,
-    /// Gravity (m/s²), applied to each body's centre of mass.
-    pub gravity: Vec3,
-    /// Neighbour skin (m): pairs closer than r_i + r_j + skin are listed; the
-    /// lists are rebuilt when a sphere has moved more than skin/2.
-    pub skin: f64,
-    /// Worker threads (1 = serial). Results do not depend on it.
-    pub threads: usize,
-    /// Refuse to step when Δt > 0.2 × the Rayleigh time (contact-model.md).
-    pub check_timestep: bool,
-}
-
-impl Default for SimConfig {
-    fn default() -> Self {
-        SimConfig {
-            dt: 1e-5,
-            gravity: Vec3::new(0.0, 0.0, -9.81),
-            skin: 5e-4,
-            threads: 1,
-            check_timestep: true,
-        }
-    }
-}
 
 /// Wall-clock time per stage (nanoseconds, summed over steps) and event counts.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]

@@ -11,7 +11,7 @@ use crate::material::MaterialTable;
 use crate::math::{Mat3, Quat, Vec3};
 use crate::wall::WallState;
 
-use super::SimConfig;
+use super::config::SimConfig;
 
 pub(crate) const MAX_WALL_CONTACTS: usize = 4;
 pub(crate) const NO_TRI: u32 = u32::MAX;

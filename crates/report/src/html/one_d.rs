@@ -4,7 +4,7 @@ use std::fmt::Write;
 
 use crate::plot::{self, fmt_num};
 
-use super::page::{Page, axis_text, details_table, esc, key_cell};
+use super::page::{precision_steps, Page, axis_text, details_table, esc, key_cell};
 
 impl Page<'_> {
     pub(super) fn one_d(&mut self) {
@@ -76,36 +76,8 @@ impl Page<'_> {
                     s.points.len()
                 );
             }
-            if !s.rounds.is_empty() {
-                let steps: Vec<String> = s
-                    .rounds
-                    .iter()
-                    .map(|r| {
-                        let sigma = r.sigma.map(fmt_num).unwrap_or_else(|| "–".into());
-                        let stop = r
-                            .stop_reason
-                            .as_deref()
-                            .map(|t| format!(" ({})", esc(t)))
-                            .unwrap_or_default();
-                        if r.added > 0 {
-                            format!(
-                                "{sigma} before round {} (+{} points){stop}",
-                                r.round, r.added
-                            )
-                        } else {
-                            format!("{sigma} after {} simulations{stop}", r.simulations)
-                        }
-                    })
-                    .collect();
-                let _ = write!(
-                    cap,
-                    "; standard uncertainty of {}{}: {}",
-                    esc(&s.parameter.name),
-                    s.precision_target
-                        .map(|t| format!(" (target {})", fmt_num(t)))
-                        .unwrap_or_default(),
-                    steps.join(", ")
-                );
+            if let Some(t) = precision_steps(&s.parameter.name, s.precision_target, &s.rounds) {
+                let _ = write!(cap, "; {t}");
             }
             cap.push('.');
             let rows: Vec<Vec<String>> = s

@@ -162,3 +162,42 @@ mod tests {
         );
     }
 }
+
+/// "standard uncertainty of μ (target t): σ₀ before round 1 (+4 points), …,
+/// σ after n simulations (why it stopped)", or `None` without rounds.
+pub(super) fn precision_steps(
+    name: &str,
+    target: Option<f64>,
+    rounds: &[RoundStep],
+) -> Option<String> {
+    if rounds.is_empty() {
+        return None;
+    }
+    let steps: Vec<String> = rounds
+        .iter()
+        .map(|r| {
+            let sigma = r.sigma.map(fmt_num).unwrap_or_else(|| "–".into());
+            let stop = r
+                .stop_reason
+                .as_deref()
+                .map(|t| format!(" ({})", esc(t)))
+                .unwrap_or_default();
+            if r.added > 0 {
+                format!(
+                    "{sigma} before round {} (+{} points){stop}",
+                    r.round, r.added
+                )
+            } else {
+                format!("{sigma} after {} simulations{stop}", r.simulations)
+            }
+        })
+        .collect();
+    Some(format!(
+        "standard uncertainty of {}{}: {}",
+        esc(name),
+        target
+            .map(|t| format!(" (target {})", fmt_num(t)))
+            .unwrap_or_default(),
+        steps.join(", ")
+    ))
+}

@@ -5,7 +5,7 @@ use std::fmt::Write;
 use crate::data::*;
 use crate::plot::{self, PALETTE, fmt_num};
 
-use super::page::{Page, axis_text, details_table, esc, hex, key_cell};
+use super::page::{precision_steps, Page, axis_text, details_table, esc, hex, key_cell};
 
 impl Page<'_> {
     pub(super) fn pair(&mut self) {
@@ -52,6 +52,12 @@ impl Page<'_> {
                 info.push(format!("95 % region: polygon of {} vertices", points.len()))
             }
             None => {}
+        }
+        for (q, (rounds, target)) in [&p.x1, &p.x2]
+            .into_iter()
+            .zip(p.rounds.iter().zip(p.precision_targets))
+        {
+            info.extend(precision_steps(&q.name, target, rounds));
         }
         let _ = write!(self.out, r#"<p id="pair-summary">{}.</p>"#, info.join("; "));
         if p.surfaces.is_empty() {

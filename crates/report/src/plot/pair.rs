@@ -6,7 +6,7 @@ use plotters::style::text_anchor::{HPos, VPos};
 use crate::contour::{Grid, nice_levels};
 use crate::data::{PairPoint, PairStage, Range, Region95, Surface, Target};
 
-use super::colour::{MISSING, SOLUTION, colour, pale_viridis};
+use super::colour::{MISSING, SOLUTION, colour, pale_viridis, round_colour};
 use super::format::{axis_label, fmt_num};
 use super::frame::{Bounds, DESC_PX, FONT, LABEL_PX, SMALL_PX, svg, text_style};
 use super::legend::{Mark, panel_legend};
@@ -217,11 +217,16 @@ pub(crate) fn contour(stage: &PairStage, k: usize) -> Result<String, String> {
             }
         }
 
-        let done: Vec<&PairPoint> = surface
-            .points
-            .iter()
-            .filter(|p| p.y.is_some() && p.x1.is_finite() && p.x2.is_finite())
-            .collect();
+        let simulated_in = |round: usize| -> Vec<&PairPoint> {
+            surface
+                .points
+                .iter()
+                .filter(|p| {
+                    p.round == round && p.y.is_some() && p.x1.is_finite() && p.x2.is_finite()
+                })
+                .collect()
+        };
+        let done = simulated_in(0);
         if !done.is_empty() {
             chart.draw_series(done.iter().map(|p| {
                 EmptyElement::at((p.x1, p.x2))
@@ -235,6 +240,23 @@ pub(crate) fn contour(stage: &PairStage, k: usize) -> Result<String, String> {
             legend.push((
                 Mark::Dot(BLACK, true),
                 format!("CCD points (simulated {})", surface.response.unit),
+            ));
+        }
+        // Each sequential-design round's points in their own colour, as
+        // triangles; a replicate sits on top of the earlier marker.
+        let last_round = surface.points.iter().map(|p| p.round).max().unwrap_or(0);
+        for k in 1..=last_round {
+            let pts = simulated_in(k);
+            if pts.is_empty() {
+                continue;
+            }
+            chart.draw_series(pts.iter().map(|p| {
+                EmptyElement::at((p.x1, p.x2))
+                    + TriangleMarker::new((0, 0), 7, round_colour(k).filled())
+            }))?;
+            legend.push((
+                Mark::Dot(round_colour(k), true),
+                format!("round {k}: {} points added", pts.len()),
             ));
         }
         let pending: Vec<&PairPoint> = surface

@@ -223,6 +223,7 @@ fn pair() -> PairStage {
                 x2,
                 y: Some(surface(b, x1, x2) + 0.4 * n.next()),
                 node: Some(key(&format!("ccd/{x1}/{x2}"))),
+                round: 0,
             })
             .collect()
     };
@@ -239,6 +240,8 @@ fn pair() -> PairStage {
         name: "Stage 2: particle–particle sliding and rolling friction".into(),
         x1: q("μ_pp,s", "-"),
         x2: q("μ_pp,r", "-"),
+        rounds: Default::default(),
+        precision_targets: [None, None],
         design_box: Some([Range { lo: 0.18, hi: 1.02 }, Range { lo: 0.18, hi: 1.02 }]),
         surfaces: vec![
             Surface {

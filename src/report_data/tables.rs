@@ -5,7 +5,7 @@
 use demflow_report::TableSection;
 use serde_json::Value;
 
-use crate::report_data::ReportInputs;
+use super::ReportInputs;
 
 fn output<'a>(inp: &'a ReportInputs, id: &str) -> Option<&'a Value> {
     inp.plan
