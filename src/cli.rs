@@ -40,6 +40,17 @@ pub enum GraphFormat {
     Mermaid,
 }
 
+/// Result export formats.
+#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ExportFormat {
+    /// The cached simulations as the `import` engine's CSV (one row per
+    /// simulation; `--engine import:FILE` reads it back).
+    Csv,
+    /// Every cached simulation and computed fit, with its data and
+    /// coefficients.
+    Json,
+}
+
 /// Rig presets of `demflow rig`.
 #[derive(ValueEnum, Clone, Copy, Debug)]
 pub enum Preset {
@@ -142,6 +153,25 @@ pub(crate) enum Command {
         /// Output directory; the report is DIR/index.html.
         #[arg(long, short = 'o', value_name = "DIR")]
         output: PathBuf,
+        #[command(flatten)]
+        engine: EngineArgs,
+        #[command(flatten)]
+        cache: CacheArgs,
+    },
+    /// Export the cached results (runs nothing): simulations as CSV in the
+    /// import engine's format, or simulations and fits as JSON.
+    Export {
+        /// Campaign file.
+        campaign: PathBuf,
+        /// Only these: node ids, id prefixes (`sim/friction`) or stage names
+        /// (`verification`); default everything.
+        targets: Vec<String>,
+        /// Output format.
+        #[arg(long, value_enum, default_value = "csv")]
+        format: ExportFormat,
+        /// Write to FILE instead of standard output.
+        #[arg(long, short = 'o', value_name = "FILE")]
+        output: Option<PathBuf>,
         #[command(flatten)]
         engine: EngineArgs,
         #[command(flatten)]

@@ -21,6 +21,12 @@
 //!   seeds) then scatter like simulations do, and every answer is still a
 //!   pure function of the request (so caching holds); an empty cell means
 //!   no noise;
+//! - optional column `seed`: when a row gives it, the row matches only a
+//!   request with that seed (replicates of one point computed elsewhere, or
+//!   exported by `demflow export`); an empty cell matches any seed;
+//! - columns `info.<anything>`: ignored (notes, provenance; `demflow
+//!   export` writes the node, stage, key, cost and non-design parameter
+//!   values there);
 //! - `#` at the start of a line makes it a comment.
 //!
 //! A row matches a request when the rig is equal, the row's non-empty
@@ -226,6 +232,8 @@ struct Row {
     responses: BTreeMap<String, f64>,
     settings: BTreeMap<String, String>,
     noise: BTreeMap<String, f64>,
+    /// The seed the row answers only, if it names one.
+    seed: Option<u64>,
 }
 
 /// A standard normal drawn deterministically from the request and the
@@ -310,6 +318,7 @@ impl ImportEngine {
             .clone();
         let mut rig_col = None;
         let mut material_col = None;
+        let mut seed_col = None;
         let mut columns = Vec::new();
         let mut settings_cols = Vec::new();
         let mut noise_cols = Vec::new();
@@ -321,6 +330,10 @@ impl ImportEngine {
                 rig_col = Some(i);
             } else if h == "material" {
                 material_col = Some(i);
+            } else if h == "seed" {
+                seed_col = Some(i);
+            } else if h.starts_with("info.") {
+                // Notes for people, ignored here.
             } else if let Some(path) = h.strip_prefix("settings.") {
                 check_setting_column(path, &schemas)
                     .map_err(|m| bad(1, format!("column `{h}`: {m}")))?;
@@ -341,7 +354,7 @@ impl ImportEngine {
                 return Err(bad(
                     1,
                     format!(
-                        "unknown column `{h}`: expected `rig`, `material`, `settings.<path>`, `noise.<response>`, canonical parameters or canonical responses"
+                        "unknown column `{h}`: expected `rig`, `material`, `seed`, `settings.<path>`, `noise.<response>`, `info.<note>`, canonical parameters or canonical responses"
                     ),
                 ));
             }
@@ -368,6 +381,15 @@ impl ImportEngine {
                         format!("material `{other}`: expected dry or moist"),
                     ));
                 }
+            };
+            let seed = match seed_col.and_then(|c| record.get(c)).unwrap_or("") {
+                "" => None,
+                text => Some(text.parse::<u64>().map_err(|_| {
+                    bad(
+                        line,
+                        format!("column `seed`: `{text}` is not a whole number >= 0"),
+                    )
+                })?),
             };
             let mut design = BTreeMap::new();
             let mut responses = BTreeMap::new();
@@ -435,6 +457,7 @@ impl ImportEngine {
                 responses,
                 settings,
                 noise,
+                seed,
             });
         }
         let version = format!("1+{}", &blake3::hash(bytes).to_hex()[..16]);
@@ -456,6 +479,7 @@ impl ImportEngine {
             .iter()
             .filter(|r| r.rig == request.rig)
             .filter(|r| r.material.is_none_or(|m| m == request.material_state))
+            .filter(|r| r.seed.is_none_or(|s| s == request.seed))
             .filter(|r| {
                 r.settings
                     .iter()
@@ -476,15 +500,16 @@ impl ImportEngine {
                 rig: request.rig.clone(),
                 point,
                 message: format!(
-                    "{} has no row for it (a row matches on `rig`, exactly these design columns filled in, and `material` if given)",
-                    self.path.display()
+                    "{} has no row for it (a row matches on `rig`, exactly these design columns filled in, and `material` and `seed` if given; this request's seed is {})",
+                    self.path.display(),
+                    request.seed
                 ),
             }),
             many => Err(EngineError::NoResult {
                 rig: request.rig.clone(),
                 point,
                 message: format!(
-                    "{} has {} matching rows (lines {}); add a `material` column or remove duplicates",
+                    "{} has {} matching rows (lines {}); add a `material` or `seed` column or remove duplicates",
                     self.path.display(),
                     many.len(),
                     many.iter()

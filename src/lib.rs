@@ -16,6 +16,7 @@ pub mod cost;
 pub mod engines;
 pub mod eval;
 pub mod expand;
+pub mod export;
 pub mod fidelity;
 mod fitdata;
 pub mod fitnode;

@@ -90,6 +90,21 @@ fn main() -> ExitCode {
             engine,
             cache,
         } => commands::report(&campaign, &output, engine.engine.as_deref(), &cache.cache),
+        Command::Export {
+            campaign,
+            targets,
+            format,
+            output,
+            engine,
+            cache,
+        } => commands::export(
+            &campaign,
+            &targets,
+            format,
+            output.as_deref(),
+            engine.engine.as_deref(),
+            &cache.cache,
+        ),
         Command::Graph {
             campaign,
             format,

@@ -7,6 +7,7 @@
 
 mod bench;
 mod cache;
+mod export;
 mod format;
 mod graph;
 mod helpers;
@@ -19,6 +20,7 @@ mod run;
 
 pub use bench::{bench_pour, bench_rig};
 pub use cache::{cache_verify, gc};
+pub use export::export;
 pub use graph::graph;
 pub(crate) use helpers::{
     Spinner, check_parameters_used, param_overrides, rig_particle, run_once, setting_value,
