@@ -21,10 +21,14 @@ use demflow_fit::multifidelity::{
 };
 use demflow_fit::sequential::{noise_of, noise_of_surface, with_noise, with_noise_surface};
 use demflow_fit::uncertainty::MonteCarloOptions;
-use serde_json::{Value, json};
+use serde_json::Value;
 
 use crate::campaign::{FitModel, Stage, StageFidelity};
 use crate::expand::replicate_seed;
+use crate::fit_output::{
+    Addition, CorrectedSolution, CorrectionPoint, CorrectionView, Estimate, FitOutput,
+    MultiFidelityEntry, Solution,
+};
 use crate::fitdata::{Data, order_of, runs_of};
 use crate::numbers::short;
 
@@ -70,7 +74,7 @@ pub fn correction_data(
 /// one after the `earlier` points), kept a spacing away from them.
 pub fn place(
     stage: &Stage,
-    out: &mut Value,
+    out: &mut FitOutput,
     earlier: &[Vec<f64>],
     lo: &[f64],
     hi: &[f64],
@@ -81,9 +85,7 @@ pub fn place(
         .calibrates
         .iter()
         .map(|name| {
-            out.pointer(&format!("/parameters/{name}/value"))
-                .and_then(Value::as_f64)
-                .ok_or_else(|| {
+            out.value_of(name).ok_or_else(|| {
                     NodeError::new(format!(
                         "stage `{}`: no value for {name}, so correction point {} cannot be placed",
                         stage.name,
@@ -120,18 +122,22 @@ pub fn place(
             short(CORRECTION_SPACING)
         )
     };
-    out["additions"] = json!([{
-        "x": x,
+    let why = format!(
+        "correction point {} of {} at {}: {whose}{moved}",
+        earlier.len() + 1,
+        f.points,
+        text(&x),
+    );
+    out.additions = vec![Addition {
+        x,
         // Distinct seeds: the points' noise must be independent for the
         // correction's scatter to average out.
-        "seed": replicate_seed(seed, earlier.len() as u32),
-        "why": format!(
-            "correction point {} of {} at {}: {whose}{moved}",
-            earlier.len() + 1,
-            f.points,
-            text(&x),
-        ),
-    }]);
+        seed: replicate_seed(seed, earlier.len() as u32),
+        replicate: None,
+        candidate: None,
+        predicted_sigma: None,
+        why,
+    }];
     Ok(())
 }
 
@@ -152,7 +158,7 @@ pub fn place_without_solution(
     lo: &[f64],
     hi: &[f64],
     seed: u64,
-) -> Result<Value, NodeError> {
+) -> Result<FitOutput, NodeError> {
     let f = fidelity(stage)?;
     let predict: Vec<Box<dyn Fn(&[f64]) -> f64>> = match stage.fit {
         FitModel::Poly { order } => {
@@ -213,23 +219,27 @@ pub fn place_without_solution(
         .map(|(n, v)| format!("{n} = {}", short(*v)))
         .collect::<Vec<_>>()
         .join(", ");
-    Ok(json!({
-        "stage": stage.name,
-        "part": "design",
-        "error": solve_error.to_string(),
-        "warnings": [format!(
+    Ok(FitOutput {
+        stage: stage.name.clone(),
+        part: Some("design".into()),
+        error: Some(solve_error.to_string()),
+        warnings: vec![format!(
             "the `{}` design has no solution inside its range ({solve_error}); correction point 1 runs where its fit comes closest to the target(s), at {text}",
             f.design
         )],
-        "additions": [{
-            "x": x,
-            "seed": replicate_seed(seed, 0),
-            "why": format!(
+        additions: vec![Addition {
+            x,
+            seed: replicate_seed(seed, 0),
+            replicate: None,
+            candidate: None,
+            predicted_sigma: None,
+            why: format!(
                 "correction point 1 of {} at {text}: where the `{}` design's fit comes closest to the target(s) (it has no solution inside the design range)",
                 f.points, f.design
             ),
         }],
-    }))
+        ..FitOutput::default()
+    })
 }
 
 /// The seed scatter the correction of one response uses, and whence.
@@ -257,21 +267,32 @@ fn correction_view(
     scatter_from: &str,
     data: &CorrectionData,
     y_design: &[f64],
-) -> Value {
-    json!({
-        "response": label,
-        "model": c.model,
-        "rho": c.rho,
-        "delta": c.delta,
-        "se_rho": c.var_rho.max(0.0).sqrt(),
-        "se_delta": c.var_delta.max(0.0).sqrt(),
-        "cov_rho_delta": c.cov_rho_delta,
-        "scatter": c.scatter,
-        "scatter_from": scatter_from,
-        "points": data.x.iter().zip(&data.y).zip(y_design).map(|((x, y), yd)| json!({
-            "x": x, "y": y, "y_design": yd,
-        })).collect::<Vec<_>>(),
-    })
+) -> CorrectionView {
+    CorrectionView {
+        response: label.to_string(),
+        model: c.model,
+        rho: c.rho,
+        delta: c.delta,
+        se_rho: c.var_rho.max(0.0).sqrt(),
+        se_delta: c.var_delta.max(0.0).sqrt(),
+        cov_rho_delta: c.cov_rho_delta,
+        scatter: c.scatter,
+        scatter_from: scatter_from.to_string(),
+        points: data
+            .x
+            .iter()
+            .zip(&data.y)
+            .zip(y_design)
+            .map(|((x, y), yd)| CorrectionPoint {
+                x: x.clone(),
+                y: *y,
+                y_design: *yd,
+            })
+            .collect(),
+        target: None,
+        design_target: None,
+        design_target_uncertainty: None,
+    }
 }
 
 /// `fit/<stage>` (and each `fit/<stage>/c<k>`): the cheap design's fit
@@ -281,13 +302,13 @@ fn correction_view(
 pub fn corrected(
     stage: &Stage,
     d: &[Data],
-    cheap_out: Value,
+    cheap_out: FitOutput,
     corr: &[CorrectionData],
     lo: &[f64],
     hi: &[f64],
     seed: u64,
-    solve_pair: &dyn Fn(&[Data]) -> Result<Value, NodeError>,
-) -> Result<Value, NodeError> {
+    solve_pair: &dyn Fn(&[Data]) -> Result<FitOutput, NodeError>,
+) -> Result<FitOutput, NodeError> {
     let f = fidelity(stage)?;
     let (mut out, corrections) = match stage.fit {
         FitModel::Poly { .. } => {
@@ -295,30 +316,19 @@ pub fn corrected(
         }
         FitModel::Surface => corrected_pair(stage, f, d, corr, solve_pair)?,
     };
-    let mut warnings: Vec<String> = cheap_out["warnings"]
-        .as_array()
-        .map(|w| {
-            w.iter()
-                .filter_map(Value::as_str)
-                .map(|w| format!("`{}` design: {w}", f.design))
-                .collect()
-        })
-        .unwrap_or_default();
-    warnings.extend(
-        out["warnings"]
-            .as_array()
-            .into_iter()
-            .flatten()
-            .filter_map(Value::as_str)
-            .map(str::to_string),
-    );
+    let mut warnings: Vec<String> = cheap_out
+        .warnings
+        .iter()
+        .map(|w| format!("`{}` design: {w}", f.design))
+        .collect();
+    warnings.append(&mut out.warnings);
     // Farther than a point spacing from every correction point, in some
     // variable: the correction is extrapolated to the solution.
     let points = &corr[0].x;
     let value: Vec<f64> = stage
         .calibrates
         .iter()
-        .map(|n| out["parameters"][n]["value"].as_f64().unwrap_or(f64::NAN))
+        .map(|n| out.value_of(n).unwrap_or(f64::NAN))
         .collect();
     let far = points.iter().all(|p| {
         (0..value.len())
@@ -338,21 +348,23 @@ pub fn corrected(
         ));
     }
     for name in &stage.calibrates {
-        let design = &cheap_out["parameters"][name];
-        out["parameters"][name]["multifidelity"] = json!({
-            "design": f.design,
-            "correct": f.correct,
-            "design_value": design["value"],
-            "design_uncertainty": design["uncertainty"],
-            "design_simulations": d[0].x.len(),
-            "correct_points": points.len(),
-            "corrections": corrections,
-        });
+        let design = cheap_out.parameters.get(name);
+        if let Some(e) = out.parameters.get_mut(name) {
+            e.multifidelity = Some(MultiFidelityEntry {
+                design: f.design.clone(),
+                correct: f.correct.clone(),
+                design_value: design.map(|e| e.value),
+                design_uncertainty: design.and_then(|e| e.uncertainty),
+                design_simulations: d[0].x.len(),
+                correct_points: points.len(),
+                corrections: corrections.clone(),
+            });
+        }
     }
-    out["design_solution"] = cheap_out["solution"].clone();
-    out["corrections"] = json!(corrections);
-    out["warnings"] = json!(warnings);
-    out["part"] = json!("corrected");
+    out.design_solution = cheap_out.solution;
+    out.corrections = corrections;
+    out.warnings = warnings;
+    out.part = Some("corrected".into());
     Ok(out)
 }
 
@@ -363,12 +375,12 @@ fn corrected_curve(
     stage: &Stage,
     f: &StageFidelity,
     d: &Data,
-    cheap_out: &Value,
+    cheap_out: &FitOutput,
     corr: &CorrectionData,
     lo: f64,
     hi: f64,
     seed: u64,
-) -> Result<(Value, Vec<Value>), NodeError> {
+) -> Result<(FitOutput, Vec<CorrectionView>), NodeError> {
     let name = &stage.calibrates[0];
     let err = |what: String, e: demflow_fit::FitError| {
         NodeError::new(format!("stage `{}`: {what}: {e}", stage.name))
@@ -417,21 +429,23 @@ fn corrected_curve(
         )
     })?;
     let mut warnings = Vec::new();
-    let design = &cheap_out["parameters"][name];
-    let mut param = json!({
-        "value": iv.value,
-        "order_used": order,
-        "r2": design["r2"],
-        "r2_first_order": design["r2_first_order"],
-        "r2_second_order": design["r2_second_order"],
-    });
-    for (k, v) in crate::uncertainty::interval_fields(&iv, &mut warnings) {
-        param[k] = v;
-    }
+    let design = cheap_out.parameters.get(name);
+    let mut param = Estimate {
+        value: iv.value,
+        order_used: order,
+        r2: design.and_then(|e| e.r2),
+        r2_first_order: design.and_then(|e| e.r2_first_order),
+        r2_second_order: design.and_then(|e| e.r2_second_order),
+        ..Estimate::default()
+    };
+    param.set_interval(&iv, &mut warnings);
     let mut out = cheap_out.clone();
-    out["parameters"][name] = param;
-    out["solution"] = json!({ "x": iv.value, "target": d.target });
-    out["warnings"] = json!(warnings);
+    out.parameters.insert(name.clone(), param);
+    out.solution = Some(Solution::Corrected(CorrectedSolution {
+        x: iv.value,
+        target: d.target,
+    }));
+    out.warnings = warnings;
     let y_design: Vec<f64> = x_hi.iter().map(|&x| cheap.predict(x)).collect();
     Ok((
         out,
@@ -447,8 +461,8 @@ fn corrected_pair(
     f: &StageFidelity,
     d: &[Data],
     corr: &[CorrectionData],
-    solve_pair: &dyn Fn(&[Data]) -> Result<Value, NodeError>,
-) -> Result<(Value, Vec<Value>), NodeError> {
+    solve_pair: &dyn Fn(&[Data]) -> Result<FitOutput, NodeError>,
+) -> Result<(FitOutput, Vec<CorrectionView>), NodeError> {
     let mut moved = Vec::new();
     let mut views = Vec::new();
     for (di, ci) in d.iter().zip(corr) {
@@ -473,9 +487,9 @@ fn corrected_pair(
         })?;
         let (t, ts) = c.cheap_target(di.target, di.target_sigma);
         let mut v = correction_view(&di.label, &c, scatter_from, ci, &u);
-        v["target"] = json!(di.target);
-        v["design_target"] = json!(t);
-        v["design_target_uncertainty"] = json!(ts);
+        v.target = Some(di.target);
+        v.design_target = Some(t);
+        v.design_target_uncertainty = Some(ts);
         views.push(v);
         moved.push(Data {
             label: di.label.clone(),

@@ -13,6 +13,7 @@ use demflow_core::{
 use demflow_engine_api::{
     CheckpointSpec, Engine, FillRequest, Progress, ProgressSink, SimOutput, SimRequest, SimStats,
 };
+use serde::Deserialize;
 use serde_json::{Value, json};
 
 use crate::campaign::{Campaign, Source};
@@ -20,6 +21,7 @@ use crate::upstream::{
     INACTIVE, ROUND_FAILED, lab_quantity, param_value, slot_choice, upstream_value,
 };
 use crate::expand::{Expanded, FitPart, FitRun, NodeInfo, ParamRef, SlotRef, TargetRef};
+use crate::fit_output::{Estimate, RoundDecision};
 
 
 /// The fields of a stage fit's parameter that the parameter set (and
@@ -36,6 +38,18 @@ pub const STAGE_PARAMETER_FIELDS: [&str; 10] = [
     "fixed_point",
     "multifidelity",
 ];
+
+/// Copies a stage estimate's [`STAGE_PARAMETER_FIELDS`] into a parameter
+/// set entry (`params --json` keeps the estimate's field names).
+pub fn copy_stage_fields(e: &Estimate, entry: &mut Value) -> Result<(), NodeError> {
+    let v = serde_json::to_value(e).map_err(|e| NodeError::new(format!("internal: {e}")))?;
+    for k in STAGE_PARAMETER_FIELDS {
+        if let Some(v) = v.get(k) {
+            entry[k] = v.clone();
+        }
+    }
+    Ok(())
+}
 
 /// demflow's [`Evaluator`].
 pub struct DemflowEvaluator<'a> {
@@ -93,20 +107,7 @@ fn slot_seed(
     upstream: &BTreeMap<NodeId, &CachedOutput>,
     slot: &SlotRef,
 ) -> Result<Option<u64>, NodeError> {
-    match slot_choice(upstream, slot)? {
-        None => Ok(None),
-        Some(a) => a
-            .get("seed")
-            .and_then(Value::as_u64)
-            .map(Some)
-            .ok_or_else(|| {
-                NodeError::new(format!(
-                    "`{}` slot {} has no seed",
-                    slot.planner,
-                    slot.index + 1
-                ))
-            }),
-    }
+    Ok(slot_choice(upstream, slot)?.map(|a| a.seed))
 }
 
 /// `data:<rig>/<response>` and `target:<rig>/<response>` of a fit or round
@@ -127,7 +128,7 @@ fn stage_data(
                 None => json!(x),
                 Some(s) => match slot_choice(upstream, s)? {
                     None => continue,
-                    Some(a) => a["x"].clone(),
+                    Some(a) => json!(a.x),
                 },
             };
             data.push(json!({ "x": x, "y": response_of(upstream, node, &resp.response)? }));
@@ -163,7 +164,7 @@ fn correction_data(
                     s.planner
                 )));
             };
-            data.push(json!({ "x": a["x"].clone(), "y": response_of(upstream, node, &resp.response)? }));
+            data.push(json!({ "x": a.x, "y": response_of(upstream, node, &resp.response)? }));
         }
         out.insert(
             format!("correction:{}/{}", resp.rig, resp.response),
@@ -196,20 +197,17 @@ fn response_of(
     node: &str,
     response: &str,
 ) -> Result<f64, NodeError> {
-    let out = upstream_value(upstream, node)?;
-    out.pointer(&format!("/responses/{response}"))
-        .and_then(Value::as_f64)
-        .ok_or_else(|| {
-            let got: Vec<String> = out
-                .get("responses")
-                .and_then(Value::as_object)
-                .map(|m| m.keys().cloned().collect())
-                .unwrap_or_default();
-            NodeError::new(format!(
-                "`{node}` did not report response `{response}` (it reported: {})",
-                got.join(", ")
-            ))
-        })
+    let sim = demflow_engine_api::SimOutput::deserialize(upstream_value(upstream, node)?)
+        .map_err(|e| {
+            NodeError::new(format!("`{node}`: simulation output not in the expected form: {e}"))
+        })?;
+    sim.responses.get(response).copied().ok_or_else(|| {
+        let got: Vec<&str> = sim.responses.keys().map(String::as_str).collect();
+        NodeError::new(format!(
+            "`{node}` did not report response `{response}` (it reported: {})",
+            got.join(", ")
+        ))
+    })
 }
 
 struct Sink<'c, 'd>(&'c EvalContext<'d>);
@@ -371,8 +369,11 @@ impl Evaluator for DemflowEvaluator<'_> {
                 }
                 // Each round's decision (the report draws the history).
                 for d in node.deps.iter().filter(|d| d.starts_with("round/")) {
-                    let v = upstream_value(upstream, d)?;
-                    out.insert(format!("round:{d}"), crate::fitnode::round_summary(v));
+                    let decision = RoundDecision::from_value(upstream_value(upstream, d)?)
+                        .map_err(|e| NodeError::new(format!("`{d}`: {e}")))?;
+                    let summary = serde_json::to_value(decision.summary())
+                        .map_err(|e| NodeError::new(format!("internal: `{d}`: {e}")))?;
+                    out.insert(format!("round:{d}"), summary);
                 }
             }
             NodeInfo::Round {
@@ -534,7 +535,7 @@ impl Evaluator for DemflowEvaluator<'_> {
             NodeInfo::Fit { stage, part, .. } => {
                 let s = &self.campaign.stages[*stage];
                 match crate::fitnode::evaluate(s, resolved, self.campaign.seed, part) {
-                    Ok(v) => Ok(Output::value(v)),
+                    Ok(v) => Ok(Output::value(v.to_value()?)),
                     // In a fixed-point round (gated) a fit without a solution
                     // ends the iteration rather than the campaign: the round
                     // is abandoned and the last complete round's values
@@ -559,13 +560,10 @@ impl Evaluator for DemflowEvaluator<'_> {
                 ..
             } => {
                 let s = &self.campaign.stages[*stage];
-                Ok(Output::value(crate::fitnode::plan_round(
-                    s,
-                    resolved,
-                    *round,
-                    *slots,
-                    self.campaign.seed,
-                )))
+                Ok(Output::value(
+                    crate::fitnode::plan_round(s, resolved, *round, *slots, self.campaign.seed)
+                        .to_value(),
+                ))
             }
             NodeInfo::FixedPointRound { round, .. } => {
                 crate::fixed_point::evaluate_round(*round, resolved, self.fixed_point_tolerance()?)
@@ -634,17 +632,11 @@ impl Evaluator for DemflowEvaluator<'_> {
                                 node,
                                 upstream_value(upstream, node)?,
                                 stage,
-                            );
-                            if let Some(p) = fit.pointer(&format!("/parameters/{name}")) {
-                                for k in STAGE_PARAMETER_FIELDS {
-                                    if let Some(v) = p.get(k) {
-                                        entry[k] = v.clone();
-                                    }
-                                }
+                            )?;
+                            if let Some(p) = fit.parameters.get(name) {
+                                copy_stage_fields(p, &mut entry)?;
                             }
-                            if let Some(w) = fit.get("warnings") {
-                                entry["warnings"] = w.clone();
-                            }
+                            entry["warnings"] = json!(fit.warnings);
                         }
                         _ => {}
                     }

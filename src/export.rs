@@ -84,9 +84,9 @@ pub struct FitRecord {
     /// Its lab targets per response (`{value, uncertainty}`).
     pub targets: BTreeMap<String, Value>,
     /// The fit's parameters (value, uncertainty, interval, R², …).
-    pub parameters: Value,
+    pub parameters: BTreeMap<String, crate::fit_output::Estimate>,
     /// The fitted models per response (coefficients, R², order).
-    pub fits: Value,
+    pub fits: Vec<crate::fit_output::ResponseFit>,
 }
 
 /// What [`collect`] found.
@@ -197,6 +197,8 @@ pub fn collect(
                 });
             }
             NodeInfo::Fit { stage, .. } => {
+                let fit = crate::fit_output::FitOutput::from_value(&out.value)
+                    .map_err(|e| format!("`{}`: {e}", n.id))?;
                 let part = |prefix: &str| -> BTreeMap<String, Value> {
                     resolved
                         .into_iter()
@@ -210,8 +212,8 @@ pub fn collect(
                     calibrates: campaign.stages[*stage].calibrates.clone(),
                     data: part("data:"),
                     targets: part("target:"),
-                    parameters: out.value.get("parameters").cloned().unwrap_or(Value::Null),
-                    fits: out.value.get("fits").cloned().unwrap_or(Value::Null),
+                    parameters: fit.parameters,
+                    fits: fit.fits,
                 });
             }
             _ => {}

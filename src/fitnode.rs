@@ -9,10 +9,15 @@ use demflow_fit::sequential::{
     with_noise_surface,
 };
 use demflow_fit::{FitError, PolyFit, Surface2};
-use serde_json::{Value, json};
+use serde_json::Value;
 
 use crate::campaign::{CANDIDATE_GRID, FitModel, Stage};
 use crate::expand::{FitPart, bounds, replicate_seed};
+use crate::fit_output::{
+    Addition, Estimate, FitOutput, OtherOrder, PrecisionEntry, ResponseFit, RoundDecision,
+    RoundSummary, Solution,
+};
+use serde::Deserialize;
 use crate::fitdata::{Data, data, order_of};
 use crate::numbers::short;
 
@@ -27,7 +32,7 @@ pub fn evaluate(
     resolved: &BTreeMap<String, Value>,
     seed: u64,
     part: &FitPart,
-) -> Result<Value, NodeError> {
+) -> Result<FitOutput, NodeError> {
     let data = data(stage, resolved)?;
     let (lo, hi) = bounds(&stage.points);
     let fitted = match stage.fit {
@@ -43,11 +48,11 @@ pub fn evaluate(
         }
         // The corrected fits solve the corrected curve or surfaces: the
         // design alone need not have a solution.
-        (Err(e), FitPart::Corrected { .. }) => json!({
-            "stage": stage.name,
-            "parameters": {},
-            "warnings": [format!("no solution from the design alone: {e}")],
-        }),
+        (Err(e), FitPart::Corrected { .. }) => FitOutput {
+            stage: stage.name.clone(),
+            warnings: vec![format!("no solution from the design alone: {e}")],
+            ..FitOutput::default()
+        },
         (Err(e), FitPart::Whole) => return Err(e),
     };
     match part {
@@ -77,15 +82,15 @@ pub fn evaluate(
         }
     }
     // The rounds' decisions, in round order (the report's history).
-    let mut rounds: Vec<&Value> = resolved
-        .iter()
-        .filter(|(k, _)| k.starts_with("round:"))
-        .map(|(_, v)| v)
-        .collect();
-    if !rounds.is_empty() {
-        rounds.sort_by_key(|v| v["round"].as_u64().unwrap_or(0));
-        out["rounds"] = json!(rounds);
+    let mut rounds = Vec::new();
+    for (k, v) in resolved.iter().filter(|(k, _)| k.starts_with("round:")) {
+        let r = RoundSummary::deserialize(v).map_err(|e| {
+            NodeError::new(format!("stage `{}`: `{k}` is not a round summary: {e}", stage.name))
+        })?;
+        rounds.push(r);
     }
+    rounds.sort_by_key(|r| r.round);
+    out.rounds = rounds;
     Ok(out)
 }
 
@@ -96,7 +101,7 @@ fn poly(
     lo: f64,
     hi: f64,
     seed: u64,
-) -> Result<Value, NodeError> {
+) -> Result<FitOutput, NodeError> {
     let x: Vec<f64> = d.x.iter().map(|p| p[0]).collect();
     let name = &stage.calibrates[0];
     let fits: Vec<(usize, Result<PolyFit, FitError>)> = (1..=2)
@@ -121,32 +126,28 @@ fn poly(
     })?;
     let mut warnings = Vec::new();
     // The other order's answer, for the side-by-side report.
-    let mut other = Value::Null;
     let other_order = 3 - order;
-    if let Ok(f) = &fits[other_order - 1].1 {
-        other = match demflow_fit::solve_inverse(f, d.target, lo, hi) {
-            Ok(s) => json!({ "order": other_order, "value": s.x }),
-            Err(e) => json!({ "order": other_order, "error": e.to_string() }),
-        };
-    }
-    let r2 = |o: usize| fits[o - 1].1.as_ref().ok().map(|f| f.r2);
-    let mut param = json!({
-        "value": solution.x,
-        "order_used": order,
-        "r2": chosen.r2,
-        "r2_first_order": r2(1),
-        "r2_second_order": r2(2),
+    let other = fits[other_order - 1].1.as_ref().ok().map(|f| {
+        match demflow_fit::solve_inverse(f, d.target, lo, hi) {
+            Ok(s) => OtherOrder { order: other_order, value: Some(s.x), error: None },
+            Err(e) => OtherOrder { order: other_order, value: None, error: Some(e.to_string()) },
+        }
     });
+    let r2 = |o: usize| fits[o - 1].1.as_ref().ok().map(|f| f.r2);
+    let mut param = Estimate {
+        value: solution.x,
+        order_used: order,
+        r2: Some(chosen.r2),
+        r2_first_order: r2(1),
+        r2_second_order: r2(2),
+        ..Estimate::default()
+    };
     // The uncertainty uses the pure error when replicates give one (and the
     // lack of fit is not significant), else the residual error.
     let noise = noise_of(&chosen);
     let used = with_noise(&chosen, &noise);
     match crate::uncertainty::interval_1d(&used, d.target, d.target_sigma, lo, hi, seed, &mut warnings) {
-        Some(u) => {
-            for (k, v) in u {
-                param[k] = v;
-            }
-        }
+        Some(iv) => param.set_interval(&iv, &mut warnings),
         None if solution.near_edge => warnings.push(format!(
             "{name} = {:.4} lies near the edge of the design range [{lo}, {hi}]; consider widening the design",
             solution.x
@@ -161,26 +162,28 @@ fn poly(
     if let Some(p) =
         precision(stage, std::slice::from_ref(d), order, lo, hi).and_then(|p| p.into_iter().next())
     {
-        param["precision"] = p;
+        param.precision = Some(p);
     }
-    Ok(json!({
-        "stage": stage.name,
-        "parameters": { name: param },
-        "fits": [{
-            "response": d.label,
-            "target": d.target,
-            "target_uncertainty": d.target_sigma,
-            "noise": noise,
-            "order_used": order,
-            "first_order": fits[0].1.as_ref().ok(),
-            "second_order": fits[1].1.as_ref().ok(),
-            "r2_first_order": r2(1),
-            "r2_second_order": r2(2),
+    Ok(FitOutput {
+        stage: stage.name.clone(),
+        parameters: [(name.clone(), param)].into(),
+        fits: vec![ResponseFit {
+            response: d.label.clone(),
+            target: d.target,
+            target_uncertainty: d.target_sigma,
+            noise,
+            order_used: Some(order),
+            first_order: fits[0].1.as_ref().ok().cloned(),
+            second_order: fits[1].1.as_ref().ok().cloned(),
+            surface: None,
+            r2_first_order: r2(1),
+            r2_second_order: r2(2),
         }],
-        "solution": solution,
-        "other_order": other,
-        "warnings": warnings,
-    }))
+        solution: Some(Solution::One(solution)),
+        other_order: other,
+        warnings,
+        ..FitOutput::default()
+    })
 }
 
 fn surface(
@@ -189,7 +192,7 @@ fn surface(
     lo: [f64; 2],
     hi: [f64; 2],
     seed: u64,
-) -> Result<Value, NodeError> {
+) -> Result<FitOutput, NodeError> {
     let mut surfaces: Vec<Surface2> = Vec::new();
     let mut noises = Vec::new();
     let mut xs = Vec::new();
@@ -222,22 +225,23 @@ fn surface(
             )
         })?;
     let mut warnings = Vec::new();
-    let mut params = serde_json::Map::new();
+    let mut params = BTreeMap::new();
     for (k, name) in stage.calibrates.iter().enumerate() {
         params.insert(
             name.clone(),
-            json!({
-                "value": sol.x[k],
-                "order_used": 2,
+            Estimate {
+                value: sol.x[k],
+                order_used: 2,
                 // Per-variable R² is not defined for a pair; report the
                 // weaker of the two surfaces' fits.
-                "r2": surfaces[0].r2.min(surfaces[1].r2),
-                "r2_second_order": surfaces[0].r2.min(surfaces[1].r2),
-                "r2_first_order": surfaces[0].r2_first_order.min(surfaces[1].r2_first_order),
-            }),
+                r2: Some(surfaces[0].r2.min(surfaces[1].r2)),
+                r2_second_order: Some(surfaces[0].r2.min(surfaces[1].r2)),
+                r2_first_order: Some(surfaces[0].r2_first_order.min(surfaces[1].r2_first_order)),
+                ..Estimate::default()
+            },
         );
     }
-    let mut extra = Value::Null;
+    let mut extra = None;
     let targets: Vec<(f64, f64)> = d.iter().map(|x| (x.target, x.target_sigma)).collect();
     if let Some(u) = crate::uncertainty::pair(
         stage,
@@ -250,45 +254,49 @@ fn surface(
         seed,
         &mut warnings,
     ) {
+        let mc = &u.monte_carlo;
         for (k, name) in stage.calibrates.iter().enumerate() {
             if let Some(p) = params.get_mut(name) {
-                for (key, v) in &u.per_param[k] {
-                    p[key] = v.clone();
-                }
+                p.uncertainty = Some(mc.std[k]);
+                p.lo95 = Some(mc.lo95[k]);
+                p.hi95 = Some(mc.hi95[k]);
+                p.mc_mean = Some(mc.mean[k]);
             }
         }
-        extra = u.report;
+        extra = Some(u);
     }
     if let Some(p) = precision(stage, d, 2, lo[0], hi[0]) {
-        for (k, name) in stage.calibrates.iter().enumerate() {
-            if let (Some(entry), Some(pk)) = (params.get_mut(name), p.get(k)) {
-                entry["precision"] = pk.clone();
+        for (name, pk) in stage.calibrates.iter().zip(p) {
+            if let Some(entry) = params.get_mut(name) {
+                entry.precision = Some(pk);
             }
         }
     }
-    let fits: Vec<Value> = d
+    let fits = d
         .iter()
-        .zip(surfaces.iter().zip(&noises))
-        .map(|(di, (s, noise))| {
-            json!({
-                "response": di.label,
-                "target": di.target,
-                "target_uncertainty": di.target_sigma,
-                "surface": s,
-                "noise": noise,
-                "r2_first_order": s.r2_first_order,
-                "r2_second_order": s.r2,
-            })
+        .zip(surfaces.into_iter().zip(noises))
+        .map(|(di, (s, noise))| ResponseFit {
+            response: di.label.clone(),
+            target: di.target,
+            target_uncertainty: di.target_sigma,
+            noise,
+            order_used: None,
+            first_order: None,
+            second_order: None,
+            r2_first_order: Some(s.r2_first_order),
+            r2_second_order: Some(s.r2),
+            surface: Some(s),
         })
         .collect();
-    Ok(json!({
-        "stage": stage.name,
-        "parameters": params,
-        "fits": fits,
-        "solution": sol,
-        "uncertainty": extra,
-        "warnings": warnings,
-    }))
+    Ok(FitOutput {
+        stage: stage.name.clone(),
+        parameters: params,
+        fits,
+        solution: Some(Solution::Pair(sol)),
+        uncertainty: extra,
+        warnings,
+        ..FitOutput::default()
+    })
 }
 
 // ------------------------------------------------------------- rounds ---
@@ -530,10 +538,14 @@ pub fn plan_round(
     round: usize,
     slots: usize,
     seed: u64,
-) -> Value {
-    let stopped = |reason: String| {
-        json!({ "stage": stage.name, "round": round, "slots": slots, "stopped": true,
-                "stop_reason": reason, "additions": [] })
+) -> RoundDecision {
+    let stopped = |reason: String| RoundDecision {
+        stage: stage.name.clone(),
+        round,
+        slots,
+        stopped: true,
+        stop_reason: Some(reason),
+        ..RoundDecision::default()
     };
     let d = match data(stage, resolved) {
         Ok(d) => d,
@@ -547,21 +559,32 @@ pub fn plan_round(
             // firm up the whole design, fewest-run points first.
             let adds = seq::replicate_design(&d[0].x, &lo, &hi, slots);
             let mut points: Vec<Vec<f64>> = d[0].x.clone();
-            let additions: Vec<Value> = adds
+            let additions = adds
                 .iter()
                 .map(|a| {
                     let n = points.iter().filter(|p| same_point(p, &a.x, &lo, &hi)).count();
                     points.push(a.x.clone());
-                    json!({
-                        "x": a.x, "seed": replicate_seed(seed, n as u32), "replicate": true,
-                        "candidate": a.candidate, "predicted_sigma": [],
-                        "why": format!("replicate at {} (run {} there): the fit has no solution on the runs so far ({e}); the design is replicated where it has the fewest runs until it does (if the target lies outside the response range, widen the design instead)", point_text(stage, &a.x), n + 1),
-                    })
+                    Addition {
+                        x: a.x.clone(),
+                        seed: replicate_seed(seed, n as u32),
+                        replicate: Some(true),
+                        candidate: Some(a.candidate.clone()),
+                        predicted_sigma: Some(Vec::new()),
+                        why: format!("replicate at {} (run {} there): the fit has no solution on the runs so far ({e}); the design is replicated where it has the fewest runs until it does (if the target lies outside the response range, widen the design instead)", point_text(stage, &a.x), n + 1),
+                    }
                 })
                 .collect();
-            return json!({ "stage": stage.name, "round": round, "slots": slots, "stopped": false,
-                           "stop_reason": Value::Null, "runs_before": d[0].x.len(),
-                           "error": e.to_string(), "additions": additions });
+            return RoundDecision {
+                stage: stage.name.clone(),
+                round,
+                slots,
+                stopped: false,
+                stop_reason: None,
+                runs_before: Some(d[0].x.len()),
+                error: Some(e.to_string()),
+                additions,
+                ..RoundDecision::default()
+            };
         }
     };
     // Seeds: the n-th run at a point uses replicate seed n (0-based), as
@@ -574,52 +597,47 @@ pub fn plan_round(
             .filter(|p| same_point(p, &a.x, &lo, &hi))
             .count();
         let why = why_text(stage, a, n + 1, &r);
-        additions.push(json!({
-            "x": a.x,
-            "seed": replicate_seed(seed, n as u32),
-            "replicate": a.replicate,
-            "candidate": a.candidate,
-            "predicted_sigma": a.predicted_sigma,
-            "why": why,
-        }));
+        additions.push(Addition {
+            x: a.x.clone(),
+            seed: replicate_seed(seed, n as u32),
+            replicate: Some(a.replicate),
+            candidate: Some(a.candidate.clone()),
+            predicted_sigma: Some(a.predicted_sigma.clone()),
+            why,
+        });
         points.push(a.x.clone());
     }
-    let sigma: serde_json::Map<String, Value> = stage
+    let sigma = stage
         .calibrates
         .iter()
-        .zip(&r.precision.sigma)
-        .map(|(n, s)| (n.clone(), json!(s)))
+        .cloned()
+        .zip(r.precision.sigma.iter().copied())
         .collect();
-    json!({
-        "stage": stage.name,
-        "round": round,
-        "slots": slots,
-        "stopped": r.stop.is_some(),
-        "stop_reason": r.stop.as_ref().map(|s| stop_text(stage, s, &r)),
-        "runs_before": d[0].x.len(),
-        "sigma_before": sigma,
-        "precision": r.precision,
-        "goal": r.goal.iter().map(|g| if g.is_finite() { json!(g) } else { Value::Null }).collect::<Vec<_>>(),
-        "noise": r.noise,
-        "additions": additions,
-    })
-}
-
-/// The part of a round's output the fit node keeps (the report's history).
-pub fn round_summary(v: &Value) -> Value {
-    json!({
-        "round": v["round"],
-        "stopped": v["stopped"],
-        "stop_reason": v["stop_reason"],
-        "runs_before": v["runs_before"],
-        "sigma_before": v["sigma_before"],
-        "added": v["additions"].as_array().map(|a| a.len()).unwrap_or(0),
-    })
+    RoundDecision {
+        stage: stage.name.clone(),
+        round,
+        slots,
+        stopped: r.stop.is_some(),
+        stop_reason: r.stop.as_ref().map(|s| stop_text(stage, s, &r)),
+        runs_before: Some(d[0].x.len()),
+        sigma_before: Some(sigma),
+        goal: Some(r.goal.iter().map(|g| g.is_finite().then_some(*g)).collect()),
+        noise: Some(r.noise.clone()),
+        precision: Some(r.precision),
+        error: None,
+        additions,
+    }
 }
 
 /// Per calibrated parameter: `{target, achieved, lab_sigma, simulations,
 /// stop_reason, rounds}` for a stage with precision goals.
-fn precision(stage: &Stage, d: &[Data], order: usize, _lo: f64, _hi: f64) -> Option<Vec<Value>> {
+fn precision(
+    stage: &Stage,
+    d: &[Data],
+    order: usize,
+    _lo: f64,
+    _hi: f64,
+) -> Option<Vec<PrecisionEntry>> {
     let p = stage.precision.as_ref()?;
     let rigs = stage.rigs();
     let sims: usize = rigs
@@ -639,24 +657,25 @@ fn precision(stage: &Stage, d: &[Data], order: usize, _lo: f64, _hi: f64) -> Opt
         (0..stage.calibrates.len())
             .map(|k| {
                 let goal = p.goals[k];
-                let mut v = json!({
-                    "target": Value::Null,
-                    "simulations": sims,
-                    "max_simulations": max,
-                    "initial_simulations": stage.declared_simulations(),
-                });
+                let mut v = PrecisionEntry {
+                    target: None,
+                    simulations: sims,
+                    max_simulations: max,
+                    initial_simulations: stage.declared_simulations(),
+                    ..PrecisionEntry::default()
+                };
                 if let Some(Goal::Relative(f)) = goal {
-                    v["target_relative"] = json!(f);
+                    v.target_relative = Some(f);
                 }
                 match &decision {
                     Ok(r) => {
                         if r.goal[k].is_finite() {
-                            v["target"] = json!(r.goal[k]);
+                            v.target = Some(r.goal[k]);
                         }
-                        v["achieved"] = json!(r.precision.sigma[k]);
-                        v["lab_sigma"] = json!(r.precision.lab_sigma[k]);
-                        v["noise"] = json!(r.noise);
-                        v["stop_reason"] = json!(match &r.stop {
+                        v.achieved = Some(r.precision.sigma[k]);
+                        v.lab_sigma = Some(r.precision.lab_sigma[k]);
+                        v.noise = Some(r.noise.clone());
+                        v.stop_reason = Some(match &r.stop {
                             Some(s) => stop_text(stage, s, r),
                             None if sims >= max && r.precision.sigma[k] <= r.goal[k] => format!(
                                 "budget of {} simulations spent: σ is at the target but its noise estimate has only {} dof, fewer than the {} needed to stop on it",
@@ -673,7 +692,7 @@ fn precision(stage: &Stage, d: &[Data], order: usize, _lo: f64, _hi: f64) -> Opt
                             ),
                         });
                     }
-                    Err(e) => v["stop_reason"] = json!(format!("no precision: {e}")),
+                    Err(e) => v.stop_reason = Some(format!("no precision: {e}")),
                 }
                 v
             })

@@ -17,6 +17,10 @@ use demflow_core::{CachedOutput, NodeError, NodeId};
 use demflow_fit::fixed_point::{Decision, decide};
 use serde_json::{Value, json};
 
+use crate::fit_output::{
+    Calibrated, FitOutput, FixedPointDecision, FixedPointEntry, FixedPointResult, FixedPointRound,
+    RoundValue,
+};
 use crate::upstream::{INACTIVE, ROUND_FAILED, param_value};
 use crate::numbers::short;
 use crate::expand::{CouplingRow, FIXPOINT, FixedPointCheck, FixedPointStage};
@@ -31,25 +35,31 @@ fn output<'u>(
         .ok_or_else(|| NodeError::new(format!("internal: output of `{node}` not available")))
 }
 
+fn typed(fit: &Value, node: &str) -> Result<FitOutput, NodeError> {
+    FitOutput::from_value(fit).map_err(|e| NodeError::new(format!("`{node}`: {e}")))
+}
+
 fn is_inactive(v: &Value) -> bool {
     v.get(INACTIVE) == Some(&Value::Bool(true))
 }
 
 /// Whether a gate (a fixed-point planner's output) opens its round.
+/// An inactive planner (of a round after one that did not run) or an
+/// unreadable one opens nothing.
 pub fn gate_open(planner: &Value) -> bool {
-    planner.get("run") == Some(&Value::Bool(true))
+    FixedPointDecision::from_value(planner).is_ok_and(|d| d.run)
 }
 
 /// `(value, uncertainty)` of `p` in a fit output.
 fn calibrated(fit: &Value, node: &str, p: &str) -> Result<(f64, f64), NodeError> {
+    let fit = typed(fit, node)?;
     let e = fit
-        .pointer(&format!("/parameters/{p}"))
+        .parameters
+        .get(p)
         .ok_or_else(|| NodeError::new(format!("`{node}` did not calibrate `{p}`")))?;
-    let v = e.get("value").and_then(Value::as_f64);
-    let u = e.get("uncertainty").and_then(Value::as_f64);
-    match (v, u) {
-        (Some(v), Some(u)) => Ok((v, u)),
-        _ => Err(NodeError::new(format!(
+    match e.uncertainty {
+        Some(u) => Ok((e.value, u)),
+        None => Err(NodeError::new(format!(
             "`{node}`: `{p}` has no value with a standard uncertainty; the fixed-point tolerance is measured in it"
         ))),
     }
@@ -126,13 +136,15 @@ pub fn evaluate_round(
             describe_moves(&d)
         )
     };
-    Ok(json!({
-        "round": round,
-        "run": !d.converged,
-        "converged": d.converged,
-        "moves": d.moves,
-        "reason": reason,
-    }))
+    let decision = FixedPointDecision {
+        round,
+        run: !d.converged,
+        converged: d.converged,
+        moves: d.moves,
+        reason,
+    };
+    serde_json::to_value(decision)
+        .map_err(|e| NodeError::new(format!("internal: fixed-point planner: {e}")))
 }
 
 /// `fixpoint`: every round's values, the final fits and whether the
@@ -162,11 +174,17 @@ pub fn evaluate_result(
             .find_map(|s| output(upstream, &s.fits[r]).ok()?.get(ROUND_FAILED))
         {
             let reason = reason.as_str().unwrap_or("no reason given").to_string();
-            rounds.push(json!({ "round": r, "values": {}, "converged": false, "failed": reason }));
+            rounds.push(FixedPointRound {
+                round: r,
+                values: BTreeMap::new(),
+                converged: false,
+                moves: Vec::new(),
+                failed: Some(reason.clone()),
+            });
             failed = Some((r, reason));
             break;
         }
-        let mut values = serde_json::Map::new();
+        let mut values = BTreeMap::new();
         for s in stages {
             let fit = output(upstream, &s.fits[r])?;
             if is_inactive(fit) {
@@ -176,27 +194,32 @@ pub fn evaluate_result(
                 )));
             }
             for p in &s.calibrates {
-                let (v, u) = calibrated(fit, &s.fits[r], p)?;
-                values.insert(p.clone(), json!({ "value": v, "uncertainty": u }));
+                let (value, uncertainty) = calibrated(fit, &s.fits[r], p)?;
+                values.insert(p.clone(), Calibrated { value, uncertainty });
             }
         }
         // The comparison after round r: planner r+1, or for the last
         // possible round this node's own.
-        let after = match planners.get(r) {
-            Some(p) => output(upstream, p)?.clone(),
+        let (converged, moves) = match planners.get(r) {
+            Some(p) => {
+                let d = FixedPointDecision::from_value(output(upstream, p)?)
+                    .map_err(|e| NodeError::new(format!("`{p}`: {e}")))?;
+                (d.converged, d.moves)
+            }
             None => {
                 let mut resolved = BTreeMap::new();
                 resolve_checks(checks, upstream, &mut resolved)?;
                 let d = decision(&resolved, tolerance)?;
-                json!({ "converged": d.converged, "moves": d.moves, "reason": describe_moves(&d) })
+                (d.converged, d.moves)
             }
         };
-        rounds.push(json!({
-            "round": r,
-            "values": values,
-            "converged": after["converged"],
-            "moves": after["moves"],
-        }));
+        rounds.push(FixedPointRound {
+            round: r,
+            values,
+            converged,
+            moves,
+            failed: None,
+        });
     }
     // The last round whose every fit has a solution: its values stand.
     let complete = match &failed {
@@ -207,7 +230,7 @@ pub fn evaluate_result(
         None => rounds_run,
     };
     let last = &rounds[complete];
-    let converged = failed.is_none() && last["converged"] == Value::Bool(true);
+    let converged = failed.is_none() && last.converged;
     let stop_reason = if let Some((r, reason)) = &failed {
         format!(
             "not converged: round {r} could not be completed ({reason}); the values are round {complete}'s, which used values more than {tolerance}σ from what it calibrated"
@@ -223,11 +246,10 @@ pub fn evaluate_result(
     } else {
         // Not converged means the last round ran after an earlier one.
         let prev = &rounds[rounds.len().saturating_sub(2)];
-        let values: Vec<String> = last["values"]
-            .as_object()
-            .into_iter()
-            .flatten()
-            .map(|(p, v)| format!("{p} {} → {}", value_text(&prev["values"][p]), value_text(v)))
+        let values: Vec<String> = last
+            .values
+            .iter()
+            .map(|(p, v)| format!("{p} {} → {}", value_text(prev.values.get(p)), value_text(Some(v))))
             .collect();
         format!(
             "not converged in {max_rounds} rounds (rounds {} → {rounds_run}: {})",
@@ -235,66 +257,81 @@ pub fn evaluate_result(
             values.join(", ")
         )
     };
-    let mut parameters = serde_json::Map::new();
-    let mut fits = serde_json::Map::new();
+    let mut parameters = BTreeMap::new();
+    let mut fits = BTreeMap::new();
     for s in stages {
-        let mut fit = output(upstream, &s.fits[complete])?.clone();
+        let mut fit = typed(output(upstream, &s.fits[complete])?, &s.fits[complete])?;
         for p in &s.calibrates {
-            let history: Vec<Value> = rounds[..=complete]
+            let history = rounds[..=complete]
                 .iter()
-                .map(|r| json!({ "round": r["round"], "value": r["values"][p]["value"], "uncertainty": r["values"][p]["uncertainty"] }))
+                .map(|r| RoundValue {
+                    round: r.round,
+                    value: r.values.get(p).map(|c| c.value),
+                    uncertainty: r.values.get(p).map(|c| c.uncertainty),
+                })
                 .collect();
-            if let Some(e) = fit.pointer_mut(&format!("/parameters/{p}")) {
-                e["fixed_point"] = json!({
-                    "rounds": history,
-                    "converged": converged,
-                    "final_round": complete,
+            if let Some(e) = fit.parameters.get_mut(p) {
+                e.fixed_point = Some(FixedPointEntry {
+                    rounds: history,
+                    converged,
+                    final_round: complete,
                 });
                 parameters.insert(p.clone(), e.clone());
             }
         }
-        if !converged && let Some(w) = fit.get_mut("warnings").and_then(Value::as_array_mut) {
-            w.push(json!(format!("fixed point {stop_reason}")));
+        if !converged {
+            fit.warnings.push(format!("fixed point {stop_reason}"));
         }
         fits.insert(s.name.clone(), fit);
     }
-    Ok(json!({
-        "converged": converged,
-        "rounds_run": rounds_run,
-        "final_round": complete,
-        "failed_round": failed.as_ref().map(|(r, _)| r),
-        "max_rounds": max_rounds,
-        "tolerance": tolerance,
-        "stop_reason": stop_reason,
-        "rounds": rounds,
-        "parameters": parameters,
-        "fits": fits,
-    }))
+    FixedPointResult {
+        converged,
+        rounds_run,
+        final_round: complete,
+        failed_round: failed.as_ref().map(|(r, _)| *r),
+        max_rounds,
+        tolerance,
+        stop_reason,
+        rounds,
+        parameters,
+        fits,
+    }
+    .to_value()
 }
 
-fn value_text(v: &Value) -> String {
-    match (v["value"].as_f64(), v["uncertainty"].as_f64()) {
-        (Some(x), Some(u)) => format!("{} ± {}", short(x), short(u)),
-        _ => "-".into(),
+fn value_text(v: Option<&Calibrated>) -> String {
+    match v {
+        Some(c) => format!("{} ± {}", short(c.value), short(c.uncertainty)),
+        None => "-".into(),
     }
 }
 
 /// The fit whose values the parameter set holds for `stage`: inside a
 /// computed fixed-point result its final complete round's, else the
 /// stage's own `fit/<stage>` (its warnings and quality go with its values).
-pub fn final_fit<'v>(output_of: impl Fn(&str) -> Option<&'v Value>, stage: &str) -> Option<&'v Value> {
-    output_of(FIXPOINT)
-        .and_then(|r| r.pointer(&format!("/fits/{stage}")))
-        .or_else(|| output_of(&format!("fit/{stage}")))
+/// `None` when neither is computed (or, for a failed or inactive fit,
+/// holds no fit).
+pub fn final_fit<'v>(
+    output_of: impl Fn(&str) -> Option<&'v Value>,
+    stage: &str,
+) -> Option<FitOutput> {
+    match output_of(FIXPOINT).and_then(|r| FixedPointResult::from_value(r).ok()) {
+        Some(mut r) => r.fits.remove(stage),
+        None => output_of(&format!("fit/{stage}")).and_then(|v| FitOutput::from_value(v).ok()),
+    }
 }
 
 /// The fit output a parameter's entry in `params` comes from: the stage's
 /// own fit, or inside the fixed-point result the final round's.
-pub fn stage_fit<'v>(node: &str, output: &'v Value, stage: &str) -> &'v Value {
+pub fn stage_fit(node: &str, output: &Value, stage: &str) -> Result<FitOutput, NodeError> {
     if node == FIXPOINT {
-        output.pointer(&format!("/fits/{stage}")).unwrap_or(output)
+        FixedPointResult::from_value(output)
+            .map_err(|e| NodeError::new(format!("`{node}`: {e}")))?
+            .fits
+            .remove(stage)
+            .ok_or_else(|| NodeError::new(format!("`{node}` holds no final fit of stage `{stage}`")))
     } else {
-        output
+        typed(output, node)
     }
 }
 
@@ -351,7 +388,10 @@ pub fn plan_view(fp: &crate::expand::FixedPointPlan, plan: &demflow_core::Plan) 
     let result = plan
         .get(FIXPOINT)
         .and_then(|n| n.output.as_ref())
-        .map(|o| summary(&o.value));
+        .map(|o| match FixedPointResult::from_value(&o.value) {
+            Ok(r) => serde_json::to_value(r.summary()).unwrap_or(Value::Null),
+            Err(e) => json!({ "error": e }),
+        });
     json!({
         "max_rounds": fp.max_rounds,
         "tolerance": fp.tolerance,
@@ -361,17 +401,6 @@ pub fn plan_view(fp: &crate::expand::FixedPointPlan, plan: &demflow_core::Plan) 
         "rounds": rounds,
         "result": result,
     })
-}
-
-/// The result without the copied fits: `{converged, rounds_run,
-/// max_rounds, tolerance, stop_reason, rounds}`.
-pub fn summary(result: &Value) -> Value {
-    let mut v = result.clone();
-    if let Some(m) = v.as_object_mut() {
-        m.remove("fits");
-        m.remove("parameters");
-    }
-    v
 }
 
 /// `summary/coupling`: per row the finite-difference sensitivity

@@ -7,9 +7,12 @@
 /// Bump when fit-node computations change their results (3: the pure
 /// error replaces the residual error in the uncertainty; precision goals;
 /// 4: unidentifiable and out-of-reach stop reasons, pair sensitivities
-/// "unbounded" when parallel contours are not excluded).
-pub const FIT_NODE_VERSION: u32 = 4;
+/// "unbounded" when parallel contours are not excluded; 5: the output is
+/// written through `fit_output::FitOutput`, the same values in a typed
+/// form, so entries of the untyped writer are recomputed, not half-read).
+pub const FIT_NODE_VERSION: u32 = 5;
 
 /// Bump when round planners change their choices (2: the unidentifiable
-/// and out-of-reach stop rules).
-pub const ROUND_NODE_VERSION: u32 = 2;
+/// and out-of-reach stop rules; 3: written through
+/// `fit_output::RoundDecision`).
+pub const ROUND_NODE_VERSION: u32 = 3;

@@ -6,9 +6,9 @@
 
 use demflow_fit::uncertainty::{self as unc, MonteCarloOptions, PairLabels};
 use demflow_fit::{FitError, PolyFit, Surface2};
-use serde_json::{Value, json};
 
 use crate::campaign::Stage;
+use crate::fit_output::{FirstOrderSolution, PairReport};
 
 /// Monte Carlo draws of a 1-D interval (relative precision of the MC sd
 /// ≈ 1/√(2N) ≈ 1.1 %).
@@ -18,8 +18,8 @@ pub const DRAWS_1D: usize = 4000;
 /// solve; 2000 keep a fit node well under a second and the sd to ~1.6 %).
 pub const DRAWS_PAIR: usize = 2000;
 
-/// Uncertainty fields of a 1-D solve (`uncertainty`, `lo95`, `hi95`, ...);
-/// `None` when it cannot be computed (the reason is pushed to `warnings`).
+/// The interval of a 1-D solve (set on the estimate with
+/// [`crate::fit_output::Estimate::set_interval`]); `None` when it cannot be computed (the reason is pushed to `warnings`).
 pub fn interval_1d(
     fit: &PolyFit,
     target: f64,
@@ -28,7 +28,7 @@ pub fn interval_1d(
     hi: f64,
     seed: u64,
     warnings: &mut Vec<String>,
-) -> Option<Vec<(&'static str, Value)>> {
+) -> Option<unc::Interval1D> {
     match unc::interval_1d(
         fit,
         target,
@@ -40,31 +40,12 @@ pub fn interval_1d(
             seed,
         },
     ) {
-        Ok(iv) => Some(interval_fields(&iv, warnings)),
+        Ok(iv) => Some(iv),
         Err(e) => {
             warnings.push(format!("uncertainty not computed: {e}"));
             None
         }
     }
-}
-
-/// A computed 1-D interval as a parameter's fields (its own warnings are
-/// pushed to `warnings`).
-pub fn interval_fields(
-    iv: &unc::Interval1D,
-    warnings: &mut Vec<String>,
-) -> Vec<(&'static str, Value)> {
-    warnings.extend(iv.warnings.iter().cloned());
-    vec![
-        ("uncertainty", json!(iv.sigma)),
-        ("lo95", json!(iv.lo95)),
-        ("hi95", json!(iv.hi95)),
-        ("mc_sigma", json!(iv.mc_sigma)),
-        ("mc_failed", json!(iv.mc_failed)),
-        ("interval_clipped", json!(iv.clipped)),
-        ("near_edge", json!(iv.near_edge)),
-        ("interval", serde_json::to_value(iv).unwrap_or(Value::Null)),
-    ]
 }
 
 /// A warning when the second-order fit moves the answer of the first by
@@ -92,14 +73,6 @@ pub fn order_warning(
     )
     .ok()?;
     unc::order_sensitivity_warning(&stage.calibrates[0], v1, iv2.value, iv2.sigma)
-}
-
-/// Pair uncertainty: per-parameter fields and a report object.
-pub struct PairReport {
-    /// Per calibrated parameter: fields to merge into its entry.
-    pub per_param: Vec<Vec<(String, Value)>>,
-    /// Monte Carlo and identifiability report.
-    pub report: Value,
 }
 
 /// Monte Carlo over targets and surface coefficients, plus identifiability
@@ -147,11 +120,11 @@ pub fn pair(
     let planes: Option<Vec<Surface2>> = (0..2)
         .map(|i| demflow_fit::fit_surface2_first_order(&data_x[i], &data_y[i]).ok())
         .collect();
-    let mut first_order = Value::Null;
+    let mut first_order = None;
     if let Some(p) = planes {
         match demflow_fit::solve_pair(&p[0], t1, &p[1], t2, lo, hi) {
             Ok(sol) => {
-                first_order = json!({ "x": sol.x });
+                first_order = Some(FirstOrderSolution { x: Some(sol.x), error: None });
                 warnings.extend(unc::order_sensitivity_warning_pair(
                     &opts.labels,
                     sol.x,
@@ -159,20 +132,13 @@ pub fn pair(
                     u.std,
                 ));
             }
-            Err(e) => first_order = json!({ "error": e.to_string() }),
+            Err(e) => {
+                first_order = Some(FirstOrderSolution { x: None, error: Some(e.to_string()) })
+            }
         }
     }
-    let per_param = (0..2)
-        .map(|k| {
-            vec![
-                ("uncertainty".to_string(), json!(u.std[k])),
-                ("lo95".to_string(), json!(u.lo95[k])),
-                ("hi95".to_string(), json!(u.hi95[k])),
-                ("mc_mean".to_string(), json!(u.mean[k])),
-            ]
-        })
-        .collect();
-    let mut report = serde_json::to_value(&u).unwrap_or(Value::Null);
-    report["first_order_solution"] = first_order;
-    Some(PairReport { per_param, report })
+    Some(PairReport {
+        monte_carlo: u,
+        first_order_solution: first_order,
+    })
 }

@@ -8,9 +8,11 @@
 use std::collections::BTreeMap;
 
 use demflow_core::{CachedOutput, NodeError, NodeId};
+use serde::Deserialize;
 use serde_json::Value;
 
-use crate::expand::{ParamRef, SlotRef};
+use crate::expand::{FIXPOINT, ParamRef, SlotRef};
+use crate::fit_output::{Addition, FitOutput, FixedPointResult, additions_of};
 
 /// The resolved component (and output field) of an inactive slot node: its
 /// planner left it unused, so it does nothing and its dependents skip it.
@@ -50,14 +52,22 @@ pub fn param_value(
             })?;
             Ok(v)
         }
-        ParamRef::Fit { node, name: p } => upstream_value(upstream, node)?
-            .pointer(&format!("/parameters/{p}/value"))
-            .and_then(Value::as_f64)
-            .ok_or_else(|| {
-                NodeError::new(format!("`{node}` did not produce a value for `{name}`"))
-            }),
+        ParamRef::Fit { node, name: p } => {
+            let v = upstream_value(upstream, node)?;
+            // A stage's fit, or the fixed-point result's final values.
+            let value = if node == FIXPOINT {
+                FixedPointResult::from_value(v).map(|r| r.parameters.get(p).map(|e| e.value))
+            } else {
+                FitOutput::from_value(v).map(|f| f.value_of(p))
+            };
+            value
+                .map_err(|e| NodeError::new(format!("`{node}`: {e}")))?
+                .ok_or_else(|| {
+                    NodeError::new(format!("`{node}` did not produce a value for `{name}`"))
+                })
+        }
         ParamRef::Slot { slot, var } => slot_choice(upstream, slot)?
-            .and_then(|a| a.pointer(&format!("/x/{var}")).and_then(Value::as_f64))
+            .and_then(|a| a.x.get(*var).copied())
             .ok_or_else(|| {
                 NodeError::new(format!(
                     "`{}` chose no point for slot {} (`{name}`)",
@@ -69,38 +79,35 @@ pub fn param_value(
 }
 
 /// The planner's choice for a slot, `None` when it left the slot unused.
-pub fn slot_choice<'u>(
-    upstream: &'u BTreeMap<NodeId, &CachedOutput>,
+pub fn slot_choice(
+    upstream: &BTreeMap<NodeId, &CachedOutput>,
     slot: &SlotRef,
-) -> Result<Option<&'u Value>, NodeError> {
-    Ok(upstream_value(upstream, &slot.planner)?
-        .get("additions")
-        .and_then(Value::as_array)
-        .and_then(|a| a.get(slot.index)))
+) -> Result<Option<Addition>, NodeError> {
+    let mut additions = additions_of(upstream_value(upstream, &slot.planner)?)
+        .map_err(|e| NodeError::new(format!("`{}`: {e}", slot.planner)))?;
+    Ok((slot.index < additions.len()).then(|| additions.swap_remove(slot.index)))
 }
 
+/// A lab node's output, read through its type.
+pub(crate) fn lab_result(out: &Value, node: &str) -> Result<demflow_lab::LabResult, NodeError> {
+    demflow_lab::LabResult::deserialize(out).map_err(|e| {
+        NodeError::new(format!("lab test `{node}`: output is not in the expected form: {e}"))
+    })
+}
+
+/// A lab quantity's value and standard uncertainty.
 pub(crate) fn lab_quantity(
     out: &Value,
     node: &str,
     quantity: &str,
 ) -> Result<(f64, f64), NodeError> {
-    let q = out
-        .pointer(&format!("/quantities/{quantity}"))
-        .ok_or_else(|| {
-            let known: Vec<String> = out
-                .get("quantities")
-                .and_then(Value::as_object)
-                .map(|m| m.keys().cloned().collect())
-                .unwrap_or_default();
-            NodeError::new(format!(
-                "lab test `{node}` has no quantity `{quantity}` (it has: {})",
-                known.join(", ")
-            ))
-        })?;
-    let value = q
-        .get("value")
-        .and_then(Value::as_f64)
-        .ok_or_else(|| NodeError::new(format!("`{node}`.{quantity} has no numeric value")))?;
-    let u = q.get("uncertainty").and_then(Value::as_f64).unwrap_or(0.0);
-    Ok((value, u))
+    let lab = lab_result(out, node)?;
+    let q = lab.quantities.get(quantity).ok_or_else(|| {
+        let known: Vec<&str> = lab.quantities.keys().map(String::as_str).collect();
+        NodeError::new(format!(
+            "lab test `{node}` has no quantity `{quantity}` (it has: {})",
+            known.join(", ")
+        ))
+    })?;
+    Ok((q.value, q.uncertainty))
 }

@@ -49,10 +49,15 @@ fn main() {
     // The cost model (src/cost.rs) predicts what a run costs; it decides no
     // result, so tuning it must not invalidate every cached simulation.
     // Nor do the benchmarks (src/bench.rs here and in the engine): they
-    // time procedures, their outputs are no results.
+    // time procedures, their outputs are no results. Nor the readers of the
+    // rigs' files (dem's src/output_read.rs): the report reads with them.
     let mut named: Vec<(String, PathBuf)> = files
         .into_iter()
-        .filter(|p| !p.ends_with("src/cost.rs") && !p.ends_with("src/bench.rs"))
+        .filter(|p| {
+            !p.ends_with("src/cost.rs")
+                && !p.ends_with("src/bench.rs")
+                && !p.ends_with("src/output_read.rs")
+        })
         .map(|p| {
             let rel = p
                 .strip_prefix(&here)

@@ -1,6 +1,5 @@
 //! Number formatting shared by the commands' text output.
 
-use serde_json::Value;
 
 pub(super) fn fmt_num(v: f64) -> String {
     if v == 0.0 {
@@ -12,19 +11,15 @@ pub(super) fn fmt_num(v: f64) -> String {
     }
 }
 
-pub(super) fn fmt_param(v: &Value) -> String {
-    let mut s = v
-        .get("value")
-        .and_then(Value::as_f64)
-        .map(fmt_num)
-        .unwrap_or_else(|| "?".into());
-    if let Some(u) = v.get("uncertainty").and_then(Value::as_f64) {
+pub(super) fn fmt_param(e: &demflow::fit_output::Estimate) -> String {
+    let mut s = fmt_num(e.value);
+    if let Some(u) = e.uncertainty {
         s.push_str(&format!(" ± {}", fmt_num(u)));
     }
-    if let Some(r2) = v.get("r2_first_order").and_then(Value::as_f64) {
+    if let Some(r2) = e.r2_first_order {
         s.push_str(&format!("  R² 1st {r2:.4}"));
     }
-    if let Some(r2) = v.get("r2_second_order").and_then(Value::as_f64) {
+    if let Some(r2) = e.r2_second_order {
         s.push_str(&format!(" 2nd {r2:.4}"));
     }
     s

@@ -7,6 +7,8 @@ use demflow::campaign::Source;
 use demflow::eval::describe_source;
 use demflow_core::Cache;
 use miette::{IntoDiagnostic, Result};
+use demflow::fit_output::FitOutput;
+use serde::Deserialize;
 use serde_json::{Value, json};
 
 use super::format::fmt_num;
@@ -48,32 +50,33 @@ pub fn params(
             Some(e) => e.clone(),
             None => {
                 let unit = demflow_engine_api::parameter_unit(name).unwrap_or("");
+                // The lab quantity, or the stage's estimate, where computed.
+                let lab = match &p.source {
+                    Source::Lab { test, quantity } => output_of(&format!("lab/{test}"))
+                        .and_then(|o| demflow_lab::LabResult::deserialize(o).ok())
+                        .and_then(|r| r.quantities.get(quantity).cloned()),
+                    _ => None,
+                };
+                let estimate = match &p.source {
+                    Source::Stage { stage, .. } => output_of(&format!("fit/{stage}"))
+                        .and_then(|o| FitOutput::from_value(o).ok())
+                        .and_then(|f| f.parameters.get(name).cloned()),
+                    _ => None,
+                };
                 let value = match &p.source {
                     Source::Literature(v) | Source::Provisional(v) => Some(*v),
-                    Source::Lab { test, quantity } => output_of(&format!("lab/{test}"))
-                        .and_then(|o| o.pointer(&format!("/quantities/{quantity}/value")))
-                        .and_then(Value::as_f64),
-                    Source::Stage { stage, .. } => output_of(&format!("fit/{stage}"))
-                        .and_then(|o| o.pointer(&format!("/parameters/{name}/value")))
-                        .and_then(Value::as_f64),
+                    Source::Lab { .. } => lab.as_ref().map(|q| q.value),
+                    Source::Stage { .. } => estimate.as_ref().map(|e| e.value),
                 };
                 let mut e =
                     json!({ "value": value, "unit": unit, "source": describe_source(&p.source) });
-                if let Source::Lab { test, quantity } = &p.source
-                    && let Some(u) = output_of(&format!("lab/{test}"))
-                        .and_then(|o| o.pointer(&format!("/quantities/{quantity}/uncertainty")))
-                {
-                    e["uncertainty"] = u.clone();
+                if let Some(q) = &lab {
+                    e["uncertainty"] = json!(q.uncertainty);
                 }
-                if let Source::Stage { stage, provisional } = &p.source {
-                    if let Some(fp) = output_of(&format!("fit/{stage}"))
-                        .and_then(|o| o.pointer(&format!("/parameters/{name}")))
-                    {
-                        for k in demflow::eval::STAGE_PARAMETER_FIELDS {
-                            if let Some(v) = fp.get(k) {
-                                e[k] = v.clone();
-                            }
-                        }
+                if let Source::Stage { provisional, .. } = &p.source {
+                    if let Some(fp) = &estimate {
+                        demflow::eval::copy_stage_fields(fp, &mut e)
+                            .map_err(|e| miette::miette!("{}", e.message))?;
                     } else {
                         e["calibrated"] = json!(false);
                         e["provisional"] = json!(provisional);
@@ -212,17 +215,7 @@ pub fn params(
         .stages
         .iter()
         .filter_map(|s| demflow::fixed_point::final_fit(output_of, &s.name).map(|o| (s, o)))
-        .flat_map(|(s, o)| {
-            o.get("warnings")
-                .and_then(Value::as_array)
-                .map(|w| {
-                    w.iter()
-                        .filter_map(Value::as_str)
-                        .map(|w| format!("{}: {w}", s.name))
-                        .collect::<Vec<_>>()
-                })
-                .unwrap_or_default()
-        })
+        .flat_map(|(s, o)| o.warnings.into_iter().map(move |w| format!("{}: {w}", s.name)))
         .collect();
     if let Some(fp) = &fixed_point {
         print_fixed_point_rounds(fp);
@@ -238,31 +231,23 @@ pub fn params(
 
 /// Each fixed-point round's values in `params`, and how the iteration ended.
 fn print_fixed_point_rounds(fp: &Value) {
-    let result = &fp["result"];
-    let Some(reason) = result["stop_reason"].as_str() else {
+    let Ok(result) = demflow::fit_output::FixedPointResult::from_value(&fp["result"]) else {
         println!(
             "\nfixed point: not computed yet ({} rounds at most); the values above are the first calibration's",
             fp["max_rounds"]
         );
         return;
     };
-    println!("\nfixed point ({}σ): {reason}", fp["tolerance"]);
-    for r in result["rounds"].as_array().into_iter().flatten() {
-        let values: Vec<String> = r["values"]
-            .as_object()
-            .into_iter()
-            .flatten()
-            .map(|(p, v)| {
-                format!(
-                    "{p} {} ± {}",
-                    fmt_num(v["value"].as_f64().unwrap_or(f64::NAN)),
-                    fmt_num(v["uncertainty"].as_f64().unwrap_or(f64::NAN))
-                )
-            })
+    println!("\nfixed point ({}σ): {}", result.tolerance, result.stop_reason);
+    for r in &result.rounds {
+        let values: Vec<String> = r
+            .values
+            .iter()
+            .map(|(p, v)| format!("{p} {} ± {}", fmt_num(v.value), fmt_num(v.uncertainty)))
             .collect();
-        match r["failed"].as_str() {
-            Some(why) => println!("  round {}: abandoned, no solution: {why}", r["round"]),
-            None => println!("  round {}: {}", r["round"], values.join(", ")),
+        match &r.failed {
+            Some(why) => println!("  round {}: abandoned, no solution: {why}", r.round),
+            None => println!("  round {}: {}", r.round, values.join(", ")),
         }
     }
 }

@@ -624,14 +624,21 @@ fn rounds_of(plan: &demflow_core::Plan, stage: &str, slots: &[usize]) -> Vec<Val
             let out = plan.get(&id).and_then(|p| p.output.as_ref()).map(|o| &o.value);
             match out {
                 None => json!({ "round": k + 1, "slots": n, "status": "pending" }),
-                Some(v) => json!({
-                    "round": k + 1,
-                    "slots": n,
-                    "status": if v["stopped"].as_bool() == Some(true) { "stopped" } else { "decided" },
-                    "stop_reason": v["stop_reason"],
-                    "sigma_before": v["sigma_before"],
-                    "points": v["additions"],
-                }),
+                Some(v) => match demflow::fit_output::RoundDecision::from_value(v) {
+                    Ok(d) => json!({
+                        "round": k + 1,
+                        "slots": n,
+                        "status": if d.stopped { "stopped" } else { "decided" },
+                        "stop_reason": d.stop_reason,
+                        "sigma_before": d.sigma_before,
+                        "points": d.additions,
+                    }),
+                    // An inactive planner (its round is not reached).
+                    Err(_) if v.get(demflow::upstream::INACTIVE).is_some() => {
+                        json!({ "round": k + 1, "slots": n, "status": "not reached" })
+                    }
+                    Err(e) => json!({ "round": k + 1, "slots": n, "status": "unreadable", "stop_reason": e }),
+                },
             }
         })
         .collect()

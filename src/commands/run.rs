@@ -254,11 +254,9 @@ pub fn run(
             // final round, else each stage's fit).
             let output_of = |id: &str| report.outputs.get(id).map(|o| &o.value);
             for s in &l.campaign.stages {
-                if let Some(out) = demflow::fixed_point::final_fit(output_of, &s.name)
-                    && let Some(ps) = out.get("parameters").and_then(Value::as_object)
-                {
-                    for (p, v) in ps {
-                        eprintln!("  {:<14} {p} = {}", s.name, fmt_param(v));
+                if let Some(out) = demflow::fixed_point::final_fit(output_of, &s.name) {
+                    for (p, e) in &out.parameters {
+                        eprintln!("  {:<14} {p} = {}", s.name, fmt_param(e));
                     }
                 }
             }

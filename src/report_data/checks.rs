@@ -1,12 +1,11 @@
 //! Verification, sensitivity and the silo/chute validation (`discharge.csv`).
 
 use crate::expand::NodeInfo;
-use demflow_dem::output::read_csv_columns;
+use demflow_dem::output_read::read_csv_columns;
 use demflow_report::{
     ChuteRow, MassSeries, Range, SensitivityEntry, SensitivitySet, SiloValidation, Validation,
     VerificationRow,
 };
-use serde_json::Value;
 
 use super::{num, parameter_symbol, response_quantity, response_words};
 
@@ -90,13 +89,12 @@ impl<'a> Collector<'a> {
             };
             let t = e.target.as_ref().and_then(|t| self.target(t));
             let out = self.output(&e.node);
-            let series = out.and_then(|o| {
-                let file = o
-                    .value
-                    .pointer("/series/discharge")
-                    .and_then(Value::as_str)?;
+            let discharge = self
+                .sim(&e.node)
+                .and_then(|s| s.series.get("discharge").cloned());
+            let series = out.zip(discharge).and_then(|(o, file)| {
                 match read_csv_columns(
-                    &o.file(file),
+                    &o.file(&file),
                     &["time_s", "silo_mass_kg", "chute_mass_kg"],
                     &["chute_mass_kg"],
                 ) {

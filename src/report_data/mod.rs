@@ -28,6 +28,7 @@ use demflow_core::{
     Cache, CachedOutput, CoreError, Evaluator, Graph, NodeId, NodeSpec, Plan, PlannedNode,
 };
 use demflow_report::{EngineInfo, Quantity, ReportData, Target};
+use serde::Deserialize;
 use serde_json::Value;
 
 use crate::campaign::{FitModel, Stage};
@@ -124,6 +125,9 @@ pub fn collect(inp: &ReportInputs) -> ReportData {
     data.missing = c.missing();
     data.tables = tables::tables(inp);
     data.warnings = std::mem::take(&mut c.warnings);
+    let mut unreadable = c.unreadable.take();
+    unreadable.dedup();
+    data.warnings.extend(unreadable);
     data.warnings.extend(inp.expanded.warnings.iter().cloned());
     data
 }
@@ -167,6 +171,9 @@ struct Collector<'a> {
     inp: &'a ReportInputs<'a>,
     specs: BTreeMap<&'a str, &'a NodeSpec>,
     warnings: Vec<String>,
+    /// Outputs that could not be read through their type (said in the
+    /// report rather than drawn wrong).
+    unreadable: std::cell::RefCell<Vec<String>>,
 }
 
 impl<'a> Collector<'a> {
@@ -181,6 +188,7 @@ impl<'a> Collector<'a> {
             inp,
             specs,
             warnings: Vec::new(),
+            unreadable: Default::default(),
         }
     }
 
@@ -196,6 +204,27 @@ impl<'a> Collector<'a> {
         self.output(id).map(|o| &o.value)
     }
 
+    /// A fit node's output, read through its type (`None`: not computed,
+    /// inactive, or, said as a report warning, not in the fit's form).
+    fn fit(&self, id: &str) -> Option<crate::fit_output::FitOutput> {
+        let v = self.value(id)?;
+        if v.get(crate::upstream::INACTIVE).is_some() {
+            return None;
+        }
+        crate::fit_output::FitOutput::from_value(v)
+            .map_err(|e| self.note(format!("`{id}`: {e}")))
+            .ok()
+    }
+
+    fn note(&self, message: String) {
+        self.unreadable.borrow_mut().push(message);
+    }
+
+    /// A lab quantity as the lab node computed it.
+    fn lab_quantity(&self, node: &str, quantity: &str) -> Option<demflow_lab::Measured> {
+        self.lab(node)?.quantities.get(quantity).cloned()
+    }
+
     /// The key of a node's output, for provenance look-ups.
     fn key(&self, id: &str) -> Option<String> {
         self.planned(id)
@@ -204,8 +233,25 @@ impl<'a> Collector<'a> {
     }
 
     fn response(&self, id: &str, response: &str) -> Option<f64> {
-        self.value(id)
-            .and_then(|v| num(v, &format!("/responses/{response}")))
+        self.sim(id)?.responses.get(response).copied()
+    }
+
+    /// A simulation node's output, read through its type.
+    fn sim(&self, id: &str) -> Option<demflow_engine_api::SimOutput> {
+        let v = self.value(id)?;
+        if v.get(crate::upstream::INACTIVE).is_some() {
+            return None;
+        }
+        demflow_engine_api::SimOutput::deserialize(v)
+            .map_err(|e| self.note(format!("`{id}`: simulation output not in the expected form: {e}")))
+            .ok()
+    }
+
+    /// A lab node's output, read through its type.
+    fn lab(&self, node: &str) -> Option<demflow_lab::LabResult> {
+        demflow_lab::LabResult::deserialize(self.value(node)?)
+            .map_err(|e| self.note(format!("`{node}`: {e}")))
+            .ok()
     }
 
     /// Value and standard uncertainty of a target (lab targets come from
@@ -218,12 +264,8 @@ impl<'a> Collector<'a> {
                 quantity,
                 uncertainty,
             } => {
-                let q = self
-                    .value(node)?
-                    .pointer(&format!("/quantities/{quantity}"))?;
-                let v = q.get("value").and_then(Value::as_f64)?;
-                let u = q.get("uncertainty").and_then(Value::as_f64).unwrap_or(0.0);
-                Some((v, uncertainty.unwrap_or(u)))
+                let q = self.lab_quantity(node, quantity)?;
+                Some((q.value, uncertainty.unwrap_or(q.uncertainty)))
             }
         }
     }
@@ -251,18 +293,6 @@ impl<'a> Collector<'a> {
     }
 }
 
-fn string_list(v: Option<&Value>) -> Vec<String> {
-    v.and_then(Value::as_array)
-        .map(|a| {
-            a.iter()
-                .map(|w| match w {
-                    Value::String(s) => s.clone(),
-                    other => other.to_string(),
-                })
-                .collect()
-        })
-        .unwrap_or_default()
-}
 
 fn fmt_num(v: f64) -> String {
     if v == 0.0 {

@@ -4,7 +4,6 @@ use super::{fmt_num, num, parameter_symbol, response_words};
 use crate::campaign::{Source, Stage};
 use crate::expand::bounds;
 use demflow_report::{FrameworkGraph, FrameworkStage, NodeStatus, ParameterRow, ParameterSource};
-use serde_json::Value;
 use std::collections::BTreeSet;
 
 use super::Collector;
@@ -35,12 +34,10 @@ impl<'a> Collector<'a> {
                 }
                 Source::Lab { test, quantity } => {
                     let id = format!("lab/{test}");
-                    let q = self
-                        .value(&id)
-                        .and_then(|v| v.pointer(&format!("/quantities/{quantity}")));
-                    row.value = q.and_then(|q| q.get("value")).and_then(Value::as_f64);
+                    let q = self.lab_quantity(&id, quantity);
+                    row.value = q.as_ref().map(|q| q.value);
                     row.source = ParameterSource::LabTest;
-                    let u = q.and_then(|q| q.get("uncertainty")).and_then(Value::as_f64);
+                    let u = q.as_ref().map(|q| q.uncertainty);
                     row.source_detail = Some(match u {
                         Some(u) => {
                             format!("lab test {test} ({quantity}), standard uncertainty {u:.3}")
@@ -51,9 +48,7 @@ impl<'a> Collector<'a> {
                 }
                 Source::Stage { stage, provisional } => {
                     let id = format!("fit/{stage}");
-                    let fp = self
-                        .value(&id)
-                        .and_then(|v| v.pointer(&format!("/parameters/{name}")));
+                    let fp = self.fit(&id).and_then(|f| f.parameters.get(name).cloned());
                     if let Some(s) = c.stage(stage) {
                         let k = s.calibrates.iter().position(|n| n == name).unwrap_or(0);
                         let (lo, hi) = bounds(&s.points);
@@ -63,17 +58,14 @@ impl<'a> Collector<'a> {
                     }
                     match fp {
                         Some(fp) => {
-                            row.value = fp.get("value").and_then(Value::as_f64);
+                            row.value = Some(fp.value);
                             row.source = ParameterSource::Stage;
                             row.source_detail = Some(format!(
                                 "stage {}: {stage}",
                                 c.stage(stage).map(|s| s.index + 1).unwrap_or(0)
                             ));
-                            row.r2 = fp.get("r2").and_then(Value::as_f64);
-                            if let (Some(l), Some(h)) = (
-                                fp.get("lo95").and_then(Value::as_f64),
-                                fp.get("hi95").and_then(Value::as_f64),
-                            ) {
+                            row.r2 = fp.r2;
+                            if let (Some(l), Some(h)) = (fp.lo95, fp.hi95) {
                                 row.ci95 = Some([l, h]);
                             }
                             row.node = self.key(&id);
@@ -143,8 +135,8 @@ impl<'a> Collector<'a> {
                 Source::Lab { test, quantity } => {
                     direct_tests.insert(test.clone());
                     let v = self
-                        .value(&format!("lab/{test}"))
-                        .and_then(|o| num(o, &format!("/quantities/{quantity}/value")));
+                        .lab_quantity(&format!("lab/{test}"), quantity)
+                        .map(|q| q.value);
                     g.boxes[0].items.push(format!(
                         "{} = {} {unit} (lab test {test})",
                         parameter_symbol(name),
@@ -163,15 +155,13 @@ impl<'a> Collector<'a> {
             if direct_tests.contains(name) {
                 continue;
             }
-            let out = self.value(&format!("lab/{name}"));
-            let primary = out
-                .and_then(|o| o.get("primary"))
-                .and_then(Value::as_str)
-                .map(str::to_string);
-            let item = match (&primary, out) {
+            let out = self.lab(&format!("lab/{name}"));
+            let primary = out.as_ref().and_then(|o| o.primary.clone());
+            let item = match (&primary, &out) {
                 (Some(q), Some(o)) => {
-                    let v = num(o, &format!("/quantities/{q}/value"));
-                    let u = num(o, &format!("/quantities/{q}/uncertainty"));
+                    let m = o.quantities.get(q);
+                    let v = m.map(|m| m.value);
+                    let u = m.map(|m| m.uncertainty);
                     let unit = demflow_engine_api::response_unit(q).unwrap_or("");
                     match u {
                         Some(u) => format!(

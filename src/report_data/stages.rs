@@ -1,13 +1,13 @@
 //! The calibration stages: one-parameter curves and the friction pair, with their precision rounds.
 
-use super::{num, parameter_quantity, parameter_symbol, response_quantity, string_list};
+use super::{parameter_quantity, parameter_symbol, response_quantity};
+use crate::fit_output::FitOutput;
 use crate::campaign::Stage;
 use crate::expand::{FitRun, NodeInfo, bounds};
 use demflow_report::{
     DesignPoint, OneDStage, PairPoint, PairStage, Point2, PolyFit, Range, Region95, RoundStep,
     Solution1D, Surface, Target,
 };
-use serde_json::Value;
 
 use super::Collector;
 
@@ -46,58 +46,40 @@ impl<'a> Collector<'a> {
             }
             st.target = targets.first().and_then(|t| self.target_of(t));
         }
-        let Some(fit) = self.value(&format!("fit/{}", s.name)) else {
+        let Some(fit) = self.fit(&format!("fit/{}", s.name)) else {
             if let Some(m) = self.failure(&format!("fit/{}", s.name)) {
                 st.warnings.push(format!("fit failed: {m}"));
             }
             return st;
         };
-        if let Some(f) = fit.pointer("/fits/0") {
-            for k in ["first_order", "second_order"] {
-                if let Some(p) = f.get(k).filter(|p| !p.is_null()) {
-                    st.fits.push(PolyFit {
-                        order: p.get("order").and_then(Value::as_u64).unwrap_or(0) as usize,
-                        coeffs: p
-                            .get("coeffs")
-                            .and_then(Value::as_array)
-                            .map(|a| a.iter().filter_map(Value::as_f64).collect())
-                            .unwrap_or_default(),
-                        r2: p.get("r2").and_then(Value::as_f64),
-                    });
-                }
-            }
-            st.chosen_order = f
-                .get("order_used")
-                .and_then(Value::as_u64)
-                .map(|o| o as usize);
-            // The fit's own target is the one it solved for.
-            if let Some(t) = f.get("target").and_then(Value::as_f64) {
-                let u = f
-                    .get("target_uncertainty")
-                    .and_then(Value::as_f64)
-                    .unwrap_or(0.0);
-                st.target = Some(Target {
-                    value: t,
-                    uncertainty: (u > 0.0).then_some(u),
-                    uncertainty_label: (u > 0.0)
-                        .then(|| "± standard uncertainty of the lab value".into()),
+        if let Some(f) = fit.fits.first() {
+            for p in [&f.first_order, &f.second_order].into_iter().flatten() {
+                st.fits.push(PolyFit {
+                    order: p.order,
+                    coeffs: p.coeffs.clone(),
+                    r2: Some(p.r2),
                 });
             }
-        }
-        if let Some(p) = fit.pointer(&format!("/parameters/{name}"))
-            && let Some(x) = p.get("value").and_then(Value::as_f64)
-        {
-            st.solution = Some(Solution1D {
-                x,
-                lo95: p.get("lo95").and_then(Value::as_f64),
-                hi95: p.get("hi95").and_then(Value::as_f64),
+            st.chosen_order = f.order_used;
+            // The fit's own target is the one it solved for.
+            let u = f.target_uncertainty;
+            st.target = Some(Target {
+                value: f.target,
+                uncertainty: (u > 0.0).then_some(u),
+                uncertainty_label: (u > 0.0)
+                    .then(|| "± standard uncertainty of the lab value".into()),
             });
         }
-        st.warnings = string_list(fit.get("warnings"));
-        st.rounds = round_steps(fit, name);
-        st.precision_target = fit
-            .pointer(&format!("/parameters/{name}/precision/target"))
-            .and_then(Value::as_f64);
+        if let Some(p) = fit.parameters.get(name) {
+            st.solution = Some(Solution1D {
+                x: p.value,
+                lo95: p.lo95,
+                hi95: p.hi95,
+            });
+        }
+        st.rounds = round_steps(&fit, name);
+        st.precision_target = precision_target(&fit, name);
+        st.warnings = fit.warnings;
         st
     }
 
@@ -129,7 +111,7 @@ impl<'a> Collector<'a> {
                 },
             ]);
         }
-        let fit = self.value(&format!("fit/{}", s.name));
+        let fit = self.fit(&format!("fit/{}", s.name));
         let (runs, targets) = match self.fit_info(s) {
             Some((r, t)) => (r.as_slice(), t.as_slice()),
             None => (&[][..], &[][..]),
@@ -152,16 +134,13 @@ impl<'a> Collector<'a> {
                     round,
                 });
             }
-            if let Some(f) = fit.and_then(|f| f.pointer(&format!("/fits/{k}"))) {
+            if let Some(f) = fit.as_ref().and_then(|f| f.fits.get(k)) {
                 surf.coeffs = f
-                    .pointer("/surface/coeffs")
-                    .and_then(Value::as_array)
-                    .and_then(|a| {
-                        let v: Vec<f64> = a.iter().filter_map(Value::as_f64).collect();
-                        <[f64; 6]>::try_from(v).ok()
-                    });
-                surf.r2 = f.get("r2_second_order").and_then(Value::as_f64);
-                surf.r2_first_order = f.get("r2_first_order").and_then(Value::as_f64);
+                    .surface
+                    .as_ref()
+                    .and_then(|s| <[f64; 6]>::try_from(s.coeffs.clone()).ok());
+                surf.r2 = f.r2_second_order;
+                surf.r2_first_order = f.r2_first_order;
             }
             st.surfaces.push(surf);
         }
@@ -171,37 +150,34 @@ impl<'a> Collector<'a> {
             }
             return st;
         };
-        if let (Some(a), Some(b)) = (num(fit, "/solution/x/0"), num(fit, "/solution/x/1")) {
+        if let [a, b] = s.calibrates.as_slice()
+            && let (Some(a), Some(b)) = (fit.value_of(a), fit.value_of(b))
+        {
             st.solution = Some(Point2 { x1: a, x2: b });
         }
-        if let Some(e) = fit.pointer("/uncertainty/region95")
-            && let (Some(c1), Some(c2), Some(a), Some(b), Some(ang)) = (
-                num(e, "/centre/0"),
-                num(e, "/centre/1"),
-                num(e, "/semi_axes/0"),
-                num(e, "/semi_axes/1"),
-                num(e, "/angle_deg"),
-            )
-        {
+        let mut warnings = fit.warnings.clone();
+        if let Some(u) = &fit.uncertainty {
+            let e = &u.monte_carlo.region95;
             st.region95 = Some(Region95::Ellipse {
-                centre: Point2 { x1: c1, x2: c2 },
-                semi_axes: [a, b],
-                angle_deg: ang,
+                centre: Point2 {
+                    x1: e.centre[0],
+                    x2: e.centre[1],
+                },
+                semi_axes: e.semi_axes,
+                angle_deg: e.angle_deg,
             });
-        }
-        st.crossing_angle_deg = num(fit, "/uncertainty/identifiability/contour_angle_deg");
-        let mut warnings = string_list(fit.get("warnings"));
-        for w in string_list(fit.pointer("/uncertainty/identifiability/warnings")) {
-            if !warnings.contains(&w) {
-                warnings.push(w);
+            let id = &u.monte_carlo.identifiability;
+            st.crossing_angle_deg = Some(id.contour_angle_deg);
+            for w in &id.warnings {
+                if !warnings.contains(w) {
+                    warnings.push(w.clone());
+                }
             }
         }
         st.warnings = warnings;
         for (i, name) in s.calibrates.iter().take(2).enumerate() {
-            st.rounds[i] = round_steps(fit, name);
-            st.precision_targets[i] = fit
-                .pointer(&format!("/parameters/{name}/precision/target"))
-                .and_then(Value::as_f64);
+            st.rounds[i] = round_steps(&fit, name);
+            st.precision_targets[i] = precision_target(&fit, name);
         }
         st
     }
@@ -213,13 +189,12 @@ impl<'a> Collector<'a> {
         let Some(slot) = &r.slot else {
             return Some((r.x.clone(), 0));
         };
-        let x: Vec<f64> = self
-            .value(&slot.planner)?
-            .pointer(&format!("/additions/{}/x", slot.index))?
-            .as_array()?
-            .iter()
-            .filter_map(Value::as_f64)
-            .collect();
+        let x = crate::fit_output::additions_of(self.value(&slot.planner)?)
+            .map_err(|e| self.note(format!("`{}`: {e}", slot.planner)))
+            .ok()?
+            .into_iter()
+            .nth(slot.index)?
+            .x;
         let round = match self.inp.expanded.info.get(&slot.planner) {
             Some(NodeInfo::Round { round, .. }) => *round,
             _ => 0,
@@ -230,32 +205,34 @@ impl<'a> Collector<'a> {
 
 /// σ of `name` before each round that added points, and after the last
 /// (from the fit output's `rounds` and `precision`).
-fn round_steps(fit: &Value, name: &str) -> Vec<RoundStep> {
-    let Some(rounds) = fit.get("rounds").and_then(Value::as_array) else {
+fn round_steps(fit: &FitOutput, name: &str) -> Vec<RoundStep> {
+    if fit.rounds.is_empty() {
         return Vec::new();
-    };
-    let mut out: Vec<RoundStep> = rounds
+    }
+    let mut out: Vec<RoundStep> = fit
+        .rounds
         .iter()
-        .filter(|r| r["added"].as_u64().unwrap_or(0) > 0)
+        .filter(|r| r.added > 0)
         .map(|r| RoundStep {
-            round: r["round"].as_u64().unwrap_or(0) as usize,
-            simulations: r["runs_before"].as_u64().unwrap_or(0) as usize,
-            sigma: r
-                .pointer(&format!("/sigma_before/{name}"))
-                .and_then(Value::as_f64),
-            added: r["added"].as_u64().unwrap_or(0) as usize,
+            round: r.round,
+            simulations: r.runs_before.unwrap_or(0),
+            sigma: r.sigma_before.as_ref().and_then(|s| s.get(name).copied()),
+            added: r.added,
             stop_reason: None,
         })
         .collect();
-    let p = fit.pointer(&format!("/parameters/{name}/precision"));
+    let p = fit.parameters.get(name).and_then(|e| e.precision.as_ref());
     out.push(RoundStep {
         round: out.last().map(|r| r.round + 1).unwrap_or(1),
-        simulations: p.and_then(|p| p["simulations"].as_u64()).unwrap_or(0) as usize,
-        sigma: p.and_then(|p| p["achieved"].as_f64()),
+        simulations: p.map_or(0, |p| p.simulations),
+        sigma: p.and_then(|p| p.achieved),
         added: 0,
-        stop_reason: p
-            .and_then(|p| p["stop_reason"].as_str())
-            .map(str::to_string),
+        stop_reason: p.and_then(|p| p.stop_reason.clone()),
     });
     out
+}
+
+/// The precision target of `name`, when the stage has one.
+fn precision_target(fit: &FitOutput, name: &str) -> Option<f64> {
+    fit.parameters.get(name)?.precision.as_ref()?.target
 }

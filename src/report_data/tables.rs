@@ -15,7 +15,11 @@ fn output<'a>(inp: &'a ReportInputs, id: &str) -> Option<&'a Value> {
 }
 
 fn num(v: &Value) -> String {
-    match v.as_f64() {
+    number(v.as_f64())
+}
+
+fn number(v: Option<f64>) -> String {
+    match v {
         Some(x) if x != 0.0 && (x.abs() >= 1e5 || x.abs() < 1e-3) => format!("{x:.4e}"),
         Some(x) => format!("{}", (x * 1e4).round() / 1e4),
         None => "-".into(),
@@ -49,12 +53,18 @@ fn fixed_point(inp: &ReportInputs, fp: &crate::expand::FixedPointPlan) -> TableS
         );
         return s;
     };
-    s.summary = r["stop_reason"].as_str().unwrap_or("").to_string();
-    let rounds = r["rounds"].as_array().cloned().unwrap_or_default();
-    let names: Vec<String> = rounds
+    let r = match crate::fit_output::FixedPointResult::from_value(r) {
+        Ok(r) => r,
+        Err(e) => {
+            s.summary = format!("The fixed-point result cannot be read: {e}");
+            return s;
+        }
+    };
+    s.summary = r.stop_reason.clone();
+    let names: Vec<String> = r
+        .rounds
         .first()
-        .and_then(|r| r["values"].as_object())
-        .map(|m| m.keys().cloned().collect())
+        .map(|r| r.values.keys().cloned().collect())
         .unwrap_or_default();
     s.headers = std::iter::once("round".to_string())
         .chain(names.iter().cloned())
@@ -63,9 +73,9 @@ fn fixed_point(inp: &ReportInputs, fp: &crate::expand::FixedPointPlan) -> TableS
             "converged".into(),
         ])
         .collect();
-    for r in rounds {
-        let mut row = vec![r["round"].to_string()];
-        if let Some(why) = r["failed"].as_str() {
+    for r in &r.rounds {
+        let mut row = vec![r.round.to_string()];
+        if let Some(why) = &r.failed {
             // An abandoned round: no values; the reason fills the row.
             row.extend(names.iter().map(|_| "-".to_string()));
             row.push(format!("abandoned: {why}"));
@@ -74,30 +84,21 @@ fn fixed_point(inp: &ReportInputs, fp: &crate::expand::FixedPointPlan) -> TableS
             continue;
         }
         for n in &names {
+            let v = r.values.get(n);
             row.push(format!(
                 "{} ± {}",
-                num(&r["values"][n]["value"]),
-                num(&r["values"][n]["uncertainty"])
+                number(v.map(|c| c.value)),
+                number(v.map(|c| c.uncertainty))
             ));
         }
-        let largest = r["moves"]
-            .as_array()
-            .into_iter()
-            .flatten()
-            .max_by(|a, b| {
-                let f = |m: &Value| m["sigmas"].as_f64().unwrap_or(f64::INFINITY);
-                f(a).total_cmp(&f(b))
-            })
-            .map(|m| {
-                format!(
-                    "{} {}σ",
-                    m["name"].as_str().unwrap_or(""),
-                    num(&m["sigmas"])
-                )
-            })
+        let largest = r
+            .moves
+            .iter()
+            .max_by(|a, b| a.sigmas.total_cmp(&b.sigmas))
+            .map(|m| format!("{} {}σ", m.name, number(Some(m.sigmas))))
             .unwrap_or_else(|| "-".into());
         row.push(largest);
-        row.push(if r["converged"] == true { "yes" } else { "no" }.into());
+        row.push(if r.converged { "yes" } else { "no" }.into());
         s.rows.push(row);
     }
     s

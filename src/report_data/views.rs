@@ -1,6 +1,6 @@
 //! Side views of the final particle snapshots (`particles_final.vtk`) with their fitted repose lines.
 
-use demflow_dem::output::read_vtk_spheres;
+use demflow_dem::output_read::read_vtk_spheres;
 use demflow_report::{Circle, Quantity, SideView, ViewLine};
 use serde_json::Value;
 

@@ -1,7 +1,7 @@
 //! The wall-shear stage's τ–σ data and shear series (`shear.csv`).
 
 use crate::expand::NodeInfo;
-use demflow_dem::output::read_csv_columns;
+use demflow_dem::output_read::read_csv_columns;
 use demflow_report::{LineFit, Range, ShearSeries, TauSigmaPoint, WallShear};
 use serde_json::Value;
 use std::collections::BTreeMap;
@@ -16,9 +16,7 @@ impl<'a> Collector<'a> {
     /// cached wall-shear run that wrote its series.
     pub(super) fn wall_shear_node(&self) -> Option<(String, String)> {
         let has_series = |id: &str| {
-            self.value(id)
-                .and_then(|v| v.pointer("/series/shear"))
-                .is_some()
+            self.sim(id).is_some_and(|s| s.series.contains_key("shear"))
         };
         let sims = self.sims_of_rig("wall_shear");
         for (id, stage) in &sims {
@@ -77,9 +75,10 @@ impl<'a> Collector<'a> {
     pub(super) fn wall_shear(&mut self) -> Option<WallShear> {
         let (id, what) = self.wall_shear_node()?;
         let out = self.output(&id)?;
-        let file = out.value.pointer("/series/shear").and_then(Value::as_str)?;
-        let path = out.file(file);
-        let det = &out.value["details"];
+        let sim = self.sim(&id)?;
+        let path = out.file(sim.series.get("shear")?);
+        // The measurement's details are free-form (`SimOutput::details`).
+        let det = &sim.details;
         let Some(area) = num(det, "/ring_area").filter(|a| *a > 0.0) else {
             self.warnings.push(format!(
                 "wall shear {id}: details.ring_area missing, shear stress not drawn"

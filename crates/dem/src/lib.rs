@@ -37,6 +37,7 @@ pub mod material;
 pub mod math;
 pub mod mesh;
 pub mod output;
+pub mod output_read;
 pub mod state;
 pub mod wall;
 pub mod world;

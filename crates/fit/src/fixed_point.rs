@@ -29,10 +29,16 @@ pub struct Move {
     pub value: f64,
     /// Its standard uncertainty.
     pub sigma: f64,
-    /// |value − used| / sigma (infinite when sigma is 0 and the value moved).
+    /// |value − used| / sigma (infinite when sigma is 0 and the value moved;
+    /// JSON has no infinity, so it is written as `null` and read back so).
+    #[serde(deserialize_with = "null_as_infinity")]
     pub sigmas: f64,
     /// Whether it moved by more than the tolerance.
     pub moved: bool,
+}
+
+fn null_as_infinity<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    Ok(<Option<f64> as serde::Deserialize>::deserialize(d)?.unwrap_or(f64::INFINITY))
 }
 
 /// The decision after a round.
