@@ -25,7 +25,7 @@ use serde_json::Value;
 
 use crate::campaign::{FitModel, Stage, StageFidelity};
 use crate::expand::replicate_seed;
-use crate::fit_output::{
+use crate::outputs::{
     Addition, CorrectedSolution, CorrectionPoint, CorrectionView, Estimate, FitOutput,
     MultiFidelityEntry, Solution,
 };

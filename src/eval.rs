@@ -21,35 +21,7 @@ use crate::upstream::{
     INACTIVE, ROUND_FAILED, lab_quantity, param_value, slot_choice, upstream_value,
 };
 use crate::expand::{Expanded, FitPart, FitRun, NodeInfo, ParamRef, SlotRef, TargetRef};
-use crate::fit_output::{Estimate, RoundDecision};
-
-
-/// The fields of a stage fit's parameter that the parameter set (and
-/// `params`) carries beside its value.
-pub const STAGE_PARAMETER_FIELDS: [&str; 10] = [
-    "uncertainty",
-    "lo95",
-    "hi95",
-    "r2",
-    "r2_first_order",
-    "r2_second_order",
-    "order_used",
-    "precision",
-    "fixed_point",
-    "multifidelity",
-];
-
-/// Copies a stage estimate's [`STAGE_PARAMETER_FIELDS`] into a parameter
-/// set entry (`params --json` keeps the estimate's field names).
-pub fn copy_stage_fields(e: &Estimate, entry: &mut Value) -> Result<(), NodeError> {
-    let v = serde_json::to_value(e).map_err(|e| NodeError::new(format!("internal: {e}")))?;
-    for k in STAGE_PARAMETER_FIELDS {
-        if let Some(v) = v.get(k) {
-            entry[k] = v.clone();
-        }
-    }
-    Ok(())
-}
+use crate::outputs::{ParamEntry, ParameterSet, RoundDecision, Summary, SummaryRow, finite};
 
 /// demflow's [`Evaluator`].
 pub struct DemflowEvaluator<'a> {
@@ -589,68 +561,79 @@ impl Evaluator for DemflowEvaluator<'_> {
                 for e in entries {
                     let row = &resolved[&format!("row:{}/{}", e.group, e.name)];
                     let y = row["value"].as_f64().unwrap_or(f64::NAN);
-                    let mut r = json!({ "group": e.group, "name": e.name, "node": e.node, "response": e.response, "value": y });
+                    let mut r = SummaryRow {
+                        group: e.group.clone(),
+                        name: e.name.clone(),
+                        node: e.node.clone(),
+                        response: e.response.clone(),
+                        value: finite(y),
+                        ..SummaryRow::default()
+                    };
                     if let Some(b) = row.get("baseline").and_then(Value::as_f64) {
-                        r["baseline"] = json!(b);
+                        r.baseline = Some(b);
                         if b != 0.0 {
-                            r["deviation_percent"] = json!(100.0 * (y - b) / b);
+                            r.deviation_percent = finite(100.0 * (y - b) / b);
                         }
                     }
                     if let Some(t) = row.get("target").and_then(Value::as_f64) {
-                        r["target"] = json!(t);
-                        r["target_uncertainty"] = row["target_uncertainty"].clone();
+                        r.target = Some(t);
+                        r.target_uncertainty = row["target_uncertainty"].as_f64();
                         if t != 0.0 {
-                            r["deviation_percent"] = json!(100.0 * (y - t) / t);
+                            r.deviation_percent = finite(100.0 * (y - t) / t);
                         }
                     }
                     rows.push(r);
                 }
-                Ok(Output::value(json!({ "section": section, "rows": rows })))
+                let summary = Summary {
+                    section: section.clone(),
+                    rows,
+                };
+                Ok(Output::value(crate::outputs::to_value(&summary, "summary")?))
             }
             NodeInfo::Params { params } => {
-                let mut out = serde_json::Map::new();
+                let mut out = BTreeMap::new();
                 for (name, r) in params {
                     let value = param_value(r, name, upstream)?;
-                    let mut entry = json!({
-                        "value": value,
-                        "unit": demflow_engine_api::parameter_unit(name).unwrap_or(""),
-                    });
+                    let mut entry = ParamEntry {
+                        value: Some(value),
+                        unit: demflow_engine_api::parameter_unit(name).unwrap_or("").into(),
+                        ..ParamEntry::default()
+                    };
                     match (&self.campaign.parameters[name].source, r) {
-                        (Source::Literature(_), _) => entry["source"] = json!("literature"),
-                        (Source::Provisional(_), _) => entry["source"] = json!("provisional"),
+                        (Source::Literature(_), _) => entry.source = "literature".into(),
+                        (Source::Provisional(_), _) => entry.source = "provisional".into(),
                         (Source::Lab { test, quantity }, ParamRef::Lab { node, .. }) => {
-                            entry["source"] = json!(format!("lab test {test} ({quantity})"));
+                            entry.source = format!("lab test {test} ({quantity})");
                             if let Ok((_, u)) =
                                 lab_quantity(upstream_value(upstream, node)?, node, quantity)
                             {
-                                entry["uncertainty"] = json!(u);
+                                entry.uncertainty = Some(u);
                             }
                         }
                         (Source::Stage { stage, .. }, ParamRef::Fit { node, .. }) => {
-                            entry["source"] = json!(format!("stage {stage}"));
+                            entry.source = format!("stage {stage}");
                             let fit = crate::fixed_point::stage_fit(
                                 node,
                                 upstream_value(upstream, node)?,
                                 stage,
                             )?;
                             if let Some(p) = fit.parameters.get(name) {
-                                copy_stage_fields(p, &mut entry)?;
+                                entry.set_stage_fields(p);
                             }
-                            entry["warnings"] = json!(fit.warnings);
+                            entry.warnings = Some(fit.warnings);
                         }
                         _ => {}
                     }
                     out.insert(name.clone(), entry);
                 }
                 // The set is valid for this particle model only (box 4).
-                let rho_p = out
-                    .get("rho_p")
-                    .and_then(|e| e.get("value"))
-                    .and_then(Value::as_f64);
-                let particle = crate::particle::summary(&self.campaign.particle, rho_p);
-                Ok(Output::value(
-                    json!({ "campaign": self.campaign.name, "particle": particle, "parameters": out }),
-                ))
+                let rho_p = out.get("rho_p").and_then(|e| e.value);
+                let set = ParameterSet {
+                    campaign: self.campaign.name.clone(),
+                    particle: crate::particle::summary(&self.campaign.particle, rho_p),
+                    parameters: out,
+                };
+                Ok(Output::value(crate::outputs::to_value(&set, "parameter set")?))
             }
         }
     }

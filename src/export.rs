@@ -84,9 +84,9 @@ pub struct FitRecord {
     /// Its lab targets per response (`{value, uncertainty}`).
     pub targets: BTreeMap<String, Value>,
     /// The fit's parameters (value, uncertainty, interval, R², …).
-    pub parameters: BTreeMap<String, crate::fit_output::Estimate>,
+    pub parameters: BTreeMap<String, crate::outputs::Estimate>,
     /// The fitted models per response (coefficients, R², order).
-    pub fits: Vec<crate::fit_output::ResponseFit>,
+    pub fits: Vec<crate::outputs::ResponseFit>,
 }
 
 /// What [`collect`] found.
@@ -197,7 +197,7 @@ pub fn collect(
                 });
             }
             NodeInfo::Fit { stage, .. } => {
-                let fit = crate::fit_output::FitOutput::from_value(&out.value)
+                let fit = crate::outputs::FitOutput::from_value(&out.value)
                     .map_err(|e| format!("`{}`: {e}", n.id))?;
                 let part = |prefix: &str| -> BTreeMap<String, Value> {
                     resolved

@@ -13,7 +13,7 @@ use serde_json::Value;
 
 use crate::campaign::{CANDIDATE_GRID, FitModel, Stage};
 use crate::expand::{FitPart, bounds, replicate_seed};
-use crate::fit_output::{
+use crate::outputs::{
     Addition, Estimate, FitOutput, OtherOrder, PrecisionEntry, ResponseFit, RoundDecision,
     RoundSummary, Solution,
 };

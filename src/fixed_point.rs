@@ -17,8 +17,8 @@ use demflow_core::{CachedOutput, NodeError, NodeId};
 use demflow_fit::fixed_point::{Decision, decide};
 use serde_json::{Value, json};
 
-use crate::fit_output::{
-    Calibrated, FitOutput, FixedPointDecision, FixedPointEntry, FixedPointResult, FixedPointRound,
+use crate::outputs::{
+    Calibrated, CouplingRow as CouplingOutputRow, CouplingSummary, finite, FitOutput, FixedPointDecision, FixedPointEntry, FixedPointResult, FixedPointRound,
     RoundValue,
 };
 use crate::upstream::{INACTIVE, ROUND_FAILED, param_value};
@@ -29,10 +29,7 @@ fn output<'u>(
     upstream: &'u BTreeMap<NodeId, &CachedOutput>,
     node: &str,
 ) -> Result<&'u Value, NodeError> {
-    upstream
-        .get(node)
-        .map(|o| &o.value)
-        .ok_or_else(|| NodeError::new(format!("internal: output of `{node}` not available")))
+    crate::upstream::upstream_value(upstream, node)
 }
 
 fn typed(fit: &Value, node: &str) -> Result<FitOutput, NodeError> {
@@ -434,21 +431,27 @@ pub fn evaluate_coupling(
         let calibrated = v["calibrated"].as_f64().unwrap_or(f64::NAN);
         let shift = sensitivity * (calibrated - r.provisional);
         let tu = v["target_uncertainty"].as_f64().unwrap_or(f64::NAN);
-        out.push(json!({
-            "stage": r.stage,
-            "rig": r.rig,
-            "response": r.response,
-            "parameter": r.parameter,
-            "values": [x0, x1],
-            "responses": [y0, y1],
-            "runs": [r.runs[0].0, r.runs[1].0],
-            "sensitivity": sensitivity,
-            "provisional": r.provisional,
-            "calibrated": calibrated,
-            "shift": shift,
-            "target_uncertainty": tu,
-            "shift_sigmas": if tu > 0.0 { Some(shift.abs() / tu) } else { None },
-        }));
+        out.push(CouplingOutputRow {
+            stage: r.stage.clone(),
+            rig: r.rig.clone(),
+            response: r.response.clone(),
+            parameter: r.parameter.clone(),
+            values: [x0, x1],
+            responses: [y0, y1],
+            runs: [r.runs[0].0.clone(), r.runs[1].0.clone()],
+            sensitivity: finite(sensitivity),
+            provisional: r.provisional,
+            calibrated: finite(calibrated),
+            shift: finite(shift),
+            target_uncertainty: finite(tu),
+            shift_sigmas: if tu > 0.0 { finite(shift.abs() / tu) } else { None },
+        });
     }
-    Ok(json!({ "section": "coupling", "rows": out }))
+    crate::outputs::to_value(
+        &CouplingSummary {
+            section: "coupling".into(),
+            rows: out,
+        },
+        "coupling summary",
+    )
 }

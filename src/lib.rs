@@ -19,7 +19,7 @@ pub mod expand;
 pub mod export;
 pub mod fidelity;
 mod fitdata;
-pub mod fit_output;
+pub mod outputs;
 pub mod fitnode;
 pub mod fixed_point;
 pub mod node_versions;

@@ -8,11 +8,11 @@
 /// error replaces the residual error in the uncertainty; precision goals;
 /// 4: unidentifiable and out-of-reach stop reasons, pair sensitivities
 /// "unbounded" when parallel contours are not excluded; 5: the output is
-/// written through `fit_output::FitOutput`, the same values in a typed
+/// written through `outputs::FitOutput`, the same values in a typed
 /// form, so entries of the untyped writer are recomputed, not half-read).
 pub const FIT_NODE_VERSION: u32 = 5;
 
 /// Bump when round planners change their choices (2: the unidentifiable
 /// and out-of-reach stop rules; 3: written through
-/// `fit_output::RoundDecision`).
+/// `outputs::RoundDecision`).
 pub const ROUND_NODE_VERSION: u32 = 3;

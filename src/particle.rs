@@ -4,10 +4,11 @@
 //! content hash of the model that enters every non-lab node key).
 
 use demflow_engine_api::ParticleModel;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// The particle model of a campaign, described.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct ParticleSummary {
     /// The spheres as simulated (declared × scale): centre and radius, m.
     pub spheres: Vec<demflow_engine_api::TemplateSphere>,
@@ -15,7 +16,9 @@ pub struct ParticleSummary {
     pub scale: f64,
     /// The declared (unscaled) radii, m.
     pub declared_radii: Vec<f64>,
-    /// Volume of the simulated clump (union of its spheres), m³.
+    /// Volume of the simulated clump (union of its spheres), m³ (NaN, written
+    /// as `null`, for a model the engine would refuse).
+    #[serde(deserialize_with = "null_as_nan")]
     pub volume_m3: f64,
     /// Largest extent of the clump along any sphere-pair axis, m.
     pub length_m: f64,
@@ -26,6 +29,10 @@ pub struct ParticleSummary {
     /// blake3 of the canonical encoding of the model (the `particle` key
     /// component of every simulation, fill, fit, summary and params node).
     pub hash: String,
+}
+
+fn null_as_nan<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
 }
 
 /// Describes `model`, with the clump mass at `rho_p` when it is known.

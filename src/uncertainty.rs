@@ -8,7 +8,7 @@ use demflow_fit::uncertainty::{self as unc, MonteCarloOptions, PairLabels};
 use demflow_fit::{FitError, PolyFit, Surface2};
 
 use crate::campaign::Stage;
-use crate::fit_output::{FirstOrderSolution, PairReport};
+use crate::outputs::{FirstOrderSolution, PairReport};
 
 /// Monte Carlo draws of a 1-D interval (relative precision of the MC sd
 /// ≈ 1/√(2N) ≈ 1.1 %).
@@ -19,7 +19,7 @@ pub const DRAWS_1D: usize = 4000;
 pub const DRAWS_PAIR: usize = 2000;
 
 /// The interval of a 1-D solve (set on the estimate with
-/// [`crate::fit_output::Estimate::set_interval`]); `None` when it cannot be computed (the reason is pushed to `warnings`).
+/// [`crate::outputs::Estimate::set_interval`]); `None` when it cannot be computed (the reason is pushed to `warnings`).
 pub fn interval_1d(
     fit: &PolyFit,
     target: f64,

@@ -12,7 +12,7 @@ use serde::Deserialize;
 use serde_json::Value;
 
 use crate::expand::{FIXPOINT, ParamRef, SlotRef};
-use crate::fit_output::{Addition, FitOutput, FixedPointResult, additions_of};
+use crate::outputs::{Addition, FitOutput, FixedPointResult, additions_of};
 
 /// The resolved component (and output field) of an inactive slot node: its
 /// planner left it unused, so it does nothing and its dependents skip it.

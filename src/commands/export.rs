@@ -3,13 +3,10 @@
 use std::path::Path;
 use std::process::ExitCode;
 
-use demflow::eval::DemflowEvaluator;
-use demflow_core::Cache;
 use miette::{Result, miette};
 
-use super::loaded::load;
+use super::loaded::{load, plan_everything};
 use crate::cli::ExportFormat;
-use crate::warnings::warn_corrupt;
 
 /// Plans every node (cheap nodes evaluate in memory, no simulation runs),
 /// collects the records and writes them to `output` or standard output.
@@ -22,11 +19,7 @@ pub fn export(
     cache_dir: &Path,
 ) -> Result<ExitCode> {
     let l = load(path, engine)?;
-    let cache = Cache::at(cache_dir);
-    let ev = DemflowEvaluator::new(&l.campaign, l.engine.as_ref(), &l.expanded);
-    let (plan, failed) = demflow::report_data::plan_all(&l.graph, &ev, &cache, &l.campaign.name)
-        .map_err(|e| miette!("{e}"))?;
-    warn_corrupt(&plan);
+    let (plan, failed) = plan_everything(&l, cache_dir)?;
     for (id, e) in &failed {
         eprintln!(
             "warning: `{id}` could not be evaluated, so it and what depends on it are not exported: {e}"

@@ -11,7 +11,7 @@ pub(super) fn fmt_num(v: f64) -> String {
     }
 }
 
-pub(super) fn fmt_param(e: &demflow::fit_output::Estimate) -> String {
+pub(super) fn fmt_param(e: &demflow::outputs::Estimate) -> String {
     let mut s = fmt_num(e.value);
     if let Some(u) = e.uncertainty {
         s.push_str(&format!(" ± {}", fmt_num(u)));

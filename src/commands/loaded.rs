@@ -66,3 +66,19 @@ pub(super) fn do_plan(l: &Loaded, cache: &Cache, targets: &[String]) -> Result<P
     let ev = DemflowEvaluator::new(&l.campaign, l.engine.as_ref(), &l.expanded);
     demflow_core::plan(&l.graph, &ev, cache, targets, &l.campaign.name).map_err(|e| miette!("{e}"))
 }
+
+/// The whole graph planned on `cache_dir`, for the commands that read
+/// every result (`report`, `export`): nodes whose in-memory evaluation
+/// fails are left out with their reason (`report_data::plan_all`); a
+/// damaged cache entry is warned about, never trusted.
+pub(super) fn plan_everything(
+    l: &Loaded,
+    cache_dir: &Path,
+) -> Result<(Plan, Vec<(demflow_core::NodeId, String)>)> {
+    let cache = Cache::at(cache_dir);
+    let ev = DemflowEvaluator::new(&l.campaign, l.engine.as_ref(), &l.expanded);
+    let (plan, failed) = demflow::report_data::plan_all(&l.graph, &ev, &cache, &l.campaign.name)
+        .map_err(|e| miette!("{e}"))?;
+    crate::warnings::warn_corrupt(&plan);
+    Ok((plan, failed))
+}

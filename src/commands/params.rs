@@ -7,7 +7,10 @@ use demflow::campaign::Source;
 use demflow::eval::describe_source;
 use demflow_core::Cache;
 use miette::{IntoDiagnostic, Result};
-use demflow::fit_output::FitOutput;
+use std::collections::BTreeMap;
+
+use demflow::outputs::{FitOutput, ParamEntry, ParameterSet};
+use demflow_fit::multifidelity::CorrectionModel;
 use serde::Deserialize;
 use serde_json::{Value, json};
 
@@ -41,15 +44,17 @@ pub fn params(
             lab.insert(name.clone(), v.clone());
         }
     }
+    // A computed set that does not read back is a format this build does
+    // not know (its key would differ): said, not papered over.
     let final_params = output_of("params")
-        .and_then(|v| v.get("parameters"))
-        .cloned();
-    let mut params = serde_json::Map::new();
+        .map(ParameterSet::from_value)
+        .transpose()
+        .map_err(|e| miette::miette!("the cached `params` node: {e}"))?;
+    let mut params: BTreeMap<String, ParamEntry> = BTreeMap::new();
     for (name, p) in &l.campaign.parameters {
-        let mut entry = match final_params.as_ref().and_then(|f| f.get(name)) {
+        let mut entry = match final_params.as_ref().and_then(|f| f.parameters.get(name)) {
             Some(e) => e.clone(),
             None => {
-                let unit = demflow_engine_api::parameter_unit(name).unwrap_or("");
                 // The lab quantity, or the stage's estimate, where computed.
                 let lab = match &p.source {
                     Source::Lab { test, quantity } => output_of(&format!("lab/{test}"))
@@ -63,41 +68,38 @@ pub fn params(
                         .and_then(|f| f.parameters.get(name).cloned()),
                     _ => None,
                 };
-                let value = match &p.source {
-                    Source::Literature(v) | Source::Provisional(v) => Some(*v),
-                    Source::Lab { .. } => lab.as_ref().map(|q| q.value),
-                    Source::Stage { .. } => estimate.as_ref().map(|e| e.value),
+                let mut e = ParamEntry {
+                    value: match &p.source {
+                        Source::Literature(v) | Source::Provisional(v) => Some(*v),
+                        Source::Lab { .. } => lab.as_ref().map(|q| q.value),
+                        Source::Stage { .. } => estimate.as_ref().map(|e| e.value),
+                    },
+                    unit: demflow_engine_api::parameter_unit(name).unwrap_or("").into(),
+                    source: describe_source(&p.source),
+                    uncertainty: lab.as_ref().map(|q| q.uncertainty),
+                    ..ParamEntry::default()
                 };
-                let mut e =
-                    json!({ "value": value, "unit": unit, "source": describe_source(&p.source) });
-                if let Some(q) = &lab {
-                    e["uncertainty"] = json!(q.uncertainty);
-                }
                 if let Source::Stage { provisional, .. } = &p.source {
-                    if let Some(fp) = &estimate {
-                        demflow::eval::copy_stage_fields(fp, &mut e)
-                            .map_err(|e| miette::miette!("{}", e.message))?;
-                    } else {
-                        e["calibrated"] = json!(false);
-                        e["provisional"] = json!(provisional);
+                    match &estimate {
+                        Some(fp) => e.set_stage_fields(fp),
+                        None => {
+                            e.calibrated = Some(false);
+                            e.provisional = *provisional;
+                        }
                     }
                 }
                 e
             }
         };
-        if entry.get("calibrated").is_none() {
-            let calibrated = matches!(p.source, Source::Stage { .. })
-                && entry.get("value").is_some_and(|v| !v.is_null());
-            entry["calibrated"] = json!(calibrated);
+        if entry.calibrated.is_none() {
+            entry.calibrated =
+                Some(matches!(p.source, Source::Stage { .. }) && entry.value.is_some());
         }
         params.insert(name.clone(), entry);
     }
     // The particle model the set is valid for (box 4), its mass at the
     // set's ρ_p (calibrated, or the value the table shows).
-    let rho_p = params
-        .get("rho_p")
-        .and_then(|e| e.get("value"))
-        .and_then(Value::as_f64);
+    let rho_p = params.get("rho_p").and_then(|e| e.value);
     let particle = demflow::particle::summary(&l.campaign.particle, rho_p);
     // Simulation warnings, grouped per stage (calibration stages, then
     // verification, sensitivity and validation).
@@ -130,23 +132,20 @@ pub fn params(
         "parameter", "value", "unit", "source"
     );
     for (name, e) in &params {
-        let value = match e.get("value").and_then(Value::as_f64) {
+        let value = match e.value {
             Some(v) => {
                 let mut s = fmt_num(v);
-                if let Some(u) = e.get("uncertainty").and_then(Value::as_f64) {
+                if let Some(u) = e.uncertainty {
                     s.push_str(&format!(" ± {}", fmt_num(u)));
                 }
                 s
             }
-            None => match e.get("provisional").and_then(Value::as_f64) {
+            None => match e.provisional {
                 Some(p) => format!("(provisional {})", fmt_num(p)),
                 None => "(not calibrated yet)".into(),
             },
         };
-        let r2 = match (
-            e.get("r2_first_order").and_then(Value::as_f64),
-            e.get("r2_second_order").and_then(Value::as_f64),
-        ) {
+        let r2 = match (e.r2_first_order, e.r2_second_order) {
             (Some(a), Some(b)) => format!("{a:.4} / {b:.4}"),
             (Some(a), None) => format!("{a:.4} / -"),
             (None, Some(b)) => format!("- / {b:.4}"),
@@ -154,59 +153,55 @@ pub fn params(
         };
         println!(
             "{:<12} {:>26} {:<6} {:<36} {r2}",
-            name,
-            value,
-            e.get("unit").and_then(Value::as_str).unwrap_or(""),
-            e.get("source").and_then(Value::as_str).unwrap_or("")
+            name, value, e.unit, e.source
         );
     }
+    let num = |v: Option<f64>| v.map_or_else(|| "-".into(), fmt_num);
     for (name, e) in &params {
-        let Some(p) = e.get("precision") else {
+        let Some(p) = &e.precision else {
             continue;
         };
-        let num = |k: &str| p.get(k).and_then(Value::as_f64).map(fmt_num);
         println!(
             "precision {name}: target {}, achieved {} (lab part alone {}), {} simulations used ({} max); {}",
-            num("target").unwrap_or_else(|| "-".into()),
-            num("achieved").unwrap_or_else(|| "-".into()),
-            num("lab_sigma").unwrap_or_else(|| "-".into()),
-            p["simulations"],
-            p["max_simulations"],
-            p["stop_reason"].as_str().unwrap_or("")
+            num(p.target),
+            num(p.achieved),
+            num(p.lab_sigma),
+            p.simulations,
+            p.max_simulations,
+            p.stop_reason.as_deref().unwrap_or("")
         );
     }
     for (name, e) in &params {
-        let Some(m) = e.get("multifidelity") else {
+        let Some(m) = &e.multifidelity else {
             continue;
         };
-        let num = |v: &Value, k: &str| v.get(k).and_then(Value::as_f64).map_or_else(|| "-".into(), fmt_num);
-        let (design, correct) = (
-            m["design"].as_str().unwrap_or(""),
-            m["correct"].as_str().unwrap_or(""),
-        );
-        let corrections: Vec<String> = m["corrections"]
-            .as_array()
-            .into_iter()
-            .flatten()
+        let (design, correct) = (&m.design, &m.correct);
+        let corrections: Vec<String> = m
+            .corrections
+            .iter()
             .map(|c| {
-                let form = match c["model"].as_str() {
-                    Some("scale_offset") => format!("{} · y_{design} + {}", num(c, "rho"), num(c, "delta")),
-                    _ => format!("y_{design} + {} ± {}", num(c, "delta"), num(c, "se_delta")),
+                let form = match c.model {
+                    CorrectionModel::ScaleOffset => format!(
+                        "{} · y_{design} + {}",
+                        fmt_num(c.rho),
+                        fmt_num(c.delta)
+                    ),
+                    _ => format!("y_{design} + {} ± {}", fmt_num(c.delta), fmt_num(c.se_delta)),
                 };
                 format!(
                     "{}: y_{correct} = {form} (seed scatter {} from {})",
-                    c["response"].as_str().unwrap_or(""),
-                    num(c, "scatter"),
-                    c["scatter_from"].as_str().unwrap_or("-")
+                    c.response,
+                    fmt_num(c.scatter),
+                    c.scatter_from
                 )
             })
             .collect();
         println!(
             "multi-fidelity {name}: {} design runs at `{design}` give {} ± {}; {} correction points at `{correct}` fit {}; the value above is the corrected one",
-            m["design_simulations"],
-            num(m, "design_value"),
-            num(m, "design_uncertainty"),
-            m["correct_points"],
+            m.design_simulations,
+            num(m.design_value),
+            num(m.design_uncertainty),
+            m.correct_points,
             corrections.join("; "),
         );
     }
@@ -231,7 +226,7 @@ pub fn params(
 
 /// Each fixed-point round's values in `params`, and how the iteration ended.
 fn print_fixed_point_rounds(fp: &Value) {
-    let Ok(result) = demflow::fit_output::FixedPointResult::from_value(&fp["result"]) else {
+    let Ok(result) = demflow::outputs::FixedPointResult::from_value(&fp["result"]) else {
         println!(
             "\nfixed point: not computed yet ({} rounds at most); the values above are the first calibration's",
             fp["max_rounds"]

@@ -362,7 +362,11 @@ pub fn plan(
             "est_nodes_with_history": with_history,
             "warnings": l.expanded.warnings,
             "fixed_point": l.expanded.fixed_point.as_ref().map(|fp| demflow::fixed_point::plan_view(fp, &plan)),
-            "coupling": plan.get("summary/coupling").and_then(|n| n.output.as_ref()).map(|o| o.value["rows"].clone()),
+            "coupling": plan
+                .get("summary/coupling")
+                .and_then(|n| n.output.as_ref())
+                .and_then(|o| demflow::outputs::CouplingSummary::from_value(&o.value).ok())
+                .map(|c| c.rows),
         });
         println!("{}", serde_json::to_string_pretty(&out).into_diagnostic()?);
         return Ok(ExitCode::SUCCESS);
@@ -624,7 +628,7 @@ fn rounds_of(plan: &demflow_core::Plan, stage: &str, slots: &[usize]) -> Vec<Val
             let out = plan.get(&id).and_then(|p| p.output.as_ref()).map(|o| &o.value);
             match out {
                 None => json!({ "round": k + 1, "slots": n, "status": "pending" }),
-                Some(v) => match demflow::fit_output::RoundDecision::from_value(v) {
+                Some(v) => match demflow::outputs::RoundDecision::from_value(v) {
                     Ok(d) => json!({
                         "round": k + 1,
                         "slots": n,
@@ -703,7 +707,7 @@ fn print_rounds(s: &Value) {
 
 /// The stage-coupling sensitivities in `plan`'s text output.
 fn print_coupling(v: Option<&Value>) {
-    let Some(rows) = v.and_then(|v| v["rows"].as_array()) else {
+    let Some(summary) = v.and_then(|v| demflow::outputs::CouplingSummary::from_value(v).ok()) else {
         println!(
             "\ncoupling: the sensitivities of each stage to its provisional values are computed once their sweep runs (`sens`-like nodes couple/...) are cached"
         );
@@ -712,19 +716,19 @@ fn print_coupling(v: Option<&Value>) {
     println!(
         "\ncoupling: each stage's response vs the provisional values it used (at its calibrated point)"
     );
-    for r in rows {
-        let f = |k: &str| r[k].as_f64().map(fmt_num).unwrap_or_else(|| "-".into());
+    let f = |x: Option<f64>| x.map(fmt_num).unwrap_or_else(|| "-".into());
+    for r in &summary.rows {
         println!(
             "  {} {} {}: d/d{} = {} per unit; provisional {} vs calibrated {}: shift {} ({} σ of its target)",
-            r["stage"].as_str().unwrap_or(""),
-            r["rig"].as_str().unwrap_or(""),
-            r["response"].as_str().unwrap_or(""),
-            r["parameter"].as_str().unwrap_or(""),
-            f("sensitivity"),
-            f("provisional"),
-            f("calibrated"),
-            f("shift"),
-            f("shift_sigmas"),
+            r.stage,
+            r.rig,
+            r.response,
+            r.parameter,
+            f(r.sensitivity),
+            f(Some(r.provisional)),
+            f(r.calibrated),
+            f(r.shift),
+            f(r.shift_sigmas),
         );
     }
 }

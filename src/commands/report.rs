@@ -3,12 +3,9 @@
 use std::path::Path;
 use std::process::ExitCode;
 
-use demflow::eval::DemflowEvaluator;
-use demflow_core::Cache;
 use miette::{Result, miette};
 
-use super::loaded::load;
-use crate::warnings::warn_corrupt;
+use super::loaded::{load, plan_everything};
 
 /// `demflow report`: plan everything (cheap nodes evaluate in memory, no
 /// simulation runs), map the outputs into the report and write DIR/index.html.
@@ -19,11 +16,7 @@ pub fn report(
     cache_dir: &Path,
 ) -> Result<ExitCode> {
     let l = load(path, engine)?;
-    let cache = Cache::at(cache_dir);
-    let ev = DemflowEvaluator::new(&l.campaign, l.engine.as_ref(), &l.expanded);
-    let (plan, failed) = demflow::report_data::plan_all(&l.graph, &ev, &cache, &l.campaign.name)
-        .map_err(|e| miette!("{e}"))?;
-    warn_corrupt(&plan);
+    let (plan, failed) = plan_everything(&l, cache_dir)?;
     let mut run_command = format!("demflow run {}", path.display());
     if let Some(e) = engine {
         run_command.push_str(&format!(" --engine {e}"));

@@ -274,31 +274,27 @@ pub fn run(
 
 /// A summary node's rows: value vs target (or baseline) and the % deviation.
 fn print_summary(section: &str, v: &Value) {
-    let Some(rows) = v.get("rows").and_then(Value::as_array) else {
+    let Ok(summary) = demflow::outputs::Summary::from_value(v) else {
         return;
     };
     eprintln!("{section}:");
-    for r in rows {
-        let num = |k: &str| r.get(k).and_then(Value::as_f64);
-        let reference = match (num("target"), num("baseline")) {
+    for r in &summary.rows {
+        let reference = match (r.target, r.baseline) {
             (Some(t), _) => format!("lab {}", fmt_num(t)),
             (None, Some(b)) => format!("baseline {}", fmt_num(b)),
             _ => String::new(),
         };
-        let dev = num("deviation_percent")
+        let dev = r
+            .deviation_percent
             .map(|d| format!("{d:+.1} %"))
             .unwrap_or_default();
         eprintln!(
             "  {:<22} {:<24} {:<20} {:>12} {:>18} {:>9}",
-            r["group"].as_str().unwrap_or(""),
+            r.group,
             // Verification and validation rows are their own group.
-            if r["name"] == r["group"] {
-                ""
-            } else {
-                r["name"].as_str().unwrap_or("")
-            },
-            r["response"].as_str().unwrap_or(""),
-            num("value").map(fmt_num).unwrap_or_default(),
+            if r.name == r.group { "" } else { r.name.as_str() },
+            r.response,
+            r.value.map(fmt_num).unwrap_or_default(),
             reference,
             dev
         );

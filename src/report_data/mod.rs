@@ -206,12 +206,12 @@ impl<'a> Collector<'a> {
 
     /// A fit node's output, read through its type (`None`: not computed,
     /// inactive, or, said as a report warning, not in the fit's form).
-    fn fit(&self, id: &str) -> Option<crate::fit_output::FitOutput> {
+    fn fit(&self, id: &str) -> Option<crate::outputs::FitOutput> {
         let v = self.value(id)?;
         if v.get(crate::upstream::INACTIVE).is_some() {
             return None;
         }
-        crate::fit_output::FitOutput::from_value(v)
+        crate::outputs::FitOutput::from_value(v)
             .map_err(|e| self.note(format!("`{id}`: {e}")))
             .ok()
     }

@@ -1,6 +1,6 @@
 //! The parameter table and the framework graph (boxes 1–5).
 
-use super::{fmt_num, num, parameter_symbol, response_words};
+use super::{fmt_num, parameter_symbol, response_words};
 use crate::campaign::{Source, Stage};
 use crate::expand::bounds;
 use demflow_report::{FrameworkGraph, FrameworkStage, NodeStatus, ParameterRow, ParameterSource};
@@ -181,7 +181,8 @@ impl<'a> Collector<'a> {
         // once the params node is computed.
         let rho_p = self
             .value("params")
-            .and_then(|o| num(o, "/parameters/rho_p/value"));
+            .and_then(|o| crate::outputs::ParameterSet::from_value(o).ok())
+            .and_then(|p| p.parameters.get("rho_p")?.value);
         let particle = crate::particle::summary(&c.particle, rho_p);
         g.boxes[3].items.push(particle.line());
         g.boxes[3]

@@ -1,7 +1,7 @@
 //! The calibration stages: one-parameter curves and the friction pair, with their precision rounds.
 
 use super::{parameter_quantity, parameter_symbol, response_quantity};
-use crate::fit_output::FitOutput;
+use crate::outputs::FitOutput;
 use crate::campaign::Stage;
 use crate::expand::{FitRun, NodeInfo, bounds};
 use demflow_report::{
@@ -189,7 +189,7 @@ impl<'a> Collector<'a> {
         let Some(slot) = &r.slot else {
             return Some((r.x.clone(), 0));
         };
-        let x = crate::fit_output::additions_of(self.value(&slot.planner)?)
+        let x = crate::outputs::additions_of(self.value(&slot.planner)?)
             .map_err(|e| self.note(format!("`{}`: {e}", slot.planner)))
             .ok()?
             .into_iter()

@@ -14,10 +14,6 @@ fn output<'a>(inp: &'a ReportInputs, id: &str) -> Option<&'a Value> {
         .map(|o| &o.value)
 }
 
-fn num(v: &Value) -> String {
-    number(v.as_f64())
-}
-
 fn number(v: Option<f64>) -> String {
     match v {
         Some(x) if x != 0.0 && (x.abs() >= 1e5 || x.abs() < 1e-3) => format!("{x:.4e}"),
@@ -53,7 +49,7 @@ fn fixed_point(inp: &ReportInputs, fp: &crate::expand::FixedPointPlan) -> TableS
         );
         return s;
     };
-    let r = match crate::fit_output::FixedPointResult::from_value(r) {
+    let r = match crate::outputs::FixedPointResult::from_value(r) {
         Ok(r) => r,
         Err(e) => {
             s.summary = format!("The fixed-point result cannot be read: {e}");
@@ -123,22 +119,29 @@ fn coupling(v: Option<&Value>) -> TableSection {
         .to_vec(),
         ..Default::default()
     };
-    let Some(rows) = v.and_then(|v| v["rows"].as_array()) else {
+    let Some(v) = v else {
         s.summary = "Not computed yet: the sweep runs (couple/…) have not run.".into();
         return s;
+    };
+    let rows = match crate::outputs::CouplingSummary::from_value(v) {
+        Ok(c) => c.rows,
+        Err(e) => {
+            s.summary = format!("The coupling summary cannot be read: {e}");
+            return s;
+        }
     };
     s.summary = "One-at-a-time sweeps at each stage's calibrated point: how far the provisional value of a later stage's parameter moved the stage's response (above ~1 target σ the stage leans on it as much as on its lab target).".into();
     for r in rows {
         s.rows.push(vec![
-            r["stage"].as_str().unwrap_or("").into(),
-            r["rig"].as_str().unwrap_or("").into(),
-            r["response"].as_str().unwrap_or("").into(),
-            r["parameter"].as_str().unwrap_or("").into(),
-            num(&r["sensitivity"]),
-            num(&r["provisional"]),
-            num(&r["calibrated"]),
-            num(&r["shift"]),
-            num(&r["shift_sigmas"]),
+            r.stage,
+            r.rig,
+            r.response,
+            r.parameter,
+            number(r.sensitivity),
+            number(Some(r.provisional)),
+            number(r.calibrated),
+            number(r.shift),
+            number(r.shift_sigmas),
         ]);
     }
     s
