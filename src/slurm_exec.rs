@@ -2,6 +2,7 @@
 //! `executor:` section, `run --executor slurm`, the hidden `worker`
 //! subcommand that a Slurm task runs, and `status`.
 
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::sync::Mutex;
@@ -157,11 +158,20 @@ pub fn status(path: &Path, as_json: bool, engine: Option<&str>, cache_dir: &Path
         .map(|n| (n.id.clone(), n.key.clone()))
         .collect();
     let rows = demflow_slurm::status(&cache, &nodes, &SlurmCli::new()).map_err(|e| miette!("{e}"))?;
+    // How far each unfinished run that checkpointed got.
+    let checkpoints: BTreeMap<String, demflow_engine_api::CheckpointProgress> = rows
+        .iter()
+        .filter(|r| r.state.word() != "finished")
+        .filter_map(|r| {
+            let dir = cache.work_area(r.key.as_ref()?).join("checkpoint");
+            Some((r.id.clone(), l.engine.checkpoint_progress(&dir)?))
+        })
+        .collect();
     let count = |w: &str| rows.iter().filter(|r| r.state.word() == w).count();
     let words = ["finished", "running", "queued", "failed", "not submitted", "waiting"];
     if as_json {
         let counts: serde_json::Map<String, Value> = words.iter().map(|w| (w.replace(' ', "_"), json!(count(w)))).collect();
-        let out = json!({ "campaign": l.campaign.name, "nodes": rows, "counts": counts });
+        let out = json!({ "campaign": l.campaign.name, "nodes": rows, "counts": counts, "checkpoints": checkpoints });
         println!("{}", serde_json::to_string_pretty(&out).into_diagnostic()?);
         return Ok(ExitCode::SUCCESS);
     }
@@ -180,6 +190,17 @@ pub fn status(path: &Path, as_json: bool, engine: Option<&str>, cache_dir: &Path
             }
             NodeState::Waiting => (String::new(), "upstream not computed yet".into()),
             _ => (String::new(), String::new()),
+        };
+        let detail = match checkpoints.get(&r.id) {
+            Some(c) => {
+                let at = match (&c.phase, c.simulated_seconds) {
+                    (Some(p), Some(t)) => format!("in phase `{p}` at t = {t:.3} s"),
+                    _ => "between phases".into(),
+                };
+                let sep = if detail.is_empty() { "" } else { "; " };
+                format!("{detail}{sep}checkpoint: {} phases done, {at}", c.phases_done)
+            }
+            None => detail,
         };
         println!("{:<idw$}  {:<13}  {:<12}  {detail}", r.id, r.state.word(), task);
     }

@@ -180,7 +180,7 @@ fn checkpointed_stage_killed_and_resumed_gives_the_uninterrupted_parameters() {
     let want = run(&reference, &["params", c, "--json"]);
     let cache = ws.path().join("killed");
     let mut rng = Lcg(13);
-    let (mut kills, mut resumed) = (0, 0);
+    let (mut kills, mut resumed, mut shown) = (0, 0, 0);
     for n in 0..40 {
         let log = ws.path().join(format!("stderr-{n}"));
         let mut child = Command::new(bin())
@@ -205,6 +205,20 @@ fn checkpointed_stage_killed_and_resumed_gives_the_uninterrupted_parameters() {
             .unwrap()
             .matches("resuming from the checkpoint")
             .count();
+        // `plan` between attempts shows how far each checkpointed run got.
+        if !finished {
+            let p = run(&cache, &["plan", c, "--json"]);
+            assert!(p.status.success(), "plan: {}", stderr(&p));
+            let v: serde_json::Value = serde_json::from_slice(&p.stdout).unwrap();
+            for n in v["nodes"].as_array().unwrap() {
+                let ck = &n["checkpoint"];
+                if !ck.is_null() {
+                    assert_eq!(n["will_run"], true, "{n}");
+                    assert!(ck["phases_done"].as_u64().is_some(), "{ck}");
+                    shown += 1;
+                }
+            }
+        }
         if finished || kills == 8 {
             break;
         }
@@ -220,6 +234,11 @@ fn checkpointed_stage_killed_and_resumed_gives_the_uninterrupted_parameters() {
     assert!(
         kills >= 4 && resumed >= 2,
         "{kills} kills, {resumed} simulations resumed from a checkpoint"
+    );
+    // Every resume found a checkpoint that the `plan` before it listed.
+    assert!(
+        shown >= 1,
+        "{resumed} resumes but `plan` showed no checkpoint between the attempts"
     );
     let left = std::fs::read_dir(cache.join("work"))
         .map(|d| d.count())

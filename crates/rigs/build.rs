@@ -50,13 +50,15 @@ fn main() {
     // result, so tuning it must not invalidate every cached simulation.
     // Nor do the benchmarks (src/bench.rs here and in the engine): they
     // time procedures, their outputs are no results. Nor the readers of the
-    // rigs' files (dem's src/output_read.rs): the report reads with them.
+    // rigs' files (dem's src/output_read.rs): the report reads with them;
+    // nor the checkpoint progress reader (src/progress.rs): `plan` shows it.
     let mut named: Vec<(String, PathBuf)> = files
         .into_iter()
         .filter(|p| {
             !p.ends_with("src/cost.rs")
                 && !p.ends_with("src/bench.rs")
                 && !p.ends_with("src/output_read.rs")
+                && !p.ends_with("src/progress.rs")
         })
         .map(|p| {
             let rel = p

@@ -161,10 +161,24 @@ pub fn params(
         let Some(p) = &e.precision else {
             continue;
         };
+        // The stop rule's σ is the delta method's. Where it exceeds the
+        // quoted (Monte Carlo) σ tenfold, far beyond the 30 % at which the
+        // fit already warns that the two disagree, the linearisation is
+        // meaningless at the solution (a response that barely changes
+        // there, parallel contours): say so rather than print a number
+        // that contradicts the table above.
+        let achieved = match (p.achieved, e.uncertainty) {
+            (Some(a), Some(u)) if a > 10.0 * u => format!(
+                "{} by the delta method the stop rule uses (the responses barely change along the solution there; the Monte Carlo σ above is {})",
+                fmt_num(a),
+                fmt_num(u)
+            ),
+            (a, _) => num(a),
+        };
         println!(
             "precision {name}: target {}, achieved {} (lab part alone {}), {} simulations used ({} max); {}",
             num(p.target),
-            num(p.achieved),
+            achieved,
             num(p.lab_sigma),
             p.simulations,
             p.max_simulations,

@@ -8,6 +8,7 @@ use demflow::cost::{CostModel, NodeCost, hms, literal_params, params_of};
 use demflow::expand::{FitPart, NodeInfo};
 use demflow_core::{Cache, Cost, Plan, PlannedNode, Reason};
 use miette::{IntoDiagnostic, Result};
+use demflow_engine_api::CheckpointProgress;
 use serde_json::{Value, json};
 
 use super::format::fmt_num;
@@ -196,6 +197,16 @@ pub fn plan(
     let plan = do_plan(&l, &cache, &t)?;
     warn_corrupt(&plan);
     let all_costs = node_costs(&l, &cache, &plan);
+    // Unfinished runs that left checkpoints: how far each got.
+    let checkpoints: BTreeMap<String, CheckpointProgress> = plan
+        .nodes
+        .iter()
+        .filter(|n| n.will_run && matches!(n.kind.as_str(), "sim" | "fill"))
+        .filter_map(|n| {
+            let dir = cache.work_area(n.key.as_ref()?).join("checkpoint");
+            Some((n.id.clone(), l.engine.checkpoint_progress(&dir)?))
+        })
+        .collect();
     // Slots of sequential-design rounds still waiting for their planner
     // may or may not run: their cost is stated apart, as an upper bound.
     let pending_ids: HashSet<&str> = plan
@@ -338,6 +349,7 @@ pub fn plan(
                     "est_model_cpu_seconds": costs.get(&n.id).map(|c| c.model_cpu_seconds),
                     "est_history_runs": costs.get(&n.id).and_then(|c| c.history).filter(|h| h.same_rig).map(|h| h.runs),
                     "est_machine_factor": costs.get(&n.id).and_then(|c| c.history).filter(|h| !h.same_rig).map(|h| h.ratio),
+                    "checkpoint": checkpoints.get(&n.id),
                 })
             })
             .collect();
@@ -440,7 +452,10 @@ pub fn plan(
                     "its fixed-point round is not needed".to_string()
                 }
                 SlotState::Inactive => "its round planner left this slot unused".to_string(),
-                SlotState::Definite => reason_text(n),
+                SlotState::Definite => match checkpoints.get(&n.id) {
+                    Some(c) => format!("{}; {}", reason_text(n), checkpoint_text(c)),
+                    None => reason_text(n),
+                },
             }
         );
     }
@@ -763,4 +778,26 @@ fn print_fixed_point(v: &Value) {
     if let Some(reason) = v["result"]["stop_reason"].as_str() {
         println!("  result: {reason}");
     }
+}
+
+/// A checkpointed run's progress, as `plan` says it.
+fn checkpoint_text(c: &CheckpointProgress) -> String {
+    let at = match (&c.phase, c.simulated_seconds) {
+        (Some(p), Some(t)) => format!("in phase `{p}` at t = {t:.3} s"),
+        _ => "between phases".to_string(),
+    };
+    let age = c
+        .written_unix
+        .and_then(|w| {
+            let now = std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .ok()?
+                .as_secs();
+            Some(format!(", written {} ago", hms(now.saturating_sub(w) as f64)))
+        })
+        .unwrap_or_default();
+    format!(
+        "resumes from its checkpoint ({} phases done, {at}{age})",
+        c.phases_done
+    )
 }

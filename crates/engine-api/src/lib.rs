@@ -193,6 +193,20 @@ impl CheckpointSpec {
     pub const DEFAULT_EVERY_SECONDS: f64 = 600.0;
 }
 
+/// Where an unfinished, checkpointed run stands ([`Engine::checkpoint_progress`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CheckpointProgress {
+    /// Phases of the procedure completed.
+    pub phases_done: usize,
+    /// The phase in progress at the last checkpoint (`None`: the checkpoint
+    /// was written between phases).
+    pub phase: Option<String>,
+    /// Simulated time at the last checkpoint, s (`None`: between phases).
+    pub simulated_seconds: Option<f64>,
+    /// When the last checkpoint was written (Unix seconds).
+    pub written_unix: Option<u64>,
+}
+
 /// A cacheable intermediate state that several simulations share (the pipe
 /// fill that nine CCD runs start from). Its identity is everything that
 /// produced it: the fill name, its settings and the parameters it used.
@@ -597,6 +611,16 @@ pub trait Engine: Send + Sync {
         particle: &ParticleModel,
     ) -> Option<CostEstimate> {
         let _ = (fill, state, params, particle);
+        None
+    }
+
+    /// How far an unfinished run got, from the checkpoints it left in
+    /// `dir` ([`CheckpointSpec::dir`]), for `plan` and `status` to show;
+    /// `None` when there are none (or the engine does not checkpoint).
+    /// Reading never decides a result: the run checks its checkpoint again
+    /// (fingerprint and hashes) when it resumes.
+    fn checkpoint_progress(&self, dir: &Path) -> Option<CheckpointProgress> {
+        let _ = dir;
         None
     }
 

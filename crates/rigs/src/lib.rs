@@ -59,6 +59,7 @@ mod ctx;
 pub mod double_cell;
 pub mod inclined_plane;
 pub mod pipe;
+pub mod progress;
 pub mod resume;
 pub mod settings;
 pub mod silo;
@@ -228,6 +229,10 @@ impl Engine for EmbeddedEngine {
     ) -> Option<demflow_engine_api::CostEstimate> {
         let s = Settings::resolve(rig, settings).ok()?;
         cost::estimate(rig, &s, state, params, particle)
+    }
+
+    fn checkpoint_progress(&self, dir: &Path) -> Option<demflow_engine_api::CheckpointProgress> {
+        progress::read(dir)
     }
 
     fn estimate_fill(

@@ -52,7 +52,7 @@ use crate::common::SeriesState;
 
 /// Format version of the checkpoint files.
 const VERSION: u32 = 1;
-const MANIFEST: &str = "current.ckpt";
+pub(crate) const MANIFEST: &str = "current.ckpt";
 
 /// The runner's record as of a checkpoint.
 #[derive(Clone, Serialize, Deserialize)]
