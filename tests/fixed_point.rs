@@ -460,6 +460,24 @@ fn cli_plans_runs_and_reports_rounds_and_a_rerun_runs_nothing() {
 
     let rerun = json(&ws.demflow(&[&["run", c][..], &eng].concat()));
     assert_eq!(rerun["ran"].as_array().unwrap().len(), 0, "{rerun}");
+
+    // The report's stage figures draw the fits whose values the set holds
+    // (round 1's), not the first calibration's.
+    let out = ws.path("report");
+    let r = ws.demflow(&[
+        "report",
+        c,
+        "-o",
+        out.to_str().unwrap(),
+        "--engine",
+        "import:results.csv",
+    ]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let html = std::fs::read_to_string(out.join("index.html")).unwrap();
+    assert!(
+        html.contains("fixed-point round 1 (the values the set holds)"),
+        "the stage figures name the round they draw"
+    );
 }
 
 #[test]

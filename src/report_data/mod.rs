@@ -278,8 +278,32 @@ impl<'a> Collector<'a> {
         })
     }
 
+    /// The fit node whose values the parameter set holds for `stage`: in a
+    /// fixed-point campaign the final complete round's (`fit/<stage>@k`),
+    /// else `fit/<stage>`; with the round (0: the first calibration).
+    fn stage_fit_id(&self, stage: &Stage) -> (String, usize) {
+        let own = (format!("fit/{}", stage.name), 0);
+        let Some(NodeInfo::FixedPointResult { stages, .. }) =
+            self.inp.expanded.info.get(crate::expand::FIXPOINT)
+        else {
+            return own;
+        };
+        let Some(k) = self
+            .value(crate::expand::FIXPOINT)
+            .and_then(|v| crate::outputs::FixedPointResult::from_value(v).ok())
+            .map(|r| r.final_round)
+        else {
+            return own;
+        };
+        stages
+            .iter()
+            .find(|f| f.name == stage.name)
+            .and_then(|f| f.fits.get(k))
+            .map_or(own, |id| (id.clone(), k))
+    }
+
     fn fit_info(&self, stage: &Stage) -> Option<(&'a Vec<Vec<FitRun>>, &'a Vec<TargetRef>)> {
-        match self.inp.expanded.info.get(&format!("fit/{}", stage.name)) {
+        match self.inp.expanded.info.get(&self.stage_fit_id(stage).0) {
             Some(NodeInfo::Fit { runs, targets, .. }) => Some((runs, targets)),
             _ => None,
         }

@@ -46,8 +46,12 @@ impl<'a> Collector<'a> {
             }
             st.target = targets.first().and_then(|t| self.target_of(t));
         }
-        let Some(fit) = self.fit(&format!("fit/{}", s.name)) else {
-            if let Some(m) = self.failure(&format!("fit/{}", s.name)) {
+        let (fit_id, round) = self.stage_fit_id(s);
+        if round > 0 {
+            st.name.push_str(&format!(", fixed-point round {round} (the values the set holds)"));
+        }
+        let Some(fit) = self.fit(&fit_id) else {
+            if let Some(m) = self.failure(&fit_id) {
                 st.warnings.push(format!("fit failed: {m}"));
             }
             return st;
@@ -111,7 +115,11 @@ impl<'a> Collector<'a> {
                 },
             ]);
         }
-        let fit = self.fit(&format!("fit/{}", s.name));
+        let (fit_id, round) = self.stage_fit_id(s);
+        if round > 0 {
+            st.name.push_str(&format!(", fixed-point round {round} (the values the set holds)"));
+        }
+        let fit = self.fit(&fit_id);
         let (runs, targets) = match self.fit_info(s) {
             Some((r, t)) => (r.as_slice(), t.as_slice()),
             None => (&[][..], &[][..]),
@@ -145,7 +153,7 @@ impl<'a> Collector<'a> {
             st.surfaces.push(surf);
         }
         let Some(fit) = fit else {
-            if let Some(m) = self.failure(&format!("fit/{}", s.name)) {
+            if let Some(m) = self.failure(&fit_id) {
                 st.warnings.push(format!("fit failed: {m}"));
             }
             return st;
