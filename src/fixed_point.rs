@@ -356,15 +356,34 @@ pub fn plan_view(fp: &crate::expand::FixedPointPlan, plan: &demflow_core::Plan) 
             .iter()
             .filter(|n| n.stage.as_deref().is_some_and(|s| s.ends_with(&suffix)))
             .find_map(|n| n.output.as_ref()?.value.get(ROUND_FAILED).cloned());
+        // Once a round is abandoned no later round runs, whatever its
+        // planner (inactive, so "not needed" by its own output) says.
+        let after_failure = rounds.iter().any(|r: &Value| {
+            r["status"] == "failed" || r["status"] == "not run: a round before it failed"
+        });
         let status = match decided {
+            _ if after_failure => "not run: a round before it failed",
             None => "pending",
             Some(v) if v.get(ROUND_FAILED).is_some() => "not run: a round before it failed",
             Some(v) if gate_open(v) && failure.is_some() => "failed",
             Some(v) if gate_open(v) => "runs",
             Some(_) => "not needed",
         };
-        let reason = failure
-            .or_else(|| decided.and_then(|v| v.get(ROUND_FAILED).or(v.get("reason")).cloned()));
+        // A round after an abandoned one inherits that round's failure
+        // (its nodes are inactive with the reason): it names the round
+        // instead of repeating the error, which the abandoned round shows.
+        let reason = if status == "not run: a round before it failed" {
+            let first = rounds
+                .iter()
+                .find(|r| r["status"] == "failed")
+                .and_then(|r| r["round"].as_u64());
+            Some(json!(match first {
+                Some(f) => format!("round {f} was abandoned (its reason is on its line)"),
+                None => "an earlier round was abandoned".to_string(),
+            }))
+        } else {
+            failure.or_else(|| decided.and_then(|v| v.get(ROUND_FAILED).or(v.get("reason")).cloned()))
+        };
         let sims: Vec<&demflow_core::PlannedNode> = plan
             .nodes
             .iter()

@@ -343,6 +343,28 @@ fn a_round_without_a_solution_stops_the_iteration_with_the_last_complete_round()
     assert!(reason.contains("values are round 0's"), "{reason}");
     assert_eq!(fp["rounds"].as_array().unwrap().len(), 2, "{fp}");
     assert!(fp["rounds"][1]["failed"].is_string(), "{fp}");
+    // What `plan` shows: round 1 failed with its fit's reason; the rounds
+    // after it name the abandoned round instead of repeating its error.
+    let c = campaign::parse_str(&text, &dir.path().join("campaign.yaml")).unwrap();
+    let x = expand(&c, &engine).unwrap();
+    let graph = demflow_core::Graph::new(x.nodes.clone()).unwrap();
+    let cache = demflow_core::Cache::open(dir.path().join("cache")).unwrap();
+    let ev = demflow::eval::DemflowEvaluator::new(&c, &engine, &x);
+    let plan = demflow_core::plan(&graph, &ev, &cache, &["params".to_string()], &c.name).unwrap();
+    let view = demflow::fixed_point::plan_view(x.fixed_point.as_ref().unwrap(), &plan);
+    let rounds = view["rounds"].as_array().unwrap();
+    assert_eq!(rounds[0]["status"], "failed", "{view}");
+    assert!(
+        rounds[0]["reason"].as_str().unwrap().contains("fit/wall_friction@1"),
+        "{view}"
+    );
+    for r in &rounds[1..] {
+        assert_eq!(r["status"], "not run: a round before it failed", "{view}");
+        assert_eq!(
+            r["reason"], "round 1 was abandoned (its reason is on its line)",
+            "{view}"
+        );
+    }
     // The parameter set is round 0's, to the bit, with its history.
     let p = &out.params["parameters"];
     for name in ["mu_pw_s", "mu_pp_s"] {
