@@ -516,7 +516,10 @@ mod tests {
                 predicted_sigma: Some(vec![0.01]),
                 why: "why".into(),
             }],
-            solution: Some(Solution::Corrected(CorrectedSolution { x: 0.45, target: 23.7 })),
+            solution: Some(Solution::Corrected(CorrectedSolution {
+                x: 0.45,
+                target: 23.7,
+            })),
             ..FitOutput::default()
         };
         let v = out.to_value().unwrap();

@@ -109,4 +109,3 @@ pub struct FixedPointRound {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub failed: Option<String>,
 }
-

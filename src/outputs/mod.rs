@@ -30,11 +30,11 @@ pub use summary::*;
 /// keys and no non-finite number reaches them from a successful fit, so a
 /// failure is a programming error reported as the node's error.
 pub(crate) fn to_value<T: Serialize>(v: &T, what: &str) -> Result<Value, demflow_core::NodeError> {
-    serde_json::to_value(v)
-        .map_err(|e| demflow_core::NodeError::new(format!("internal: {what} not serialisable: {e}")))
+    serde_json::to_value(v).map_err(|e| {
+        demflow_core::NodeError::new(format!("internal: {what} not serialisable: {e}"))
+    })
 }
 
 pub(crate) fn from_value<T: DeserializeOwned>(v: &Value, what: &str) -> Result<T, String> {
     T::deserialize(v).map_err(|e| format!("{what} output is not in the expected form: {e}"))
 }
-

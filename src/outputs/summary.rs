@@ -125,7 +125,10 @@ mod tests {
             deviation_percent: Some(20.0),
             baseline: None,
         };
-        let s = Summary { section: "validation".into(), rows: vec![row] };
+        let s = Summary {
+            section: "validation".into(),
+            rows: vec![row],
+        };
         let v = serde_json::to_value(&s).unwrap();
         assert_eq!(Summary::from_value(&v).unwrap(), s);
         let mut bad = v.clone();
