@@ -21,16 +21,9 @@ use crate::outputs::{
     Calibrated, CouplingRow as CouplingOutputRow, CouplingSummary, finite, FitOutput, FixedPointDecision, FixedPointEntry, FixedPointResult, FixedPointRound,
     RoundValue,
 };
-use crate::upstream::{INACTIVE, ROUND_FAILED, param_value};
+use crate::upstream::{INACTIVE, ROUND_FAILED, param_value, upstream_value};
 use crate::numbers::short;
 use crate::expand::{CouplingRow, FIXPOINT, FixedPointCheck, FixedPointStage};
-
-fn output<'u>(
-    upstream: &'u BTreeMap<NodeId, &CachedOutput>,
-    node: &str,
-) -> Result<&'u Value, NodeError> {
-    crate::upstream::upstream_value(upstream, node)
-}
 
 fn typed(fit: &Value, node: &str) -> Result<FitOutput, NodeError> {
     FitOutput::from_value(fit).map_err(|e| NodeError::new(format!("`{node}`: {e}")))
@@ -71,7 +64,7 @@ pub fn resolve_checks(
 ) -> Result<(), NodeError> {
     for ch in checks {
         let used = param_value(&ch.used, &ch.name, upstream)?;
-        let (v, u) = calibrated(output(upstream, &ch.value)?, &ch.value, &ch.name)?;
+        let (v, u) = calibrated(upstream_value(upstream, &ch.value)?, &ch.value, &ch.name)?;
         out.insert(
             format!("check:{}", ch.name),
             json!({ "used": used, "value": v, "uncertainty": u }),
@@ -157,7 +150,7 @@ pub fn evaluate_result(
     // Round r ran when its planner opened it (round 0 always runs).
     let mut rounds_run = 0;
     for (k, p) in planners.iter().enumerate() {
-        if gate_open(output(upstream, p)?) {
+        if gate_open(upstream_value(upstream, p)?) {
             rounds_run = k + 1;
         }
     }
@@ -168,7 +161,7 @@ pub fn evaluate_result(
     for r in 0..=rounds_run {
         if let Some(reason) = stages
             .iter()
-            .find_map(|s| output(upstream, &s.fits[r]).ok()?.get(ROUND_FAILED))
+            .find_map(|s| upstream_value(upstream, &s.fits[r]).ok()?.get(ROUND_FAILED))
         {
             let reason = reason.as_str().unwrap_or("no reason given").to_string();
             rounds.push(FixedPointRound {
@@ -183,7 +176,7 @@ pub fn evaluate_result(
         }
         let mut values = BTreeMap::new();
         for s in stages {
-            let fit = output(upstream, &s.fits[r])?;
+            let fit = upstream_value(upstream, &s.fits[r])?;
             if is_inactive(fit) {
                 return Err(NodeError::new(format!(
                     "internal: `{}` inactive in a round that ran",
@@ -199,7 +192,7 @@ pub fn evaluate_result(
         // possible round this node's own.
         let (converged, moves) = match planners.get(r) {
             Some(p) => {
-                let d = FixedPointDecision::from_value(output(upstream, p)?)
+                let d = FixedPointDecision::from_value(upstream_value(upstream, p)?)
                     .map_err(|e| NodeError::new(format!("`{p}`: {e}")))?;
                 (d.converged, d.moves)
             }
@@ -257,7 +250,7 @@ pub fn evaluate_result(
     let mut parameters = BTreeMap::new();
     let mut fits = BTreeMap::new();
     for s in stages {
-        let mut fit = typed(output(upstream, &s.fits[complete])?, &s.fits[complete])?;
+        let mut fit = typed(upstream_value(upstream, &s.fits[complete])?, &s.fits[complete])?;
         for p in &s.calibrates {
             let history = rounds[..=complete]
                 .iter()

@@ -141,6 +141,24 @@ pub fn parameter_symbol(name: &str) -> String {
 }
 
 /// A response name in words (`wall_friction_angle` → `wall friction angle`).
+/// A lab target as the figures draw it (no error bar without an uncertainty).
+fn lab_target(value: f64, u: f64) -> Target {
+    Target {
+        value,
+        uncertainty: (u > 0.0).then_some(u),
+        uncertainty_label: (u > 0.0).then(|| "± standard uncertainty of the lab value".into()),
+    }
+}
+
+/// A stage figure's title suffix when it draws a fixed-point round's fit.
+fn round_suffix(round: usize) -> String {
+    if round > 0 {
+        format!(", fixed-point round {round} (the values the set holds)")
+    } else {
+        String::new()
+    }
+}
+
 fn response_words(name: &str) -> String {
     name.replace('_', " ")
 }
@@ -271,11 +289,7 @@ impl<'a> Collector<'a> {
     }
 
     fn target_of(&self, t: &TargetRef) -> Option<Target> {
-        self.target(t).map(|(value, u)| Target {
-            value,
-            uncertainty: (u > 0.0).then_some(u),
-            uncertainty_label: (u > 0.0).then(|| "± standard uncertainty of the lab value".into()),
-        })
+        self.target(t).map(|(value, u)| lab_target(value, u))
     }
 
     /// The fit node whose values the parameter set holds for `stage`: in a
@@ -302,8 +316,9 @@ impl<'a> Collector<'a> {
             .map_or(own, |id| (id.clone(), k))
     }
 
-    fn fit_info(&self, stage: &Stage) -> Option<(&'a Vec<Vec<FitRun>>, &'a Vec<TargetRef>)> {
-        match self.inp.expanded.info.get(&self.stage_fit_id(stage).0) {
+    /// The runs and targets of fit node `fit_id`.
+    fn fit_info(&self, fit_id: &str) -> Option<(&'a Vec<Vec<FitRun>>, &'a Vec<TargetRef>)> {
+        match self.inp.expanded.info.get(fit_id) {
             Some(NodeInfo::Fit { runs, targets, .. }) => Some((runs, targets)),
             _ => None,
         }

@@ -105,7 +105,7 @@ impl<'a> Collector<'a> {
                 continue;
             }
             let sims: BTreeSet<&str> = self
-                .fit_info(s)
+                .fit_info(&self.stage_fit_id(s).0)
                 .map(|(runs, _)| runs.iter().flatten().map(|r| r.node.as_str()).collect())
                 .unwrap_or_default();
             let missing = sims.iter().filter(|id| self.value(id).is_none()).count();

@@ -1,12 +1,12 @@
 //! The calibration stages: one-parameter curves and the friction pair, with their precision rounds.
 
-use super::{parameter_quantity, parameter_symbol, response_quantity};
+use super::{lab_target, parameter_quantity, parameter_symbol, response_quantity, round_suffix};
 use crate::outputs::FitOutput;
 use crate::campaign::Stage;
 use crate::expand::{FitRun, NodeInfo, bounds};
 use demflow_report::{
     DesignPoint, OneDStage, PairPoint, PairStage, Point2, PolyFit, Range, Region95, RoundStep,
-    Solution1D, Surface, Target,
+    Solution1D, Surface,
 };
 
 use super::Collector;
@@ -15,13 +15,15 @@ impl<'a> Collector<'a> {
     pub(super) fn one_d(&self, s: &Stage) -> OneDStage {
         let name = &s.calibrates[0];
         let resp = &s.responses[0];
+        let (fit_id, round) = self.stage_fit_id(s);
         let mut st = OneDStage {
             id: s.name.clone(),
             name: format!(
-                "Stage {}: {} ({})",
+                "Stage {}: {} ({}){}",
                 s.index + 1,
                 s.name.replace('_', " "),
-                parameter_symbol(name)
+                parameter_symbol(name),
+                round_suffix(round)
             ),
             parameter: parameter_quantity(name),
             response: response_quantity(&resp.rig, &resp.response),
@@ -32,7 +34,7 @@ impl<'a> Collector<'a> {
         if let (Some(l), Some(h)) = (lo.first(), hi.first()) {
             st.design_range = Some(Range { lo: *l, hi: *h });
         }
-        if let Some((runs, targets)) = self.fit_info(s) {
+        if let Some((runs, targets)) = self.fit_info(&fit_id) {
             for r in runs.first().into_iter().flatten() {
                 let Some((x, round)) = self.design_point(r) else {
                     continue;
@@ -45,10 +47,6 @@ impl<'a> Collector<'a> {
                 });
             }
             st.target = targets.first().and_then(|t| self.target_of(t));
-        }
-        let (fit_id, round) = self.stage_fit_id(s);
-        if round > 0 {
-            st.name.push_str(&format!(", fixed-point round {round} (the values the set holds)"));
         }
         let Some(fit) = self.fit(&fit_id) else {
             if let Some(m) = self.failure(&fit_id) {
@@ -66,13 +64,7 @@ impl<'a> Collector<'a> {
             }
             st.chosen_order = f.order_used;
             // The fit's own target is the one it solved for.
-            let u = f.target_uncertainty;
-            st.target = Some(Target {
-                value: f.target,
-                uncertainty: (u > 0.0).then_some(u),
-                uncertainty_label: (u > 0.0)
-                    .then(|| "± standard uncertainty of the lab value".into()),
-            });
+            st.target = Some(lab_target(f.target, f.target_uncertainty));
         }
         if let Some(p) = fit.parameters.get(name) {
             st.solution = Some(Solution1D {
@@ -88,14 +80,16 @@ impl<'a> Collector<'a> {
     }
 
     pub(super) fn pair(&self, s: &Stage) -> PairStage {
+        let (fit_id, round) = self.stage_fit_id(s);
         let mut st = PairStage {
             id: s.name.clone(),
             name: format!(
-                "Stage {}: {} ({}, {})",
+                "Stage {}: {} ({}, {}){}",
                 s.index + 1,
                 s.name.replace('_', " "),
                 parameter_symbol(&s.calibrates[0]),
-                parameter_symbol(&s.calibrates[1])
+                parameter_symbol(&s.calibrates[1]),
+                round_suffix(round)
             ),
             x1: parameter_quantity(&s.calibrates[0]),
             x2: parameter_quantity(&s.calibrates[1]),
@@ -115,12 +109,8 @@ impl<'a> Collector<'a> {
                 },
             ]);
         }
-        let (fit_id, round) = self.stage_fit_id(s);
-        if round > 0 {
-            st.name.push_str(&format!(", fixed-point round {round} (the values the set holds)"));
-        }
         let fit = self.fit(&fit_id);
-        let (runs, targets) = match self.fit_info(s) {
+        let (runs, targets) = match self.fit_info(&fit_id) {
             Some((r, t)) => (r.as_slice(), t.as_slice()),
             None => (&[][..], &[][..]),
         };
