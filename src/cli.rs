@@ -212,8 +212,13 @@ pub(crate) enum Command {
     },
     /// Run one rig ad hoc with default parameters and print its responses.
     Rig {
-        /// Canonical rig name.
-        name: String,
+        /// Canonical rig name (optional with --rig-file, which names its rig).
+        #[arg(required_unless_present = "rig_file")]
+        name: Option<String>,
+        /// Run the rig of this rig file (docs/rigs.md, "Rig files"), a rig
+        /// outside the build.
+        #[arg(long = "rig-file", value_name = "PATH")]
+        rig_file: Option<PathBuf>,
         /// Parameter overrides, `name=value`.
         #[arg(long = "set", value_name = "PARAM=VALUE")]
         set: Vec<String>,

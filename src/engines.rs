@@ -66,13 +66,38 @@ pub const MATCH_RTOL: f64 = 1e-9;
 /// Build the engine named by `spec` (`embedded`, `liggghts[:np=N]`, `import:FILE`). Relative
 /// import paths are resolved against `base`.
 pub fn make_engine(spec: &str, base: &Path) -> Result<Box<dyn Engine>, EngineError> {
+    make_engine_with_rigs(spec, base, &[])
+}
+
+/// The same, with rig files outside the build that the engine runs besides
+/// the built-in rigs (`demflow rig --rig-file`).
+pub fn make_engine_with_rigs(
+    spec: &str,
+    base: &Path,
+    rig_files: &[demflow_rigs::RigFile],
+) -> Result<Box<dyn Engine>, EngineError> {
     let (name, arg) = match spec.split_once(':') {
         Some((n, a)) => (n, Some(a)),
         None => (spec, None),
     };
+    if !rig_files.is_empty() && !matches!(name, "embedded" | "liggghts") {
+        return Err(EngineError::Unavailable {
+            engine: spec.into(),
+            reason: "rig files run on the embedded and liggghts engines".into(),
+        });
+    }
     match (name, arg) {
-        ("embedded", None) => Ok(Box::new(demflow_rigs::EmbeddedEngine::new())),
-        ("liggghts", arg) => Ok(Box::new(demflow_liggghts::LiggghtsEngine::from_arg(arg)?)),
+        ("embedded", None) => Ok(Box::new(
+            rig_files
+                .iter()
+                .cloned()
+                .fold(demflow_rigs::EmbeddedEngine::new(), |e, f| {
+                    e.with_rig_file(f)
+                }),
+        )),
+        ("liggghts", arg) => Ok(Box::new(
+            demflow_liggghts::LiggghtsEngine::from_arg(arg)?.with_rig_files(rig_files.to_vec()),
+        )),
         ("import", Some(file)) if !file.is_empty() => {
             let path = base.join(file);
             // The rigs are the embedded engine's definitions: one schema for
@@ -124,10 +149,7 @@ fn delay_from_env() -> Result<Option<std::time::Duration>, EngineError> {
 /// Split `settings.<name>[.<param>]` and check it against the schemas: the
 /// name is `preset` or a setting of some rig; a parameter-map setting takes
 /// one canonical parameter after it, any other setting nothing.
-fn check_setting_column(
-    dotted: &str,
-    schemas: &BTreeMap<String, RigSchema>,
-) -> Result<(), String> {
+fn check_setting_column(dotted: &str, schemas: &BTreeMap<String, RigSchema>) -> Result<(), String> {
     let (name, rest) = match dotted.split_once('.') {
         Some((n, r)) => (n, Some(r)),
         None => (dotted, None),
@@ -157,7 +179,9 @@ fn check_setting_column(
             "`{p}` is not a canonical parameter ({})",
             PARAMETERS.join(", ")
         )),
-        Some(_) => Err(format!("`{name}` has no parts: the column is `settings.{name}`")),
+        Some(_) => Err(format!(
+            "`{name}` has no parts: the column is `settings.{name}`"
+        )),
         None => Ok(()),
     }
 }
@@ -197,7 +221,12 @@ fn check_setting_cell(schema: &RigSchema, dotted: &str, text: &str) -> Result<()
         },
         (SettingKind::Text { .. }, None) => serde_json::Value::String(text.into()),
         (SettingKind::ParameterMap, Some(p)) => serde_json::json!({ (p): number()? }),
-        _ => return Err(format!("`settings.{dotted}` does not fit rig `{}`'s setting `{name}`", schema.rig)),
+        _ => {
+            return Err(format!(
+                "`settings.{dotted}` does not fit rig `{}`'s setting `{name}`",
+                schema.rig
+            ));
+        }
     };
     schema
         .check_setting(name, &value)
@@ -771,9 +800,10 @@ mod tests {
             err.contains("2 matching rows") && err.contains("lines 2, 3"),
             "{err}"
         );
-        let err = ImportEngine::from_bytes(b"rig,ed_c\nsplit_pipe,abc\n", Path::new("r.csv"), schemas())
-            .unwrap_err()
-            .to_string();
+        let err =
+            ImportEngine::from_bytes(b"rig,ed_c\nsplit_pipe,abc\n", Path::new("r.csv"), schemas())
+                .unwrap_err()
+                .to_string();
         assert!(err.contains("r.csv:2") && err.contains("`abc`"), "{err}");
         let err = ImportEngine::from_bytes(b"rig,bogus\n", Path::new("r.csv"), schemas())
             .unwrap_err()

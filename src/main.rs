@@ -163,6 +163,7 @@ fn main() -> ExitCode {
         ),
         Command::Rig {
             name,
+            rig_file,
             set,
             preset,
             moist,
@@ -174,7 +175,8 @@ fn main() -> ExitCode {
             particle,
             engine,
         } => commands::rig(
-            &name,
+            name.as_deref(),
+            rig_file.as_deref(),
             &set,
             preset,
             moist,

@@ -9,7 +9,7 @@ use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
 use demflow::campaign::{self, Campaign};
-use demflow::engines::make_engine;
+use demflow::engines::make_engine_with_rigs;
 use demflow::eval::DemflowEvaluator;
 use demflow::expand::{Expanded, expand};
 use demflow_core::{Cache, Cost, Graph, ProgressEvent};
@@ -87,9 +87,10 @@ fn load(path: &Path, engine_override: Option<&str>) -> std::result::Result<Loade
     // Same resolution as the driver: an override is relative to the
     // working directory (the job runs in the driver's), the campaign's own
     // spec to the campaign file.
+    let rig_files: Vec<_> = campaign.rig_files.values().cloned().collect();
     let engine = match engine_override {
-        Some(spec) => make_engine(spec, Path::new(".")),
-        None => make_engine(&campaign.engine, &campaign.dir),
+        Some(spec) => make_engine_with_rigs(spec, Path::new("."), &rig_files),
+        None => make_engine_with_rigs(&campaign.engine, &campaign.dir, &rig_files),
     }
     .map_err(|e| e.to_string())?;
     engine.check_available().map_err(|e| e.to_string())?;

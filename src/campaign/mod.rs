@@ -38,8 +38,11 @@ pub struct Campaign {
     pub lab: BTreeMap<String, LabEntry>,
     /// Parameters by canonical name.
     pub parameters: BTreeMap<String, Parameter>,
-    /// Base rig settings by rig name.
+    /// Base rig settings by rig name (a rig file's `file` key taken out).
     pub rigs: BTreeMap<String, serde_json::Value>,
+    /// Rig files outside the build (`rigs: {NAME: {file: PATH}}`), loaded
+    /// and checked, by rig name: the engines run them besides the built-in rigs.
+    pub rig_files: BTreeMap<String, demflow_rigs::RigFile>,
     /// Stages in order.
     pub stages: Vec<Stage>,
     /// Verification runs.
@@ -287,7 +290,9 @@ impl Stage {
 
     /// Most simulations the stage can run: the initial design plus every round.
     pub fn max_simulations(&self) -> usize {
-        self.declared_simulations() + self.extra_points() * self.rigs().len() + self.correction_simulations()
+        self.declared_simulations()
+            + self.extra_points() * self.rigs().len()
+            + self.correction_simulations()
     }
 
     /// The design's and the correction's simulations (without the rounds
@@ -307,7 +312,11 @@ impl Stage {
     /// The correction runs' settings of the rig the stage runs with
     /// (design) settings `settings` (`rigs()`): its responses' `correct`
     /// preset settings.
-    pub fn correct_settings_of(&self, rig: &str, settings: &serde_json::Value) -> Option<&serde_json::Value> {
+    pub fn correct_settings_of(
+        &self,
+        rig: &str,
+        settings: &serde_json::Value,
+    ) -> Option<&serde_json::Value> {
         let f = self.fidelity.as_ref()?;
         self.responses
             .iter()

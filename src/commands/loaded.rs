@@ -3,7 +3,7 @@
 use std::path::Path;
 
 use demflow::campaign::{self, Campaign, CampaignError};
-use demflow::engines::make_engine;
+use demflow::engines::make_engine_with_rigs;
 use demflow::eval::DemflowEvaluator;
 use demflow::expand::{Expanded, expand, select_targets};
 use demflow_core::{Cache, Graph, Plan};
@@ -36,9 +36,10 @@ pub(super) fn load(path: &Path, engine_override: Option<&str>) -> Result<Loaded>
     let campaign = campaign::load(path).map_err(campaign_error)?;
     // A campaign's own engine spec is relative to the campaign file, a
     // command-line one to the current directory.
+    let rig_files: Vec<_> = campaign.rig_files.values().cloned().collect();
     let engine = match engine_override {
-        Some(spec) => make_engine(spec, Path::new(".")),
-        None => make_engine(&campaign.engine, &campaign.dir),
+        Some(spec) => make_engine_with_rigs(spec, Path::new("."), &rig_files),
+        None => make_engine_with_rigs(&campaign.engine, &campaign.dir, &rig_files),
     }
     .map_err(|e| miette!("{e}"))?;
     engine.check_available().map_err(|e| miette!("{e}"))?;

@@ -4,7 +4,7 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
 
-use demflow::engines::make_engine;
+use demflow::engines::make_engine_with_rigs;
 use demflow_engine_api::{MaterialState, SimRequest};
 use indicatif::ProgressBar;
 use miette::{IntoDiagnostic, Result, miette};
@@ -27,7 +27,8 @@ pub struct RigRunOptions {
 
 #[allow(clippy::too_many_arguments)]
 pub fn rig(
-    name: &str,
+    name: Option<&str>,
+    rig_file: Option<&Path>,
     set: &[String],
     preset: Preset,
     moist: bool,
@@ -37,14 +38,31 @@ pub fn rig(
     particle: &crate::cli::ParticleArgs,
     engine: Option<&str>,
 ) -> Result<ExitCode> {
-    if !demflow_engine_api::RIGS.contains(&name) {
+    let file = rig_file
+        .map(|p| demflow_rigs::RigFile::from_path(p).map_err(|e| miette!("{e}")))
+        .transpose()?;
+    let name: String = match (name, &file) {
+        (Some(n), Some(f)) if n != f.rig => {
+            return Err(miette!(
+                "rig `{n}` and --rig-file {}, which defines rig `{}`: give one or the other, or the same name",
+                f.origin,
+                f.rig
+            ));
+        }
+        (_, Some(f)) => f.rig.clone(),
+        (Some(n), None) => n.to_string(),
+        (None, None) => return Err(miette!("name a rig, or give --rig-file PATH")),
+    };
+    let name = name.as_str();
+    if file.is_none() && !demflow_engine_api::RIGS.contains(&name) {
         return Err(miette!(
-            "unknown rig `{name}`; canonical names: {}",
+            "unknown rig `{name}`; canonical names: {} (or run a rig file: --rig-file PATH)",
             demflow_engine_api::RIGS.join(", ")
         ));
     }
-    let engine =
-        make_engine(engine.unwrap_or("embedded"), Path::new(".")).map_err(|e| miette!("{e}"))?;
+    let files: Vec<demflow_rigs::RigFile> = file.into_iter().collect();
+    let engine = make_engine_with_rigs(engine.unwrap_or("embedded"), Path::new("."), &files)
+        .map_err(|e| miette!("{e}"))?;
     engine.check_available().map_err(|e| miette!("{e}"))?;
     let (params, design_point) = param_overrides(set)?;
     let schema = engine.rig_schema(name).map_err(|e| miette!("{e}"))?;
@@ -106,7 +124,7 @@ pub fn rig(
         for (k, v) in &out.responses {
             println!(
                 "  {k:<22} {v:>12.4} {}",
-                demflow_engine_api::response_unit(k).unwrap_or("")
+                schema.response_units.get(k).map_or("", String::as_str)
             );
         }
         if let Some(d) = &keep {

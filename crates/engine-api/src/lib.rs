@@ -664,6 +664,7 @@ mod tests {
                     settings: BTreeMap::new(),
                     presets: vec!["full".into()],
                     responses: vec!["repose_angle".into()],
+                    response_units: Default::default(),
                 })
             }
             fn run(

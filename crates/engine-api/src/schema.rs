@@ -114,8 +114,12 @@ pub struct RigSchema {
     pub settings: BTreeMap<String, SettingSchema>,
     /// Preset names.
     pub presets: Vec<String>,
-    /// The canonical responses a run of this rig reports.
+    /// The responses a run of this rig reports (canonical names, or those a
+    /// rig file declares).
     pub responses: Vec<String>,
+    /// The unit of every response (a rig file declares its own).
+    #[serde(default)]
+    pub response_units: BTreeMap<String, String>,
 }
 
 impl RigSchema {
@@ -223,6 +227,7 @@ mod tests {
             settings,
             presets: vec!["full".into(), "quick".into()],
             responses: vec!["bulk_density".into()],
+            response_units: Default::default(),
         }
     }
 

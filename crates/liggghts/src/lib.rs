@@ -57,9 +57,12 @@ pub const SCRIPT_REVISION: u32 = 2;
 pub const DEFAULT_BINARY: &str = "/usr/bin/liggghts";
 
 /// The `liggghts` engine.
-#[derive(Debug, Clone, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct LiggghtsEngine {
     launcher: Launcher,
+    /// The rig definitions: the embedded engine's, with any rig files
+    /// registered ([`LiggghtsEngine::with_rig_files`]).
+    definitions: EmbeddedEngine,
 }
 
 impl Default for LiggghtsEngine {
@@ -83,6 +86,7 @@ impl LiggghtsEngine {
                 }
             });
         LiggghtsEngine {
+            definitions: EmbeddedEngine::new(),
             launcher: Launcher { binary, np: 1 },
         }
     }
@@ -126,24 +130,36 @@ impl LiggghtsEngine {
     pub fn launcher(&self) -> &Launcher {
         &self.launcher
     }
+
+    /// The engine with rig files outside the build, translated to LIGGGHTS
+    /// scripts step by step ([`rigs::procedure`]).
+    pub fn with_rig_files(mut self, files: Vec<demflow_rigs::RigFile>) -> Self {
+        for f in files {
+            self.definitions = self.definitions.with_rig_file(f);
+        }
+        self
+    }
+
+    fn check_rig(&self, rig: &str) -> Result<(), EngineError> {
+        if SUPPORTED_RIGS.contains(&rig) || self.definitions.rig_file(rig).is_some() {
+            Ok(())
+        } else {
+            Err(EngineError::UnknownRig {
+                engine: "liggghts".into(),
+                rig: rig.into(),
+                known: format!(
+                    "{} (or a rig file: --rig-file PATH)",
+                    SUPPORTED_RIGS.join(", ")
+                ),
+            })
+        }
+    }
 }
 
 fn find_on_path(name: &str) -> Option<PathBuf> {
     std::env::split_paths(&std::env::var_os("PATH")?)
         .map(|d| d.join(name))
         .find(|p| p.is_file())
-}
-
-fn check_rig(rig: &str) -> Result<(), EngineError> {
-    if SUPPORTED_RIGS.contains(&rig) {
-        Ok(())
-    } else {
-        Err(EngineError::UnknownRig {
-            engine: "liggghts".into(),
-            rig: rig.into(),
-            known: SUPPORTED_RIGS.join(", "),
-        })
-    }
 }
 
 impl Engine for LiggghtsEngine {
@@ -180,8 +196,8 @@ impl Engine for LiggghtsEngine {
         rig: &str,
         settings: &serde_json::Value,
     ) -> Result<serde_json::Value, EngineError> {
-        check_rig(rig)?;
-        EmbeddedEngine::new().effective_settings(rig, settings)
+        self.check_rig(rig)?;
+        self.definitions.effective_settings(rig, settings)
     }
 
     fn check_available(&self) -> Result<(), EngineError> {
@@ -209,8 +225,8 @@ impl Engine for LiggghtsEngine {
 
     /// The embedded engine's rig definitions: same settings, same responses.
     fn rig_schema(&self, rig: &str) -> Result<demflow_engine_api::RigSchema, EngineError> {
-        check_rig(rig)?;
-        EmbeddedEngine::new().rig_schema(rig)
+        self.check_rig(rig)?;
+        self.definitions.rig_schema(rig)
     }
 
     fn validate_settings(
@@ -218,12 +234,12 @@ impl Engine for LiggghtsEngine {
         rig: &str,
         settings: &serde_json::Value,
     ) -> Result<(), EngineError> {
-        check_rig(rig)?;
-        EmbeddedEngine::new().validate_settings(rig, settings)
+        self.check_rig(rig)?;
+        self.definitions.validate_settings(rig, settings)
     }
 
     fn parameters_used(&self, rig: &str, state: MaterialState) -> Vec<String> {
-        EmbeddedEngine::new().parameters_used(rig, state)
+        self.definitions.parameters_used(rig, state)
     }
 
     /// The same fills (name, settings, parameters) as the embedded engine:
@@ -238,7 +254,7 @@ impl Engine for LiggghtsEngine {
         if !SUPPORTED_RIGS.contains(&rig) {
             return None;
         }
-        EmbeddedEngine::new().fill_for(rig, settings, state)
+        self.definitions.fill_for(rig, settings, state)
     }
 
     /// The embedded engine's phase model at LIGGGHTS's measured cost: the
@@ -257,7 +273,9 @@ impl Engine for LiggghtsEngine {
         if !SUPPORTED_RIGS.contains(&rig) {
             return None;
         }
-        let e = EmbeddedEngine::new().estimate(rig, settings, state, params, particle)?;
+        let e = self
+            .definitions
+            .estimate(rig, settings, state, params, particle)?;
         Some(as_liggghts(e))
     }
 
@@ -268,7 +286,9 @@ impl Engine for LiggghtsEngine {
         params: &demflow_engine_api::ParamSet,
         particle: &demflow_engine_api::ParticleModel,
     ) -> Option<demflow_engine_api::CostEstimate> {
-        let e = EmbeddedEngine::new().estimate_fill(fill, state, params, particle)?;
+        let e = self
+            .definitions
+            .estimate_fill(fill, state, params, particle)?;
         Some(as_liggghts(e))
     }
 
@@ -288,9 +308,12 @@ impl Engine for LiggghtsEngine {
         out_dir: &Path,
         progress: &dyn ProgressSink,
     ) -> Result<SimOutput, EngineError> {
-        check_rig(&request.rig)?;
+        self.check_rig(&request.rig)?;
         self.check_available()?;
-        let mut out = rigs::run(&self.launcher, request, fill_dir, out_dir, progress)?;
+        let mut out = match self.definitions.rig_file(&request.rig) {
+            Some(file) => rigs::procedure::run(&self.launcher, &file, request, out_dir, progress)?,
+            None => rigs::run(&self.launcher, request, fill_dir, out_dir, progress)?,
+        };
         out.details["engine_version"] = serde_json::Value::String(self.version());
         out.details["engine"] = serde_json::json!({"name": "liggghts", "binary": self.launcher.binary.display().to_string(), "np": self.launcher.np});
         out.details["material_state"] =

@@ -59,6 +59,7 @@ mod ctx;
 pub mod double_cell;
 pub mod inclined_plane;
 pub mod pipe;
+pub mod procedure;
 pub mod progress;
 pub mod resume;
 pub mod settings;
@@ -68,8 +69,8 @@ pub mod wall_shear;
 use std::path::Path;
 
 use demflow_engine_api::{
-    Engine, EngineError, FillRequest, FillSpec, MaterialState, ParticleModel,
-    ProgressSink, SimOutput, SimRequest, SimStats,
+    Engine, EngineError, FillRequest, FillSpec, MaterialState, ParticleModel, ProgressSink,
+    SimOutput, SimRequest, SimStats,
 };
 
 pub use common::Params;
@@ -89,14 +90,43 @@ fn request_json(r: &impl serde::Serialize) -> serde_json::Value {
     v
 }
 
-/// The `embedded` engine: runs rigs on demflow's own DEM engine.
-#[derive(Debug, Default, Clone)]
-pub struct EmbeddedEngine;
+/// The `embedded` engine: runs rigs on demflow's own DEM engine: the
+/// built-in rigs and any rig files registered with [`EmbeddedEngine::with_rig_file`].
+#[derive(Debug, Default, Clone, PartialEq)]
+pub struct EmbeddedEngine {
+    files: std::collections::BTreeMap<String, std::sync::Arc<RigFile>>,
+}
 
 impl EmbeddedEngine {
     /// A new embedded engine.
     pub fn new() -> Self {
-        EmbeddedEngine
+        EmbeddedEngine::default()
+    }
+
+    /// The engine with a rig file outside the build (its rig name must not
+    /// be a built-in one, which [`RigFile::from_path`] checks).
+    pub fn with_rig_file(mut self, file: RigFile) -> Self {
+        self.files
+            .insert(file.rig.clone(), std::sync::Arc::new(file));
+        self
+    }
+
+    /// The registered rig file of `rig` (not the built-in rigs' files).
+    pub fn rig_file(&self, rig: &str) -> Option<std::sync::Arc<RigFile>> {
+        self.files.get(rig).cloned()
+    }
+
+    /// The rig file of `rig`: a registered one, else the embedded file.
+    fn file(&self, rig: &str) -> Result<std::sync::Arc<RigFile>, EngineError> {
+        if let Some(f) = self.files.get(rig) {
+            return Ok(f.clone());
+        }
+        check_rig(rig, &self.files)?;
+        Ok(std::sync::Arc::new(RigFile::load(rig)?))
+    }
+
+    fn resolve(&self, rig: &str, settings: &serde_json::Value) -> Result<Settings, EngineError> {
+        Settings::resolve_with(&*self.file(rig)?, settings)
     }
 }
 
@@ -123,14 +153,22 @@ fn fill_rig(fill: &str) -> Option<&'static str> {
     })
 }
 
-fn check_rig(rig: &str) -> Result<(), EngineError> {
-    if demflow_engine_api::RIGS.contains(&rig) {
+fn check_rig(
+    rig: &str,
+    files: &std::collections::BTreeMap<String, std::sync::Arc<RigFile>>,
+) -> Result<(), EngineError> {
+    if demflow_engine_api::RIGS.contains(&rig) || files.contains_key(rig) {
         Ok(())
     } else {
+        let known: Vec<&str> = demflow_engine_api::RIGS
+            .iter()
+            .copied()
+            .chain(files.keys().map(String::as_str))
+            .collect();
         Err(EngineError::UnknownRig {
             engine: "embedded".into(),
             rig: rig.into(),
-            known: demflow_engine_api::RIGS.join(", "),
+            known: format!("{} (or a rig file: --rig-file PATH)", known.join(", ")),
         })
     }
 }
@@ -167,8 +205,7 @@ impl Engine for EmbeddedEngine {
 
     /// The schema declared by `rigs/<rig>.yaml`.
     fn rig_schema(&self, rig: &str) -> Result<demflow_engine_api::RigSchema, EngineError> {
-        check_rig(rig)?;
-        RigFile::load(rig)?.schema()
+        self.file(rig)?.schema()
     }
 
     fn validate_settings(
@@ -176,21 +213,30 @@ impl Engine for EmbeddedEngine {
         rig: &str,
         settings: &serde_json::Value,
     ) -> Result<(), EngineError> {
-        check_rig(rig)?;
-        Settings::resolve(rig, settings).map(|_| ())
+        self.resolve(rig, settings).map(|_| ())
     }
 
     /// Every setting of the rig, resolved (defaults, preset, campaign), without
     /// the preset's name: a preset and the same values spelled out are one key.
+    /// A registered rig file adds its procedure in canonical form
+    /// (`rig_file`): the key covers what the file does, not its formatting.
     fn effective_settings(
         &self,
         rig: &str,
         settings: &serde_json::Value,
     ) -> Result<serde_json::Value, EngineError> {
-        check_rig(rig)?;
-        let mut resolved = Settings::resolve(rig, settings)?.to_json();
+        let mut resolved = self.resolve(rig, settings)?.to_json();
         if let Some(m) = resolved.as_object_mut() {
             m.remove("preset");
+            if let Some(f) = self.files.get(rig) {
+                m.insert(
+                    "rig_file".into(),
+                    serde_json::json!({
+                        "responses": f.responses,
+                        "procedure": f.procedure,
+                    }),
+                );
+            }
         }
         Ok(resolved)
     }
@@ -209,7 +255,7 @@ impl Engine for EmbeddedEngine {
         state: MaterialState,
     ) -> Option<FillSpec> {
         let (name, keys) = fill_of(rig)?;
-        let s = Settings::resolve(rig, settings).ok()?;
+        let s = self.resolve(rig, settings).ok()?;
         let fixed = s.params("fill_params");
         Some(FillSpec {
             name: name.into(),
@@ -227,7 +273,11 @@ impl Engine for EmbeddedEngine {
         params: &demflow_engine_api::ParamSet,
         particle: &ParticleModel,
     ) -> Option<demflow_engine_api::CostEstimate> {
-        let s = Settings::resolve(rig, settings).ok()?;
+        // A rig file has no cost model yet: no estimate rather than a wrong one.
+        if self.files.contains_key(rig) {
+            return None;
+        }
+        let s = self.resolve(rig, settings).ok()?;
         cost::estimate(rig, &s, state, params, particle)
     }
 
@@ -293,8 +343,8 @@ impl Engine for EmbeddedEngine {
         progress: &dyn ProgressSink,
     ) -> Result<SimOutput, EngineError> {
         let rig = request.rig.as_str();
-        check_rig(rig)?;
-        let settings = Settings::resolve(rig, &request.settings)?;
+        let file = self.file(rig)?;
+        let settings = Settings::resolve_with(&file, &request.settings)?;
         let used = self.parameters_used(rig, request.material_state);
         let params = Params::from_set(&request.params, &used, request.material_state)?;
         if fill_of(rig).is_some() && fill_dir.is_none() {
@@ -322,6 +372,7 @@ impl Engine for EmbeddedEngine {
             threads: request.threads,
         };
         let mut out = match rig {
+            _ if file.procedure.is_some() => procedure::embedded::run(&ctx, &file)?,
             "inclined_plane" => inclined_plane::run(&ctx)?,
             "bulk_density" => bulk_density::run(&ctx)?,
             "wall_shear" => wall_shear::run(&ctx)?,

@@ -41,7 +41,7 @@ pub const RIG_FILES: [(&str, &str); 8] = [
 ];
 
 /// One declared setting of a rig.
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SettingDef {
     /// Default value (its JSON type is the setting's type: number, string,
@@ -63,7 +63,7 @@ pub struct SettingDef {
 }
 
 /// A parsed rig file.
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RigFile {
     /// Canonical rig name (must match the file name).
@@ -76,7 +76,17 @@ pub struct RigFile {
     pub settings: BTreeMap<String, SettingDef>,
     /// Named presets: setting name → value.
     pub presets: BTreeMap<String, BTreeMap<String, Value>>,
+    /// The procedure as data (`docs/rigs.md`, "Rig files"); the built-in
+    /// rigs without one run their Rust module.
+    #[serde(default)]
+    pub procedure: Option<crate::procedure::Procedure>,
+    /// Where the file came from (`rigs/<rig>.yaml` or its path), for messages.
+    #[serde(skip)]
+    pub origin: String,
 }
+
+/// Settings every procedure rig declares: the scene's time step reads them.
+pub const PROCEDURE_REQUIRED_SETTINGS: &[&str] = &["dt", "dt_factor"];
 
 /// Names that would make a rig setting change the particle model. No rig
 /// declares them: the particle model is the campaign's (box 4), one for
@@ -110,13 +120,7 @@ impl RigFile {
                     rig: rig.into(),
                     known: demflow_engine_api::RIGS.join(", "),
                 })?;
-        let file: RigFile = serde_saphyr::from_str(text).map_err(|e| {
-            invalid(
-                rig,
-                "<rig file>",
-                format!("rigs/{rig}.yaml does not parse: {e}"),
-            )
-        })?;
+        let file = RigFile::parse(text, &format!("rigs/{rig}.yaml"))?;
         if file.rig != rig {
             return Err(invalid(
                 rig,
@@ -124,19 +128,124 @@ impl RigFile {
                 format!("rigs/{rig}.yaml declares rig `{}`", file.rig),
             ));
         }
+        Ok(file)
+    }
+
+    /// Reads and checks a rig file outside the build (`--rig-file`, a
+    /// campaign's `rigs: {NAME: {file: PATH}}`).
+    pub fn from_path(path: &std::path::Path) -> Result<RigFile, EngineError> {
+        let text = std::fs::read_to_string(path).map_err(|source| EngineError::Io {
+            path: path.display().to_string(),
+            source,
+        })?;
+        let file = RigFile::parse(&text, &path.display().to_string())?;
+        if file.procedure.is_none() {
+            return Err(invalid(
+                &file.rig,
+                "procedure",
+                format!(
+                    "{}: a rig file outside the build needs a `procedure:` section (docs/rigs.md, \"Rig files\")",
+                    file.origin
+                ),
+            ));
+        }
+        if demflow_engine_api::RIGS.contains(&file.rig.as_str()) {
+            return Err(invalid(
+                &file.rig,
+                "rig",
+                format!(
+                    "{}: `{}` is a built-in rig's name; give the file's rig another name",
+                    file.origin, file.rig
+                ),
+            ));
+        }
+        Ok(file)
+    }
+
+    /// Parses and checks a rig file's text; `origin` names it in messages.
+    pub fn parse(text: &str, origin: &str) -> Result<RigFile, EngineError> {
+        let name_guess = std::path::Path::new(origin)
+            .file_stem()
+            .and_then(|s| s.to_str())
+            .unwrap_or(origin)
+            .to_string();
+        let mut file: RigFile = serde_saphyr::from_str(text).map_err(|e| {
+            invalid(
+                &name_guess,
+                "<rig file>",
+                format!("{origin} does not parse: {e}"),
+            )
+        })?;
+        file.origin = origin.to_string();
+        let rig = file.rig.clone();
+        let rig = rig.as_str();
+        if rig.is_empty() || !rig.chars().all(|c| c.is_ascii_alphanumeric() || c == '_') {
+            return Err(invalid(
+                rig,
+                "rig",
+                format!("{origin}: `{rig}`: a rig name is letters, digits and _"),
+            ));
+        }
         if file.responses.is_empty() {
             return Err(invalid(
                 rig,
                 "responses",
-                format!("rigs/{rig}.yaml declares no responses"),
+                format!("{origin} declares no responses"),
             ));
         }
-        for r in &file.responses {
-            if demflow_engine_api::response_unit(r).is_none() {
+        if let Some(p) = &file.procedure {
+            let declared: Vec<&String> = p.measure.keys().collect();
+            let listed: Vec<&String> = {
+                let mut l: Vec<&String> = file.responses.iter().collect();
+                l.sort();
+                l
+            };
+            if declared != listed {
                 return Err(invalid(
                     rig,
                     "responses",
-                    format!("rigs/{rig}.yaml declares `{r}`, which is not a canonical response"),
+                    format!(
+                        "{origin}: `responses` lists {listed:?} but `procedure.measure` measures {declared:?}; they must be the same"
+                    ),
+                ));
+            }
+            for (name, m) in &p.measure {
+                if let Some(unit) = demflow_engine_api::response_unit(name)
+                    && unit != m.unit
+                {
+                    return Err(invalid(
+                        rig,
+                        &format!("procedure.measure.{name}.unit"),
+                        format!(
+                            "{origin}: `{name}` is a canonical response in {unit}, not {}",
+                            m.unit
+                        ),
+                    ));
+                }
+            }
+            for k in PROCEDURE_REQUIRED_SETTINGS {
+                if !file.settings.contains_key(*k) {
+                    return Err(invalid(
+                        rig,
+                        &format!("settings.{k}"),
+                        format!(
+                            "{origin}: a procedure rig declares `dt_factor` (time step as a fraction of the Rayleigh time) and `dt` (a fixed time step; 0 = dt_factor); `{k}` is missing"
+                        ),
+                    ));
+                }
+            }
+            let names: Vec<&str> = file.settings.keys().map(String::as_str).collect();
+            p.check(&names)
+                .map_err(|pr| invalid(rig, &pr.field, format!("{origin}: {}", pr.message)))?;
+        }
+        for r in &file.responses {
+            if demflow_engine_api::response_unit(r).is_none() && file.procedure.is_none() {
+                return Err(invalid(
+                    rig,
+                    "responses",
+                    format!(
+                        "{origin} declares `{r}`, which is not a canonical response; a rig file declares its own responses in `procedure.measure` with their units"
+                    ),
                 ));
             }
         }
@@ -146,28 +255,24 @@ impl RigFile {
                     rig,
                     name,
                     format!(
-                        "rigs/{rig}.yaml declares a particle-model setting; {}",
+                        "{origin} declares a particle-model setting; {}",
                         particle_setting_error(name)
                     ),
                 ));
             }
             def.schema()
-                .map_err(|e| invalid(rig, name, format!("rigs/{rig}.yaml: {e}")))?
+                .map_err(|e| invalid(rig, name, format!("{origin}: {e}")))?
                 .check(&def.default)
                 .map_err(|e| {
-                invalid(
-                    rig,
-                    name,
-                    format!("rigs/{rig}.yaml: the default is invalid: {e}"),
-                )
-            })?;
+                    invalid(rig, name, format!("{origin}: the default is invalid: {e}"))
+                })?;
         }
         for preset in ["full", "quick"] {
             if !file.presets.contains_key(preset) {
                 return Err(invalid(
                     rig,
                     "presets",
-                    format!("rigs/{rig}.yaml lacks the `{preset}` preset"),
+                    format!("{origin} lacks the `{preset}` preset"),
                 ));
             }
         }
@@ -177,14 +282,12 @@ impl RigFile {
                     invalid(
                         rig,
                         k,
-                        format!("rigs/{rig}.yaml preset `{pname}` sets an undeclared setting"),
+                        format!("{origin} preset `{pname}` sets an undeclared setting"),
                     )
                 })?;
                 def.schema()
                     .and_then(|d| d.check(v))
-                    .map_err(|e| {
-                        invalid(rig, k, format!("rigs/{rig}.yaml preset `{pname}`: {e}"))
-                    })?;
+                    .map_err(|e| invalid(rig, k, format!("{origin} preset `{pname}`: {e}")))?;
             }
         }
         Ok(file)
@@ -194,9 +297,9 @@ impl RigFile {
     pub fn schema(&self) -> Result<RigSchema, EngineError> {
         let mut settings = BTreeMap::new();
         for (name, def) in &self.settings {
-            let s = def.schema().map_err(|e| {
-                invalid(&self.rig, name, format!("rigs/{}.yaml: {e}", self.rig))
-            })?;
+            let s = def
+                .schema()
+                .map_err(|e| invalid(&self.rig, name, format!("{}: {e}", self.origin)))?;
             settings.insert(name.clone(), s);
         }
         Ok(RigSchema {
@@ -204,7 +307,22 @@ impl RigFile {
             settings,
             presets: self.presets.keys().cloned().collect(),
             responses: self.responses.clone(),
+            response_units: self
+                .responses
+                .iter()
+                .filter_map(|r| Some((r.clone(), self.response_unit(r)?)))
+                .collect(),
         })
+    }
+
+    /// The unit of a response of this rig: the procedure's declaration,
+    /// else the canonical one.
+    pub fn response_unit(&self, response: &str) -> Option<String> {
+        self.procedure
+            .as_ref()
+            .and_then(|p| p.measure.get(response))
+            .map(|m| m.unit.clone())
+            .or_else(|| demflow_engine_api::response_unit(response).map(str::to_string))
     }
 }
 
@@ -256,13 +374,18 @@ impl Settings {
     /// Resolves `request` (a JSON object or null) for `rig`: defaults, then
     /// the named preset (`preset` key, default `full`), then every other key.
     pub fn resolve(rig: &str, request: &Value) -> Result<Settings, EngineError> {
-        let file = RigFile::load(rig)?;
+        Settings::resolve_with(&RigFile::load(rig)?, request)
+    }
+
+    /// The same against a rig file already loaded.
+    pub fn resolve_with(file: &RigFile, request: &Value) -> Result<Settings, EngineError> {
+        let rig = file.rig.as_str();
         // The particle model is the campaign's: say so before the schema
         // calls the old setting merely unknown.
-        if let Some(k) = request
-            .as_object()
-            .and_then(|m| m.keys().find(|k| PARTICLE_MODEL_SETTINGS.contains(&k.as_str())))
-        {
+        if let Some(k) = request.as_object().and_then(|m| {
+            m.keys()
+                .find(|k| PARTICLE_MODEL_SETTINGS.contains(&k.as_str()))
+        }) {
             return Err(invalid(rig, k, particle_setting_error(k)));
         }
         // One check for every engine: the schema's (names, types, ranges, preset).

@@ -110,11 +110,28 @@ impl Validator {
         loc: Option<&Location>,
         field: &str,
     ) -> Result<(), CampaignError> {
+        if let Some(file) = self.rig_files.get(rig) {
+            if !file.responses.iter().any(|r| r == response) {
+                return Err(self.err(
+                    loc,
+                    format!("{field}.response"),
+                    format!(
+                        "rig `{rig}` ({}) measures {}, not `{response}`",
+                        file.origin,
+                        file.responses.join(", ")
+                    ),
+                ));
+            }
+            return Ok(());
+        }
         if !RIGS.contains(&rig) {
             return Err(self.err(
                 loc,
                 format!("{field}.rig"),
-                format!("unknown rig `{rig}`; canonical names: {}", RIGS.join(", ")),
+                format!(
+                    "unknown rig `{rig}`; canonical names: {} (or a rig file: `rigs: {{{rig}: {{file: PATH}}}}`)",
+                    RIGS.join(", ")
+                ),
             ));
         }
         if response_unit(response).is_none() {

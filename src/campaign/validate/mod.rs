@@ -75,7 +75,11 @@ pub fn parse_str(text: &str, path: &Path) -> Result<Campaign, CampaignError> {
         dir
     };
     super::particle::reject_rig_particle_settings(&file, text, &raw)?;
-    Validator { file }.campaign(raw, path, dir)
+    Validator {
+        file,
+        rig_files: BTreeMap::new(),
+    }
+    .campaign(raw, path, dir)
 }
 
 /// Check a parameter value against its physical range, the one range of
@@ -110,6 +114,8 @@ pub(crate) fn merge_settings(
 
 pub(super) struct Validator {
     pub(super) file: String,
+    /// The campaign's rig files (`rigs: {NAME: {file: PATH}}`), by rig name.
+    pub(super) rig_files: BTreeMap<String, demflow_rigs::RigFile>,
 }
 
 impl Validator {
@@ -139,8 +145,8 @@ impl Validator {
     }
 
     pub(super) fn campaign(
-        &self,
-        raw: RawCampaign,
+        &mut self,
+        mut raw: RawCampaign,
         path: &Path,
         dir: std::path::PathBuf,
     ) -> Result<Campaign, CampaignError> {
@@ -159,12 +165,16 @@ impl Validator {
 
         let parameters = self.parameters(&raw.parameters, &lab, &stage_names)?;
 
+        self.rig_files = self.rig_files(&mut raw.rigs, &dir)?;
         for rig in raw.rigs.keys() {
-            if !RIGS.contains(&rig.as_str()) {
+            if !RIGS.contains(&rig.as_str()) && !self.rig_files.contains_key(rig) {
                 return Err(self.err(
                     None,
                     format!("rigs.{rig}"),
-                    format!("unknown rig; canonical names: {}", RIGS.join(", ")),
+                    format!(
+                        "unknown rig; canonical names: {} (or a rig file: `rigs: {{{rig}: {{file: PATH}}}}`)",
+                        RIGS.join(", ")
+                    ),
                 ));
             }
         }
@@ -201,9 +211,56 @@ impl Validator {
             verification,
             sensitivity,
             validation,
+            rig_files: std::mem::take(&mut self.rig_files),
             fixed_point: super::fixed_point::fixed_point(&self.file, raw.fixed_point.as_ref())?,
             coupling: super::fixed_point::coupling(&self.file, raw.coupling.as_ref())?,
         })
+    }
+}
+
+impl Validator {
+    /// Loads the rig files `rigs.NAME.file` names (relative to the campaign's
+    /// directory) and takes `file` out of those settings: the file defines
+    /// the rig; the other keys are its settings, as for a built-in rig.
+    fn rig_files(
+        &self,
+        rigs: &mut BTreeMap<String, serde_json::Value>,
+        dir: &Path,
+    ) -> Result<BTreeMap<String, demflow_rigs::RigFile>, CampaignError> {
+        let mut files = BTreeMap::new();
+        for (name, settings) in rigs.iter_mut() {
+            let Some(obj) = settings.as_object_mut() else {
+                continue;
+            };
+            let Some(file) = obj.remove("file") else {
+                continue;
+            };
+            let field = format!("rigs.{name}.file");
+            let rel = file.as_str().ok_or_else(|| {
+                self.err(
+                    None,
+                    &field,
+                    "expected the path of a rig file (relative to the campaign)",
+                )
+            })?;
+            let path = dir.join(rel);
+            let rig = demflow_rigs::RigFile::from_path(&path)
+                .map_err(|e| self.err(None, &field, e.to_string()))?;
+            if rig.rig != *name {
+                return Err(self.err(
+                    None,
+                    &field,
+                    format!(
+                        "{} defines rig `{}`; name it so here (`rigs: {{{}: {{file: {rel}}}}}`)",
+                        path.display(),
+                        rig.rig,
+                        rig.rig
+                    ),
+                ));
+            }
+            files.insert(name.clone(), rig);
+        }
+        Ok(files)
     }
 }
 

@@ -26,6 +26,7 @@ mod ctx;
 mod fills;
 mod inclined_plane;
 mod pipe;
+pub mod procedure;
 mod segment;
 mod wall_shear;
 
