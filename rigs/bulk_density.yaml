@@ -67,3 +67,67 @@ presets:
     # ×8 the energy, and the quick run accepts ten times that.
     settle_ke_per_clump: 3.0e-10
     cup_segments: 48
+
+# The procedure (docs/rigs.md, "Rig files"): both engines run it.
+procedure:
+  derived:
+    cup_radius: "0.5 * if(container == 'large', large_diameter_mm, small_diameter_mm) * 1e-3 * scale"
+    cup_depth: "if(container == 'large', large_depth_mm, small_depth_mm) * 1e-3 * scale"
+    overfill: "if(container == 'large', large_overfill, small_overfill)"
+    cup_volume: "pi * cup_radius * cup_radius * cup_depth"
+    # As many clumps as fill the cup `overfill` times at a packing fraction
+    # of 0.6, poured at a rate that keeps B.1's pour time: `insert_rate`
+    # counts clumps of B.1's volume (radii 1.5 and 0.5 mm) at scale 1, so the
+    # pour delivers the same volume per second whatever the particle model.
+    count: "ceil(overfill * 0.6 * cup_volume / clump_volume)"
+    b1_clump_volume: "4 / 3 * pi * (1.5e-3^3 + 0.5e-3^3)"
+    rate: "insert_rate * scale^3 * b1_clump_volume / clump_volume"
+    pour_time: "count / rate"
+    pour_radius: "max(pour_radius_mm * 1e-3 * scale, 1.2 * clump_length)"
+    pour_bottom: "pour_zmin_mm * 1e-3 * scale"
+    pour_top: "max(pour_zmax_mm * 1e-3 * scale, pour_bottom + 3 * clump_length)"
+    margin: "2 * clump_length"
+    sweep: "2 * (cup_radius + margin)"
+    # The blade reaches from the rim to above the pour region, taller than
+    # any heap the pour can build.
+    blade_top: "pour_top + clump_length"
+    fallen: "-cup_depth - 2 * clump_length"
+  domain:
+    min: ["-cup_radius - 3 * margin", "-cup_radius - 3 * margin", fallen]
+    max: ["cup_radius + 3 * margin", "cup_radius + 3 * margin", "blade_top + 2 * clump_length"]
+  # Material that falls past the cup leaves the rig.
+  remove_below: fallen
+  walls:
+    - name: cup
+      mesh:
+        - cylinder: {base: [0, 0, "-cup_depth"], radius: cup_radius, height: cup_depth, segments: cup_segments, closed_bottom: true}
+  steps:
+    - insert:
+        region: {cylinder: {center: [0, 0, 0], radius: pour_radius, z_min: pour_bottom, z_max: pour_top}}
+        count: count
+        rate: rate
+        velocity: [0, 0, "-pour_velocity"]
+        stream: 1
+    - run: {phase: pour, time: "pour_time + 0.02"}
+    - run: {phase: settle, time: settle_time, settle: {ke_per_clump: settle_ke_per_clump, min_time: 0.02}}
+    # A vertical plate across the cup (y), lower edge at the rim, starting
+    # beside the cup at −x and sweeping to +x.
+    - add_wall:
+        name: blade
+        mesh:
+          - rectangle: {corner: ["-cup_radius - margin", "-cup_radius - margin", 0], u: [0, "2 * (cup_radius + margin)", 0], v: [0, 0, blade_top], nu: 8, nv: 2}
+        motion: {linear: {velocity: [blade_speed, 0, 0]}}
+    - run: {phase: scrape, time: "sweep / blade_speed"}
+    # What the blade pushed over the rim falls past the cup.
+    - remove_wall: blade
+    - run: {phase: final_settle, time: final_settle_time, settle: {ke_per_clump: settle_ke_per_clump, min_time: 0.02}}
+  series:
+    cup_mass_kg: {mass_in_cylinder: {centre: [0, 0], radius: cup_radius, z_min: "-cup_depth", z_max: 0}}
+    pile_top_m: top_of_particles
+    blade_x_m: {wall_position: {wall: blade, axis: x, start: "-cup_radius - margin"}}
+  measure:
+    bulk_density:
+      unit: kg/m³
+      doc: "mass of the clumps whose centre of mass lies inside the cup / cup volume"
+      method:
+        bulk_density: {centre: [0, 0], radius: cup_radius, z_min: "-cup_depth", z_max: 0}

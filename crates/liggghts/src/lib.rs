@@ -310,7 +310,7 @@ impl Engine for LiggghtsEngine {
     ) -> Result<SimOutput, EngineError> {
         self.check_rig(&request.rig)?;
         self.check_available()?;
-        let mut out = match self.definitions.rig_file(&request.rig) {
+        let mut out = match self.definitions.procedure_file(&request.rig) {
             Some(file) => rigs::procedure::run(&self.launcher, &file, request, out_dir, progress)?,
             None => rigs::run(&self.launcher, request, fill_dir, out_dir, progress)?,
         };

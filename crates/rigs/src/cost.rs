@@ -219,6 +219,103 @@ impl Phases<'_> {
     }
 }
 
+/// The derived quantities of a built-in rig's procedure for this run.
+struct Derived(crate::procedure::Scope);
+
+impl Derived {
+    fn get(&self, name: &str) -> Option<f64> {
+        match self.0.get(name) {
+            Some(crate::procedure::Value::Num(x)) => Some(*x),
+            _ => None,
+        }
+    }
+}
+
+fn particle_quantities(c: &Clump, particle: &ParticleModel, params: &ParamSet) -> Option<Vec<(&'static str, f64)>> {
+    let sp = scaled(particle);
+    let radii: Vec<f64> = sp.iter().map(|x| x.1).collect();
+    let rho = *params.get("rho_p")?;
+    Some(crate::procedure::embedded::particle_quantities(
+        c.dt,
+        c.length,
+        c.volume,
+        c.volume * rho,
+        &radii,
+    ))
+}
+
+fn procedure_scope(
+    rig: &str,
+    s: &Settings,
+    c: &Clump,
+    params: &ParamSet,
+    particle: &ParticleModel,
+) -> Option<Derived> {
+    let file = crate::settings::RigFile::load(rig).ok()?;
+    let q = particle_quantities(c, particle, params)?;
+    let res = crate::procedure::Resolved::new(file.procedure.as_ref()?, s, &q).ok()?;
+    Some(Derived(res.scope))
+}
+
+/// The cost of a rig file's procedure, from its steps alone: each run step
+/// lasts its time (a settling step its maximum, an upper bound), with the
+/// clumps inserted so far present (an insertion at `rate` up to `count`;
+/// removals are not foreseen, another upper bound) and loose while they
+/// are being inserted.
+pub fn estimate_procedure(
+    file: &crate::settings::RigFile,
+    s: &Settings,
+    params: &ParamSet,
+    particle: &ParticleModel,
+) -> Option<CostEstimate> {
+    let procedure = file.procedure.as_ref()?;
+    let c = clump(particle, s, params)?;
+    let q = particle_quantities(&c, particle, params)?;
+    let res = crate::procedure::Resolved::new(procedure, s, &q).ok()?;
+    let mut p = Phases {
+        rig: &file.rig,
+        c: &c,
+        out: Vec::new(),
+    };
+    // (start, count, rate) of every insertion so far.
+    let mut inserts: Vec<(f64, f64, f64)> = Vec::new();
+    let mut t = 0.0;
+    for step in &procedure.steps {
+        match step {
+            crate::procedure::Step::Insert(ins) => {
+                let count = res.num(&ins.count, "count").ok()?;
+                let rate = res.num(&ins.rate, "rate").ok()?;
+                inserts.push((t, count, rate));
+            }
+            crate::procedure::Step::Run(r) => {
+                let duration = res.num(&r.time, "time").ok()?.max(0.0);
+                // Mean clumps present over [t, t + duration], on 64 midpoints.
+                let present = |tau: f64| -> f64 {
+                    inserts
+                        .iter()
+                        .map(|&(t0, n, rate)| (rate * (tau - t0)).clamp(0.0, n))
+                        .sum()
+                };
+                let k = 64;
+                let mean = (0..k)
+                    .map(|i| present(t + duration * (i as f64 + 0.5) / k as f64))
+                    .sum::<f64>()
+                    / k as f64;
+                let loose = inserts
+                    .iter()
+                    .any(|&(t0, n, rate)| t < t0 + n / rate);
+                p.fixed(&r.phase, duration, mean);
+                if loose {
+                    p.packed(Packing::Loose);
+                }
+                t += duration;
+            }
+            _ => {}
+        }
+    }
+    Some(finish(&file.rig, p.out))
+}
+
 /// CPU seconds of `phases` on one thread.
 pub fn cpu_seconds(phases: &[PhaseEstimate]) -> f64 {
     phases
@@ -394,26 +491,15 @@ pub fn estimate(
             );
         }
         "bulk_density" => {
-            let scale = s.f64("scale");
-            let (d, depth, overfill) = if s.str("container") == "large" {
-                (
-                    s.f64("large_diameter_mm"),
-                    s.f64("large_depth_mm"),
-                    s.f64("large_overfill"),
-                )
-            } else {
-                (
-                    s.f64("small_diameter_mm"),
-                    s.f64("small_depth_mm"),
-                    s.f64("small_overfill"),
-                )
-            };
-            let (radius, depth) = (0.5 * d * 1e-3 * scale, depth * 1e-3 * scale);
-            let volume = std::f64::consts::PI * radius * radius * depth;
-            let count = (overfill * 0.6 * volume / c.volume).ceil();
-            let rate = crate::bulk_density::pour_rate(s, c.volume);
-            let pour = count / rate;
-            let sweep = 2.0 * (radius + 2.0 * c.length);
+            // The clump count, pour rate and sweep are the procedure's own
+            // (rigs/bulk_density.yaml, `derived`): one definition.
+            let d = procedure_scope("bulk_density", s, &c, params, particle)?;
+            let (count, pour, sweep, overfill) = (
+                d.get("count")?,
+                d.get("pour_time")?,
+                d.get("sweep")?,
+                d.get("overfill")?,
+            );
             // The pour inserts at a constant rate: half the clumps on average.
             p.fixed("pour", pour + 0.02, 0.5 * count);
             let ke = s.f64("settle_ke_per_clump");

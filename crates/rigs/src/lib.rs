@@ -13,7 +13,7 @@
 //!
 //! | rig | module | fill (shared, cached state) | responses |
 //! | --- | --- | --- | --- |
-//! | `bulk_density` | [`bulk_density`] | – | `bulk_density` |
+//! | `bulk_density` | `rigs/bulk_density.yaml` ([`procedure`]) | – | `bulk_density` |
 //! | `wall_shear` | [`wall_shear`] | `ring_fill` | `wall_friction_angle` |
 //! | `full_pipe` | [`pipe`] | `pipe_fill` | `repose_angle` |
 //! | `split_pipe` | [`pipe`] | `pipe_fill` | `repose_angle` |
@@ -52,7 +52,6 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod bench;
-pub mod bulk_density;
 pub mod common;
 pub mod cost;
 mod ctx;
@@ -114,6 +113,13 @@ impl EmbeddedEngine {
     /// The registered rig file of `rig` (not the built-in rigs' files).
     pub fn rig_file(&self, rig: &str) -> Option<std::sync::Arc<RigFile>> {
         self.files.get(rig).cloned()
+    }
+
+    /// The rig file of `rig` when its procedure is data (a registered rig
+    /// file, or a built-in rig whose file has a `procedure:`), for the
+    /// engines that interpret or translate it.
+    pub fn procedure_file(&self, rig: &str) -> Option<std::sync::Arc<RigFile>> {
+        self.file(rig).ok().filter(|f| f.procedure.is_some())
     }
 
     /// The rig file of `rig`: a registered one, else the embedded file.
@@ -273,11 +279,10 @@ impl Engine for EmbeddedEngine {
         params: &demflow_engine_api::ParamSet,
         particle: &ParticleModel,
     ) -> Option<demflow_engine_api::CostEstimate> {
-        // A rig file has no cost model yet: no estimate rather than a wrong one.
-        if self.files.contains_key(rig) {
-            return None;
-        }
         let s = self.resolve(rig, settings).ok()?;
+        if let Some(file) = self.files.get(rig) {
+            return cost::estimate_procedure(file, &s, params, particle);
+        }
         cost::estimate(rig, &s, state, params, particle)
     }
 
@@ -374,7 +379,6 @@ impl Engine for EmbeddedEngine {
         let mut out = match rig {
             _ if file.procedure.is_some() => procedure::embedded::run(&ctx, &file)?,
             "inclined_plane" => inclined_plane::run(&ctx)?,
-            "bulk_density" => bulk_density::run(&ctx)?,
             "wall_shear" => wall_shear::run(&ctx)?,
             "full_pipe" => pipe::run(&ctx, pipe::Removal::Lift)?,
             "split_pipe" => pipe::run(&ctx, pipe::Removal::Split)?,

@@ -57,7 +57,7 @@ fn bulk_density_series_tracks_the_cup_and_balances_its_weight() {
     // The last sample is the final state: its cup mass is the response's
     // (same criterion, centre of mass inside the cup) …
     let last = ts.last();
-    let bd = &out.details["bulk_density"];
+    let bd = &out.details["measurements"]["bulk_density"];
     let cup_mass = ts.num(last, "cup_mass_kg");
     assert!(
         (cup_mass - bd["mass"].as_f64().unwrap()).abs() < 1e-12,

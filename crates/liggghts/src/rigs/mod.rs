@@ -12,8 +12,6 @@
 //!   restart and a dump; the backend picks the clumps whose centre of mass
 //!   lies above the rim from the dump, and the second invocation deletes
 //!   their atoms by id (`delete_atoms group`) and settles;
-//! - the bulk-density blade reaches to the top of the pour region instead of
-//!   the heap top measured at run time (it only has to be taller).
 //! - the double-cell and silo fills level the same way (two invocations);
 //!   opening a gate is restarting without its mesh; the silo's mass record
 //!   comes from a dump per sampling interval (see [`bins`]);
@@ -21,7 +19,6 @@
 //!   widens it with `change_box` after a `run 0`.
 
 pub mod bins;
-mod bulk_density;
 mod ctx;
 mod fills;
 mod inclined_plane;
@@ -43,7 +40,6 @@ use demflow_rigs::{Params, Settings};
 use crate::run::Launcher;
 use demflow_engine_api::SimStats;
 
-use bulk_density::bulk;
 use ctx::{Ctx, failed};
 use fills::{FillKind, column_fill};
 use inclined_plane::inclined_plane;
@@ -154,7 +150,6 @@ pub fn run(
     };
     let mut out = match rig {
         "inclined_plane" => inclined_plane(&ctx),
-        "bulk_density" => bulk(&ctx),
         "split_pipe" => pipe(&ctx, need_fill()?, false),
         "full_pipe" => pipe(&ctx, need_fill()?, true),
         "wall_shear" => wall_shear(&ctx, need_fill()?),

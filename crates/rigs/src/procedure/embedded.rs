@@ -14,7 +14,7 @@ use serde_json::{Value as Json, json};
 
 use super::geometry::{motion, region, wall_mesh};
 use super::measure::{Measured, ParticleArrays, mean_of_samples, measure};
-use super::{Problem, Procedure, Resolved, Step, WallDef, WallMaterial};
+use super::{Problem, Procedure, Resolved, Step, Tracked, WallDef, WallMaterial};
 use crate::common::{Runner, Scene, Settle, base_details, dem_err, sub_seed, write_final};
 use crate::settings::RigFile;
 use crate::{RunCtx, failed};
@@ -125,6 +125,60 @@ fn add_wall(
     Ok(())
 }
 
+/// Adds the time-series column `name` to the runner's record.
+fn track(runner: &mut Runner, name: &str, t: &Tracked, res: &Resolved) -> Result<(), Problem> {
+    let at = format!("procedure.series.{name}");
+    match t {
+        Tracked::MassInCylinder {
+            centre,
+            radius,
+            z_min,
+            z_max,
+        } => {
+            let at = format!("{at}.mass_in_cylinder");
+            let (cx, cy) = (
+                res.num(&centre[0], &format!("{at}.centre[0]"))?,
+                res.num(&centre[1], &format!("{at}.centre[1]"))?,
+            );
+            let r = res.positive(radius, &format!("{at}.radius"))?;
+            let (z0, z1) = (
+                res.num(z_min, &format!("{at}.z_min"))?,
+                res.num(z_max, &format!("{at}.z_max"))?,
+            );
+            let r2 = r * r;
+            // The criterion of `demflow_measure::bulk_density`: the centre
+            // of mass inside, so that the last sample equals the response's mass.
+            runner.series.track(name, move |w| {
+                w.bodies()
+                    .filter(|b| {
+                        let p = b.position;
+                        let (dx, dy) = (p.x - cx, p.y - cy);
+                        dx * dx + dy * dy <= r2 && p.z >= z0 && p.z <= z1
+                    })
+                    .map(|b| b.mass)
+                    .sum()
+            });
+        }
+        Tracked::TopOfParticles => runner.series.track(name, |w| {
+            w.spheres()
+                .map(|p| p.position.z + p.radius)
+                .fold(f64::NAN, f64::max)
+        }),
+        Tracked::WallPosition { wall, axis, start } => {
+            let start = res.num(start, &format!("{at}.wall_position.start"))?;
+            let (wall, k) = (wall.clone(), axis.index());
+            runner.series.track(name, move |w| {
+                w.live_walls()
+                    .into_iter()
+                    .find(|&id| w.wall_name(id) == Some(wall.as_str()))
+                    .and_then(|id| w.wall_displacement(id))
+                    .map_or(f64::NAN, |d| start + d[k])
+            });
+        }
+    }
+    Ok(())
+}
+
 /// Runs the procedure of `file` for `ctx`.
 pub fn run(ctx: &RunCtx, file: &RigFile) -> Result<SimOutput, EngineError> {
     let rig = ctx.rig;
@@ -154,6 +208,9 @@ pub fn run(ctx: &RunCtx, file: &RigFile) -> Result<SimOutput, EngineError> {
     let mut runner = Runner::new(ctx, target_time(procedure, &res).map_err(&pe)?)?;
     if let Some(z) = &procedure.remove_below {
         runner.kill_below = Some(res.num(z, "procedure.remove_below").map_err(&pe)?);
+    }
+    for (name, t) in &procedure.series {
+        track(&mut runner, name, t, &res).map_err(&pe)?;
     }
     let mut walls = BTreeMap::new();
     for (i, w) in procedure.walls.iter().enumerate() {

@@ -49,6 +49,9 @@ pub struct Procedure {
     pub walls: Vec<WallDef>,
     /// The procedure, in order.
     pub steps: Vec<Step>,
+    /// Time-series columns the run's record adds, by column name.
+    #[serde(default)]
+    pub series: BTreeMap<String, Tracked>,
     /// The measurements, by response name.
     pub measure: BTreeMap<String, MeasureDef>,
 }
@@ -277,6 +280,59 @@ pub struct SettleDef {
     pub min_time: Expr,
 }
 
+/// A time-series column a procedure adds to the run's record (the embedded
+/// engine's `time_series.csv`; the LIGGGHTS engine writes no time series).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case", deny_unknown_fields)]
+pub enum Tracked {
+    /// Mass of the clumps whose centre lies in a vertical cylinder \[kg\].
+    MassInCylinder {
+        /// Axis position (x, y) \[m\].
+        centre: [Expr; 2],
+        /// Radius \[m\].
+        radius: Expr,
+        /// Bottom \[m\].
+        z_min: Expr,
+        /// Top \[m\].
+        z_max: Expr,
+    },
+    /// The highest sphere top \[m\].
+    TopOfParticles,
+    /// A wall's position along an axis: `start` plus its displacement
+    /// \[m\]; empty while the wall is absent.
+    WallPosition {
+        /// The wall.
+        wall: String,
+        /// The axis.
+        axis: Axis,
+        /// Its position when added \[m\].
+        start: Expr,
+    },
+}
+
+/// A coordinate axis.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Axis {
+    /// x.
+    X,
+    /// y.
+    Y,
+    /// z.
+    Z,
+}
+
+impl Axis {
+    /// Its index (x 0, y 1, z 2).
+    pub fn index(self) -> usize {
+        match self {
+            Axis::X => 0,
+            Axis::Y => 1,
+            Axis::Z => 2,
+        }
+    }
+}
+
 /// A response's measurement.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -356,6 +412,10 @@ fn problem(field: impl Into<String>, message: impl Into<String>) -> Problem {
         message: message.into(),
     }
 }
+
+/// The columns every run's time series has (a procedure's `series` may
+/// not reuse them; the walls' force columns are `wall_<name>_f{x,y,z}_N`).
+pub const RESERVED_SERIES: &[&str] = &["time_s", "phase", "clumps", "mass_kg", "kinetic_energy_J"];
 
 /// The particle-model quantities every procedure may read.
 pub const PARTICLE_NAMES: &[(&str, &str)] = &[
@@ -479,6 +539,36 @@ impl Procedure {
                     }
                 }
                 Step::Insert(_) | Step::DeleteBelow(_) => {}
+            }
+        }
+        let mut all_walls: Vec<&str> = self.walls.iter().map(|w| w.name.as_str()).collect();
+        for step in &self.steps {
+            if let Step::AddWall(w) = step {
+                all_walls.push(&w.name);
+            }
+        }
+        for (name, t) in &self.series {
+            let at = format!("procedure.series.{name}");
+            if name.is_empty()
+                || !name.chars().all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '_')
+                || RESERVED_SERIES.contains(&name.as_str())
+                || name.starts_with("wall_")
+            {
+                return Err(problem(
+                    at,
+                    format!(
+                        "`{name}`: a series column is lower-case letters, digits and _, and not one every record has ({}, wall_*)",
+                        RESERVED_SERIES.join(", ")
+                    ),
+                ));
+            }
+            if let Tracked::WallPosition { wall, .. } = t
+                && !all_walls.contains(&wall.as_str())
+            {
+                return Err(problem(
+                    format!("{at}.wall_position.wall"),
+                    format!("no wall `{wall}` in this procedure; walls: {}", all_walls.join(", ")),
+                ));
             }
         }
         if self.measure.is_empty() {
@@ -609,6 +699,28 @@ impl Procedure {
                 Step::AddWall(w) => wall(f, &format!("{at}.add_wall"), w),
                 Step::RemoveWall(_) => {}
                 Step::DeleteBelow(e) => f(format!("{at}.delete_below"), e),
+            }
+        }
+        for (name, t) in &self.series {
+            let at = format!("procedure.series.{name}");
+            match t {
+                Tracked::MassInCylinder {
+                    centre,
+                    radius,
+                    z_min,
+                    z_max,
+                } => {
+                    let at = format!("{at}.mass_in_cylinder");
+                    f(format!("{at}.centre[0]"), &centre[0]);
+                    f(format!("{at}.centre[1]"), &centre[1]);
+                    f(format!("{at}.radius"), radius);
+                    f(format!("{at}.z_min"), z_min);
+                    f(format!("{at}.z_max"), z_max);
+                }
+                Tracked::TopOfParticles => {}
+                Tracked::WallPosition { start, .. } => {
+                    f(format!("{at}.wall_position.start"), start)
+                }
             }
         }
         for (name, m) in &self.measure {
