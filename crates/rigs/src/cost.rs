@@ -231,7 +231,11 @@ impl Derived {
     }
 }
 
-fn particle_quantities(c: &Clump, particle: &ParticleModel, params: &ParamSet) -> Option<Vec<(&'static str, f64)>> {
+fn particle_quantities(
+    c: &Clump,
+    particle: &ParticleModel,
+    params: &ParamSet,
+) -> Option<Vec<(&'static str, f64)>> {
     let sp = scaled(particle);
     let radii: Vec<f64> = sp.iter().map(|x| x.1).collect();
     let rho = *params.get("rho_p")?;
@@ -301,9 +305,7 @@ pub fn estimate_procedure(
                     .map(|i| present(t + duration * (i as f64 + 0.5) / k as f64))
                     .sum::<f64>()
                     / k as f64;
-                let loose = inserts
-                    .iter()
-                    .any(|&(t0, n, rate)| t < t0 + n / rate);
+                let loose = inserts.iter().any(|&(t0, n, rate)| t < t0 + n / rate);
                 p.fixed(&r.phase, duration, mean);
                 if loose {
                     p.packed(Packing::Loose);

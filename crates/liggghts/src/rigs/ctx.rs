@@ -102,6 +102,30 @@ impl<'a> Ctx<'a> {
         })
     }
 
+    /// The context of a simulation request: its parameters (those in
+    /// `used`, dry values applied), state, particle and seed.
+    pub(super) fn of_request(
+        request: &'a demflow_engine_api::SimRequest,
+        settings: Settings,
+        used: &[String],
+        launcher: &'a Launcher,
+        out_dir: &'a Path,
+        progress: &'a dyn ProgressSink,
+    ) -> Result<Ctx<'a>, EngineError> {
+        let params = Params::from_set(&request.params, used, request.material_state)?;
+        Ctx::new(
+            &request.rig,
+            settings,
+            params,
+            request.material_state,
+            &request.particle,
+            request.seed,
+            launcher,
+            out_dir,
+            progress,
+        )
+    }
+
     pub(super) fn model(&self) -> ContactModel {
         ContactModel {
             cohesion: self.state == MaterialState::Moist

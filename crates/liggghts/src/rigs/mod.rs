@@ -128,18 +128,7 @@ pub fn run(
         rig,
         request.material_state,
     );
-    let params = Params::from_set(&request.params, &used, request.material_state)?;
-    let ctx = Ctx::new(
-        rig,
-        settings,
-        params,
-        request.material_state,
-        &request.particle,
-        request.seed,
-        launcher,
-        out_dir,
-        progress,
-    )?;
+    let ctx = Ctx::of_request(request, settings, &used, launcher, out_dir, progress)?;
     let need_fill = || {
         fill_dir.ok_or_else(|| {
             failed(

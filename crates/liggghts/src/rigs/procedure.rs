@@ -7,7 +7,7 @@
 //! | --- | --- |
 //! | walls, `add_wall` | `fix mesh/surface` + `fix wall/gran` over every present mesh |
 //! | `motion` | `fix move/mesh` (`linear`, `rotate … period`), replaced on a change |
-//! | `insert` | `fix insert/rate/region` (`all_in yes`: every sphere inside, as embedded), every 0.01 s |
+//! | `insert` | `fix insert/rate/region`, every 0.01 s; LIGGGHTS places the clump's centre in the region (its default, as in the built-in rigs' scripts), the embedded engine every sphere: a region needs half a clump length of room to the walls |
 //! | `run` | `run N`; with `settle`, the chunked settle loop of the built-in rigs |
 //! | `run` with `sample` | a loop of `run every` + `write_dump sample_i.dump` |
 //! | `remove_wall` | `unfix` of its move and mesh, `wall/gran` redefined |
@@ -17,15 +17,14 @@
 //! invocation, as the built-in fills do; it is not translated yet and a rig
 //! that uses it is refused on this engine with that reason.
 
-use std::collections::BTreeMap;
 use std::path::Path;
 
 use demflow_engine_api::{EngineError, ProgressSink, SimOutput, SimRequest};
 use demflow_rigs::procedure::embedded::{particle_quantities, problem_err, target_time};
 use demflow_rigs::procedure::geometry::{ResolvedMotion, motion, region, wall_mesh};
-use demflow_rigs::procedure::measure::{Measured, ParticleArrays, mean_of_samples, measure};
+use demflow_rigs::procedure::measure::{ParticleArrays, Sampled, measure, responses};
 use demflow_rigs::procedure::{Resolved, Step, WallDef, WallMaterial};
-use demflow_rigs::{Params, RigFile, Settings};
+use demflow_rigs::{RigFile, Settings};
 use serde_json::{Value as Json, json};
 
 use crate::dump::Dump;
@@ -144,18 +143,7 @@ pub fn run(
     let pe = problem_err(file);
     let settings = Settings::resolve_with(file, &request.settings)?;
     let used = demflow_rigs::common::all_parameters(request.material_state);
-    let params = Params::from_set(&request.params, &used, request.material_state)?;
-    let ctx = Ctx::new(
-        rig,
-        settings,
-        params,
-        request.material_state,
-        &request.particle,
-        request.seed,
-        launcher,
-        out_dir,
-        progress,
-    )?;
+    let ctx = Ctx::of_request(request, settings, &used, launcher, out_dir, progress)?;
     let radii: Vec<f64> = ctx.spheres.iter().map(|(_, r)| *r).collect();
     let clump_mass = ctx.clump_volume * ctx.params.rho_p;
     let quantities = particle_quantities(
@@ -265,7 +253,7 @@ pub fn run(
                     None => [0.0; 3],
                 };
                 s.cmd(format!(
-                    "fix {rname} all insert/rate/region seed {} distributiontemplate pdd nparticles {count} particlerate {} insert_every {insert_every} overlapcheck yes all_in yes vel constant {} {} {} region {rname} ntry_mc 10000",
+                    "fix {rname} all insert/rate/region seed {} distributiontemplate pdd nparticles {count} particlerate {} insert_every {insert_every} overlapcheck yes vel constant {} {} {} region {rname} ntry_mc 10000",
                     prime_seed(ctx.seed, ins.stream),
                     num(rate),
                     num(v[0]),
@@ -278,23 +266,18 @@ pub fn run(
                     .non_negative(&r.time, &format!("{at}.run.time"))
                     .map_err(&pe)?;
                 if !r.sample.is_empty() {
-                    let every_s = res
-                        .positive(
-                            r.sample_every.as_ref().expect("checked at load"),
-                            &format!("{at}.run.sample_every"),
-                        )
-                        .map_err(&pe)?;
                     // The embedded engine samples after every `every` steps of
                     // the phase's ones: the same count here.
-                    let every = ((every_s / ctx.dt).round() as u64).max(1);
+                    let every = res.sample_steps(r, &at, ctx.dt).map_err(&pe)?;
                     let total = ((time / ctx.dt).round() as u64).max(1);
                     let n = (total / every) as usize;
                     if n == 0 {
                         return Err(failed(
                             rig,
                             format!(
-                                "`{}` samples every {every_s} s but lasts {time} s: no sample",
-                                r.phase
+                                "`{}` samples every {} s but lasts {time} s: no sample",
+                                r.phase,
+                                every as f64 * ctx.dt
                             ),
                         ));
                     }
@@ -317,13 +300,7 @@ pub fn run(
                         r.phase
                     ));
                     sampled_steps.push((r.sample.clone(), n, every, tag));
-                } else if let Some(st) = &r.settle {
-                    let ke = res
-                        .non_negative(&st.ke_per_clump, &format!("{at}.run.settle.ke_per_clump"))
-                        .map_err(&pe)?;
-                    let min = res
-                        .non_negative(&st.min_time, &format!("{at}.run.settle.min_time"))
-                        .map_err(&pe)?;
+                } else if let Some((ke, min)) = res.settle(r, &at).map_err(&pe)? {
                     s.settle(&r.phase, time, min, ke, ctx.dt);
                 } else {
                     s.run_time(time, ctx.dt);
@@ -380,7 +357,7 @@ pub fn run(
             masses,
         }
     };
-    let mut sampled: BTreeMap<String, Vec<(f64, Measured)>> = BTreeMap::new();
+    let mut sampled = Sampled::new();
     for (names, n, _every, tag) in &sampled_steps {
         for k in 1..=*n {
             let f = format!("sample_{tag}_{k}.dump");
@@ -405,19 +382,8 @@ pub fn run(
     }
     let dump = Dump::read(&out_dir.join("final.dump")).map_err(dump_err(rig))?;
     let arrays = arrays_of(&dump);
-    let view = arrays.view();
-    let mut responses = BTreeMap::new();
-    let mut measured = serde_json::Map::new();
-    for (name, def) in &procedure.measure {
-        let m = match sampled.get(name) {
-            Some(samples) => mean_of_samples(samples).expect("at least one sample"),
-            None => measure(name, def, &res, &view).map_err(|p| {
-                failed(rig, format!("{}: {} ({})", file.origin, p.message, p.field))
-            })?,
-        };
-        responses.insert(name.clone(), m.value);
-        measured.insert(name.clone(), m.details);
-    }
+    let (responses, measured) = responses(procedure, &sampled, &res, &arrays.view())
+        .map_err(|p| failed(rig, format!("{}: {} ({})", file.origin, p.message, p.field)))?;
     let mut details = ctx.details(&log, arrays.coms.len());
     details["measurements"] = Json::Object(measured);
     details["rig_file"] = json!(file.origin);

@@ -13,7 +13,7 @@ use serde::{Deserialize, Serialize};
 use serde_json::{Value as Json, json};
 
 use super::geometry::{motion, region, wall_mesh};
-use super::measure::{Measured, ParticleArrays, mean_of_samples, measure};
+use super::measure::{Measured, ParticleArrays, Sampled, measure, responses};
 use super::{Problem, Procedure, Resolved, Step, Tracked, WallDef, WallMaterial};
 use crate::common::{Runner, Scene, Settle, base_details, dem_err, sub_seed, write_final};
 use crate::settings::RigFile;
@@ -224,7 +224,7 @@ pub fn run(ctx: &RunCtx, file: &RigFile) -> Result<SimOutput, EngineError> {
         )?;
     }
     let e = dem_err(rig);
-    let mut sampled: BTreeMap<String, Vec<(f64, Measured)>> = BTreeMap::new();
+    let mut sampled = Sampled::new();
     for (i, step) in procedure.steps.iter().enumerate() {
         let at = format!("procedure.steps[{i}]");
         match step {
@@ -260,20 +260,13 @@ pub fn run(ctx: &RunCtx, file: &RigFile) -> Result<SimOutput, EngineError> {
                 let duration = res
                     .non_negative(&r.time, &format!("{at}.run.time"))
                     .map_err(&pe)?;
-                let settle = match &r.settle {
-                    Some(st) => Some(Settle {
-                        ke_per_clump: res
-                            .non_negative(
-                                &st.ke_per_clump,
-                                &format!("{at}.run.settle.ke_per_clump"),
-                            )
-                            .map_err(&pe)?,
-                        min_duration: res
-                            .non_negative(&st.min_time, &format!("{at}.run.settle.min_time"))
-                            .map_err(&pe)?,
-                    }),
-                    None => None,
-                };
+                let settle =
+                    res.settle(r, &at)
+                        .map_err(&pe)?
+                        .map(|(ke_per_clump, min_duration)| Settle {
+                            ke_per_clump,
+                            min_duration,
+                        });
                 let phase = intern(&r.phase);
                 if r.sample.is_empty() {
                     runner.phase(&mut scene.world, phase, duration, settle, 0, |_| {
@@ -281,13 +274,7 @@ pub fn run(ctx: &RunCtx, file: &RigFile) -> Result<SimOutput, EngineError> {
                     })?;
                     continue;
                 }
-                let every_s = res
-                    .positive(
-                        r.sample_every.as_ref().expect("checked at load"),
-                        &format!("{at}.run.sample_every"),
-                    )
-                    .map_err(&pe)?;
-                let every = ((every_s / scene.dt).round() as u64).max(1);
+                let every = res.sample_steps(r, &at, scene.dt).map_err(&pe)?;
                 let mut samples = Samples::default();
                 runner.phase_with(
                     &mut scene.world,
@@ -332,7 +319,8 @@ pub fn run(ctx: &RunCtx, file: &RigFile) -> Result<SimOutput, EngineError> {
                         return Err(failed(
                             rig,
                             format!(
-                                "`{name}` was to be sampled every {every_s} s during `{}`, which ended before the first sample",
+                                "`{name}` was to be sampled every {} s during `{}`, which ended before the first sample",
+                                every as f64 * scene.dt,
                                 r.phase
                             ),
                         ));
@@ -364,19 +352,8 @@ pub fn run(ctx: &RunCtx, file: &RigFile) -> Result<SimOutput, EngineError> {
     }
 
     let arrays = arrays_of(&scene.world);
-    let view = arrays.view();
-    let mut responses = BTreeMap::new();
-    let mut measured = serde_json::Map::new();
-    for (name, def) in &procedure.measure {
-        let m = match sampled.get(name) {
-            Some(samples) => mean_of_samples(samples).expect("at least one sample"),
-            None => measure(name, def, &res, &view).map_err(|p| {
-                failed(rig, format!("{}: {} ({})", file.origin, p.message, p.field))
-            })?,
-        };
-        responses.insert(name.clone(), m.value);
-        measured.insert(name.clone(), m.details);
-    }
+    let (responses, measured) = responses(procedure, &sampled, &res, &arrays.view())
+        .map_err(|p| failed(rig, format!("{}: {} ({})", file.origin, p.message, p.field)))?;
     let files = write_final(rig, &scene, ctx.out_dir, &[])?;
     let series = runner.write_series(ctx.out_dir, "time_series")?;
     let mut details = base_details(&scene, &runner, s);

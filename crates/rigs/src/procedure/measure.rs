@@ -2,9 +2,38 @@
 //! engine (the embedded world or a LIGGGHTS dump): one function, so that
 //! both engines' responses come from the same code.
 
+use std::collections::BTreeMap;
+
 use serde_json::{Value as Json, json};
 
-use super::{MeasureDef, Measurement, Problem, Resolved, problem};
+use super::{MeasureDef, Measurement, Problem, Procedure, Resolved, problem};
+
+/// Samples taken during run steps, by measurement: (time, measured).
+pub type Sampled = BTreeMap<String, Vec<(f64, Measured)>>;
+
+/// A run's responses by name, and each measurement's details.
+pub type Responses = (BTreeMap<String, f64>, serde_json::Map<String, Json>);
+
+/// Every response of a procedure: a sampled measurement's mean, the others
+/// measured on the final state `last`; with each measurement's details.
+pub fn responses(
+    procedure: &Procedure,
+    sampled: &Sampled,
+    res: &Resolved,
+    last: &ParticleView<'_>,
+) -> Result<Responses, Problem> {
+    let mut values = BTreeMap::new();
+    let mut details = serde_json::Map::new();
+    for (name, def) in &procedure.measure {
+        let m = match sampled.get(name).and_then(|s| mean_of_samples(s)) {
+            Some(m) => m,
+            None => measure(name, def, res, last)?,
+        };
+        values.insert(name.clone(), m.value);
+        details.insert(name.clone(), m.details);
+    }
+    Ok((values, details))
+}
 
 /// A particle state: spheres and clump centres of mass.
 pub struct ParticleView<'a> {

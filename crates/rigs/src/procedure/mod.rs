@@ -550,7 +550,9 @@ impl Procedure {
         for (name, t) in &self.series {
             let at = format!("procedure.series.{name}");
             if name.is_empty()
-                || !name.chars().all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '_')
+                || !name
+                    .chars()
+                    .all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '_')
                 || RESERVED_SERIES.contains(&name.as_str())
                 || name.starts_with("wall_")
             {
@@ -567,7 +569,10 @@ impl Procedure {
             {
                 return Err(problem(
                     format!("{at}.wall_position.wall"),
-                    format!("no wall `{wall}` in this procedure; walls: {}", all_walls.join(", ")),
+                    format!(
+                        "no wall `{wall}` in this procedure; walls: {}",
+                        all_walls.join(", ")
+                    ),
                 ));
             }
         }
@@ -913,6 +918,31 @@ impl Resolved {
             self.num(&v[1], &format!("{field}[1]"))?,
             self.num(&v[2], &format!("{field}[2]"))?,
         ])
+    }
+
+    /// A run step's settling criterion, (threshold per clump \[J\],
+    /// earliest end \[s\]), when it has one.
+    pub fn settle(&self, r: &RunStep, at: &str) -> Result<Option<(f64, f64)>, Problem> {
+        let Some(st) = &r.settle else {
+            return Ok(None);
+        };
+        Ok(Some((
+            self.non_negative(&st.ke_per_clump, &format!("{at}.run.settle.ke_per_clump"))?,
+            self.non_negative(&st.min_time, &format!("{at}.run.settle.min_time"))?,
+        )))
+    }
+
+    /// A sampling run step's interval in steps of `dt` (both engines sample
+    /// after every this many steps of the step's own).
+    pub fn sample_steps(&self, r: &RunStep, at: &str, dt: f64) -> Result<u64, Problem> {
+        let e = r.sample_every.as_ref().ok_or_else(|| {
+            problem(
+                format!("{at}.run.sample_every"),
+                "a sampling step needs `sample_every`",
+            )
+        })?;
+        let every_s = self.positive(e, &format!("{at}.run.sample_every"))?;
+        Ok(((every_s / dt).round() as u64).max(1))
     }
 
     /// An ascending pair.
