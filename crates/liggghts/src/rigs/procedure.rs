@@ -153,7 +153,7 @@ pub fn run(
         clump_mass,
         &radii,
     );
-    let res = Resolved::new(procedure, &ctx.settings, &quantities).map_err(&pe)?;
+    let res = Resolved::new(procedure, &ctx.settings.values, &quantities).map_err(&pe)?;
     if let Some(i) = procedure
         .steps
         .iter()

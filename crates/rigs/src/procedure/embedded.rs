@@ -204,7 +204,7 @@ pub fn run(ctx: &RunCtx, file: &RigFile) -> Result<SimOutput, EngineError> {
         scene.clump_mass,
         &radii,
     );
-    let res = Resolved::new(procedure, s, &quantities).map_err(&pe)?;
+    let res = Resolved::new(procedure, &s.values, &quantities).map_err(&pe)?;
     let mut runner = Runner::new(ctx, target_time(procedure, &res).map_err(&pe)?)?;
     if let Some(z) = &procedure.remove_below {
         runner.kill_below = Some(res.num(z, "procedure.remove_below").map_err(&pe)?);

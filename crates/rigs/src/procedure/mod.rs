@@ -841,15 +841,16 @@ pub struct Resolved {
 }
 
 impl Resolved {
-    /// The scope of a run: the settings' values, the particle quantities,
-    /// then the derived quantities of `procedure`.
+    /// The scope of a run: the settings' values (`Settings::values`: this
+    /// module sits below `settings.rs`, which parses the procedure), the
+    /// particle quantities, then the derived quantities of `procedure`.
     pub fn new(
         procedure: &Procedure,
-        settings: &crate::Settings,
+        settings: &BTreeMap<String, serde_json::Value>,
         particle: &[(&str, f64)],
     ) -> Result<Resolved, Problem> {
         let mut scope = Scope::new();
-        for (k, v) in &settings.values {
+        for (k, v) in settings {
             let value = match v {
                 serde_json::Value::Number(n) => Value::Num(n.as_f64().unwrap_or(f64::NAN)),
                 serde_json::Value::String(s) => Value::Str(s.clone()),

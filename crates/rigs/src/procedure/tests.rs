@@ -90,7 +90,7 @@ fn drum_scope(file: &RigFile) -> Resolved {
         ("r_min", 0.5e-3),
         ("dt", 7.7e-6),
     ];
-    Resolved::new(file.procedure.as_ref().unwrap(), &s, &quantities).unwrap()
+    Resolved::new(file.procedure.as_ref().unwrap(), &s.values, &quantities).unwrap()
 }
 
 /// A bed in the drum (radius 50 mm, axis y, slab |y| ≤ 12 mm) whose free
