@@ -180,9 +180,10 @@ fn bulk_density_agrees_within_three_percent() {
     // single runs by ±6 % with the seed; here that top half-layer is
     // l/2 ÷ depth ≈ 7 % of the volume, so even a ±20 % change in its
     // occupancy moves the density by only ±1.4 %, under the 3 %.
-    // Measured: seed 1 embedded 1804, LIGGGHTS 1814 kg/m³ (0.6 %; 1831 on
-    // the embedded engine before its kill_below chunks were aligned with
-    // the sampling grid); the scale-0.5 container at B.1's rate: 1910.0 vs
+    // Measured: seed 1 embedded 1797, LIGGGHTS 1814 kg/m³ (0.9 %; both
+    // engines now run rigs/bulk_density.yaml, whose blade reaches above the
+    // pour region: the embedded one reached above the heap and read 1804;
+    // 1831 before its kill_below chunks were aligned with the sampling grid); the scale-0.5 container at B.1's rate: 1910.0 vs
     // 1906.5 (0.2 %); the 32 mm deep quick cup (seeds 1–3): embedded 1737,
     // 1719, 1691, LIGGGHTS 1748, 1739, 1734 (means 1716 vs 1740, 1.4 %,
     // 1.7 standard errors). So neither engine is off: the 4.9 % once seen
