@@ -4,8 +4,9 @@
 //! physics, procedure or measurement code differs never answers from results
 //! computed by another (the cost model `src/cost.rs` and the benchmarks
 //! `src/bench.rs` excepted: they predict or time costs and decide no
-//! result). The rig files are not hashed here; their resolved settings are
-//! keyed per simulation (`Engine::effective_settings`).
+//! result). The rig files are not hashed here; their resolved settings
+//! (`Engine::effective_settings`) and, for a rig whose procedure is data,
+//! the procedure (`Engine::rig_definition`) are keyed per simulation.
 
 use std::path::{Path, PathBuf};
 
@@ -59,6 +60,9 @@ fn main() {
                 && !p.ends_with("src/bench.rs")
                 && !p.ends_with("src/output_read.rs")
                 && !p.ends_with("src/progress.rs")
+                // A `tests.rs` holds a module's unit tests (`#[cfg(test)] mod
+                // tests;`): they decide no result.
+                && !p.ends_with("tests.rs")
         })
         .map(|p| {
             let rel = p

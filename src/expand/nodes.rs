@@ -220,6 +220,10 @@ impl Expander<'_> {
             .map_err(|e| invalid(self.c, format!("rigs.{rig}"), format!("{e}")))?;
         inputs.insert("rig".into(), rig.into());
         inputs.insert("settings".into(), keyed_settings);
+        // A rig whose procedure is data: the procedure is in the key too.
+        if let Some(definition) = self.engine.rig_definition(rig) {
+            inputs.insert("rig_definition".into(), definition);
+        }
         inputs.insert(
             "material".into(),
             serde_json::to_value(material).expect("serialises"),

@@ -535,6 +535,16 @@ pub trait Engine: Send + Sync {
         self.rig_schema(rig)?.check_settings(settings)
     }
 
+    /// The rig's procedure as the cache key sees it, for a rig whose
+    /// procedure is data (a rig file): canonical JSON (formatting-free), part
+    /// of every simulation node's key beside its settings. `None` (the
+    /// default) for a rig whose procedure is code, which the engine's
+    /// version covers.
+    fn rig_definition(&self, rig: &str) -> Option<serde_json::Value> {
+        let _ = rig;
+        None
+    }
+
     /// The settings as the cache key sees them. Default: as given.
     ///
     /// Engines whose rigs have definition files with defaults and presets

@@ -200,6 +200,11 @@ impl Engine for LiggghtsEngine {
         self.definitions.effective_settings(rig, settings)
     }
 
+    /// The rig definitions' procedure, when it is data: the same file runs here.
+    fn rig_definition(&self, rig: &str) -> Option<serde_json::Value> {
+        self.definitions.rig_definition(rig)
+    }
+
     fn check_available(&self) -> Result<(), EngineError> {
         let b = &self.launcher.binary;
         if !b.is_file() {

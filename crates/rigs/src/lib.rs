@@ -224,8 +224,6 @@ impl Engine for EmbeddedEngine {
 
     /// Every setting of the rig, resolved (defaults, preset, campaign), without
     /// the preset's name: a preset and the same values spelled out are one key.
-    /// A registered rig file adds its procedure in canonical form
-    /// (`rig_file`): the key covers what the file does, not its formatting.
     fn effective_settings(
         &self,
         rig: &str,
@@ -234,17 +232,18 @@ impl Engine for EmbeddedEngine {
         let mut resolved = self.resolve(rig, settings)?.to_json();
         if let Some(m) = resolved.as_object_mut() {
             m.remove("preset");
-            if let Some(f) = self.files.get(rig) {
-                m.insert(
-                    "rig_file".into(),
-                    serde_json::json!({
-                        "responses": f.responses,
-                        "procedure": f.procedure,
-                    }),
-                );
-            }
         }
         Ok(resolved)
+    }
+
+    /// A rig whose procedure is data (a registered rig file, or a built-in
+    /// one such as `bulk_density`): its responses and procedure in canonical
+    /// form (expressions fully parenthesised), so the key covers what the
+    /// file does, not its formatting; the version's code hash does not
+    /// cover rig files.
+    fn rig_definition(&self, rig: &str) -> Option<serde_json::Value> {
+        let f = self.procedure_file(rig)?;
+        Some(serde_json::json!({"responses": f.responses, "procedure": f.procedure}))
     }
 
     fn parameters_used(&self, rig: &str, state: MaterialState) -> Vec<String> {

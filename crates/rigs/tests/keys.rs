@@ -38,3 +38,28 @@ fn an_unknown_rig_is_an_error() {
     let e = EmbeddedEngine::new();
     assert!(e.effective_settings("no_such_rig", &json!({})).is_err());
 }
+
+#[test]
+fn a_rig_whose_procedure_is_data_keys_its_procedure_and_a_code_rig_does_not() {
+    let e = EmbeddedEngine::new();
+    // bulk_density's procedure lives in rigs/bulk_density.yaml, which the
+    // version's code hash does not cover: the key must.
+    let d = e.rig_definition("bulk_density").expect("a definition");
+    assert!(
+        d["procedure"]["steps"]
+            .as_array()
+            .is_some_and(|s| !s.is_empty()),
+        "{d}"
+    );
+    // Canonical expressions: fully parenthesised, whatever the file's spacing.
+    let text = d.to_string();
+    assert!(text.contains("(pour_time + 0.02)"), "{text}");
+    // Settings stay settings: the procedure is not among them.
+    let s = e.effective_settings("bulk_density", &json!({})).unwrap();
+    assert!(
+        s.get("rig_file").is_none() && s.get("procedure").is_none(),
+        "{s}"
+    );
+    // A rig whose procedure is Rust code has none (the code hash keys it).
+    assert!(e.rig_definition("split_pipe").is_none());
+}
