@@ -257,7 +257,7 @@ fn procedure_scope(
 ) -> Option<Derived> {
     let file = crate::settings::RigFile::load(rig).ok()?;
     let q = particle_quantities(c, particle, params)?;
-    let res = crate::procedure::Resolved::new(file.procedure.as_ref()?, &s.values, &q).ok()?;
+    let res = crate::procedure::resolve::Resolved::new(file.procedure.as_ref()?, &s.values, &q).ok()?;
     Some(Derived(res.scope))
 }
 
@@ -275,7 +275,7 @@ pub fn estimate_procedure(
     let procedure = file.procedure.as_ref()?;
     let c = clump(particle, s, params)?;
     let q = particle_quantities(&c, particle, params)?;
-    let res = crate::procedure::Resolved::new(procedure, &s.values, &q).ok()?;
+    let res = crate::procedure::resolve::Resolved::new(procedure, &s.values, &q).ok()?;
     let mut p = Phases {
         rig: &file.rig,
         c: &c,

@@ -23,7 +23,8 @@ use demflow_engine_api::{EngineError, ProgressSink, SimOutput, SimRequest};
 use demflow_rigs::procedure::embedded::{particle_quantities, problem_err, target_time};
 use demflow_rigs::procedure::geometry::{ResolvedMotion, motion, region, wall_mesh};
 use demflow_rigs::procedure::measure::{ParticleArrays, Sampled, measure, responses};
-use demflow_rigs::procedure::{Resolved, Step, WallDef, WallMaterial};
+use demflow_rigs::procedure::resolve::Resolved;
+use demflow_rigs::procedure::{Step, WallDef, WallMaterial};
 use demflow_rigs::{RigFile, Settings};
 use serde_json::{Value as Json, json};
 

@@ -14,7 +14,8 @@ use serde_json::{Value as Json, json};
 
 use super::geometry::{motion, region, wall_mesh};
 use super::measure::{Measured, ParticleArrays, Sampled, measure, responses};
-use super::{Problem, Procedure, Resolved, Step, Tracked, WallDef, WallMaterial};
+use super::resolve::Resolved;
+use super::{Problem, Procedure, Step, Tracked, WallDef, WallMaterial};
 use crate::common::{Runner, Scene, Settle, base_details, dem_err, sub_seed, write_final};
 use crate::settings::RigFile;
 use crate::{RunCtx, failed};

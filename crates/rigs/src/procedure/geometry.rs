@@ -3,7 +3,8 @@
 
 use demflow_dem::{TriMesh, Vec3};
 
-use super::{Motion, Problem, RegionDef, Resolved, Shape, WallDef, problem};
+use super::resolve::Resolved;
+use super::{Motion, Problem, RegionDef, Shape, WallDef, problem};
 
 fn v(a: [f64; 3]) -> Vec3 {
     Vec3::new(a[0], a[1], a[2])

@@ -6,7 +6,8 @@ use std::collections::BTreeMap;
 
 use serde_json::{Value as Json, json};
 
-use super::{MeasureDef, Measurement, Problem, Procedure, Resolved, problem};
+use super::resolve::Resolved;
+use super::{MeasureDef, Measurement, Problem, Procedure, problem};
 
 /// Samples taken during run steps, by measurement: (time, measured).
 pub type Sampled = BTreeMap<String, Vec<(f64, Measured)>>;

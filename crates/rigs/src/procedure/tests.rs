@@ -2,7 +2,7 @@
 //! a small drum run on the embedded engine.
 
 use super::measure::{ParticleView, measure};
-use super::*;
+use super::resolve::Resolved;
 use crate::settings::RigFile;
 
 const DRUM: &str = include_str!("../../../../rigs/drum.yaml");
